@@ -1,0 +1,50 @@
+# sketchpilot: `make run` starts the web interface on the simulated drone,
+# `make test` runs the checks. Both set up everything they need and are safe to
+# run again: the virtual environment is rebuilt only when pyproject.toml changes.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+# Offscreen rendering for the simulator (EGL through Mesa, OSMesa as fallback)
+# and Chromium for the browser tests.
+RUN_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+TEST_DEBS := $(RUN_DEBS) chromium
+HOST ?= 127.0.0.1
+PORT ?= 8080
+
+.PHONY: run test lint typecheck unit bench clean debs-run debs-test
+
+run: debs-run $(STAMP)
+	$(BIN)/sketchpilot serve --drone sim --host $(HOST) --port $(PORT)
+
+test: debs-test $(STAMP) lint typecheck unit
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff format --check src tests bench
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+# pytest exits 5 when it collects no tests: not a failure of the code.
+unit: $(STAMP)
+	$(BIN)/python -m pytest -q -p no:cacheprovider; rc=$$?; [ $$rc -eq 5 ] && rc=0; exit $$rc
+
+bench: $(STAMP)
+	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
+
+debs-run:
+	@./scripts/ensure-debs $(RUN_DEBS)
+
+debs-test:
+	@./scripts/ensure-debs $(TEST_DEBS)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+clean:
+	rm -rf $(VENV) build src/*.egg-info .mypy_cache .ruff_cache

@@ -1,0 +1,3 @@
+from sketchpilot.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Datasets: crash-safe collection of annotated images, COCO and YOLO export."""

@@ -1,0 +1,1 @@
+"""Drones: one async interface for the simulator and the real drivers."""

@@ -1,0 +1,1 @@
+"""The built-in simulator: MuJoCo physics and rendering in a child process."""

@@ -1,0 +1,1 @@
+"""Vision: trackers that follow a user-selected object in the camera frames."""

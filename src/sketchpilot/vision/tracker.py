@@ -1,0 +1,41 @@
+"""The `Tracker` interface and its result.
+
+A tracker is built, then `init(frame, box_px)` on the frame where the user selected the
+object, then `update(frame)` on every later frame. It computes only: drawing lives in
+`sketchpilot.vision.draw`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from sketchpilot.geometry import BoxPx
+
+
+@dataclass(frozen=True, slots=True)
+class TrackResult:
+    """What a tracker reports for one frame.
+
+    box_px: the target's box in the frame's pixels (the last good box when lost).
+    psr: peak-to-sidelobe ratio of the correlation response (the confidence; the paper
+    sees 20-60 on good tracking, under 7 when lost).
+    ok: the tracker believes it is on the target (PSR and its other checks).
+    peak_px: the response peak's position in the frame, in pixels (x, y).
+    """
+
+    box_px: BoxPx
+    psr: float
+    ok: bool
+    peak_px: tuple[float, float]
+
+
+class Tracker(Protocol):
+    """A single-object tracker over BGR uint8 images of shape (H, W, 3)."""
+
+    def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult: ...
+
+    def update(self, image: npt.NDArray[np.uint8]) -> TrackResult: ...

@@ -1,0 +1,1 @@
+"""The web interface: aiohttp server, WebSocket schema, MJPEG video, static page."""
