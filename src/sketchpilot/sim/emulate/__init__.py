@@ -1,0 +1,1 @@
+"""Emulators: the simulator behind a real drone's wire protocol, on loopback."""
