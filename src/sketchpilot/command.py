@@ -90,3 +90,32 @@ class Command:
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return (self.roll, self.pitch, self.vz, self.yaw_rate)
+
+
+@dataclass(frozen=True, slots=True)
+class PartialCommand:
+    """A command for some axes only: None means "not mine, leave it to someone else".
+
+    The arbiter merges partial commands by axis in priority order (safety > pilot on the
+    axes the mode leaves to the pilot > autopilot > hover). Values follow `Command`'s
+    signs and range.
+    """
+
+    roll: float | None = None
+    pitch: float | None = None
+    vz: float | None = None
+    yaw_rate: float | None = None
+
+    def __post_init__(self) -> None:
+        # Validate the given axes exactly as Command does.
+        Command(*(0.0 if v is None else v for v in self.as_tuple()))
+
+    def as_tuple(self) -> tuple[float | None, float | None, float | None, float | None]:
+        return (self.roll, self.pitch, self.vz, self.yaw_rate)
+
+    def over(self, base: Command) -> Command:
+        """`base` with this command's axes laid over it."""
+        values = [
+            b if v is None else v for v, b in zip(self.as_tuple(), base.as_tuple(), strict=True)
+        ]
+        return Command(*values)

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sketchpilot.command import Command
+from sketchpilot.command import Command, PartialCommand
 
 
 def test_hover_is_all_zero() -> None:
@@ -45,3 +45,14 @@ def test_clamped_always_gives_a_valid_command_or_value_error(value: float) -> No
         assert math.isnan(value)
     else:
         assert -1.0 <= cmd.roll <= 1.0
+
+
+def test_partial_command_overrides_only_its_own_axes() -> None:
+    base = Command(roll=0.1, pitch=0.2, vz=0.3, yaw_rate=0.4)
+    merged = PartialCommand(vz=-0.5, yaw_rate=0.0).over(base)
+    assert merged == Command(roll=0.1, pitch=0.2, vz=-0.5, yaw_rate=0.0)
+
+
+def test_partial_command_validates_the_axes_it_has() -> None:
+    with pytest.raises(ValueError, match="yaw_rate"):
+        PartialCommand(yaw_rate=math.nan)
