@@ -34,3 +34,12 @@ class CommandTimeout(SketchpilotError):
         super().__init__(f"no reply to {command!r} within {timeout_s:g} s")
         self.command = command
         self.timeout_s = timeout_s
+
+
+class CollectionError(SketchpilotError):
+    """A dataset collection cannot be written or read: a full disk, a folder that is not
+    a collection, or one that another process is writing."""
+
+
+class FlightLogError(SketchpilotError):
+    """A flight log cannot be written or read (not an MCAP file, unknown channel data)."""
