@@ -1,0 +1,334 @@
+"""Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
+
+Runs, in one process and on the same frames, `paper` and `default` (sketchpilot) and
+OpenCV's legacy MOSSE, KCF and CSRT, on:
+
+(a) synthetic sequences rendered by `sketchpilot.vision.synthetic`;
+(b) sequences rendered by the simulator (when its in-process renderer is available);
+(c) real sequences when --seq-root is given, laid out as <seq>/img/*.jpg and
+    <seq>/groundtruth_rect.txt (x,y,w,h a line; NaN lines are left unscored).
+
+The trackers take turns on each frame, so that they share the machine's load alike.
+It prints per sequence and frame-weighted per group: success AUC (21 IoU thresholds),
+precision at 20 px, fps of `update` alone and its p99 time, the share of frames
+reported lost; then our trackers' ratios against each OpenCV tracker, and the default
+tracker's PSR on frames with IoU >= 0.5 against frames below.
+OTB conventions: the first frame is not scored; a tracker that reports lost keeps its
+last box.
+
+    python bench/tracker.py [--seq-root DIR] [--scale S] [--seed N] [--only NAME]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.score import Score, pooled, score
+from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+from sketchpilot.vision.tracker import Tracker
+
+Image = npt.NDArray[np.uint8]
+OURS = ("paper", "default")
+OPENCV = ("cv-mosse", "cv-kcf", "cv-csrt")
+
+
+@dataclass
+class Sequence:
+    name: str
+    group: str  # "synthetic", "sim" or "real"
+    frames: list[Image]
+    truth: list[BoxPx | None]
+
+
+@dataclass
+class Run:
+    boxes: list[BoxPx] = field(default_factory=list)
+    ok: list[bool] = field(default_factory=list)
+    psr: list[float] = field(default_factory=list)
+    update_s: list[float] = field(default_factory=list)
+
+
+class OpenCvTracker:
+    """An OpenCV tracker behind our interface; a lost frame keeps the last box."""
+
+    def __init__(self, create: Callable[[], cv2.Tracker]) -> None:
+        self._create = create
+        self._tracker = create()
+        self._box = BoxPx(0, 0, 1, 1)
+
+    def init(self, image: Image, box: BoxPx) -> None:
+        self._tracker = self._create()
+        self._box = box
+        rect = (round(box.x), round(box.y), max(1, round(box.w)), max(1, round(box.h)))
+        self._tracker.init(image, rect)
+
+    def update(self, image: Image) -> tuple[BoxPx, bool, float]:
+        try:
+            ok, rect = self._tracker.update(image)
+        except cv2.error:
+            ok, rect = False, (0, 0, 0, 0)
+        if ok and rect[2] > 0 and rect[3] > 0:
+            self._box = BoxPx(*(float(v) for v in rect))
+        return self._box, bool(ok), math.nan
+
+
+class OurTracker:
+    def __init__(self, kind: str, seed: int) -> None:
+        self._kind, self._seed = kind, seed
+        self._tracker: Tracker = make_tracker(kind, np.random.default_rng(seed))
+
+    def init(self, image: Image, box: BoxPx) -> None:
+        self._tracker = make_tracker(self._kind, np.random.default_rng(self._seed))
+        self._tracker.init(image, box)
+
+    def update(self, image: Image) -> tuple[BoxPx, bool, float]:
+        result = self._tracker.update(image)
+        return result.box_px, result.ok, result.psr
+
+
+def build_trackers(seed: int) -> dict[str, OurTracker | OpenCvTracker]:
+    return {
+        "paper": OurTracker("paper", seed),
+        "default": OurTracker("default", seed),
+        "cv-mosse": OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
+        "cv-kcf": OpenCvTracker(cv2.TrackerKCF_create),
+        "cv-csrt": OpenCvTracker(cv2.TrackerCSRT_create),
+    }
+
+
+# -- sequences -----------------------------------------------------------------
+
+
+SYNTHETIC = {
+    "synth-zoom-in": SyntheticParams(radius_px=20, scale_end=2.2, turn_end_rad=0.8, n_frames=150),
+    "synth-shrink-fast": SyntheticParams(
+        radius_px=40, scale_end=0.45, turn_end_rad=-1.0, path_px=(220, 110), n_frames=100
+    ),
+    "synth-small-pan": SyntheticParams(
+        radius_px=8, scale_end=1.3, turn_end_rad=0.5, pan_px_per_frame=2.0, n_frames=120
+    ),
+    "synth-large": SyntheticParams(
+        radius_px=75, scale_end=1.0, turn_end_rad=0.7, path_px=(120, 60), n_frames=100
+    ),
+    "synth-occluded": SyntheticParams(
+        radius_px=25, scale_end=1.2, path_px=(60, 30), n_frames=120, occluded_frames=(50, 65)
+    ),
+}
+
+
+def synthetic_sequences(seed: int) -> Iterator[Sequence]:
+    for i, (name, params) in enumerate(SYNTHETIC.items()):
+        scene = SyntheticScene(params, np.random.default_rng([seed, i]))
+        frames = [scene.frame(k) for k in range(scene.n_frames)]
+        truth: list[BoxPx | None] = [scene.box(k) for k in range(scene.n_frames)]
+        occluded = params.occluded_frames
+        if occluded is not None:
+            # Under the card there is nothing to find: leave those frames unscored.
+            for k in range(occluded[0], occluded[1]):
+                truth[k] = None
+        yield Sequence(name, "synthetic", frames, truth)
+
+
+def _parse_truth(line: str, scale: float) -> BoxPx | None:
+    values = [float(v) for v in line.replace("\t", ",").replace(" ", ",").split(",") if v]
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        return None
+    if values[2] <= 0 or values[3] <= 0:
+        return None
+    return BoxPx(*values).scaled(scale)
+
+
+def real_sequences(root: Path, scale: float) -> Iterator[Sequence]:
+    for seq_dir in sorted(p for p in root.iterdir() if p.is_dir()):
+        images = sorted((seq_dir / "img").glob("*.jpg"))
+        truth_file = seq_dir / "groundtruth_rect.txt"
+        if not images or not truth_file.is_file():
+            print(f"skipping {seq_dir.name}: no img/*.jpg or groundtruth_rect.txt", file=sys.stderr)
+            continue
+        lines = [ln for ln in truth_file.read_text().splitlines() if ln.strip()]
+        n = min(len(images), len(lines))
+        frames = []
+        for path in images[:n]:
+            image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if image is None:
+                raise SystemExit(f"cannot read {path}")
+            if scale != 1.0:
+                size = (round(image.shape[1] * scale), round(image.shape[0] * scale))
+                image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+            frames.append(image)
+        truth = [_parse_truth(ln, scale) for ln in lines[:n]]
+        if truth[0] is None:
+            print(f"skipping {seq_dir.name}: no box on the first frame", file=sys.stderr)
+            continue
+        yield Sequence(seq_dir.name, "real", frames, truth)
+
+
+# -- running and reporting -----------------------------------------------------
+
+
+def run_sequence(seq: Sequence, seed: int) -> dict[str, Run]:
+    trackers = build_trackers(seed)
+    runs = {name: Run() for name in trackers}
+    first = seq.truth[0]
+    assert first is not None
+    for tracker in trackers.values():
+        tracker.init(seq.frames[0], first)
+    names = list(trackers)
+    for i, image in enumerate(seq.frames[1:]):
+        # Take turns, starting with a different tracker on each frame.
+        for name in names[i % len(names) :] + names[: i % len(names)]:
+            t0 = time.perf_counter()
+            box, ok, confidence = trackers[name].update(image)
+            elapsed = time.perf_counter() - t0
+            run = runs[name]
+            run.boxes.append(box)
+            run.ok.append(ok)
+            run.psr.append(confidence)
+            run.update_s.append(elapsed)
+    return runs
+
+
+def seq_score(seq: Sequence, run: Run) -> Score:
+    pairs = [(b, t) for b, t in zip(run.boxes, seq.truth[1:], strict=True) if t is not None]
+    return score([b for b, _ in pairs], [t for _, t in pairs])
+
+
+@dataclass
+class Timing:
+    total_s: float = 0.0
+    updates: int = 0
+    samples: list[float] = field(default_factory=list)
+
+    def add(self, run: Run) -> None:
+        self.total_s += sum(run.update_s)
+        self.updates += len(run.update_s)
+        self.samples.extend(run.update_s)
+
+    @property
+    def fps(self) -> float:
+        return self.updates / self.total_s if self.total_s > 0 else math.inf
+
+    @property
+    def p99_ms(self) -> float:
+        return float(np.percentile(self.samples, 99)) * 1e3 if self.samples else math.nan
+
+
+def _row(name: str, s: Score, timing: Timing, lost: float) -> str:
+    return (
+        f"  {name:<10} AUC {s.success_auc:5.3f}  P@20 {s.precision_20px:5.3f}  "
+        f"fps {timing.fps:8.0f}  p99 {timing.p99_ms:6.2f} ms  lost {lost:5.1%}"
+    )
+
+
+def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
+    good = np.array([p for p, iou in pairs if iou >= 0.5 and math.isfinite(p)])
+    bad = np.array([p for p, iou in pairs if iou < 0.5 and math.isfinite(p)])
+    print(f"\nPSR of the default tracker, {label} frames (IoU against ground truth):")
+    for what, values in (("IoU >= 0.5", good), ("IoU <  0.5", bad)):
+        if values.size == 0:
+            print(f"  {what}: no frames")
+            continue
+        q = np.percentile(values, [5, 25, 50, 75, 95])
+        print(
+            f"  {what}: {values.size:5d} frames  p5 {q[0]:5.1f}  p25 {q[1]:5.1f}  "
+            f"median {q[2]:5.1f}  p75 {q[3]:5.1f}  p95 {q[4]:5.1f}"
+        )
+    if good.size and bad.size:
+        print("  threshold  kept-good  kept-bad  (share of each class at or above it)")
+        for thr in (5, 6, 7, 8, 9, 10, 12, 15):
+            print(f"  {thr:9d}  {np.mean(good >= thr):9.1%}  {np.mean(bad >= thr):8.1%}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seq-root", type=Path, help="folder of real sequences (UAV123 layout)")
+    parser.add_argument(
+        "--scale", type=float, default=0.5, help="resize real frames by S (0.5: 720p -> 360p)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed for every random choice")
+    parser.add_argument(
+        "--only", action="append", default=[], help="run only sequences whose name has this"
+    )
+    parser.add_argument("--no-synthetic", action="store_true", help="skip the synthetic set")
+    args = parser.parse_args(argv)
+    if not 0.05 <= args.scale <= 4.0:
+        parser.error("--scale must be in [0.05, 4]")
+    if args.seq_root is not None and not args.seq_root.is_dir():
+        parser.error(f"--seq-root {args.seq_root} is not a folder")
+
+    sources: list[Iterator[Sequence]] = []
+    if not args.no_synthetic:
+        sources.append(synthetic_sequences(args.seed))
+    if args.seq_root is not None:
+        sources.append(real_sequences(args.seq_root, args.scale))
+
+    names = list(build_trackers(args.seed))
+    scores: dict[tuple[str, str], list[Score]] = {}
+    timings: dict[tuple[str, str], Timing] = {}
+    lost: dict[tuple[str, str], list[bool]] = {}
+    psr_pairs: dict[str, list[tuple[float, float]]] = {}
+    for source in sources:
+        for seq in source:
+            if args.only and not any(o in seq.name for o in args.only):
+                continue
+            runs = run_sequence(seq, args.seed)
+            h, w = seq.frames[0].shape[:2]
+            sides = [max(t.w, t.h) for t in seq.truth if t is not None]
+            print(
+                f"\n{seq.name} ({seq.group}, {len(seq.frames)} frames, {w}x{h}, "
+                f"box side up to {max(sides):.0f} px)"
+            )
+            for name in names:
+                run = runs[name]
+                s = seq_score(seq, run)
+                timing = Timing()
+                timing.add(run)
+                print(_row(name, s, timing, 1.0 - float(np.mean(run.ok))))
+                for group in (seq.group, "all"):
+                    scores.setdefault((group, name), []).append(s)
+                    timings.setdefault((group, name), Timing()).add(run)
+                    lost.setdefault((group, name), []).extend(run.ok)
+            default = runs["default"]
+            pairs = psr_pairs.setdefault(seq.group, [])
+            for box, truth, confidence in zip(
+                default.boxes, seq.truth[1:], default.psr, strict=True
+            ):
+                if truth is not None:
+                    pairs.append((confidence, box.iou(truth)))
+
+    groups = sorted({g for g, _ in scores}, key=["synthetic", "sim", "real", "all"].index)
+    for group in groups:
+        print(f"\nframe-weighted, {group}:")
+        for name in names:
+            s = pooled(scores[(group, name)])
+            print(_row(name, s, timings[(group, name)], 1.0 - float(np.mean(lost[(group, name)]))))
+    for group in groups:
+        print(f"\nratios, {group} (ours / OpenCV's): success AUC, fps")
+        for ours in OURS:
+            a = pooled(scores[(group, ours)]).success_auc
+            f = timings[(group, ours)].fps
+            cells = []
+            for cv in OPENCV:
+                b = pooled(scores[(group, cv)]).success_auc
+                g = timings[(group, cv)].fps
+                cells.append(f"vs {cv}: AUC x{a / b if b else math.inf:5.2f} fps x{f / g:6.1f}")
+            print(f"  {ours:<8} " + "   ".join(cells))
+    for group, pairs in psr_pairs.items():
+        psr_report(group, pairs)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

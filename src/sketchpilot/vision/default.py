@@ -1,0 +1,291 @@
+"""The default tracker: MOSSE with the improvements that measurement on drone video asks for.
+
+Built on the paper's filter (`sketchpilot.vision.mosse`), it changes what decides
+accuracy on real drone video (see the project's tracker notes and `bench/tracker.py`):
+
+- a search window larger than the box (`padding` times its size, at least
+  `min_window_px` a side), resampled to at most `max_cells` a side so that the cost
+  per frame does not grow with the box;
+- a sub-pixel peak (a parabola through the peak and its neighbours);
+- scale estimation with a DSST-style 1-D scale filter (`sketchpilot.vision.scale`);
+- a failure check that does not trust a high PSR alone: the target's window must also
+  still look like the target (normalised correlation with its appearance model);
+- re-acquisition after a loss: while lost it searches rings of windows around the last
+  position, wider frame by frame, until a window passes both checks again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.image import FramePyramid, box_in_frame, to_grey
+from sketchpilot.vision.mosse import (
+    CorrelationFilter,
+    MosseParams,
+    gaussian_peak,
+    hann_window,
+    preprocess,
+    psr,
+    random_affine,
+    warp_about_centre,
+)
+from sketchpilot.vision.scale import ScaleFilter, ScaleParams, parabola_offset
+from sketchpilot.vision.tracker import TrackResult
+
+FloatArray = npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True, slots=True)
+class DefaultParams:
+    """The default tracker's settings.
+
+    mosse: the filter's own settings, the paper's values (see `MosseParams`).
+    padding: window side / box side (2.0, as the tracker notes measured).
+    min_window_px: the smallest window side in image pixels (64).
+    max_cells: the filter's largest side; larger windows are resampled down to it.
+    appearance_cells: the area the appearance model is resampled to.
+    min_similarity: below this normalised correlation between the target's window
+        and its appearance model, the frame is not trusted whatever its PSR.
+    appearance_rate: how fast the appearance model follows the target.
+    reacquire_psr: the PSR a window found while searching must reach to re-acquire.
+    search_rings: how many rings of windows the search widens to before it starts
+        over from the nearest ring.
+    search_step: the distance between rings, in window sides.
+    scale: the scale filter's settings.
+    """
+
+    mosse: MosseParams = field(default_factory=MosseParams)
+    padding: float = 2.0
+    min_window_px: float = 64.0
+    max_cells: int = 64
+    appearance_cells: int = 256
+    min_similarity: float = 0.3
+    appearance_rate: float = 0.05
+    reacquire_psr: float = 9.0
+    search_rings: int = 3
+    search_step: float = 0.5
+    scale: ScaleParams = field(default_factory=ScaleParams)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.mosse, MosseParams):
+            raise ValueError(f"mosse must be MosseParams, got {type(self.mosse).__name__}")
+        if not isinstance(self.scale, ScaleParams):
+            raise ValueError(f"scale must be ScaleParams, got {type(self.scale).__name__}")
+        if not 1.0 <= self.padding <= 6.0:
+            raise ValueError(f"padding must be in [1, 6], got {self.padding}")
+        if not self.min_window_px >= 16:
+            raise ValueError(f"min_window_px must be >= 16, got {self.min_window_px}")
+        if not 16 <= self.max_cells <= 512:
+            raise ValueError(f"max_cells must be in [16, 512], got {self.max_cells}")
+        if self.appearance_cells < 16:
+            raise ValueError(f"appearance_cells must be >= 16, got {self.appearance_cells}")
+        if not -1.0 <= self.min_similarity < 1.0:
+            raise ValueError(f"min_similarity must be in [-1, 1), got {self.min_similarity}")
+        if not 0.0 <= self.appearance_rate <= 1.0:
+            raise ValueError(f"appearance_rate must be in [0, 1], got {self.appearance_rate}")
+        if not self.reacquire_psr >= 0:
+            raise ValueError(f"reacquire_psr must be >= 0, got {self.reacquire_psr}")
+        if self.search_rings < 0:
+            raise ValueError(f"search_rings must be >= 0, got {self.search_rings}")
+        if not 0.0 < self.search_step <= 2.0:
+            raise ValueError(f"search_step must be in (0, 2], got {self.search_step}")
+
+
+@dataclass(frozen=True, slots=True)
+class _Candidate:
+    cx: float
+    cy: float
+    psr: float
+    similarity: float
+
+
+def _unit(x: FloatArray) -> FloatArray:
+    v = x.ravel() - x.mean()
+    norm = float(np.sqrt(np.dot(v, v)))
+    out: FloatArray = (v / norm if norm > 0 else v).astype(np.float32)
+    return out
+
+
+class DefaultTracker:
+    """The improved MOSSE tracker (see the module docstring).
+
+    Construct with the params and a numpy Generator (for the initial warps), then
+    `init(frame, box_px)` and `update(frame)`. A box partly outside the first frame is
+    clipped to it; windows may hang over the frame's edge (the edge pixels repeat).
+    """
+
+    def __init__(self, params: DefaultParams, rng: np.random.Generator) -> None:
+        if not isinstance(params, DefaultParams):
+            raise ValueError(f"params must be DefaultParams, got {type(params).__name__}")
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        self.params = params
+        self._rng = rng
+        self._started = False
+        self._frame_shape = (0, 0)
+        # Target state: centre, size at factor 1, current factor.
+        self._cx = self._cy = 0.0
+        self._base_w = self._base_h = 1.0
+        self._factor = 1.0
+        self._win_w = self._win_h = 1.0
+        self._cells_w = self._cells_h = 1
+        self._app_w = self._app_h = 1
+        self._lost_frames = 0
+        self._filter: CorrelationFilter | None = None
+        self._scale: ScaleFilter | None = None
+        self._window = np.ones((1, 1), np.float32)
+        self._template0 = np.zeros(1, np.float32)
+        self._template = np.zeros(1, np.float32)
+
+    # -- geometry ---------------------------------------------------------------
+
+    @property
+    def box_px(self) -> BoxPx:
+        """The current (or last good) box."""
+        w, h = self._base_w * self._factor, self._base_h * self._factor
+        return BoxPx.from_center(self._cx, self._cy, w, h)
+
+    def _px_per_cell(self) -> float:
+        return self._win_w * self._factor / self._cells_w
+
+    # -- features ---------------------------------------------------------------
+
+    def _features(self, pyramid: FramePyramid, cx: float, cy: float) -> FloatArray:
+        patch = pyramid.window(cx, cy, self._cells_w, self._cells_h, self._px_per_cell())
+        return preprocess(patch, self._window)[None, :, :]
+
+    def _appearance(self, pyramid: FramePyramid, cx: float, cy: float) -> FloatArray:
+        k = self._base_w * self._factor / self._app_w
+        return _unit(pyramid.window(cx, cy, self._app_w, self._app_h, k))
+
+    def _similarity(self, pyramid: FramePyramid, cx: float, cy: float) -> float:
+        v = self._appearance(pyramid, cx, cy)
+        return max(float(np.dot(v, self._template0)), float(np.dot(v, self._template)))
+
+    # -- lifecycle --------------------------------------------------------------
+
+    def _pyramid(self, image: npt.NDArray[np.uint8]) -> FramePyramid:
+        grey = to_grey(image)
+        if self._started and grey.shape != self._frame_shape:
+            raise ValueError(
+                f"frame size changed from {self._frame_shape[1]}x{self._frame_shape[0]} "
+                f"to {grey.shape[1]}x{grey.shape[0]}; init the tracker again"
+            )
+        return FramePyramid(grey)
+
+    def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:
+        """Learn the target from the box on this frame.
+
+        Raises:
+            ValueError: a malformed frame or box.
+            CommandRejected: the box is not inside the frame.
+        """
+        self._started = False
+        pyramid = self._pyramid(image)
+        box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
+        p = self.params
+        m = p.mosse
+        self._cx, self._cy = box.cx, box.cy
+        self._base_w, self._base_h, self._factor = box.w, box.h, 1.0
+        self._win_w = max(p.min_window_px, p.padding * box.w)
+        self._win_h = max(p.min_window_px, p.padding * box.h)
+        shrink = min(1.0, p.max_cells / max(self._win_w, self._win_h))
+        # Even sides keep the window's middle pixel, where g peaks, well defined.
+        self._cells_w = max(16, 2 * round(self._win_w * shrink / 2))
+        self._cells_h = max(16, 2 * round(self._win_h * shrink / 2))
+        app_shrink = min(1.0, math.sqrt(p.appearance_cells / (box.w * box.h)))
+        self._app_w = max(4, round(box.w * app_shrink))
+        self._app_h = max(4, round(box.h * app_shrink))
+        self._window = hann_window(self._cells_h, self._cells_w)
+        target = gaussian_peak(self._cells_h, self._cells_w, m.sigma_px)
+        self._filter = CorrelationFilter(target, m.epsilon)
+        raw = pyramid.window(self._cx, self._cy, self._cells_w, self._cells_h, self._px_per_cell())
+        training = [preprocess(raw, self._window)[None]]
+        for _ in range(m.n_init_warps):
+            linear = random_affine(self._rng, m.warp_rotation_rad, m.warp_distortion)
+            training.append(preprocess(warp_about_centre(raw, linear), self._window)[None])
+        self._filter.fit(training)
+        self._scale = ScaleFilter(p.scale, box.w, box.h)
+        self._scale.fit(pyramid, self._cx, self._cy, box.w, box.h)
+        self._template0 = self._appearance(pyramid, self._cx, self._cy)
+        self._template = self._template0.copy()
+        self._lost_frames = 0
+        self._frame_shape = (pyramid.height_px, pyramid.width_px)
+        self._started = True
+        response = self._filter.respond(self._features(pyramid, self._cx, self._cy))
+        return TrackResult(self.box_px, psr(response, m.psr_exclude_px), True, (box.cx, box.cy))
+
+    def _locate(self, pyramid: FramePyramid, cx: float, cy: float) -> _Candidate:
+        """The response's sub-pixel peak for a window centred on (cx, cy)."""
+        assert self._filter is not None
+        response = self._filter.respond(self._features(pyramid, cx, cy))
+        h, w = response.shape
+        iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
+        row, col = response[iy], response[:, ix]
+        ox = parabola_offset(float(row[ix - 1]), float(row[ix]), float(row[(ix + 1) % w]))
+        oy = parabola_offset(float(col[iy - 1]), float(col[iy]), float(col[(iy + 1) % h]))
+        k = self._px_per_cell()
+        px = cx + (int(ix) - w // 2 + ox) * k
+        py = cy + (int(iy) - h // 2 + oy) * k
+        confidence = psr(response, self.params.mosse.psr_exclude_px)
+        return _Candidate(px, py, confidence, self._similarity(pyramid, px, py))
+
+    def _search_centres(self) -> list[tuple[float, float]]:
+        """Where to look while lost: the last position and one ring around it."""
+        centres = [(self._cx, self._cy)]
+        p = self.params
+        if p.search_rings == 0:
+            return centres
+        ring = 1 + (self._lost_frames - 1) % p.search_rings
+        step_x = p.search_step * self._win_w * self._factor * ring
+        step_y = p.search_step * self._win_h * self._factor * ring
+        for i in range(8):
+            angle = i * math.pi / 4
+            cx = self._cx + step_x * round(math.cos(angle), 6)
+            cy = self._cy + step_y * round(math.sin(angle), 6)
+            if 0 <= cx <= self._frame_shape[1] and 0 <= cy <= self._frame_shape[0]:
+                centres.append((cx, cy))
+        return centres
+
+    def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
+        """Find the target in this frame.
+
+        When lost, the box stays where the target was last seen, the filters do not
+        learn, and each later frame searches a ring of windows around that box.
+
+        Raises:
+            ValueError: a malformed frame, a frame of another size, or no init first.
+        """
+        if not self._started or self._filter is None or self._scale is None:
+            raise ValueError("call init(frame, box) before update(frame)")
+        p = self.params
+        pyramid = self._pyramid(image)
+        if self._lost_frames == 0:
+            best = self._locate(pyramid, self._cx, self._cy)
+            ok = best.psr >= p.mosse.psr_threshold and best.similarity >= p.min_similarity
+        else:
+            candidates = [self._locate(pyramid, cx, cy) for cx, cy in self._search_centres()]
+            best = max(candidates, key=lambda c: c.psr)
+            ok = best.psr >= p.reacquire_psr and best.similarity >= p.min_similarity
+        if not ok:
+            self._lost_frames += 1
+            return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))
+        self._lost_frames = 0
+        self._cx, self._cy = best.cx, best.cy
+        w, h = self._base_w * self._factor, self._base_h * self._factor
+        change = self._scale.estimate(pyramid, self._cx, self._cy, w, h)
+        self._factor = float(np.clip(self._factor * change, p.scale.min_factor, p.scale.max_factor))
+        w, h = self._base_w * self._factor, self._base_h * self._factor
+        self._filter.update(self._features(pyramid, self._cx, self._cy), p.mosse.learning_rate)
+        self._scale.update(pyramid, self._cx, self._cy, w, h)
+        rate = p.appearance_rate
+        blended = (1.0 - rate) * self._template + rate * self._appearance(
+            pyramid, self._cx, self._cy
+        )
+        self._template = _unit(blended)
+        return TrackResult(self.box_px, best.psr, True, (best.cx, best.cy))

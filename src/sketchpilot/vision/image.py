@@ -1,0 +1,131 @@
+"""Checking the frames and boxes a tracker is given, and cutting windows out of frames.
+
+Trackers accept (H, W, 3) uint8 BGR frames, as `sketchpilot.drone.api.Frame` carries.
+As a documented convenience they also accept grey (H, W) or (H, W, 1) uint8 frames
+and (H, W, 4) BGRA frames (the alpha channel is ignored). Anything else is a
+`ValueError` that says what was wrong.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from sketchpilot.errors import CommandRejected
+from sketchpilot.geometry import BoxPx
+
+_CHANNELS_TO_GREY = {3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}
+
+
+def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """The frame as one grey channel, (H, W) uint8.
+
+    Raises:
+        ValueError: not a numpy array, not uint8, empty, or not (H, W), (H, W, 1),
+            (H, W, 3) or (H, W, 4).
+    """
+    if not isinstance(image, np.ndarray):
+        raise ValueError(f"a frame must be a numpy array, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        raise ValueError(f"a frame must be uint8, got {image.dtype}")
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim == 2:
+        grey = image
+    elif image.ndim == 3 and image.shape[2] in _CHANNELS_TO_GREY:
+        grey = np.asarray(cv2.cvtColor(image, _CHANNELS_TO_GREY[image.shape[2]]), np.uint8)
+    else:
+        raise ValueError(
+            f"a frame must be (H, W, 3) BGR, (H, W, 4) BGRA or (H, W) grey, got shape {image.shape}"
+        )
+    if grey.shape[0] < 1 or grey.shape[1] < 1:
+        raise ValueError(f"a frame must not be empty, got shape {image.shape}")
+    return np.ascontiguousarray(grey)
+
+
+def box_in_frame(box_px: BoxPx, width_px: int, height_px: int) -> BoxPx:
+    """The part of a selection box inside the frame (a box partly outside is clipped).
+
+    Raises:
+        ValueError: `box_px` is not a BoxPx.
+        CommandRejected: no part of the box, or less than one pixel a side, is inside.
+    """
+    if not isinstance(box_px, BoxPx):
+        raise ValueError(f"the box must be a BoxPx, got {type(box_px).__name__}")
+    clipped = box_px.clipped(width_px, height_px)
+    if clipped is None or clipped.w < 1.0 or clipped.h < 1.0:
+        raise CommandRejected(
+            f"the box (x={box_px.x:g}, y={box_px.y:g}, w={box_px.w:g}, h={box_px.h:g}) "
+            f"is not inside the {width_px}x{height_px} frame"
+        )
+    return clipped
+
+
+class FramePyramid:
+    """One grey frame and its halvings, built lazily, for cutting resampled windows.
+
+    A tracker builds one per frame and cuts every window of that frame from it, so
+    the halvings are computed at most once per frame.
+    """
+
+    __slots__ = ("_levels",)
+
+    def __init__(self, grey: npt.NDArray[np.uint8]) -> None:
+        self._levels: list[npt.NDArray[np.uint8]] = [grey]
+
+    @property
+    def width_px(self) -> int:
+        return int(self._levels[0].shape[1])
+
+    @property
+    def height_px(self) -> int:
+        return int(self._levels[0].shape[0])
+
+    def _level(self, index: int) -> npt.NDArray[np.uint8]:
+        while len(self._levels) <= index:
+            self._levels.append(np.asarray(cv2.pyrDown(self._levels[-1]), np.uint8))
+        return self._levels[index]
+
+    def window(
+        self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float
+    ) -> npt.NDArray[np.float32]:
+        """A window resampled from the frame, (out_h, out_w) float32.
+
+        The centre of output pixel (out_w // 2, out_h // 2) lies at (cx, cy), in
+        continuous image coordinates (pixel i spans [i, i + 1)); px_per_cell is the
+        number of image pixels per output pixel (1 keeps the resolution, 2 halves it).
+        Beyond the frame's edge the edge pixels repeat, so a window may be larger than
+        the frame or hang over its border.
+        """
+        # Bilinear sampling aliases when shrinking by more than 2, so sample from a
+        # halved frame (a 5x5 Gaussian, then decimation) until it no longer is.
+        index = 0
+        level_scale = 1.0
+        while px_per_cell / level_scale > 2.0 and min(self._level(index).shape) >= 8:
+            index += 1
+            level_scale *= 2.0
+        src = self._level(index)
+        k = px_per_cell / level_scale
+        # Pixel i of a halved frame is centred on pixel 2i of the frame below it.
+        x0 = (cx - 0.5) / level_scale - k * (out_w // 2)
+        y0 = (cy - 0.5) / level_scale - k * (out_h // 2)
+        matrix = np.array([[k, 0.0, x0], [0.0, k, y0]], dtype=np.float64)
+        window = cv2.warpAffine(
+            src,
+            matrix,
+            (out_w, out_h),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+        return window.astype(np.float32)
+
+
+def check_finite_positive(name: str, value: float) -> None:
+    """Raise ValueError unless `value` is a finite number above zero."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
