@@ -1,0 +1,432 @@
+"""`TelloDrone`: the `Drone` interface over the Tello SDK.
+
+Command -> ``rc a b c d`` (each -100..100, scaled by `TelloConfig.max_rc_pct`):
+
+====== ============================ ===================== ===========================
+rc     Tello meaning (SDK guide)    sketchpilot Command   mapping
+====== ============================ ===================== ===========================
+a      left/right, right positive   roll, left positive   a = -roll * max_rc_pct
+b      forward/back, fwd positive   pitch, fwd positive   b = +pitch * max_rc_pct
+c      up/down, up positive         vz, up positive       c = +vz * max_rc_pct
+d      yaw, clockwise positive      yaw_rate, ccw pos.    d = -yaw_rate * max_rc_pct
+====== ============================ ===================== ===========================
+
+The signs of a and d follow the SDK's own ``right x`` and ``cw x`` commands (the SDK
+does not spell out rc's signs). Telemetry goes the other way: the Tello's FRD attitude
+and velocities (see `state`) become FLU: roll as is, pitch, yaw and the y and z
+velocities negated; altitude is the state's ``h`` (height above the take-off point).
+
+The state string says nothing of flight phase, so the phase is tracked from the
+commands and their replies; a drone that was flying and reports h = 0 with the
+ground-distance sensor at its resting value for a few samples has landed by itself.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from collections.abc import AsyncIterator
+from dataclasses import dataclass, field
+
+from sketchpilot.clock import Clock
+from sketchpilot.command import Command
+from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
+from sketchpilot.drone.tello import commands as cmds
+from sketchpilot.drone.tello.commands import RC_MAX, Reply, TelloCommand
+from sketchpilot.drone.tello.session import (
+    CommandDone,
+    CommandFailed,
+    Event,
+    LinkDown,
+    SessionPhase,
+    StateReceived,
+    TelloSession,
+    TelloSessionConfig,
+)
+from sketchpilot.drone.tello.state import TelloState
+from sketchpilot.drone.tello.transport import TelloAddress, TelloTransport
+from sketchpilot.drone.tello.video import (
+    FRAME_HEIGHT_PX,
+    FRAME_WIDTH_PX,
+    H264Decoder,
+    VideoReassembler,
+)
+from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.latest import Latest
+
+logger = logging.getLogger(__name__)
+
+# The Tello's camera: 82.6 deg diagonal field of view (DJI spec) on a 4:3 sensor, which
+# is 70.2 deg horizontally; 30 frames a second.
+TELLO_HFOV_DEG = 70.2
+TELLO_FPS = 30.0
+# On the ground the downward distance sensor reads its minimum, 10 cm (SDK state notes).
+_ON_GROUND_TOF_M = 0.1
+_LANDED_SAMPLES = 3
+
+
+@dataclass(frozen=True, slots=True)
+class TelloConfig:
+    """How sketchpilot flies a Tello.
+
+    max_rc_pct: the stick deflection that Command 1.0 maps to, 1..100 (a speed limit).
+    video: send ``streamon`` on connect and decode the stream.
+    hfov_deg: the camera's horizontal field of view.
+
+    Raises:
+        ValueError: max_rc_pct outside 1..100 or hfov_deg outside (0, 180).
+    """
+
+    session: TelloSessionConfig = field(default_factory=TelloSessionConfig)
+    max_rc_pct: int = RC_MAX
+    video: bool = True
+    hfov_deg: float = TELLO_HFOV_DEG
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_rc_pct, bool) or not isinstance(self.max_rc_pct, int):
+            raise ValueError(f"max_rc_pct must be an integer, got {self.max_rc_pct!r}")
+        if not 1 <= self.max_rc_pct <= RC_MAX:
+            raise ValueError(f"max_rc_pct must be in 1..{RC_MAX}, got {self.max_rc_pct}")
+        if not (math.isfinite(self.hfov_deg) and 0 < self.hfov_deg < 180):
+            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
+
+
+def rc_from_command(command: Command, max_rc_pct: int = RC_MAX) -> tuple[int, int, int, int]:
+    """The ``rc a b c d`` values for `command` (module docstring for the signs)."""
+    return (
+        round(-command.roll * max_rc_pct),
+        round(command.pitch * max_rc_pct),
+        round(command.vz * max_rc_pct),
+        round(-command.yaw_rate * max_rc_pct),
+    )
+
+
+def telemetry_from_state(state: TelloState, phase: DroneState, time_s: float) -> Telemetry:
+    """A Telemetry sample (FLU, SI) from one Tello state (FRD)."""
+    return Telemetry(
+        time_s=time_s,
+        state=phase,
+        battery_pct=state.battery_pct,
+        altitude_m=max(0.0, state.height_m),
+        roll_rad=state.roll_rad,
+        pitch_rad=-state.pitch_rad,
+        yaw_rad=-state.yaw_rad,
+        vx_m_s=state.vgx_m_s,
+        vy_m_s=-state.vgy_m_s,
+        vz_m_s=-state.vgz_m_s,
+    )
+
+
+class TelloDrone:
+    """A Tello (or its emulator) behind the `Drone` interface; build it with `open_tello`."""
+
+    def __init__(
+        self, address: TelloAddress, *, clock: Clock, config: TelloConfig | None = None
+    ) -> None:
+        self.address = address
+        self.config = config if config is not None else TelloConfig()
+        self._clock = clock
+        self._session = TelloSession(self.config.session)
+        self._transport: TelloTransport | None = None
+        self._timer: asyncio.Task[None] | None = None
+        self._wake = asyncio.Event()
+        self._waiters: dict[int, asyncio.Future[Reply]] = {}
+        self._phase = DroneState.LANDED
+        self._ground_samples = 0
+        self._frames: Latest[Frame] = Latest()
+        self._telemetry: Latest[Telemetry] = Latest()
+        self._reassembler = VideoReassembler()
+        self._decoder = H264Decoder()
+        self._frame_id = 0
+        self._battery_pct: float | None = None
+        self._camera = CameraInfo(FRAME_WIDTH_PX, FRAME_HEIGHT_PX, self.config.hfov_deg, TELLO_FPS)
+        self.last_error: Exception | None = None
+        """The last failure of a request that returned before its reply (take-off, land)."""
+
+    # -- the Drone interface ------------------------------------------------------
+
+    @property
+    def camera(self) -> CameraInfo:
+        return self._camera
+
+    @property
+    def last_telemetry(self) -> Telemetry | None:
+        return self._telemetry.value
+
+    @property
+    def phase(self) -> DroneState:
+        return self._phase
+
+    async def connect(self) -> None:
+        """Open the sockets, enter SDK mode, and start the video if configured.
+
+        Safe to call again once connected.
+
+        Raises:
+            LinkLost: the sockets cannot be opened, or the link was lost.
+            CommandTimeout: the Tello did not answer ``command`` (is this machine on the
+                Tello's Wi-Fi?).
+            TelloCommandError: the Tello refused ``command``, ``port`` or ``streamon``.
+        """
+        if self._session.phase is SessionPhase.CONNECTED:
+            return
+        if self._session.phase is SessionPhase.LOST:
+            raise LinkLost("the link to the Tello was lost; open a new connection")
+        if self._transport is None:
+            self._transport = await TelloTransport.open(
+                self.address,
+                on_reply=self._on_reply,
+                on_state=self._on_state,
+                on_video=self._on_video,
+            )
+            self._timer = asyncio.create_task(self._run_timer(), name="tello-timer")
+        try:
+            request_id = self._session.connect(self._clock.now_s())
+            await self._await_reply(request_id)
+            if not self.address.standard_ports:
+                transport = self._transport
+                await self.request(cmds.port(transport.state_port, transport.video_port))
+            if self.config.video:
+                await self.request(cmds.streamon())
+        except BaseException:
+            await self.close()
+            raise
+
+    async def close(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._timer
+            self._timer = None
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+        for future in self._waiters.values():
+            if not future.done():
+                future.set_exception(LinkLost("the Tello connection was closed"))
+        self._waiters.clear()
+        self._frames.close()
+        self._telemetry.close()
+
+    async def takeoff(self) -> None:
+        """Send ``takeoff``; the phase is TAKING_OFF until the drone's ``ok``.
+
+        Raises:
+            CommandRejected: already in the air, or not connected.
+            LinkLost: the link was lost.
+        """
+        if self._phase.airborne or self._phase is DroneState.LANDING:
+            raise CommandRejected(f"cannot take off while {self._phase.value}")
+        future = self._submit(cmds.takeoff())
+        self._phase = DroneState.TAKING_OFF
+        self._ground_samples = 0
+        future.add_done_callback(self._after_takeoff)
+
+    async def land(self) -> None:
+        """Hover, then send ``land``; the phase is LANDING until the drone's ``ok``.
+
+        Does nothing when already landed or landing.
+
+        Raises:
+            LinkLost: the link was lost.
+        """
+        if self._phase in (DroneState.LANDED, DroneState.LANDING):
+            return
+        if self._session.phase is SessionPhase.CONNECTED:
+            self._session.rc(0, 0, 0, 0, self._clock.now_s())
+        future = self._submit(cmds.land())
+        self._phase = DroneState.LANDING
+        future.add_done_callback(self._after_land)
+
+    async def emergency(self) -> None:
+        """Stop the motors now (``emergency`` goes ahead of every queued command)."""
+        self._dispatch(self._session.emergency(self._clock.now_s()))
+        self._phase = DroneState.EMERGENCY
+        self._flush()
+
+    async def reset(self) -> None:
+        """Leave the emergency state (a Tello needs nothing sent for it)."""
+        if self._phase in (DroneState.EMERGENCY, DroneState.CRASHED):
+            self._phase = DroneState.LANDED
+
+    def send(self, command: Command) -> None:
+        """Fly `command` (sent as ``rc`` at once); ignored unless flying or hovering."""
+        if not self._phase.airborne or self._phase is DroneState.TAKING_OFF:
+            return
+        if self._session.phase is not SessionPhase.CONNECTED:
+            return
+        values = rc_from_command(command, self.config.max_rc_pct)
+        self._session.rc(*values, now_s=self._clock.now_s())
+        self._phase = DroneState.HOVERING if command.is_hover else DroneState.FLYING
+        self._flush()
+
+    def frames(self) -> AsyncIterator[Frame]:
+        return self._frames.__aiter__()
+
+    def telemetry(self) -> AsyncIterator[Telemetry]:
+        return self._telemetry.__aiter__()
+
+    # -- beyond the interface ----------------------------------------------------------
+
+    async def request(self, command: TelloCommand) -> Reply:
+        """Send any command that has a reply (for example ``battery?``) and await it.
+
+        Raises:
+            TelloCommandError: the drone answered ``error``.
+            CommandTimeout: no reply within the command's deadline.
+            CommandRejected, LinkLost: not connected, or the link was lost.
+        """
+        return await self._submit(command)
+
+    @property
+    def ignored_datagrams(self) -> int:
+        return self._session.ignored_datagrams
+
+    @property
+    def video_errors(self) -> int:
+        return self._decoder.errors
+
+    # -- internals ---------------------------------------------------------------------
+
+    def _submit(self, command: TelloCommand) -> asyncio.Future[Reply]:
+        request_id = self._session.request(command, self._clock.now_s())
+        future = self._future_for(request_id)
+        self._flush()
+        return future
+
+    def _future_for(self, request_id: int) -> asyncio.Future[Reply]:
+        future: asyncio.Future[Reply] = asyncio.get_running_loop().create_future()
+        self._waiters[request_id] = future
+        return future
+
+    async def _await_reply(self, request_id: int) -> Reply:
+        future = self._future_for(request_id)
+        self._flush()
+        return await future
+
+    def _after_takeoff(self, future: asyncio.Future[Reply]) -> None:
+        if future.cancelled() or self._phase is not DroneState.TAKING_OFF:
+            return
+        error = future.exception()
+        if error is None:
+            self._phase = DroneState.HOVERING
+        else:
+            self.last_error = error if isinstance(error, Exception) else None
+            logger.warning("take-off failed: %s", error)
+            self._phase = DroneState.LANDED
+
+    def _after_land(self, future: asyncio.Future[Reply]) -> None:
+        if future.cancelled() or self._phase is not DroneState.LANDING:
+            return
+        error = future.exception()
+        if error is None:
+            self._phase = DroneState.LANDED
+        else:
+            self.last_error = error if isinstance(error, Exception) else None
+            logger.warning("landing failed: %s", error)
+            self._phase = DroneState.HOVERING
+
+    def _flush(self) -> None:
+        """Send what the session has queued, and let the timer see its new deadline."""
+        self._send_out()
+        self._wake.set()
+
+    def _send_out(self) -> None:
+        datagrams = self._session.datagrams_to_send()
+        if self._transport is not None:
+            for datagram in datagrams:
+                self._transport.send(datagram)
+
+    def _dispatch(self, events: list[Event]) -> None:
+        for event in events:
+            if isinstance(event, CommandDone):
+                if event.command.verb is cmds.Verb.BATTERY:
+                    with contextlib.suppress(cmds.TelloReplyError):
+                        self._battery_pct = cmds.parse_battery_pct(event.reply)
+                future = self._waiters.pop(event.request_id, None)
+                if future is not None and not future.done():
+                    future.set_result(event.reply)
+            elif isinstance(event, CommandFailed):
+                future = self._waiters.pop(event.request_id, None)
+                if future is not None and not future.done():
+                    future.set_exception(event.error)
+            elif isinstance(event, StateReceived):
+                self._on_state_event(event.state, event.time_s)
+            elif isinstance(event, LinkDown):
+                logger.warning("Tello link lost: no state for %.1f s", event.silence_s)
+                error = LinkLost(f"no state from the Tello for {event.silence_s:.1f} s")
+                self._frames.close(error)
+                self._telemetry.close(error)
+
+    def _on_state_event(self, state: TelloState, time_s: float) -> None:
+        on_ground = state.height_m <= 0.0 and state.tof_m <= _ON_GROUND_TOF_M
+        self._ground_samples = self._ground_samples + 1 if on_ground else 0
+        if (
+            self._phase in (DroneState.FLYING, DroneState.HOVERING)
+            and self._ground_samples >= _LANDED_SAMPLES
+        ):
+            logger.info("the Tello is on the ground (it landed by itself)")
+            self._phase = DroneState.LANDED
+        self._telemetry.publish(telemetry_from_state(state, self._phase, time_s))
+
+    def _on_reply(self, data: bytes) -> None:
+        self._dispatch(self._session.on_reply(data, self._clock.now_s()))
+        self._flush()
+
+    def _on_state(self, data: bytes) -> None:
+        self._dispatch(self._session.on_state(data, self._clock.now_s()))
+
+    def _on_video(self, data: bytes) -> None:
+        access_unit = self._reassembler.feed(data)
+        if access_unit is None:
+            return
+        for image in self._decoder.decode(access_unit):
+            self._frames.publish(Frame(self._frame_id, self._clock.now_s(), image))
+            self._frame_id += 1
+
+    async def _run_timer(self) -> None:
+        while True:
+            deadline_s = self._session.next_deadline_s()
+            self._wake.clear()
+            waiter = asyncio.ensure_future(self._wake.wait())
+            sleeper = (
+                None
+                if deadline_s is None
+                else asyncio.ensure_future(self._clock.sleep_until(deadline_s))
+            )
+            waits = {waiter} if sleeper is None else {waiter, sleeper}
+            try:
+                await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                for task in waits:
+                    task.cancel()
+            self._dispatch(self._session.on_timer(self._clock.now_s()))
+            self._send_out()
+
+
+async def open_tello(
+    host: str = cmds.TELLO_HOST,
+    *,
+    command_port: int = cmds.CONTROL_UDP_PORT,
+    state_port: int = cmds.STATE_UDP_PORT,
+    video_port: int = cmds.VIDEO_UDP_PORT,
+    local_host: str = "0.0.0.0",
+    clock: Clock,
+    config: TelloConfig | None = None,
+) -> TelloDrone:
+    """Connect to a Tello and return it as a `Drone`, connected and landed.
+
+    host/command_port: the drone (192.168.10.1:8889 on the Tello's own Wi-Fi).
+    state_port/video_port: local ports for its state (8890) and video (11111); 0 picks
+    free ones and tells the drone with ``port`` (SDK 2.0+ or the emulator only).
+
+    Raises:
+        ValueError: a port out of range or an empty host.
+        LinkLost, CommandTimeout, TelloCommandError: as `TelloDrone.connect`.
+    """
+    address = TelloAddress(host, command_port, state_port, video_port, local_host)
+    drone = TelloDrone(address, clock=clock, config=config)
+    await drone.connect()
+    return drone

@@ -1,0 +1,417 @@
+"""The Tello command channel as a sans-I/O state machine.
+
+`TelloSession` is fed reply and state datagrams and the time, and returns events and
+datagrams to send; it never touches a socket or a clock (the transport pumps it). It
+keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros):
+
+- One command in flight at a time: the next one is sent when the reply comes. Replies
+  carry no id, so this is the only way to tell which command a reply answers.
+- Each command has a deadline, 7 s (20 s for ``takeoff``, whose reply comes once the
+  drone is up); within it the command is sent `attempts` times, evenly spaced, so a lost
+  datagram costs a fraction of the deadline rather than all of it.
+- ``rc`` goes out at once, never queued and never waiting for a reply, at the caller's
+  rate (capped at `rc_max_rate_hz`); the newest setpoint is resent every
+  `rc_resend_interval_s`, and when the caller stops refreshing it for `rc_expiry_s` the
+  session sends ``rc 0 0 0 0`` (hover) and stops streaming.
+- A Tello lands by itself after 15 s without a command: when nothing was sent for
+  `keepalive_interval_s` the session sends ``battery?``.
+- The link is lost when no state datagram came for `link_timeout_s` (2 s).
+- ``emergency`` jumps the queue: it is sent at once, the command in flight and the
+  queued ones are cancelled, and replies that arrive in the next `emergency_quiet_s`
+  are not taken for a later command's.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from sketchpilot.drone.tello import commands as cmds
+from sketchpilot.drone.tello.commands import Reply, TelloCommand, TelloReplyError, Verb
+from sketchpilot.drone.tello.state import TelloState, TelloStateError, parse_state
+from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost, SketchpilotError
+
+# Times that differ by less than this are the same time (float sums of ticks).
+_TIME_EPSILON_S = 1e-6
+
+
+def _positive(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class TelloSessionConfig:
+    """Timing of the command channel; defaults from the SDK guide and DJITelloPy.
+
+    Raises:
+        ValueError: a time is not positive, attempts < 1, or the keep-alive interval is
+            not shorter than the drone's 15 s auto-land time.
+    """
+
+    reply_timeout_s: float = 7.0
+    takeoff_timeout_s: float = 20.0
+    attempts: int = 3
+    rc_max_rate_hz: float = 100.0
+    rc_resend_interval_s: float = 0.1
+    rc_expiry_s: float = 0.5
+    keepalive_interval_s: float = 5.0
+    link_timeout_s: float = 2.0
+    emergency_quiet_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in (
+            "reply_timeout_s",
+            "takeoff_timeout_s",
+            "rc_max_rate_hz",
+            "rc_resend_interval_s",
+            "rc_expiry_s",
+            "keepalive_interval_s",
+            "link_timeout_s",
+            "emergency_quiet_s",
+        ):
+            _positive(name, getattr(self, name))
+        if isinstance(self.attempts, bool) or not isinstance(self.attempts, int):
+            raise ValueError(f"attempts must be an integer, got {self.attempts!r}")
+        if self.attempts < 1:
+            raise ValueError(f"attempts must be at least 1, got {self.attempts}")
+        if self.keepalive_interval_s >= 15.0:
+            raise ValueError(
+                "keepalive_interval_s must be under the Tello's 15 s auto-land time, "
+                f"got {self.keepalive_interval_s}"
+            )
+
+    def timeout_s(self, command: TelloCommand) -> float:
+        return self.takeoff_timeout_s if command.verb is Verb.TAKEOFF else self.reply_timeout_s
+
+
+class SessionPhase(enum.Enum):
+    IDLE = "idle"
+    CONNECTING = "connecting"
+    CONNECTED = "connected"
+    LOST = "lost"
+
+
+@dataclass(frozen=True, slots=True)
+class CommandDone:
+    """The drone answered ``ok`` or a value to request `request_id`."""
+
+    request_id: int
+    command: TelloCommand
+    reply: Reply
+
+
+@dataclass(frozen=True, slots=True)
+class CommandFailed:
+    """Request `request_id` failed: refused (`TelloCommandError`), unanswered
+    (`CommandTimeout`), garbled (`TelloReplyError`), cancelled (`CommandRejected`) or
+    cut off (`LinkLost`)."""
+
+    request_id: int
+    command: TelloCommand
+    error: SketchpilotError
+
+
+@dataclass(frozen=True, slots=True)
+class StateReceived:
+    state: TelloState
+    time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class LinkDown:
+    """No state for `silence_s`: the session is over."""
+
+    silence_s: float
+
+
+Event = CommandDone | CommandFailed | StateReceived | LinkDown
+
+
+@dataclass(slots=True)
+class _Pending:
+    request_id: int
+    command: TelloCommand
+    timeout_s: float
+    deadline_s: float = math.inf
+    next_send_s: float = math.inf
+    sends_left: int = 0
+
+
+class TelloSession:
+    """The driver's side of UDP 8889/8890 (see the module docstring for the rules)."""
+
+    def __init__(self, config: TelloSessionConfig | None = None) -> None:
+        self.config = config if config is not None else TelloSessionConfig()
+        self._phase = SessionPhase.IDLE
+        self._outbox: list[bytes] = []
+        self._queue: deque[_Pending] = deque()
+        self._inflight: _Pending | None = None
+        self._next_id = 1
+        self._connect_id: int | None = None
+        self._last_sent_s = -math.inf
+        self._last_state_s = -math.inf
+        self._quiet_until_s = -math.inf
+        self._rc: TelloCommand = cmds.rc(0, 0, 0, 0)
+        self._rc_streaming = False
+        self._rc_dirty = False
+        self._rc_set_s = -math.inf
+        self._rc_sent_s = -math.inf
+        self.ignored_datagrams = 0
+        """Datagrams dropped: state that did not parse, replies nobody waited for."""
+
+    @property
+    def phase(self) -> SessionPhase:
+        return self._phase
+
+    @property
+    def busy(self) -> bool:
+        """A command is in flight or queued."""
+        return self._inflight is not None or bool(self._queue)
+
+    @property
+    def last_state_s(self) -> float:
+        return self._last_state_s
+
+    def datagrams_to_send(self) -> list[bytes]:
+        """Take the datagrams the session wants sent to the drone's command port."""
+        out, self._outbox = self._outbox, []
+        return out
+
+    # -- requests ---------------------------------------------------------------
+
+    def connect(self, now_s: float) -> int:
+        """Send ``command`` (enter SDK mode); the session is connected on its ``ok``.
+
+        Raises:
+            CommandRejected: connect was already called.
+        """
+        if self._phase is not SessionPhase.IDLE:
+            raise CommandRejected(f"the session is already {self._phase.value}")
+        self._phase = SessionPhase.CONNECTING
+        self._connect_id = self._enqueue(cmds.command(), now_s)
+        return self._connect_id
+
+    def request(self, command: TelloCommand, now_s: float) -> int:
+        """Queue a command that expects a reply; returns its request id.
+
+        Its outcome comes later as `CommandDone` or `CommandFailed` with that id.
+
+        Raises:
+            CommandRejected: `command` is ``rc`` or ``emergency`` (use `rc` and
+                `emergency`), or the session is not connected.
+            LinkLost: the link was lost.
+        """
+        if not command.expects_reply:
+            raise CommandRejected(f"{command.verb.value!r} is not a queued command")
+        self._check_connected()
+        return self._enqueue(command, now_s)
+
+    def rc(
+        self,
+        left_right_pct: int,
+        forward_back_pct: int,
+        up_down_pct: int,
+        yaw_pct: int,
+        now_s: float,
+    ) -> None:
+        """Set the stick setpoint (each -100..100) and send it now (rate permitting).
+
+        Raises:
+            ValueError: a value is out of range.
+            CommandRejected, LinkLost: as for `request`.
+        """
+        setpoint = cmds.rc(left_right_pct, forward_back_pct, up_down_pct, yaw_pct)
+        self._check_connected()
+        self._rc = setpoint
+        self._rc_set_s = now_s
+        self._rc_streaming = True
+        self._rc_dirty = True
+        self._send_rc_if_due(now_s)
+
+    def emergency(self, now_s: float) -> list[Event]:
+        """Send ``emergency`` now, ahead of everything; cancel the pending commands.
+
+        Allowed in every phase: stopping the motors is always worth a try.
+        """
+        self._send(cmds.emergency().encode(), now_s)
+        self._rc = cmds.rc(0, 0, 0, 0)
+        self._rc_streaming = False
+        self._rc_dirty = False
+        self._quiet_until_s = now_s + self.config.emergency_quiet_s
+        cancelled = CommandRejected("cancelled by an emergency stop")
+        return self._fail_all(cancelled)
+
+    # -- input from the drone ------------------------------------------------------
+
+    def on_reply(self, data: bytes, now_s: float) -> list[Event]:
+        """A datagram from the drone's command port."""
+        pending = self._inflight
+        if pending is None or now_s < self._quiet_until_s:
+            self.ignored_datagrams += 1
+            return []
+        self._inflight = None
+        try:
+            reply = cmds.parse_reply(data)
+        except TelloReplyError as exc:
+            events: list[Event] = [CommandFailed(pending.request_id, pending.command, exc)]
+        else:
+            try:
+                reply.check(pending.command)
+            except cmds.TelloCommandError as exc:
+                events = [CommandFailed(pending.request_id, pending.command, exc)]
+            else:
+                events = [CommandDone(pending.request_id, pending.command, reply)]
+        if pending.request_id == self._connect_id:
+            self._on_connect_outcome(events[0], now_s)
+        self._pump(now_s)
+        return events
+
+    def on_state(self, data: bytes, now_s: float) -> list[Event]:
+        """A datagram on the state port; ones that do not parse are counted and dropped
+        (the first one after ``command`` can be the text ``ok``)."""
+        try:
+            state = parse_state(data)
+        except TelloStateError:
+            self.ignored_datagrams += 1
+            return []
+        if self._phase is SessionPhase.LOST:
+            return []
+        self._last_state_s = now_s
+        return [StateReceived(state, now_s)]
+
+    # -- time ----------------------------------------------------------------------
+
+    def next_deadline_s(self) -> float | None:
+        """When `on_timer` must next be called, or None when nothing is waiting on time."""
+        if self._phase is SessionPhase.LOST:
+            return None
+        times: list[float] = []
+        if self._inflight is not None:
+            times += [self._inflight.next_send_s, self._inflight.deadline_s]
+        elif self._queue:
+            times.append(self._quiet_until_s)
+        if self._rc_streaming:
+            if self._rc_dirty:
+                times.append(self._rc_sent_s + 1.0 / self.config.rc_max_rate_hz)
+            times.append(self._rc_sent_s + self.config.rc_resend_interval_s)
+            times.append(self._rc_set_s + self.config.rc_expiry_s)
+        if self._phase is SessionPhase.CONNECTED:
+            times.append(self._last_sent_s + self.config.keepalive_interval_s)
+            times.append(self._last_state_s + self.config.link_timeout_s)
+        finite = [t for t in times if t < math.inf]
+        return min(finite) if finite else None
+
+    def on_timer(self, now_s: float) -> list[Event]:
+        """Do what is due at `now_s`: link check, retries and timeouts, rc, keep-alive."""
+        events: list[Event] = []
+        if self._phase is SessionPhase.LOST:
+            return events
+        if (
+            self._phase is SessionPhase.CONNECTED
+            and now_s - self._last_state_s >= self.config.link_timeout_s
+        ):
+            silence_s = now_s - self._last_state_s
+            self._phase = SessionPhase.LOST
+            self._rc_streaming = False
+            events += self._fail_all(LinkLost(f"no state from the Tello for {silence_s:.1f} s"))
+            events.append(LinkDown(silence_s))
+            return events
+        pending = self._inflight
+        if pending is not None:
+            if now_s >= pending.deadline_s:
+                self._inflight = None
+                timeout = CommandTimeout(pending.command.text, pending.timeout_s)
+                events.append(CommandFailed(pending.request_id, pending.command, timeout))
+                if pending.request_id == self._connect_id:
+                    self._phase = SessionPhase.IDLE
+            elif now_s >= pending.next_send_s and pending.sends_left > 0:
+                self._send_attempt(pending, now_s)
+        if self._rc_streaming:
+            if now_s - self._rc_set_s >= self.config.rc_expiry_s:
+                # Not refreshed: hover, and stop streaming (safety first).
+                self._rc = cmds.rc(0, 0, 0, 0)
+                self._rc_streaming = False
+                self._rc_dirty = False
+                self._send(self._rc.encode(), now_s)
+                self._rc_sent_s = now_s
+            elif now_s - self._rc_sent_s >= self.config.rc_resend_interval_s:
+                self._rc_dirty = True
+            self._send_rc_if_due(now_s)
+        if (
+            self._phase is SessionPhase.CONNECTED
+            and not self.busy
+            and now_s - self._last_sent_s >= self.config.keepalive_interval_s
+        ):
+            self._enqueue(cmds.battery(), now_s)
+        self._pump(now_s)
+        return events
+
+    # -- internals -------------------------------------------------------------------
+
+    def _check_connected(self) -> None:
+        if self._phase is SessionPhase.LOST:
+            raise LinkLost("the link to the Tello was lost")
+        if self._phase is not SessionPhase.CONNECTED:
+            raise CommandRejected("the Tello is not connected (send `command` first)")
+
+    def _enqueue(self, command: TelloCommand, now_s: float) -> int:
+        request_id = self._next_id
+        self._next_id += 1
+        self._queue.append(_Pending(request_id, command, self.config.timeout_s(command)))
+        self._pump(now_s)
+        return request_id
+
+    def _pump(self, now_s: float) -> None:
+        if self._inflight is not None or not self._queue or now_s < self._quiet_until_s:
+            return
+        pending = self._queue.popleft()
+        pending.deadline_s = now_s + pending.timeout_s
+        pending.sends_left = self.config.attempts
+        pending.next_send_s = now_s
+        self._inflight = pending
+        self._send_attempt(pending, now_s)
+
+    def _send_attempt(self, pending: _Pending, now_s: float) -> None:
+        self._send(pending.command.encode(), now_s)
+        pending.sends_left -= 1
+        spacing_s = pending.timeout_s / self.config.attempts
+        # Spaced from the schedule, not from when the timer fired, so retries do not drift.
+        pending.next_send_s = pending.next_send_s + spacing_s if pending.sends_left else math.inf
+
+    def _send(self, datagram: bytes, now_s: float) -> None:
+        self._outbox.append(datagram)
+        self._last_sent_s = now_s
+
+    def _send_rc_if_due(self, now_s: float) -> None:
+        if not self._rc_dirty:
+            return
+        # The tolerance lets a caller at exactly the capped rate send every value.
+        if now_s - self._rc_sent_s < 1.0 / self.config.rc_max_rate_hz - _TIME_EPSILON_S:
+            return
+        self._send(self._rc.encode(), now_s)
+        self._rc_sent_s = now_s
+        self._rc_dirty = False
+
+    def _fail_all(self, error: SketchpilotError) -> list[Event]:
+        pending = [self._inflight] if self._inflight is not None else []
+        pending += list(self._queue)
+        self._inflight = None
+        self._queue.clear()
+        events: list[Event] = [CommandFailed(p.request_id, p.command, error) for p in pending]
+        if self._phase is SessionPhase.CONNECTING:
+            self._phase = SessionPhase.IDLE
+        return events
+
+    def _on_connect_outcome(self, event: Event, now_s: float) -> None:
+        self._connect_id = None
+        if isinstance(event, CommandDone):
+            self._phase = SessionPhase.CONNECTED
+            # The state stream starts after `command` succeeds: the link clock starts now.
+            self._last_state_s = max(self._last_state_s, now_s)
+        else:
+            self._phase = SessionPhase.IDLE
