@@ -1,0 +1,519 @@
+"""`Flight`: semi-autonomous flight, composed for the control loop and the web server.
+
+It joins the tracker, the mode state machine, the autopilot and the dataset collector
+(and, when given, a flight log), and implements the loop's `Assist` seam
+(`sketchpilot.control.loop`): the loop asks it for `autopilot_command(now_s)` and
+`pilot_axes()` every tick, the web server passes the user's selections and buttons and
+reads `status()`.
+
+Frames come in through `on_frame` (or `run`, which reads them from a drone): each one
+is tracked, the autopilot decides the command for it, the mode machine sees whether the
+target is still held, and the collector may keep the frame. `kick`, when given, is
+called right after a new command is decided (the composition root passes the loop's
+`tick`), so a frame's command reaches the drone without waiting for the next tick.
+
+Safety: a decision older than `command_timeout_s` (frames stopped coming) flies hover on
+the autopilot's axes; LOST hovers and falls back to MANUAL after `lost_timeout_s`; stop
+leaves any autonomous mode at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from sketchpilot.clock import Clock
+from sketchpilot.command import PartialCommand
+from sketchpilot.control.autopilot import Autopilot, AutopilotOutput, AutopilotParams, OrbitPlan
+from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
+from sketchpilot.control.modes import Mode, ModeEvent, ModeState
+from sketchpilot.dataset.collector import DatasetCollector
+from sketchpilot.drone.api import Drone, Frame, Telemetry
+from sketchpilot.errors import CollectionError, CommandRejected, LinkLost
+from sketchpilot.geometry import BoxPx
+from sketchpilot.sim.truth import GroundTruth
+from sketchpilot.vision.tracker import Tracker, TrackResult
+
+log = logging.getLogger(__name__)
+
+_HOVER = PartialCommand(0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class FlightParams:
+    """lost_timeout_s: how long LOST searches before falling back to MANUAL (> 0).
+    command_timeout_s: an autopilot decision older than this flies hover (> 0).
+    min_target_px: the smallest selection side accepted, in pixels (>= 1).
+    notice_s: how long a one-off notice (orbit done, target given up) stays shown.
+    autopilot: the autopilot's tuning.
+
+    Raises:
+        ValueError: a value out of its range.
+    """
+
+    lost_timeout_s: float = 3.0
+    command_timeout_s: float = 0.5
+    min_target_px: float = 8.0
+    notice_s: float = 5.0
+    autopilot: AutopilotParams = field(default_factory=AutopilotParams)
+
+    def __post_init__(self) -> None:
+        for name in ("lost_timeout_s", "command_timeout_s", "notice_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+        if not (math.isfinite(self.min_target_px) and self.min_target_px >= 1):
+            raise ValueError(f"min_target_px must be >= 1, got {self.min_target_px!r}")
+
+
+class FlightRecorder(Protocol):
+    """What `Flight` tells a flight log (all calls are cheap and never raise)."""
+
+    def record_track(self, frame: Frame, result: TrackResult, mode: Mode) -> None: ...
+
+    def record_event(self, time_s: float, code: str, text: str) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class FlightEvent:
+    """Something the users should hear about now: a code for scripts, a text for people."""
+
+    time_s: float
+    code: str
+    text: str
+
+
+class Flight:
+    """Tracker + modes + autopilot + collector for one drone (see the module docstring).
+
+    tracker_factory: builds a fresh tracker for each selection.
+    clock: the flight's clock (the same one the control loop runs on).
+    collector: keeps the dataset while TRACKING or ORBIT; None: no collection.
+    recorder: a flight log; None: no log.
+    on_event: called with each `FlightEvent` (mode changes, warnings), for example to
+        broadcast it to every browser.
+    kick: called with the time right after each new autopilot decision.
+    """
+
+    def __init__(
+        self,
+        tracker_factory: Callable[[], Tracker],
+        clock: Clock,
+        params: FlightParams | None = None,
+        *,
+        collector: DatasetCollector | None = None,
+        recorder: FlightRecorder | None = None,
+        on_event: Callable[[FlightEvent], None] | None = None,
+        kick: Callable[[float], object] | None = None,
+    ) -> None:
+        self._params = params if params is not None else FlightParams()
+        self._tracker_factory = tracker_factory
+        self._clock = clock
+        self.collector = collector
+        self._recorder = recorder
+        self._on_event = on_event
+        self.kick = kick
+        self._autopilot = Autopilot(self._params.autopilot)
+        self._state = ModeState()
+        self._tracker: Tracker | None = None
+        self._frame: Frame | None = None
+        self._truth: GroundTruth | None = None
+        self._result: TrackResult | None = None
+        self._result_frame_id = -1
+        self._decision: AutopilotOutput | None = None
+        self._decision_s = -math.inf
+        self._lost_since_s: float | None = None
+        self._target_name: str | None = None
+        self._notice: tuple[str, float] | None = None
+        self._rejected = 0
+        self._saving: asyncio.Task[None] | None = None
+        self.events: list[FlightEvent] = []
+
+    # --- what the loop and the server read ------------------------------------------
+
+    @property
+    def mode(self) -> Mode:
+        return self._state.mode
+
+    @property
+    def mode_state(self) -> ModeState:
+        return self._state
+
+    @property
+    def autopilot(self) -> Autopilot:
+        return self._autopilot
+
+    @property
+    def last_decision(self) -> AutopilotOutput | None:
+        """The autopilot's newest decision (None before the first tracked frame)."""
+        return self._decision
+
+    @property
+    def target_name(self) -> str | None:
+        """The simulator object the selection matched (None on a real drone)."""
+        return self._target_name
+
+    def autopilot_command(self, now_s: float) -> PartialCommand | None:
+        """The autopilot's axes for this tick; None in MANUAL."""
+        self._check_lost_timeout(now_s)
+        mode = self._state.mode
+        if mode is Mode.MANUAL:
+            return None
+        if mode is Mode.LOST:
+            return _HOVER
+        decision = self._decision
+        if decision is None or now_s - self._decision_s > self._params.command_timeout_s:
+            # No fresh frame: the command expires and the drone hovers.
+            return _HOVER
+        return decision.command
+
+    def pilot_axes(self) -> frozenset[str]:
+        """The axes left to the pilot; the distance guard takes pitch while too close."""
+        axes = self._state.mode.pilot_axes
+        if self._state.mode is Mode.TRACKING and self._too_close():
+            return axes - {"pitch"}
+        return axes
+
+    def status(self) -> AssistStatus:
+        track = None
+        if self._result is not None and self._tracker is not None:
+            r = self._result
+            track = TrackStatus(self._result_frame_id, r.box_px, r.psr, r.ok)
+        return AssistStatus(
+            mode=self._state.mode.name,
+            track=track,
+            warnings=self._warnings(),
+            collection=self._collection_status(),
+        )
+
+    # --- what the users ask for ------------------------------------------------------
+
+    def select_target(self, box_px: BoxPx, image_size_px: tuple[int, int], now_s: float) -> None:
+        """Start tracking the object in `box_px` of the newest frame, and enter TRACKING.
+
+        image_size_px: (width, height) of the image the box was drawn on.
+
+        Raises:
+            CommandRejected: no frame yet, a box outside the image or too small, or an
+                image size that is not the camera's.
+        """
+        frame = self._frame
+        if frame is None:
+            raise CommandRejected("no camera image yet: wait for the video, then select")
+        width_px, height_px = image_size_px
+        if (width_px, height_px) != (frame.width_px, frame.height_px):
+            raise CommandRejected(
+                f"the selection was drawn on a {width_px} x {height_px} image, but the camera "
+                f"sends {frame.width_px} x {frame.height_px}"
+            )
+        if not box_px.inside(width_px, height_px):
+            raise CommandRejected(
+                f"the selection box {_box_text(box_px)} is not inside the "
+                f"{width_px} x {height_px} camera image"
+            )
+        side = self._params.min_target_px
+        if box_px.w < side or box_px.h < side:
+            raise CommandRejected(
+                f"the selection box {_box_text(box_px)} is too small: draw at least "
+                f"{side:g} x {side:g} px around the object"
+            )
+        tracker = self._tracker_factory()
+        try:
+            result = tracker.init(frame.image, box_px)
+        except ValueError as exc:
+            raise CommandRejected(f"cannot track that selection: {exc}") from None
+        self._tracker = tracker
+        self._result, self._result_frame_id = result, frame.frame_id
+        self._autopilot.select(box_px)
+        self._decision, self._decision_s = None, -math.inf
+        self._target_name = _matching_object(self._truth, frame.frame_id, box_px)
+        self._lost_since_s = None
+        self._transition(ModeEvent.SELECT, now_s)
+
+    def stop(self, now_s: float) -> None:
+        """Leave any autonomous mode at once (hover); `go` resumes it."""
+        self._transition(ModeEvent.STOP, now_s)
+
+    def go(self, now_s: float) -> None:
+        """Resume the mode that stop left (nothing to resume: nothing happens)."""
+        self._decision, self._decision_s = None, -math.inf
+        self._transition(ModeEvent.GO, now_s)
+        if self._state.mode is Mode.LOST and self._lost_since_s is None:
+            self._lost_since_s = now_s
+
+    def start_orbit(self, plan: OrbitPlan, now_s: float) -> None:
+        """Circle the tracked target at its current distance.
+
+        Raises:
+            ModeRefused: no target is tracked (not in TRACKING or ORBIT).
+        """
+        if self._state.mode not in (Mode.TRACKING, Mode.ORBIT) or self._result is None:
+            self._transition(ModeEvent.ORBIT, now_s)  # raises ModeRefused with the reason
+            return
+        self._transition(ModeEvent.ORBIT, now_s)
+        self._autopilot.start_orbit(plan, self._result.box_px)
+
+    def stop_orbit(self, now_s: float) -> None:
+        """End an orbit and keep tracking the target."""
+        if self._state.mode is Mode.ORBIT:
+            self._autopilot.stop_orbit()
+            self._state = ModeState(Mode.TRACKING)
+            self._emit(now_s, "mode", "Orbit stopped: tracking the target.")
+
+    def release(self, now_s: float) -> None:
+        """Forget the target (deselect, land, emergency): back to MANUAL."""
+        self._tracker = None
+        self._result = None
+        self._autopilot.stop_orbit()
+        self._transition(ModeEvent.RELEASE, now_s)
+
+    def start_collection(self, name: str, label: str) -> None:
+        """Collect images of the target as collection `name`, labelled `label`.
+
+        Raises:
+            CollectionError: no collector was configured, or the collector refused.
+            ValueError: a bad name or label.
+        """
+        if self.collector is None:
+            raise CollectionError("dataset collection is not set up for this flight")
+        self.collector.start(name, label)
+        self._rejected = 0
+
+    def stop_collection(self) -> None:
+        """Stop collecting; writes the COCO annotations (safe when not collecting)."""
+        if self.collector is not None:
+            self.collector.stop()
+
+    # --- frames ----------------------------------------------------------------------
+
+    async def run(
+        self, drone: Drone, truth: Callable[[], GroundTruth | None] | None = None
+    ) -> None:
+        """Track every frame `drone` sends until its link ends (cancel to stop).
+
+        truth: the simulator's newest ground truth, used when its frame_id matches.
+        """
+        try:
+            async for frame in drone.frames():
+                await self.on_frame(
+                    frame, truth() if truth is not None else None, drone.last_telemetry
+                )
+        except LinkLost as exc:
+            self.release(self._clock.now_s())
+            self._emit(self._clock.now_s(), "link_lost", f"Link lost: {exc}")
+
+    async def on_frame(
+        self,
+        frame: Frame,
+        truth: GroundTruth | None = None,
+        telemetry: Telemetry | None = None,
+    ) -> TrackResult | None:
+        """Track one frame, decide its command, and maybe keep it for the dataset.
+
+        Returns the tracker's result, or None when no target is selected. The image is
+        written in a worker thread; this call never waits for the disk.
+        """
+        self._frame = frame
+        if truth is not None and truth.frame_id == frame.frame_id:
+            self._truth = truth
+        tracker = self._tracker
+        if tracker is None:
+            return None
+        result = tracker.update(frame.image)
+        self._result, self._result_frame_id = result, frame.frame_id
+        now_s = self._clock.now_s()
+        mode = self._state.mode
+        if result.ok and mode is Mode.LOST:
+            self._lost_since_s = None
+            self._transition(ModeEvent.REACQUIRED, now_s)
+        elif not result.ok and mode in (Mode.TRACKING, Mode.ORBIT):
+            self._lost_since_s = now_s
+            self._decision = None
+            self._transition(ModeEvent.TARGET_LOST, now_s)
+        self._check_lost_timeout(now_s)
+        if self._recorder is not None:
+            self._recorder.record_track(frame, result, self._state.mode)
+        if self._state.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
+            self._decide(frame, result, telemetry, now_s)
+        if self._state.mode.collecting:
+            self._offer(frame, result, telemetry)
+        return result
+
+    async def flush(self) -> None:
+        """Wait until the image being written (if any) is in place."""
+        saving, self._saving = self._saving, None
+        if saving is not None and not saving.done():
+            await asyncio.gather(saving, return_exceptions=True)
+
+    async def aclose(self) -> None:
+        """Wait for an image still being written, then stop collecting."""
+        await self.flush()
+        self.stop_collection()
+
+    # --- inside ----------------------------------------------------------------------
+
+    def _decide(
+        self, frame: Frame, result: TrackResult, telemetry: Telemetry | None, now_s: float
+    ) -> None:
+        was_close = self._too_close()
+        decision = self._autopilot.update(
+            result, telemetry, frame.width_px, frame.height_px, frame.time_s
+        )
+        self._decision, self._decision_s = decision, now_s
+        if decision.too_close and not was_close and decision.warning is not None:
+            self._emit(now_s, "too_close", decision.warning)
+        if decision.orbit_done:
+            self._autopilot.stop_orbit()
+            self._transition(ModeEvent.ORBIT_DONE, now_s)
+            self._notice = ("Orbit complete: tracking the target.", now_s + self._params.notice_s)
+        if self.kick is not None:
+            self.kick(now_s)
+
+    def _offer(self, frame: Frame, result: TrackResult, telemetry: Telemetry | None) -> None:
+        collector = self.collector
+        if collector is None or not collector.active:
+            return
+        if self._saving is not None and not self._saving.done():
+            return  # the disk is still busy with the last image
+        if not result.ok or result.psr < collector.params.psr_threshold:
+            self._rejected += 1
+        box = collector.decide(frame.time_s, frame, result)
+        if box is None:
+            return
+        truth = (
+            self._truth
+            if self._truth is not None and self._truth.frame_id == frame.frame_id
+            else None
+        )
+        target = self._target_name if truth is not None else None
+        self._saving = asyncio.get_running_loop().create_task(
+            self._save(collector, frame, box, result, telemetry, truth, target)
+        )
+
+    async def _save(
+        self,
+        collector: DatasetCollector,
+        frame: Frame,
+        box: BoxPx,
+        result: TrackResult,
+        telemetry: Telemetry | None,
+        truth: GroundTruth | None,
+        target: str | None,
+    ) -> None:
+        try:
+            await asyncio.to_thread(
+                collector.save,
+                frame,
+                box,
+                result,
+                telemetry=telemetry,
+                truth=truth,
+                target_name=target,
+            )
+        except CollectionError as exc:
+            self._emit(self._clock.now_s(), "collection_failed", f"Collection stopped: {exc}")
+
+    def _too_close(self) -> bool:
+        return self._decision is not None and self._decision.too_close
+
+    def _check_lost_timeout(self, now_s: float) -> None:
+        since = self._lost_since_s
+        if self._state.mode is not Mode.LOST or since is None:
+            return
+        if now_s - since >= self._params.lost_timeout_s:
+            self._lost_since_s = None
+            self._tracker, self._result = None, None
+            self._transition(ModeEvent.LOST_TIMEOUT, now_s)
+            self._notice = (
+                "Target not found again: back to manual flight. Select it again to track.",
+                now_s + self._params.notice_s,
+            )
+
+    def _transition(self, event: ModeEvent, now_s: float) -> None:
+        before = self._state
+        self._state = before.on(event)
+        mode = self._state.mode
+        if mode is Mode.TRACKING and self._autopilot.orbit is not None:
+            self._autopilot.stop_orbit()
+        if mode is not before.mode:
+            self._emit(now_s, "mode", _MODE_TEXT[mode])
+
+    def _emit(self, now_s: float, code: str, text: str) -> None:
+        event = FlightEvent(now_s, code, text)
+        self.events.append(event)
+        del self.events[:-100]
+        log.info("%s: %s", code, text)
+        if self._recorder is not None:
+            self._recorder.record_event(now_s, code, text)
+        if self._on_event is not None:
+            self._on_event(event)
+
+    def _warnings(self) -> tuple[str, ...]:
+        warnings: list[str] = []
+        if self._state.mode is Mode.LOST:
+            warnings.append(
+                "Target lost: hovering and searching for it "
+                f"({self._params.lost_timeout_s:g} s before manual flight)."
+            )
+        decision = self._decision
+        if (
+            decision is not None
+            and decision.warning is not None
+            and self._state.mode in (Mode.TRACKING, Mode.ORBIT)
+        ):
+            warnings.append(decision.warning)
+        collector = self.collector
+        if collector is not None:
+            failure = collector.status().failure
+            if failure is not None:
+                warnings.append(f"Collection stopped: {failure}")
+            elif collector.active and self._state.mode is Mode.LOST:
+                warnings.append("Collection paused while the target is lost.")
+        if self._notice is not None:
+            text, until_s = self._notice
+            if self._clock.now_s() < until_s:
+                warnings.append(text)
+            else:
+                self._notice = None
+        return tuple(warnings)
+
+    def _collection_status(self) -> CollectionStatus | None:
+        if self.collector is None:
+            return None
+        status = self.collector.status()
+        directory = self.collector.directory
+        return CollectionStatus(
+            active=status.active,
+            images_kept=status.count,
+            images_rejected=self._rejected,
+            directory=None if directory is None else str(directory),
+        )
+
+
+_MODE_TEXT = {
+    Mode.MANUAL: "Manual flight.",
+    Mode.TRACKING: "Tracking the target: yaw and altitude follow it.",
+    Mode.ORBIT: "Orbiting the target.",
+    Mode.LOST: "Target lost: hovering and searching for it.",
+}
+
+
+def _box_text(box: BoxPx) -> str:
+    return f"({box.x:.0f}, {box.y:.0f}, {box.w:.0f} x {box.h:.0f} px)"
+
+
+def _matching_object(truth: GroundTruth | None, frame_id: int, box_px: BoxPx) -> str | None:
+    """The simulator object whose true box best overlaps the selection (IoU >= 0.3)."""
+    if truth is None or truth.frame_id != frame_id:
+        return None
+    best, best_iou = None, 0.3
+    for obj in truth.objects:
+        if obj.box_px is not None and obj.visible:
+            iou = obj.box_px.iou(box_px)
+            if iou >= best_iou:
+                best, best_iou = obj.name, iou
+    return best

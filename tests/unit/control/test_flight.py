@@ -1,0 +1,223 @@
+"""Flight: the real tracker on synthetic frames, the real collector, a fake clock."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sketchpilot.clock import FakeClock
+from sketchpilot.control.autopilot import OrbitPlan
+from sketchpilot.control.flight import Flight, FlightEvent, FlightParams
+from sketchpilot.control.modes import Mode, ModeRefused
+from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
+from sketchpilot.drone.api import Frame
+from sketchpilot.errors import CollectionError, CommandRejected
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+
+FPS = 30.0
+
+
+class Camera:
+    """Synthetic frames on the fake clock: one call, one frame, 1/30 s later."""
+
+    def __init__(self, clock: FakeClock, occluded: tuple[int, int] | None = None) -> None:
+        params = SyntheticParams(
+            n_frames=400,
+            scale_end=1.0,
+            path_px=(8.0, 4.0),
+            pan_px_per_frame=0.0,
+            occluded_frames=occluded,
+            radius_px=28.0,
+        )
+        self.scene = SyntheticScene(params, np.random.default_rng(3))
+        self.clock = clock
+        self.index = 0
+
+    def next(self) -> Frame:
+        frame = Frame(self.index, self.clock.now_s(), self.scene.frame(self.index))
+        self.index += 1
+        self.clock.advance(1 / FPS)
+        return frame
+
+
+def flight(clock: FakeClock, **kwargs: object) -> Flight:
+    return Flight(lambda: make_tracker("default", np.random.default_rng(1)), clock, **kwargs)  # type: ignore[arg-type]
+
+
+def feed(f: Flight, camera: Camera, n: int) -> None:
+    async def go() -> None:
+        for _ in range(n):
+            await f.on_frame(camera.next())
+            await f.flush()  # a real camera's next frame comes 33 ms later
+
+    asyncio.run(go())
+
+
+def start(f: Flight, camera: Camera) -> None:
+    feed(f, camera, 1)
+    f.select_target(camera.scene.box(camera.index - 1), (640, 360), camera.clock.now_s())
+
+
+def test_selecting_a_target_enters_tracking_and_the_autopilot_takes_yaw_and_altitude() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    f = flight(clock)
+    assert f.autopilot_command(clock.now_s()) is None
+    start(f, camera)
+    feed(f, camera, 10)
+    assert f.mode is Mode.TRACKING
+    command = f.autopilot_command(clock.now_s())
+    assert command is not None
+    assert command.yaw_rate is not None and command.vz is not None
+    assert command.roll is None and command.pitch is None
+    assert f.pilot_axes() == frozenset({"roll", "pitch"})
+    status = f.status()
+    assert status.mode == "TRACKING" and status.track is not None and status.track.ok
+
+
+def test_a_selection_before_any_frame_is_refused() -> None:
+    with pytest.raises(CommandRejected, match="no camera image"):
+        flight(FakeClock()).select_target(BoxPx(10, 10, 40, 40), (640, 360), 0.0)
+
+
+@pytest.mark.parametrize(
+    ("box", "size", "message"),
+    [
+        (BoxPx(600, 10, 80, 40), (640, 360), "not inside"),
+        (BoxPx(-5, 10, 40, 40), (640, 360), "not inside"),
+        (BoxPx(10, 10, 3, 40), (640, 360), "too small"),
+        (BoxPx(10, 10, 40, 40), (1280, 720), "1280 x 720"),
+    ],
+)
+def test_a_bad_selection_is_refused_with_a_message(
+    box: BoxPx, size: tuple[int, int], message: str
+) -> None:
+    clock = FakeClock()
+    f = flight(clock)
+    feed(f, Camera(clock), 1)
+    with pytest.raises(CommandRejected, match=message):
+        f.select_target(box, size, clock.now_s())
+    assert f.mode is Mode.MANUAL
+
+
+def test_stop_leaves_tracking_at_once_and_go_resumes_it() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    f = flight(clock)
+    start(f, camera)
+    feed(f, camera, 3)
+    f.stop(clock.now_s())
+    assert f.mode is Mode.MANUAL
+    assert f.autopilot_command(clock.now_s()) is None
+    feed(f, camera, 3)
+    f.go(clock.now_s())
+    feed(f, camera, 2)
+    assert f.mode is Mode.TRACKING
+    assert f.autopilot_command(clock.now_s()) is not None
+
+
+def test_a_decision_that_is_not_refreshed_expires_to_hover() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    f = flight(clock, params=FlightParams(command_timeout_s=0.2))
+    start(f, camera)
+    feed(f, camera, 5)
+    clock.advance(0.25)
+    command = f.autopilot_command(clock.now_s())
+    assert command is not None and command.as_tuple() == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_an_orbit_needs_a_tracked_target_and_owns_every_axis() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    f = flight(clock)
+    feed(f, camera, 1)
+    with pytest.raises(ModeRefused, match="draw a box"):
+        f.start_orbit(OrbitPlan(), clock.now_s())
+    f.select_target(camera.scene.box(0), (640, 360), clock.now_s())
+    f.start_orbit(OrbitPlan(speed_deg_s=10), clock.now_s())
+    feed(f, camera, 3)
+    assert f.mode is Mode.ORBIT
+    assert f.pilot_axes() == frozenset()
+    command = f.autopilot_command(clock.now_s())
+    assert command is not None and None not in command.as_tuple()
+    f.stop_orbit(clock.now_s())
+    assert f.mode is Mode.TRACKING and f.autopilot.orbit is None
+
+
+def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
+    tmp_path: Path,
+) -> None:
+    clock = FakeClock()
+    camera = Camera(clock, occluded=(40, 400))
+    events: list[FlightEvent] = []
+    collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
+    f = flight(
+        clock,
+        params=FlightParams(lost_timeout_s=2.0),
+        collector=collector,
+        on_event=events.append,
+    )
+    start(f, camera)
+    f.start_collection("ball", "soccer ball")
+    feed(f, camera, 39)
+    kept_before = collector.status().count
+    assert kept_before >= 5
+    feed(f, camera, 10)
+    assert f.mode is Mode.LOST
+    command = f.autopilot_command(clock.now_s())
+    assert command is not None and command.as_tuple() == (0.0, 0.0, 0.0, 0.0)
+    assert f.pilot_axes() == frozenset({"roll", "pitch", "vz", "yaw_rate"})
+    warnings = " ".join(f.status().warnings)
+    assert "Target lost" in warnings and "Collection paused" in warnings
+    assert any(e.code == "mode" and "lost" in e.text for e in events)
+    feed(f, camera, 60)
+    assert collector.status().count == kept_before
+    assert f.mode is Mode.MANUAL
+    assert "back to manual" in " ".join(f.status().warnings)
+    f.stop_collection()
+    lines = (tmp_path / "ball" / "samples.jsonl").read_text().splitlines()
+    assert len(lines) == kept_before
+    assert json.loads((tmp_path / "ball" / "annotations.json").read_text())["images"]
+
+
+def test_a_target_hidden_briefly_is_reacquired_and_tracking_goes_on() -> None:
+    clock = FakeClock()
+    camera = Camera(clock, occluded=(20, 26))
+    f = flight(clock, params=FlightParams(lost_timeout_s=3.0))
+    start(f, camera)
+    modes = []
+    for _ in range(60):
+        feed(f, camera, 1)
+        modes.append(f.mode)
+    assert Mode.LOST in modes
+    assert modes[-1] is Mode.TRACKING
+
+
+def test_every_new_decision_kicks_the_loop() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    kicks: list[float] = []
+    f = flight(clock)
+    f.kick = kicks.append
+    start(f, camera)
+    feed(f, camera, 5)
+    assert len(kicks) == 5
+
+
+def test_starting_a_collection_without_a_collector_is_refused() -> None:
+    with pytest.raises(CollectionError, match="not set up"):
+        flight(FakeClock()).start_collection("x", "y")
+
+
+def test_bad_flight_params_are_refused() -> None:
+    with pytest.raises(ValueError, match="lost_timeout_s"):
+        FlightParams(lost_timeout_s=0)
+    with pytest.raises(ValueError, match="min_target_px"):
+        FlightParams(min_target_px=0)
