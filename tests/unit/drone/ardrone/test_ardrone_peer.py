@@ -1,0 +1,129 @@
+"""The drone side of the protocol, driven the way other AR.Drone clients drive it."""
+
+from __future__ import annotations
+
+import pytest
+
+from sketchpilot.drone.api import DroneState, Telemetry
+from sketchpilot.drone.ardrone.at import Pcmd
+from sketchpilot.drone.ardrone.navdata import ArdroneState, CtrlState, parse_navdata
+from sketchpilot.drone.ardrone.peer import ArdronePeer, LinkState
+
+
+def flying(now_s: float) -> Telemetry:
+    return Telemetry(now_s, DroneState.FLYING, battery_pct=70.0, altitude_m=1.2, pitch_rad=0.1)
+
+
+def test_node_ar_drone_style_traffic_takes_off_and_lands() -> None:
+    peer = ArdronePeer(0.0)
+    # node-ar-drone starts at sequence 0, omits the REF base bits, and sends the take-off
+    # bit continuously.
+    peer.receive_at(b"AT*CTRL=0,5,0\r", 0.0)
+    peer.receive_at(b"AT*REF=1,0\rAT*PCMD=2,0,0,0,0,0\r", 0.03)
+    peer.receive_at(b"AT*REF=3,512\rAT*PCMD=4,0,0,0,0,0\r", 0.06)
+    peer.receive_at(b"AT*REF=5,512\rAT*PCMD=6,1,0,-1085485875,0,0\r", 0.09)
+    intent = peer.poll(0.1)
+    assert intent.takeoffs == 1 and intent.landings == 0
+    assert intent.pcmd.progressive
+    assert intent.pcmd.pitch == pytest.approx(-0.8)
+    assert (intent.pcmd.roll, intent.pcmd.gaz, intent.pcmd.yaw) == (0.0, 0.0, 0.0)
+    peer.receive_at(b"AT*REF=7,0\r", 0.12)
+    assert peer.poll(0.13).landings == 1
+
+
+def test_commands_with_old_sequence_numbers_are_ignored_and_one_resets() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b"AT*REF=10,290718208\r", 0.0)
+    peer.receive_at(b"AT*REF=9,290717696\r", 0.01)  # older: ignored
+    assert peer.ignored == 1
+    assert peer.poll(0.02).landings == 0
+    peer.receive_at(b"AT*REF=1,290717696\r", 0.03)  # 1 resets the counter
+    assert peer.poll(0.04).landings == 1
+
+
+def test_malformed_commands_are_ignored_and_the_rest_of_the_datagram_runs() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b"AT*PCMD=1,1,nonsense\rAT*REF=2,290718208\r\xff\xfe\r", 0.0)
+    assert peer.malformed == 2
+    assert peer.poll(0.01).takeoffs == 1
+
+
+def test_config_sets_the_ack_bit_until_ctrl_5_clears_it() -> None:
+    peer = ArdronePeer(0.0)
+    telemetry = Telemetry(0.0, DroneState.LANDED, 90.0, 0.0)
+    bootstrap = parse_navdata(peer.navdata(telemetry, 0.0))
+    assert bootstrap.bootstrap and bootstrap.demo is None
+    peer.receive_at(
+        b'AT*CONFIG_IDS=1,"00000000","00000000","00000000"\r'
+        b'AT*CONFIG=2,"general:navdata_demo","TRUE"\r',
+        0.01,
+    )
+    nav = parse_navdata(peer.navdata(telemetry, 0.02))
+    assert ArdroneState.COMMAND in nav.state and ArdroneState.NAVDATA_DEMO in nav.state
+    assert nav.demo is not None and nav.demo.major is CtrlState.LANDED
+    assert nav.option(16) is not None  # the default demo set: demo + vision_detect
+    peer.receive_at(b"AT*CTRL=3,5,0\r", 0.03)
+    assert ArdroneState.COMMAND not in parse_navdata(peer.navdata(telemetry, 0.04)).state
+
+
+def test_configured_maxima_are_kept_and_bad_values_ignored() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b'AT*CONFIG=1,"control:euler_angle_max","0.35"\r', 0.0)
+    peer.receive_at(b'AT*CONFIG=2,"control:control_vz_max","1500"\r', 0.0)
+    peer.receive_at(b'AT*CONFIG=3,"control:control_yaw","banana"\r', 0.0)
+    assert peer.limits.euler_angle_max_rad == 0.35
+    assert peer.limits.vz_max_m_s == 1.5
+    assert peer.limits.yaw_rate_max_rad_s == 1.745
+
+
+def test_silence_sets_the_watchdog_then_hovers_then_lands_once() -> None:
+    peer = ArdronePeer(0.0, link_timeout_s=2.0, land_after_s=1.0)
+    peer.receive_at(b"AT*REF=1,290718208\rAT*PCMD=2,1,0,-1090519040,0,0\r", 0.0)
+    assert peer.poll(0.01).pcmd.progressive
+    assert peer.link_state(0.1) is LinkState.WATCHDOG
+    nav = parse_navdata(peer.navdata(flying(0.1), 0.1))
+    assert ArdroneState.COM_WATCHDOG in nav.state and ArdroneState.COM_LOST not in nav.state
+    lost = peer.poll(2.1)
+    assert lost.link is LinkState.LOST and lost.pcmd == Pcmd.hover() and not lost.land_now
+    assert ArdroneState.COM_LOST in parse_navdata(peer.navdata(flying(2.1), 2.1)).state
+    landing = peer.poll(3.1)
+    assert landing.land_now and landing.link is LinkState.LANDING
+    assert not peer.poll(3.2).land_now
+    # The pilot comes back: any command feeds the watchdog again.
+    peer.receive_at(b"AT*COMWDG=3\r", 3.3)
+    assert peer.link_state(3.31) is LinkState.OK
+
+
+def test_a_pcmd_is_held_only_for_its_hold_time() -> None:
+    peer = ArdronePeer(0.0, pcmd_hold_s=0.5)
+    peer.receive_at(b"AT*PCMD=1,1,0,0,1056964608,0\r", 0.0)
+    for t in (0.01, 0.02, 0.03, 0.04):
+        peer.receive_at(f"AT*REF={int(t * 100) + 1},290718208\r".encode(), t)
+    assert peer.poll(0.4).pcmd.gaz == 0.5
+    peer.receive_at(b"AT*REF=10,290718208\r", 0.55)
+    assert peer.poll(0.6).pcmd == Pcmd.hover()
+
+
+def test_emergency_is_a_toggle_on_the_rising_edge_of_bit_8() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b"AT*REF=1,290717952\rAT*REF=2,290717952\rAT*REF=3,290717952\r", 0.0)
+    assert peer.poll(0.01).emergency_toggles == 1
+    peer.receive_at(b"AT*REF=4,290717696\rAT*REF=5,290717952\r", 0.02)
+    assert peer.poll(0.03).emergency_toggles == 1
+
+
+def test_navdata_reports_flight_state_in_the_drone_signs() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b'AT*CONFIG=1,"general:navdata_demo","TRUE"\r', 0.0)
+    telemetry = Telemetry(0.0, DroneState.FLYING, 70.0, 1.2, pitch_rad=0.1, vy_m_s=0.5)
+    nav = parse_navdata(peer.navdata(telemetry, 0.0))
+    assert ArdroneState.FLY in nav.state
+    assert nav.demo is not None
+    assert nav.demo.major is CtrlState.FLYING
+    assert nav.demo.theta_rad == pytest.approx(-0.1)  # nose down is negative theta
+    assert nav.demo.vy_m_s == pytest.approx(-0.5)  # left is negative y
+    assert nav.demo.altitude_m == pytest.approx(1.2)
+    crashed = Telemetry(0.0, DroneState.CRASHED, 10.0, 0.0)
+    bits = parse_navdata(peer.navdata(crashed, 0.0)).state
+    assert ArdroneState.EMERGENCY in bits and ArdroneState.VBAT_LOW in bits
+    assert parse_navdata(peer.navdata(crashed, 0.0)).sequence == 3
