@@ -19,7 +19,7 @@ from sketchpilot import __version__
 from sketchpilot.errors import SketchpilotError
 
 # Modules with a `register(subparsers)` function, in the order --help lists them.
-_COMMAND_MODULES: tuple[str, ...] = ("sketchpilot.dataset.cli",)
+_COMMAND_MODULES: tuple[str, ...] = ("sketchpilot.web.cli", "sketchpilot.dataset.cli")
 
 
 class UsageError(SketchpilotError):

@@ -1,0 +1,100 @@
+"""Build the drone that `--drone` names, from parsed command-line arguments.
+
+`add_drone_arguments(parser)` adds `--drone` (and each drone's own options);
+`build_drone(args, clock)` returns a `DroneHandle`: the `Drone`, not yet connected, and,
+for the simulator only, a way to read its ground truth (`/api/state`'s `sim_pose`).
+Each driver adds its branch here: its options in `add_drone_arguments`, its
+construction in `_BUILDERS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from sketchpilot.clock import Clock
+from sketchpilot.drone.api import Drone
+from sketchpilot.errors import SketchpilotError
+from sketchpilot.sim.truth import GroundTruth
+
+DRONE_KINDS = ("sim", "ardrone", "tello")
+
+
+@dataclass(frozen=True, slots=True)
+class DroneHandle:
+    """A drone, and its ground truth when it is the simulator (else None)."""
+
+    drone: Drone
+    truth: Callable[[], GroundTruth | None] | None = None
+
+
+def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add `--drone` and the drones' own options to `parser`."""
+    group = parser.add_argument_group("drone")
+    group.add_argument(
+        "--drone",
+        choices=DRONE_KINDS,
+        default="sim",
+        help="which drone to fly: the built-in simulator (default), a Parrot AR.Drone 2.0 "
+        "or a DJI/Ryze Tello on this computer's Wi-Fi",
+    )
+    group.add_argument(
+        "--sim-seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="simulator only: seed for its sensor noise (default 0)",
+    )
+
+
+def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
+    # Imported here: the simulator pulls in MuJoCo, which real-drone users do not need.
+    from sketchpilot.sim.config import SimConfig
+
+    try:
+        sim_module = importlib.import_module("sketchpilot.drone.sim")
+    except ModuleNotFoundError as exc:
+        raise SketchpilotError(f"the simulator is not available: {exc}") from exc
+    seed = int(getattr(args, "sim_seed", 0))
+    if seed < 0:
+        raise ValueError(f"--sim-seed must not be negative, got {seed}")
+    drone: Drone = sim_module.SimDrone(SimConfig(seed=seed), clock=clock, paced=True)
+
+    def truth() -> GroundTruth | None:
+        value: GroundTruth | None = getattr(drone, "last_truth", None)
+        return value
+
+    return DroneHandle(drone, truth)
+
+
+def _not_yet(kind: str) -> Callable[[argparse.Namespace, Clock], DroneHandle]:
+    def build(args: argparse.Namespace, clock: Clock) -> DroneHandle:
+        raise SketchpilotError(
+            f"flying a real {kind} is not available in this version yet; "
+            "use --drone sim to fly the simulator"
+        )
+
+    return build
+
+
+_BUILDERS: dict[str, Callable[[argparse.Namespace, Clock], DroneHandle]] = {
+    "sim": _build_sim,
+    "ardrone": _not_yet("AR.Drone 2.0"),
+    "tello": _not_yet("Tello"),
+}
+
+
+def build_drone(args: argparse.Namespace, clock: Clock) -> DroneHandle:
+    """The drone named by `args.drone`, built but not connected.
+
+    Raises:
+        ValueError: an unknown drone kind or a bad drone option.
+        SketchpilotError: that drone cannot be built here.
+    """
+    kind = getattr(args, "drone", "sim")
+    builder = _BUILDERS.get(kind)
+    if builder is None:
+        raise ValueError(f"unknown drone {kind!r}; choose one of {', '.join(DRONE_KINDS)}")
+    return builder(args, clock)

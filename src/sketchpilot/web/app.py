@@ -1,0 +1,142 @@
+"""The aiohttp application: routes, and the tasks that run beside them.
+
+Routes (all but /healthz need the access token, see `auth.py`):
+
+- `/` the page; `/static/...` its scripts and styles.
+- `/video.mjpg` the live camera as MJPEG (`video.py`).
+- `/ws` one WebSocket per browser (`hub.py`, schema in `messages.py`).
+- `/api/state` the shared state as JSON, for scripts.
+- `/healthz` `ok` while the server runs (no token, no information).
+
+`build_app` wires them; the application's startup runs the control loop, the video
+fan-out and the hub's state ticker, and its cleanup stops them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from importlib import resources
+from pathlib import Path
+
+from aiohttp import WSMsgType, web
+
+from sketchpilot.control.loop import ControlLoop
+from sketchpilot.web.auth import Auth
+from sketchpilot.web.hub import ClientSession, Hub
+from sketchpilot.web.messages import MAX_MESSAGE_BYTES
+from sketchpilot.web.video import MjpegBroadcaster
+
+log = logging.getLogger(__name__)
+
+HUB_KEY = web.AppKey("hub", Hub)
+# Frames above this are refused by aiohttp itself (the connection closes); between
+# MAX_MESSAGE_BYTES and this, the hub answers with an error event and goes on.
+WS_HARD_LIMIT_BYTES = 1024 * 1024
+_SECURITY_HEADERS = {
+    "X-Content-Type-Options": "nosniff",
+    "X-Frame-Options": "DENY",
+    "Referrer-Policy": "no-referrer",
+    "Content-Security-Policy": "default-src 'self'; img-src 'self' data: blob:; "
+    "connect-src 'self'; style-src 'self'; script-src 'self'; frame-ancestors 'none'",
+}
+
+
+def static_dir() -> Path:
+    """The page's files, shipped inside the package."""
+    return Path(str(resources.files("sketchpilot.web") / "static"))
+
+
+class _Routes:
+    def __init__(self, hub: Hub, video: MjpegBroadcaster) -> None:
+        self._hub = hub
+        self._video = video
+        self._index = static_dir() / "index.html"
+
+    async def index(self, request: web.Request) -> web.StreamResponse:
+        return web.FileResponse(
+            self._index, headers={**_SECURITY_HEADERS, "Cache-Control": "no-store"}
+        )
+
+    async def healthz(self, request: web.Request) -> web.StreamResponse:
+        return web.Response(text="ok\n")
+
+    async def api_state(self, request: web.Request) -> web.StreamResponse:
+        state = self._hub.state().to_json()
+        del state["type"]
+        return web.json_response(state, headers={"Cache-Control": "no-store"})
+
+    async def websocket(self, request: web.Request) -> web.StreamResponse:
+        ws = web.WebSocketResponse(max_msg_size=WS_HARD_LIMIT_BYTES, heartbeat=10.0)
+        await ws.prepare(request)
+        session = self._hub.connect()
+        writer = asyncio.create_task(self._pump(session, ws))
+        try:
+            async for msg in ws:
+                if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
+                    await self._hub.handle_text(session, msg.data)
+                elif msg.type == WSMsgType.ERROR:
+                    log.info("WebSocket of %s failed: %s", session.info.name, ws.exception())
+        finally:
+            self._hub.disconnect(session)
+            writer.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await writer
+        return ws
+
+    @staticmethod
+    async def _pump(session: ClientSession, ws: web.WebSocketResponse) -> None:
+        while not session.closed:
+            for text in await session.next_batch():
+                if ws.closed:
+                    return
+                try:
+                    await ws.send_str(text)
+                except ConnectionResetError:
+                    return
+
+    async def video(self, request: web.Request) -> web.StreamResponse:
+        return await self._video.stream(request)
+
+
+def _log_failure(task: asyncio.Task[None]) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        log.error("the %s task stopped", task.get_name(), exc_info=task.exception())
+
+
+def build_app(hub: Hub, video: MjpegBroadcaster, loop: ControlLoop, auth: Auth) -> web.Application:
+    """The application; its startup runs `loop`, `video` and `hub`, its cleanup stops them."""
+    app = web.Application(middlewares=[auth.middleware], client_max_size=MAX_MESSAGE_BYTES)
+    app[HUB_KEY] = hub
+    routes = _Routes(hub, video)
+    app.router.add_get("/", routes.index)
+    app.router.add_get("/healthz", routes.healthz)
+    app.router.add_get("/api/state", routes.api_state)
+    app.router.add_get("/ws", routes.websocket)
+    app.router.add_get("/video.mjpg", routes.video)
+    app.router.add_static("/static/", static_dir(), append_version=False)
+    tasks: list[asyncio.Task[None]] = []
+
+    async def start(app: web.Application) -> None:
+        for name, coro in (
+            ("control loop", loop.run()),
+            ("video", video.run()),
+            ("hub", hub.run()),
+        ):
+            task = asyncio.create_task(coro, name=name)
+            task.add_done_callback(_log_failure)
+            tasks.append(task)
+
+    async def stop(app: web.Application) -> None:
+        for session in hub.sessions:
+            session.close()
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+
+    app.on_startup.append(start)
+    app.on_cleanup.append(stop)
+    return app

@@ -1,0 +1,198 @@
+"""`sketchpilot serve`: the drone, the 100 Hz command loop and the web interface."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import ipaddress
+import logging
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from aiohttp import web
+
+from sketchpilot.clock import Clock, WallClock
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.loop import Assist, ControlLoop
+from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
+from sketchpilot.errors import SketchpilotError
+from sketchpilot.sketch import check_speed_limit
+from sketchpilot.web.app import build_app
+from sketchpilot.web.auth import Auth, new_token
+from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.video import MjpegBroadcaster
+
+log = logging.getLogger(__name__)
+
+TOKEN_ENV = "SKETCHPILOT_TOKEN"
+
+
+def register(subparsers: argparse._SubParsersAction[Any]) -> None:
+    parser = subparsers.add_parser(
+        "serve",
+        help="fly from a web browser: live video, sketch pads, target selection",
+        description=(
+            "Start the drone (the built-in simulator unless --drone says otherwise), the "
+            "100 Hz command loop and the web interface, then print the link to open in a "
+            "browser on this computer, a phone or a tablet. The link carries an access "
+            "token: anyone with it can fly the drone."
+        ),
+    )
+    add_drone_arguments(parser)
+    web_group = parser.add_argument_group("web server")
+    web_group.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1: this computer only; use 0.0.0.0 "
+        "to let phones on your network connect)",
+    )
+    web_group.add_argument(
+        "--port", type=int, default=8080, help="TCP port (default 8080; 0 picks a free one)"
+    )
+    web_group.add_argument(
+        "--token",
+        default=None,
+        help=f"access token (default: ${TOKEN_ENV} if set, else a new random one each start)",
+    )
+    web_group.add_argument(
+        "--allow-origin",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="another web origin (scheme://host:port) allowed to open the control connection",
+    )
+    web_group.add_argument(
+        "--speed-limit",
+        type=float,
+        default=0.5,
+        help="initial speed limit, a fraction of full speed from 0 to 1 (default 0.5)",
+    )
+    web_group.add_argument(
+        "--data",
+        type=Path,
+        default=Path("data"),
+        metavar="DIR",
+        help="folder for collected datasets and flight logs (default ./data)",
+    )
+    parser.set_defaults(func=run_serve)
+
+
+@dataclass(frozen=True, slots=True)
+class ServeOptions:
+    host: str
+    port: int
+    auth: Auth
+    speed_limit: float
+    data_dir: Path
+
+
+def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
+    from sketchpilot.cli import UsageError
+
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be 0-65535, got {args.port}")
+    token = args.token or environ.get(TOKEN_ENV) or new_token()
+    try:
+        auth = Auth(token, frozenset(args.allow_origin))
+        speed_limit = check_speed_limit(args.speed_limit)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for origin in args.allow_origin:
+        if not origin.startswith(("http://", "https://")):
+            raise UsageError(f"--allow-origin must look like http://host:port, got {origin!r}")
+    return ServeOptions(args.host, args.port, auth, speed_limit, args.data)
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def build_assist(args: argparse.Namespace, handle: DroneHandle, clock: Clock) -> Assist | None:
+    """Semi-autonomous flight, when available (see control/loop.py); None flies MANUAL."""
+    return None
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    options = _options(args, dict(os.environ))
+    clock = WallClock()
+    try:
+        handle = build_drone(args, clock)
+    except ValueError as exc:
+        from sketchpilot.cli import UsageError
+
+        raise UsageError(str(exc)) from None
+    assist = build_assist(args, handle, clock)
+    return asyncio.run(serve(handle, options, clock, assist, out=sys.stdout))
+
+
+async def serve(
+    handle: DroneHandle,
+    options: ServeOptions,
+    clock: Clock,
+    assist: Assist | None,
+    *,
+    out: TextIO,
+    ready: asyncio.Event | None = None,
+) -> int:
+    """Connect the drone, serve until cancelled (Ctrl-C), then land and close."""
+    drone = handle.drone
+    await drone.connect()
+    arbiter = Arbiter()
+    loop = ControlLoop(drone, arbiter, clock, assist=assist)
+    video = MjpegBroadcaster(drone, clock)
+    hub = Hub(
+        drone,
+        arbiter,
+        loop,
+        clock,
+        video,
+        truth=handle.truth,
+        params=HubParams(speed_limit=options.speed_limit),
+    )
+    app = build_app(hub, video, loop, options.auth)
+    runner = web.AppRunner(app, access_log=None)
+    await runner.setup()
+    try:
+        site = web.TCPSite(runner, options.host, options.port)
+        try:
+            await site.start()
+        except OSError as exc:
+            raise SketchpilotError(
+                f"cannot listen on {options.host}:{options.port}: {exc.strerror or exc}"
+            ) from None
+        port = options.port
+        if port == 0 and runner.addresses:
+            port = int(runner.addresses[0][1])
+        shown_host = "127.0.0.1" if options.host in ("0.0.0.0", "") else options.host
+        if ":" in shown_host:
+            shown_host = f"[{shown_host}]"
+        print("sketchpilot is running. Open this link in a browser:", file=out)
+        print(f"    http://{shown_host}:{port}/?token={options.auth.token}", file=out)
+        if not _is_loopback(options.host):
+            print(
+                "Listening on the network: anyone who has this link can fly the drone. "
+                "Use the computer's address instead of 127.0.0.1 on other devices.",
+                file=out,
+            )
+        print("Press Ctrl-C to land and stop.", file=out, flush=True)
+        if ready is not None:
+            ready.set()
+        with contextlib.suppress(asyncio.CancelledError):
+            await asyncio.Event().wait()
+    finally:
+        telemetry = drone.last_telemetry
+        if telemetry is not None and telemetry.state.airborne:
+            with contextlib.suppress(SketchpilotError):
+                await drone.land()
+        await runner.cleanup()
+        await drone.close()
+    return 0

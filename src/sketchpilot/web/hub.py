@@ -1,0 +1,470 @@
+"""The hub: every connected browser, what its messages do, and the shared state.
+
+One `ClientSession` per WebSocket. Its messages are parsed and validated
+(`messages.parse_client_message`), rate-limited (a token bucket; stop, land and
+emergency get through even when the bucket is empty), and dispatched: strokes to the
+`Arbiter` through the sketch mapping, buttons to the arbiter, the assist and the drone,
+target selections (checked against the camera image) to the assist, settings to the
+hub. Anything wrong comes back to that client as an `event` message and changes
+nothing. The state goes to every client `state_rate_hz` times a second and at once on
+every change (a button, a new pilot, a client joining or leaving, a drone state change).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import logging
+import math
+import secrets
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from sketchpilot.clock import Clock
+from sketchpilot.control.arbiter import Arbiter, PilotBusy
+from sketchpilot.control.loop import AssistStatus, ControlLoop
+from sketchpilot.drone.api import Drone
+from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
+from sketchpilot.geometry import BoxPx
+from sketchpilot.sim.truth import GroundTruth
+from sketchpilot.sketch import SketchParams, check_speed_limit, stroke_command
+from sketchpilot.web.messages import (
+    Action,
+    ButtonMsg,
+    ClientInfo,
+    ClientMessage,
+    EventLevel,
+    EventMsg,
+    HelloMsg,
+    InvalidMessage,
+    OverlayMsg,
+    PingMsg,
+    PongMsg,
+    ServerMessage,
+    SettingsMsg,
+    SimPose,
+    StateMsg,
+    StrokeMsg,
+    StrokePhase,
+    TargetMsg,
+    encode,
+    parse_client_message,
+)
+from sketchpilot.web.video import MjpegBroadcaster
+
+log = logging.getLogger(__name__)
+
+MIN_TARGET_PX = 4.0
+
+
+@dataclass(frozen=True, slots=True)
+class HubParams:
+    """state_rate_hz: periodic state messages (at least 10, as issue 4 asks).
+    rate_per_s, burst: each client's message budget (a token bucket).
+    outbox: messages kept for a client that reads slowly (older ones are dropped).
+    speed_limit: the initial speed limit, a fraction in [0, 1] (issue 4: 0.5).
+    """
+
+    state_rate_hz: float = 10.0
+    rate_per_s: float = 60.0
+    burst: float = 120.0
+    outbox: int = 64
+    speed_limit: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.state_rate_hz) and 1.0 <= self.state_rate_hz <= 100.0):
+            raise ValueError(f"state_rate_hz must be 1-100, got {self.state_rate_hz}")
+        if not (self.rate_per_s > 0 and self.burst >= 1 and self.outbox >= 4):
+            raise ValueError("rate_per_s and burst must be positive, outbox at least 4")
+        check_speed_limit(self.speed_limit)
+
+
+@dataclass(slots=True)
+class TokenBucket:
+    """`rate_per_s` tokens a second up to `burst`; `take(now_s)` spends one if it can."""
+
+    rate_per_s: float
+    burst: float
+    tokens: float = math.nan
+    updated_s: float = math.nan
+
+    def take(self, now_s: float) -> bool:
+        if math.isnan(self.tokens):
+            self.tokens, self.updated_s = self.burst, now_s
+        elapsed = max(0.0, now_s - self.updated_s)
+        self.tokens = min(self.burst, self.tokens + elapsed * self.rate_per_s)
+        self.updated_s = now_s
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        return False
+
+
+@dataclass(eq=False, slots=True)
+class ClientSession:
+    """One browser: its identity, its message budget and what waits to be sent to it."""
+
+    info: ClientInfo
+    bucket: TokenBucket
+    outbox: deque[str]
+    wake: asyncio.Event = field(default_factory=asyncio.Event)
+    closed: bool = False
+    last_notice_s: dict[str, float] = field(default_factory=dict)
+
+    def send(self, message: ServerMessage) -> None:
+        """Queue a message (never blocks; the oldest is dropped if the client lags)."""
+        if not self.closed:
+            self.outbox.append(encode(message))
+            self.wake.set()
+
+    async def next_batch(self) -> list[str]:
+        """Wait for queued messages and take them all (empty once closed)."""
+        while not self.outbox and not self.closed:
+            self.wake.clear()
+            await self.wake.wait()
+        batch = list(self.outbox)
+        self.outbox.clear()
+        return batch
+
+    def close(self) -> None:
+        self.closed = True
+        self.wake.set()
+
+
+class Hub:
+    """Clients, message dispatch and shared state; see the module docstring."""
+
+    def __init__(
+        self,
+        drone: Drone,
+        arbiter: Arbiter,
+        loop: ControlLoop,
+        clock: Clock,
+        video: MjpegBroadcaster,
+        *,
+        truth: Callable[[], GroundTruth | None] | None = None,
+        params: HubParams | None = None,
+        sketch_params: SketchParams | None = None,
+    ) -> None:
+        self._drone = drone
+        self._arbiter = arbiter
+        self._loop = loop
+        self._clock = clock
+        self._video = video
+        self._truth = truth
+        self._params = params or HubParams()
+        self._sketch = sketch_params or SketchParams()
+        self._sessions: dict[str, ClientSession] = {}
+        self._guest_numbers = itertools.count(1)
+        self._dirty = asyncio.Event()
+        self.speed_limit = self._params.speed_limit
+        self.target_box_px: BoxPx | None = None
+        self._last_pilot: str | None = None
+        self._link_warning: str | None = None
+
+    @property
+    def sessions(self) -> tuple[ClientSession, ...]:
+        return tuple(self._sessions.values())
+
+    # --- clients ----------------------------------------------------------------------
+
+    def connect(self) -> ClientSession:
+        """Register a new browser; it is sent `hello` and the state."""
+        client_id = secrets.token_hex(4)
+        session = ClientSession(
+            info=ClientInfo(client_id, f"Guest {next(self._guest_numbers)}"),
+            bucket=TokenBucket(self._params.rate_per_s, self._params.burst),
+            outbox=deque(maxlen=self._params.outbox),
+        )
+        self._sessions[client_id] = session
+        camera = self._drone.camera
+        session.send(
+            HelloMsg(
+                you=session.info,
+                camera_width_px=camera.width_px,
+                camera_height_px=camera.height_px,
+                camera_fps=camera.fps,
+                dead_man_ms=1000.0 * self._arbiter.params.dead_man_s,
+                lease_ms=1000.0 * self._arbiter.params.lease_s,
+            )
+        )
+        session.send(self.state())
+        self.changed()
+        return session
+
+    def disconnect(self, session: ClientSession) -> None:
+        """The browser went away: its strokes end now (the drone hovers) and its lease ends."""
+        session.close()
+        self._sessions.pop(session.info.client_id, None)
+        self._arbiter.drop_client(session.info.client_id)
+        self.changed()
+
+    def changed(self) -> None:
+        """Something everyone should see changed: send the state now."""
+        self._dirty.set()
+
+    def broadcast(self, message: ServerMessage) -> None:
+        for session in self._sessions.values():
+            session.send(message)
+
+    def _notice(
+        self, session: ClientSession, level: EventLevel, code: str, text: str, every_s: float = 0.0
+    ) -> None:
+        """Send an event, at most once per `every_s` per code (for floods and held strokes)."""
+        now_s = self._clock.now_s()
+        last_s = session.last_notice_s.get(code, -math.inf)
+        if now_s - last_s >= every_s:
+            session.last_notice_s[code] = now_s
+            session.send(EventMsg(level, code, text))
+
+    # --- messages ---------------------------------------------------------------------
+
+    async def handle_text(self, session: ClientSession, text: str | bytes) -> None:
+        """Validate and act on one message from `session`; problems go back as events."""
+        now_s = self._clock.now_s()
+        # Over budget: only a small safety button is still looked at.
+        if not session.bucket.take(now_s) and (len(text) > 256 or not self._is_safety_button(text)):
+            self._notice(
+                session,
+                EventLevel.WARNING,
+                "rate_limited",
+                "Too many messages: some were ignored.",
+                every_s=1.0,
+            )
+            return
+        try:
+            message = parse_client_message(text)
+        except InvalidMessage as exc:
+            self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
+            return
+        try:
+            await self._dispatch(session, message)
+        except PilotBusy as exc:
+            pilot = self._sessions.get(exc.pilot_id)
+            name = pilot.info.name if pilot else "another user"
+            self._notice(
+                session,
+                EventLevel.WARNING,
+                "pilot_busy",
+                f"{name} is piloting: wait until they stop sketching.",
+                every_s=1.0,
+            )
+        except CommandRejected as exc:
+            self._notice(session, EventLevel.ERROR, "rejected", str(exc))
+        except InvalidMessage as exc:
+            self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
+        except LinkLost as exc:
+            self._notice(
+                session, EventLevel.ERROR, "link_lost", f"The drone is not answering: {exc}"
+            )
+        except SketchpilotError as exc:
+            self._notice(session, EventLevel.ERROR, "failed", str(exc))
+        self._check_pilot()
+
+    @staticmethod
+    def _is_safety_button(text: str | bytes) -> bool:
+        try:
+            message = parse_client_message(text)
+        except InvalidMessage:
+            return False
+        return isinstance(message, ButtonMsg) and message.action.safety
+
+    def _check_pilot(self) -> None:
+        pilot = self._arbiter.pilot(self._clock.now_s())
+        if pilot != self._last_pilot:
+            self._last_pilot = pilot
+            self.changed()
+
+    async def _dispatch(self, session: ClientSession, message: ClientMessage) -> None:
+        if isinstance(message, StrokeMsg):
+            self._stroke(session, message)
+        elif isinstance(message, ButtonMsg):
+            await self._button(session, message.action)
+        elif isinstance(message, TargetMsg):
+            self._target(session, message)
+        elif isinstance(message, SettingsMsg):
+            self._settings(session, message)
+        elif isinstance(message, PingMsg):
+            session.send(PongMsg(message.t_ms))
+
+    def _stroke(self, session: ClientSession, message: StrokeMsg) -> None:
+        now_s = self._clock.now_s()
+        client_id = session.info.client_id
+        if message.phase is StrokePhase.END:
+            self._arbiter.end_stroke(client_id, message.pad, now_s)
+            return
+        try:
+            command = stroke_command(
+                message.pad, message.points[0], message.points[-1], self.speed_limit, self._sketch
+            )
+        except ValueError as exc:
+            raise InvalidMessage(str(exc)) from None
+        start = message.phase is StrokePhase.START
+        self._arbiter.stroke(client_id, message.pad, command, now_s, start=start)
+        telemetry = self._drone.last_telemetry
+        if start and (telemetry is None or not telemetry.state.airborne):
+            self._notice(
+                session,
+                EventLevel.INFO,
+                "not_flying",
+                "The drone is not flying: press Take off first.",
+                every_s=5.0,
+            )
+
+    def _claim_free(self, session: ClientSession) -> None:
+        pilot = self._arbiter.pilot(self._clock.now_s())
+        if pilot is not None and pilot != session.info.client_id:
+            raise PilotBusy(pilot)
+
+    async def _button(self, session: ClientSession, action: Action) -> None:
+        now_s = self._clock.now_s()
+        assist = self._loop.assist
+        if action.safety:
+            self._arbiter.stop()
+            if assist is not None:
+                assist.stop(now_s)
+            # Hover from this very moment, without waiting for the next tick.
+            self._loop.tick(now_s)
+            self.changed()
+            if action is Action.EMERGENCY:
+                await self._drone.emergency()
+            elif action is Action.LAND:
+                await self._drone.land()
+            self.broadcast(
+                EventMsg(
+                    EventLevel.INFO, action.value, f"{session.info.name} pressed {action.value}."
+                )
+            )
+            return
+        self._claim_free(session)
+        if action is Action.TAKEOFF:
+            await self._drone.takeoff()
+        elif action is Action.RESET:
+            await self._drone.reset()
+        elif action is Action.GO:
+            self._arbiter.go()
+            if assist is not None:
+                assist.go(now_s)
+        self.changed()
+
+    def _target(self, session: ClientSession, message: TargetMsg) -> None:
+        camera = self._drone.camera
+        box = message.enclosing_box().clipped(camera.width_px, camera.height_px)
+        if box is None or box.w < MIN_TARGET_PX or box.h < MIN_TARGET_PX:
+            raise InvalidMessage(
+                f"the selection must cover at least {MIN_TARGET_PX:g} x {MIN_TARGET_PX:g} px "
+                f"of the {camera.width_px} x {camera.height_px} camera image"
+            )
+        self.target_box_px = box
+        if self._loop.assist is not None:
+            self._loop.assist.select_target(
+                box, (camera.width_px, camera.height_px), self._clock.now_s()
+            )
+        self.changed()
+
+    def _settings(self, session: ClientSession, message: SettingsMsg) -> None:
+        if message.speed_limit is not None:
+            if message.speed_limit > self.speed_limit:
+                # Anyone may slow the drone down; only the pilot (or anyone, when nobody
+                # pilots) may speed it up.
+                self._claim_free(session)
+            self.speed_limit = message.speed_limit
+        if message.name is not None:
+            session.info = ClientInfo(session.info.client_id, message.name)
+        self.changed()
+
+    # --- state ------------------------------------------------------------------------
+
+    def state(self) -> StateMsg:
+        """The shared state now."""
+        now_s = self._clock.now_s()
+        telemetry = self._drone.last_telemetry
+        assist = self._loop.assist
+        status = assist.status() if assist is not None else AssistStatus()
+        pilot_id = self._arbiter.pilot(now_s)
+        pilot = self._sessions.get(pilot_id) if pilot_id is not None else None
+        truth = self._truth() if self._truth is not None else None
+        warnings = status.warnings
+        if self._link_warning is not None:
+            warnings = (self._link_warning, *warnings)
+        return StateMsg(
+            time_s=now_s,
+            drone_state=telemetry.state.value if telemetry is not None else "connecting",
+            battery_pct=telemetry.battery_pct if telemetry is not None else None,
+            altitude_m=telemetry.altitude_m if telemetry is not None else None,
+            mode=status.mode,
+            pilot=pilot.info if pilot is not None else None,
+            clients=tuple(s.info for s in self._sessions.values()),
+            track=status.track,
+            target_box_px=self.target_box_px,
+            stopped=self._arbiter.stopped,
+            speed_limit=self.speed_limit,
+            warnings=warnings,
+            collection=status.collection,
+            sim_pose=None
+            if truth is None
+            else SimPose(truth.pose.x_m, truth.pose.y_m, truth.pose.z_m, truth.pose.yaw_rad),
+            telemetry_age_ms=None
+            if telemetry is None
+            else max(0.0, 1000.0 * (now_s - telemetry.time_s)),
+            command=self._loop.last_command.as_tuple(),
+            video_fps=self._video.fps(),
+            video_latency_ms=self._video.latency_ms(),
+            video_viewers=self._video.viewers,
+            loop_p99_ms=1000.0 * self._loop.lateness.percentile_s(99.0),
+        )
+
+    async def run(self) -> None:
+        """Send the state periodically and on change; watch telemetry and tracking."""
+        async with asyncio.TaskGroup() as group:
+            group.create_task(self._state_ticker())
+            group.create_task(self._watch_telemetry())
+            if self._loop.assist is not None:
+                group.create_task(self._watch_track())
+
+    async def _state_ticker(self) -> None:
+        period_s = 1.0 / self._params.state_rate_hz
+        while True:
+            sleeper = asyncio.ensure_future(self._clock.sleep(period_s))
+            dirty = asyncio.ensure_future(self._dirty.wait())
+            try:
+                await asyncio.wait({sleeper, dirty}, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                for task in (sleeper, dirty):
+                    task.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await task
+            self._dirty.clear()
+            self._check_pilot()
+            self._dirty.clear()
+            if self._sessions:
+                self.broadcast(self.state())
+
+    async def _watch_telemetry(self) -> None:
+        last_state = None
+        try:
+            async for telemetry in self._drone.telemetry():
+                if telemetry.state != last_state:
+                    last_state = telemetry.state
+                    self.changed()
+        except LinkLost as exc:
+            self._link_warning = f"Link lost: {exc}"
+            self.broadcast(
+                EventMsg(EventLevel.ERROR, "link_lost", f"Link to the drone lost: {exc}")
+            )
+            self.changed()
+
+    async def _watch_track(self) -> None:
+        assist = self._loop.assist
+        assert assist is not None
+        last_frame_id: int | None = None
+        try:
+            async for _ in self._drone.frames():
+                track = assist.status().track
+                if track is not None and track.frame_id != last_frame_id:
+                    last_frame_id = track.frame_id
+                    self.broadcast(OverlayMsg(track.frame_id, track.box_px, track.psr, track.ok))
+        except LinkLost:
+            return

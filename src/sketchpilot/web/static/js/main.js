@@ -1,0 +1,107 @@
+// The page's entry point: connect, and wire the modules together.
+
+import { wireButtons } from "./buttons.js";
+import { CameraView } from "./camera.js";
+import { Notices } from "./notices.js";
+import { SketchPad } from "./pads.js";
+import { Connection, messages } from "./socket.js";
+import { renderStatus } from "./status.js";
+
+// The token has set its cookie: keep it out of the address bar and the history.
+if (new URLSearchParams(location.search).has("token")) {
+  history.replaceState(null, "", location.pathname);
+}
+
+const page = {
+  you: null,
+  state: null,
+  speedLimit: 0.5,
+};
+
+const notices = new Notices(document.getElementById("messages"));
+const pads = [];
+
+const link = new Connection({
+  onMessage: (msg) => handle(msg),
+  onStatus: (open) => {
+    if (!open) {
+      for (const pad of pads) pad.finish();
+      notices.show("error", "Connection to the server lost: reconnecting…", { key: "link" });
+    } else {
+      notices.show("info", "Connected.", { key: "link", ttlMs: 2000 });
+    }
+    if (page.state) renderStatus(page.state, link, page.you);
+  },
+});
+
+const lockedBy = () => {
+  const pilot = page.state?.pilot;
+  if (!pilot || !page.you || pilot.client_id === page.you.client_id) return null;
+  return pilot.name;
+};
+
+for (const name of ["translate", "yaw", "altitude"]) {
+  const canvas = document.getElementById(`pad-${name}`);
+  pads.push(new SketchPad(canvas, name, link, { speedLimit: () => page.speedLimit, lockedBy }));
+}
+
+const hint = document.getElementById("camera-hint");
+const camera = new CameraView(
+  document.getElementById("camera"),
+  document.getElementById("video"),
+  link,
+  (show) => { hint.hidden = !show; },
+);
+
+wireButtons(link, notices);
+
+const slider = document.getElementById("speed-limit");
+const sliderValue = document.getElementById("speed-value");
+slider.addEventListener("input", () => {
+  page.speedLimit = Number(slider.value);
+  sliderValue.textContent = `${Math.round(page.speedLimit * 100)}%`;
+  link.send(messages.settings({ speed_limit: page.speedLimit }));
+});
+
+// A hidden tab cannot lift its finger: end every stroke (the server's dead man would
+// hover the drone within 300 ms anyway).
+document.addEventListener("visibilitychange", () => {
+  if (document.hidden) for (const pad of pads) pad.finish();
+});
+window.addEventListener("blur", () => { for (const pad of pads) pad.finish(); });
+
+function handle(msg) {
+  switch (msg.type) {
+    case "hello":
+      page.you = msg.you;
+      camera.setImageSize(msg.camera_width_px, msg.camera_height_px);
+      break;
+    case "state": {
+      const before = page.state;
+      page.state = msg;
+      if (document.activeElement !== slider && Number(slider.value) !== msg.speed_limit) {
+        slider.value = String(msg.speed_limit);
+        sliderValue.textContent = `${Math.round(msg.speed_limit * 100)}%`;
+      }
+      page.speedLimit = msg.speed_limit;
+      renderStatus(msg, link, page.you);
+      camera.setTarget(msg.target_box_px);
+      if (!before || (before.pilot?.client_id ?? null) !== (msg.pilot?.client_id ?? null)) {
+        for (const pad of pads) pad.draw();
+      }
+      for (const warning of msg.warnings) notices.show("warning", warning, { key: `w:${warning}` });
+      break;
+    }
+    case "overlay":
+      camera.setTrack(msg);
+      break;
+    case "event":
+      notices.show(msg.level, msg.text, { key: msg.code === "pilot_busy" ? "busy" : msg.text });
+      break;
+    default:
+      break;
+  }
+}
+
+link.connect();
+window.sketchpilot = { page, link };

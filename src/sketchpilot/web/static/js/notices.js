@@ -1,0 +1,30 @@
+// Error, warning and info messages shown to the user (never silence).
+
+const MAX_SHOWN = 4;
+
+export class Notices {
+  constructor(element) {
+    this.element = element;
+    this.lastText = new Map();
+  }
+
+  // level: "info" | "warning" | "error"
+  show(level, text, { ttlMs = 6000, key = text } = {}) {
+    const existing = this.lastText.get(key);
+    if (existing && existing.isConnected) {
+      existing.textContent = text;
+      clearTimeout(existing.timer);
+      existing.timer = setTimeout(() => existing.remove(), ttlMs);
+      return;
+    }
+    const item = document.createElement("div");
+    item.className = `message ${level}`;
+    item.textContent = text;
+    item.timer = setTimeout(() => item.remove(), ttlMs);
+    this.element.prepend(item);
+    this.lastText.set(key, item);
+    while (this.element.children.length > MAX_SHOWN) {
+      this.element.lastElementChild.remove();
+    }
+  }
+}
