@@ -9,13 +9,10 @@ format is the object-detection one of https://cocodataset.org/#format-data.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.errors import CollectionError
-
-from .store import Collection
+from .store import Collection, write_atomic
 
 COCO_FILE = "annotations.json"
 
@@ -62,24 +59,6 @@ def coco_json(collection: Collection) -> bytes:
         ],
     }
     return json.dumps(document, indent=1, allow_nan=False).encode()
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write a whole file under a temporary name, fsync it and rename it into place.
-
-    Raises:
-        CollectionError: the write failed (the old file, if any, is left as it was).
-    """
-    temp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(temp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temp, path)
-    except OSError as exc:
-        temp.unlink(missing_ok=True)
-        raise CollectionError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def write_coco(collection: Collection, path: Path | None = None) -> Path:

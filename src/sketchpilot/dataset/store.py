@@ -152,6 +152,24 @@ def encode_jpeg(image: npt.NDArray[np.uint8], quality: int) -> bytes:
     return bytes(buf)
 
 
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write a whole file under a temporary name, fsync it and rename it into place.
+
+    Raises:
+        CollectionError: the write failed (the old file, if any, is left as it was).
+    """
+    temp = path.with_name(f".{path.name}.tmp")
+    try:
+        with open(temp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(temp, path)
+    except OSError as exc:
+        temp.unlink(missing_ok=True)
+        raise CollectionError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
 class CollectionWriter:
     """Appends samples to ``root/<name>/``, crash-safe (see the module docstring).
 
@@ -345,4 +363,5 @@ __all__ = [
     "encode_jpeg",
     "image_file_name",
     "read_collection",
+    "write_atomic",
 ]

@@ -1,0 +1,35 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from log_fakes import PATH_LENGTH_M, write_synthetic_flight
+
+from sketchpilot.cli import main
+
+
+def test_report_command_writes_the_report_and_prints_metrics(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "flight.mcap"
+    write_synthetic_flight(log)
+    out = tmp_path / "report"
+    assert main(["report", str(log), "--out", str(out), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["distance_m"] == pytest.approx(PATH_LENGTH_M, rel=0.05)
+    assert {p.name for p in out.iterdir()} == {"flight_path.png", "timeline.png", "metrics.json"}
+    assert main(["report", str(log), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "target alarm: reached at" in text and "target ball: not reached" in text
+
+
+def test_report_command_refuses_a_missing_or_foreign_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["report", str(tmp_path / "nope.mcap"), "--out", str(tmp_path)]) == 2
+    assert "is not a file" in capsys.readouterr().err
+    junk = tmp_path / "junk.mcap"
+    junk.write_text("hello")
+    assert main(["report", str(junk), "--out", str(tmp_path / "r")]) == 2
+    assert "not an MCAP flight log" in capsys.readouterr().err
