@@ -19,7 +19,11 @@ from sketchpilot import __version__
 from sketchpilot.errors import SketchpilotError
 
 # Modules with a `register(subparsers)` function, in the order --help lists them.
-_COMMAND_MODULES: tuple[str, ...] = ("sketchpilot.web.cli", "sketchpilot.dataset.cli")
+_COMMAND_MODULES: tuple[str, ...] = (
+    "sketchpilot.web.cli",
+    "sketchpilot.dataset.cli",
+    "sketchpilot.log.cli",
+)
 
 
 class UsageError(SketchpilotError):
