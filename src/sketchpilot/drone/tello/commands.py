@@ -116,6 +116,12 @@ class TelloCommand:
         """
         return self.verb not in (Verb.RC, Verb.EMERGENCY)
 
+    @property
+    def repeatable(self) -> bool:
+        """False for ``takeoff`` and ``land``: they run for seconds before their reply,
+        and a copy sent meanwhile is answered ``error`` (taken for the first's reply)."""
+        return self.verb not in (Verb.TAKEOFF, Verb.LAND)
+
 
 def command() -> TelloCommand:
     """Enter SDK mode (the first command; the state stream starts after it)."""

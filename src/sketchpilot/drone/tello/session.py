@@ -8,7 +8,9 @@ keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros
   carry no id, so this is the only way to tell which command a reply answers.
 - Each command has a deadline, 7 s (20 s for ``takeoff``, whose reply comes once the
   drone is up); within it the command is sent `attempts` times, evenly spaced, so a lost
-  datagram costs a fraction of the deadline rather than all of it.
+  datagram costs a fraction of the deadline rather than all of it. ``takeoff`` and
+  ``land`` are sent once: they take seconds before their reply, and a copy sent
+  meanwhile would be answered ``error``, which would pass for the first one's reply.
 - ``rc`` goes out at once, never queued and never waiting for a reply, at the caller's
   rate (capped at `rc_max_rate_hz`); the newest setpoint is resent every
   `rc_resend_interval_s`, and when the caller stops refreshing it for `rc_expiry_s` the
@@ -371,7 +373,7 @@ class TelloSession:
             return
         pending = self._queue.popleft()
         pending.deadline_s = now_s + pending.timeout_s
-        pending.sends_left = self.config.attempts
+        pending.sends_left = self.config.attempts if pending.command.repeatable else 1
         pending.next_send_s = now_s
         self._inflight = pending
         self._send_attempt(pending, now_s)

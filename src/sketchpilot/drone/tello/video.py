@@ -75,26 +75,67 @@ def packetize(access_unit: bytes) -> Iterator[bytes]:
         yield access_unit[start : start + VIDEO_DATAGRAM_BYTES]
 
 
+# H.264 NAL unit types (ITU-T H.264 table 7-1): 1-5 carry picture slices.
+NAL_SPS = 7
+NAL_PPS = 8
+_VCL_TYPES = range(1, 6)
+
+
+def nal_units(data: bytes) -> list[bytes]:
+    """Split Annex-B bytes at their start codes (3 or 4 bytes, kept with each unit)."""
+    starts: list[int] = []
+    i = data.find(b"\x00\x00\x01")
+    while i >= 0:
+        starts.append(i - 1 if i > 0 and data[i - 1] == 0 else i)
+        i = data.find(b"\x00\x00\x01", i + 3)
+    if not starts:
+        return [data] if data else []
+    units = [data[a:b] for a, b in zip(starts, [*starts[1:], len(data)], strict=True)]
+    return [data[: starts[0]], *units] if starts[0] > 0 else units
+
+
+def nal_type(unit: bytes) -> int | None:
+    """The type of a NAL unit that starts with its start code, or None."""
+    header = unit.find(b"\x00\x00\x01")
+    if header < 0 or header + 3 >= len(unit):
+        return None
+    return unit[header + 3] & 0x1F
+
+
+def has_picture(data: bytes) -> bool:
+    """True when the bytes hold at least one slice (not only SPS, PPS or SEI)."""
+    return any(nal_type(unit) in _VCL_TYPES for unit in nal_units(data))
+
+
 class H264Decoder:
     """Decodes Annex-B H.264 access units to BGR uint8 images.
 
-    Each call takes one reassembled frame (or a lone SPS/PPS, as a Tello sends before a
-    keyframe) and decodes it as one packet. Going through PyAV's parser instead would
-    hold every frame back until the next one's start code arrived: one frame of latency.
-    Before the first SPS/PPS/IDR nothing comes out; data that does not decode is counted
-    in `errors` and skipped, as a stream joined mid-way always starts with some.
+    Each call takes one reassembled frame and decodes it as one packet. A Tello sends
+    SPS and PPS in short datagrams of their own before each keyframe: units without a
+    picture are held and sent with the next one. (Going through PyAV's parser instead
+    would hold every frame back until the next one's start code arrived: one frame of
+    latency.) Before the first SPS/PPS/IDR nothing comes out; data that does not decode
+    is counted in `errors` and skipped, as a stream joined mid-way starts with some.
     """
+
+    # Parameter sets are a few dozen bytes; anything bigger without a picture is junk.
+    _MAX_HELD_BYTES = 4096
 
     def __init__(self) -> None:
         self._codec = av.CodecContext.create("h264", "r")
+        self._held = b""
         self.errors = 0
 
     def decode(self, access_unit: bytes) -> list[npt.NDArray[np.uint8]]:
         """Decode one access unit; returns the images it completes, (H, W, 3) BGR."""
         if not access_unit:
             return []
+        if not has_picture(access_unit):
+            self._held = (self._held + access_unit)[-self._MAX_HELD_BYTES :]
+            return []
+        data, self._held = self._held + access_unit, b""
         try:
-            frames = self._codec.decode(av.Packet(access_unit))
+            frames = self._codec.decode(av.Packet(data))
             return [np.ascontiguousarray(f.to_ndarray(format="bgr24")) for f in frames]
         except (av.error.InvalidDataError, ValueError) as exc:
             self.errors += 1

@@ -147,15 +147,15 @@ def test_only_one_command_is_in_flight_until_its_reply() -> None:
 
 
 def test_a_lost_command_is_retried_then_times_out_after_7_s() -> None:
-    pair = make_pair(lambda text: None if text == "land" else b"ok")
+    pair = make_pair(lambda text: None if text == "streamon" else b"ok")
     pair.connect()
     t0 = pair.now_s
-    land_id = pair.request(cmds.land())
+    streamon_id = pair.request(cmds.streamon())
     battery_id = pair.request(cmds.battery())
     pair.run(7.5)
-    sends = [t - t0 for t, text in pair.tello.received if text == "land"]
+    sends = [t - t0 for t, text in pair.tello.received if text == "streamon"]
     assert sends == pytest.approx([0.0, 7 / 3, 14 / 3], abs=0.011)
-    failed = pair.outcome(land_id)
+    failed = pair.outcome(streamon_id)
     assert isinstance(failed, CommandFailed)
     assert isinstance(failed.error, CommandTimeout)
     assert failed.error.timeout_s == 7.0
@@ -165,11 +165,12 @@ def test_a_lost_command_is_retried_then_times_out_after_7_s() -> None:
     assert battery_at - t0 == pytest.approx(7.0, abs=0.011)
 
 
-def test_takeoff_has_a_20_s_deadline() -> None:
+def test_takeoff_has_a_20_s_deadline_and_is_sent_once() -> None:
     pair = make_pair(lambda text: None if text == "takeoff" else b"ok")
     pair.connect()
     takeoff_id = pair.request(cmds.takeoff())
     pair.run(19.9)
+    assert pair.tello.texts().count("takeoff") == 1
     assert not any(e for e in pair.events if isinstance(e, CommandFailed))
     pair.run(0.2)
     failed = pair.outcome(takeoff_id)
@@ -178,13 +179,24 @@ def test_takeoff_has_a_20_s_deadline() -> None:
 
 
 def test_a_retry_that_gets_through_completes_the_command() -> None:
-    answers = iter([b"ok", None, b"ok"])
+    answers = iter([b"ok", None, b"20"])
     pair = make_pair(lambda text: next(answers))
     pair.connect()
-    land_id = pair.request(cmds.land())
+    sdk_id = pair.request(cmds.sdk())
     pair.run(3.0)
-    assert isinstance(pair.outcome(land_id), CommandDone)
-    assert pair.tello.texts() == ["command", "land", "land"]
+    done = pair.outcome(sdk_id)
+    assert isinstance(done, CommandDone) and done.reply.text == "20"
+    assert pair.tello.texts() == ["command", "sdk?", "sdk?"]
+
+
+def test_land_is_not_repeated_while_the_drone_is_landing() -> None:
+    pair = make_pair(lambda text: None if text == "land" else b"ok")
+    pair.connect()
+    land_id = pair.request(cmds.land())
+    pair.run(7.5)
+    assert pair.tello.texts().count("land") == 1
+    failed = pair.outcome(land_id)
+    assert isinstance(failed, CommandFailed) and isinstance(failed.error, CommandTimeout)
 
 
 def test_an_error_reply_fails_the_command_with_its_reason() -> None:

@@ -1,0 +1,208 @@
+"""sketchpilot's Tello driver against the Tello emulator and the real simulator, on
+loopback UDP with ephemeral ports."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import socket
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+
+import pytest
+
+from sketchpilot.clock import WallClock
+from sketchpilot.command import Command
+from sketchpilot.drone.api import DroneState
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.drone.tello import TelloConfig, TelloSessionConfig, open_tello
+from sketchpilot.drone.tello.state import parse_state
+from sketchpilot.sim.emulate.tello import TelloEmulator, TelloEmulatorConfig, tello_sim_config
+from sketchpilot.sim.truth import Pose
+
+pytestmark = pytest.mark.slow
+
+
+@asynccontextmanager
+async def running_emulator(
+    clock: WallClock, **config: float | int
+) -> AsyncIterator[tuple[TelloEmulator, SimDrone]]:
+    sim = SimDrone(tello_sim_config(160, 120), clock=clock, paced=True)
+    emulator = TelloEmulator(
+        sim,
+        clock=clock,
+        config=TelloEmulatorConfig(command_port=0, **config),  # type: ignore[arg-type]
+        truth=lambda: sim.last_truth,
+    )
+    await emulator.start()
+    try:
+        yield emulator, sim
+    finally:
+        await emulator.close()
+
+
+async def wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+    async def poll() -> None:
+        while not condition():
+            await asyncio.sleep(0.02)
+
+    try:
+        await asyncio.wait_for(poll(), timeout_s)
+    except TimeoutError:
+        raise AssertionError(f"timed out after {timeout_s} s waiting for {what}") from None
+
+
+def pose_of(sim: SimDrone) -> Pose:
+    truth = sim.last_truth
+    assert truth is not None
+    return truth.pose
+
+
+def test_the_driver_takes_off_flies_forward_sees_video_and_lands() -> None:
+    async def scenario() -> None:
+        clock = WallClock()
+        async with running_emulator(clock, auto_land_s=1.0) as (emulator, sim):
+            config = TelloConfig(session=TelloSessionConfig(keepalive_interval_s=0.3))
+            drone = await open_tello(
+                "127.0.0.1",
+                command_port=emulator.port,
+                state_port=0,
+                video_port=0,
+                clock=clock,
+                config=config,
+            )
+            try:
+                await run_flight(drone, emulator, sim)
+            finally:
+                await drone.close()
+
+    asyncio.run(asyncio.wait_for(scenario(), 90))
+
+
+async def run_flight(drone: object, emulator: TelloEmulator, sim: SimDrone) -> None:
+    from sketchpilot.drone.tello import TelloDrone
+
+    assert isinstance(drone, TelloDrone)
+    # Video: frames arrive and decode to the Tello's 960x720.
+    frame = await asyncio.wait_for(anext(drone.frames()), 10)
+    assert frame.image.shape == (720, 960, 3)
+    assert frame.image.std() > 5  # a rendered room, not a blank image
+    telemetry = await asyncio.wait_for(anext(drone.telemetry()), 5)
+    assert telemetry.state is DroneState.LANDED
+    assert telemetry.battery_pct > 50
+
+    await drone.takeoff()
+    assert drone.phase is DroneState.TAKING_OFF
+    await wait_for(lambda: drone.phase is DroneState.HOVERING, 15, "the take-off's ok")
+    assert pose_of(sim).z_m > 0.5
+    last = drone.last_telemetry
+    assert last is not None and last.altitude_m > 0.5
+
+    # Idle in the air for longer than the emulator's auto-land time: the keep-alive
+    # holds it up.
+    await asyncio.sleep(1.5)
+    assert emulator.auto_landings == 0
+    assert drone.phase is DroneState.HOVERING
+
+    # Forward: rc b > 0 moves the drone along its heading in the ground truth.
+    start = pose_of(sim)
+    for _ in range(75):
+        drone.send(Command(pitch=0.6))
+        await asyncio.sleep(0.02)
+    assert drone.phase is DroneState.FLYING
+    drone.send(Command.hover())
+    end = pose_of(sim)
+    dx, dy = end.x_m - start.x_m, end.y_m - start.y_m
+    along = dx * math.cos(start.yaw_rad) + dy * math.sin(start.yaw_rad)
+    across = -dx * math.sin(start.yaw_rad) + dy * math.cos(start.yaw_rad)
+    assert along > 0.3, (along, across)
+    assert abs(across) < 0.5 * along
+    fresh = drone.last_telemetry
+    assert fresh is not None and fresh.vx_m_s > 0.1  # FLU: forward is +x
+
+    await drone.land()
+    await wait_for(lambda: drone.phase is DroneState.LANDED, 20, "the landing's ok")
+    assert pose_of(sim).z_m < 0.3
+    assert drone.video_errors == 0
+
+
+class RawTello:
+    """A minimal third-party client: plain blocking-free UDP, no sketchpilot code."""
+
+    def __init__(self, port: int) -> None:
+        self.command = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.command.bind(("127.0.0.1", 0))
+        self.command.connect(("127.0.0.1", port))
+        self.command.setblocking(False)
+
+    async def ask(self, text: str, timeout_s: float = 5.0) -> str:
+        loop = asyncio.get_running_loop()
+        await loop.sock_sendall(self.command, text.encode())
+        data = await asyncio.wait_for(loop.sock_recv(self.command, 2048), timeout_s)
+        return data.decode()
+
+    def close(self) -> None:
+        self.command.close()
+
+
+def test_the_emulator_answers_as_a_tello_and_lands_by_itself_after_silence() -> None:
+    async def scenario() -> None:
+        clock = WallClock()
+        state_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        state_sock.bind(("127.0.0.1", 0))
+        state_sock.setblocking(False)
+        state_port = state_sock.getsockname()[1]
+        async with running_emulator(clock, auto_land_s=1.0, state_port=state_port) as (
+            emulator,
+            sim,
+        ):
+            client = RawTello(emulator.port)
+            try:
+                await check_replies_and_auto_land(client, state_sock, emulator, sim)
+            finally:
+                client.close()
+                state_sock.close()
+
+    asyncio.run(asyncio.wait_for(scenario(), 90))
+
+
+async def check_replies_and_auto_land(
+    client: RawTello, state_sock: socket.socket, emulator: TelloEmulator, sim: SimDrone
+) -> None:
+    ask: Callable[[str], Awaitable[str]] = client.ask
+    assert await ask("takeoff") == "error"  # not in SDK mode yet
+    assert await ask("command") == "ok"
+    assert await ask("land") == "error"  # on the ground
+    assert await ask("forward 50") == "error"
+    assert (await ask("battery?")).isdigit()
+    assert await ask("sdk?") == "20"
+    assert await ask("speed 200") == "error"
+    assert await ask("speed 50") == "ok"
+    assert await ask("speed?") == "50.0"
+    assert await ask("flip l") == "error Not supported"
+    assert await ask("dance") == "unknown command: dance"
+
+    loop = asyncio.get_running_loop()
+    state = parse_state(await asyncio.wait_for(loop.sock_recv(state_sock, 2048), 2))
+    assert state.height_m == 0.0 and state.mission_pad is not None
+
+    assert await ask("takeoff", timeout_s=15) == "ok"
+    assert await ask("takeoff") == "error"  # already flying
+    assert pose_of(sim).z_m > 0.5
+    # Now silence: the emulator must land by itself after auto_land_s.
+    await wait_for(lambda: emulator.auto_landings == 1, 5, "the auto-land")
+    await wait_for(lambda: pose_of(sim).z_m < 0.3, 15, "the drone on the ground")
+    await wait_for(
+        lambda: sim.last_telemetry is not None and sim.last_telemetry.state is DroneState.LANDED,
+        5,
+        "the simulator's landed state",
+    )
+    # The state stream says so too: h is 0 once it is down.
+    while True:  # drop the datagrams queued during the flight
+        try:
+            state_sock.recv(2048)
+        except BlockingIOError:
+            break
+    fresh = parse_state(await asyncio.wait_for(loop.sock_recv(state_sock, 2048), 2))
+    assert fresh.height_m == 0.0
+    assert fresh.tof_m == pytest.approx(0.1)
