@@ -231,9 +231,10 @@ class DatasetCollector:
                 truth_pose=None if truth is None else truth.pose,
                 target_bearing_rad=bearing,
             )
-        except CollectionError as exc:
-            self._failure = str(exc)
-            self._close_writer()
+        except CollectionError:
+            if writer.failure is not None:  # a failed write, not a stop racing this save
+                self._failure = writer.failure
+                self._close_writer()
             raise
         self._count = writer.count
         return sample

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 import math
 import threading
 from pathlib import Path
@@ -52,6 +53,8 @@ from .messages import (
     event_to_json,
     track_to_json,
 )
+
+log = logging.getLogger(__name__)
 
 PROFILE = ""  # MCAP's profile names ROS-style message definitions; ours are JSON Schemas.
 METADATA_NAME = "sketchpilot.flight"
@@ -97,6 +100,7 @@ class FlightLog:
         self._next_thumb_s: float | None = None
         self._lock = threading.Lock()
         self._closed = False
+        self._failure: str | None = None
         try:
             self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 (closed in close())
         except FileExistsError:
@@ -124,13 +128,18 @@ class FlightLog:
         with self._lock:
             if self._closed:
                 raise FlightLogError(f"flight log {self.path} is closed")
+            if self._failure is not None:
+                raise FlightLogError(self._failure)
             try:
                 self._writer.add_message(
                     self._channels[topic], log_time=stamp, data=data, publish_time=stamp
                 )
                 self._file.flush()
             except OSError as exc:
-                raise FlightLogError(f"cannot write flight log {self.path}: {exc}") from None
+                # The file may now end in a torn record: write nothing after it, so that
+                # everything before stays readable (as after a kill).
+                self._failure = f"flight log {self.path} stopped: {exc.strerror or exc}"
+                raise FlightLogError(self._failure) from None
 
     def log_command(self, now_s: float, command: Command, source: CommandSource) -> None:
         self._write(TOPIC_COMMAND, now_s, {"source": source.value, **command_to_json(command)})
@@ -182,6 +191,11 @@ class FlightLog:
     def closed(self) -> bool:
         return self._closed
 
+    @property
+    def failure(self) -> str | None:
+        """Why the log stopped writing (a full disk), or None."""
+        return self._failure
+
     def close(self) -> None:
         """Write the summary and footer and close the file (safe to call twice)."""
         with self._lock:
@@ -189,12 +203,16 @@ class FlightLog:
                 return
             self._closed = True
             try:
-                self._writer.finish()  # type: ignore[no-untyped-call]
-                self._file.flush()
+                if self._failure is None:
+                    self._writer.finish()  # type: ignore[no-untyped-call]
+                    self._file.flush()
             except OSError as exc:
                 raise FlightLogError(f"cannot finish flight log {self.path}: {exc}") from None
             finally:
-                self._file.close()
+                try:
+                    self._file.close()
+                except OSError as exc:  # unflushed bytes of a failed write
+                    log.warning("closing %s: %s", self.path, exc)
 
     def __enter__(self) -> FlightLog:
         return self

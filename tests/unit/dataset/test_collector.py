@@ -4,6 +4,8 @@ import asyncio
 import itertools
 import json
 import math
+import resource
+import signal
 from pathlib import Path
 
 import pytest
@@ -158,3 +160,27 @@ def test_offer_async_writes_in_a_worker_thread(tmp_path: Path) -> None:
 
     assert asyncio.run(fly()) == [1, 2, 3, 4, 5]
     collector.stop()
+
+
+def test_a_full_disk_stops_the_collector_and_says_why(tmp_path: Path) -> None:
+    collector = DatasetCollector(tmp_path)
+    collector.start("full", "ball")
+    assert collector.offer(0.0, make_frame(0, 0.0), track()) is not None
+    # A real failing write(): lower this process's file size limit below one image for
+    # the next save only (the soft limit can always be raised back).
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (4096, hard))
+    try:
+        with pytest.raises(CollectionError, match="file size limit"):
+            collector.offer(1.0, make_frame(1, 1.0), track())
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+    status = collector.status()
+    assert not status.active and status.count == 1
+    assert status.failure is not None and "every image saved before is intact" in status.failure
+    assert collector.offer(2.0, make_frame(2, 2.0), track()) is None
+    collector.stop()
+    assert [s.index for s in read_collection(tmp_path / "full").samples] == [1]
+    assert sorted(p.name for p in (tmp_path / "full" / "images").iterdir()) == ["000001.jpg"]

@@ -163,3 +163,47 @@ def test_reading_a_file_that_is_not_a_flight_log_says_so(tmp_path: Path) -> None
         read_flight_log(path)
     with pytest.raises(FlightLogError, match="cannot read"):
         read_flight_log(tmp_path / "missing.mcap")
+
+
+_FULL_CHILD = f"""
+import resource, signal, sys
+sys.path.insert(0, {SRC!r})
+from pathlib import Path
+from sketchpilot.command import Command
+from sketchpilot.errors import FlightLogError
+from sketchpilot.log.mcap import FlightLog
+from sketchpilot.log.messages import CommandSource
+# A real kernel write failure: past the file size limit, write() fails with EFBIG.
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+log = FlightLog(Path(sys.argv[1]))
+i = 0
+try:
+    while True:
+        log.log_command(i / 100, Command(pitch=0.1), CommandSource.PILOT)
+        i += 1
+except FlightLogError as exc:
+    print(i, exc, flush=True)
+try:
+    log.log_command(i / 100, Command(), CommandSource.PILOT)
+except FlightLogError as exc:
+    print("again", exc, flush=True)
+log.close()
+print("closed", flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_a_full_disk_stops_the_log_and_keeps_what_was_written(tmp_path: Path) -> None:
+    path = tmp_path / "full.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-c", _FULL_CHILD, str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    first, again, closed = proc.stdout.splitlines()
+    written = int(first.split()[0])
+    assert "stopped" in first and "File too large" in first
+    assert again.startswith("again") and closed == "closed"
+    record = read_flight_log(path)
+    assert not record.complete
+    assert len(record.commands) == written > 100
