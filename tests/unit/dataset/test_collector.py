@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 from dataset_fakes import HEIGHT_PX, WIDTH_PX, make_frame, telemetry, track
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sketchpilot.dataset.collector import CollectionGate, CollectorParams, DatasetCollector
 from sketchpilot.dataset.store import read_collection
@@ -184,3 +186,23 @@ def test_a_full_disk_stops_the_collector_and_says_why(tmp_path: Path) -> None:
     collector.stop()
     assert [s.index for s in read_collection(tmp_path / "full").samples] == [1]
     assert sorted(p.name for p in (tmp_path / "full" / "images").iterdir()) == ["000001.jpg"]
+
+
+@given(
+    rate_hz=st.floats(0.2, 10.0),
+    gaps_s=st.lists(st.floats(0.001, 0.5), min_size=1, max_size=200),
+    psrs=st.lists(st.floats(0.0, 40.0), min_size=200, max_size=200),
+)
+def test_the_gate_never_keeps_more_than_the_rate_allows(
+    rate_hz: float, gaps_s: list[float], psrs: list[float]
+) -> None:
+    gate = CollectionGate(CollectorParams(rate_hz=rate_hz))
+    t, kept = 0.0, []
+    for gap, psr in zip(gaps_s, psrs, strict=False):
+        t += gap
+        if gate.decide(t, track(psr), WIDTH_PX, HEIGHT_PX) is not None:
+            kept.append(t)
+            assert psr >= 8.0
+    assert len(kept) <= (kept[-1] - kept[0]) * rate_hz + 1 + 1e-9 if kept else True
+    # Never two kept frames closer than one period (less the half-millisecond slack).
+    assert all(b - a >= 1 / rate_hz - 1e-3 for a, b in itertools.pairwise(kept))

@@ -4,6 +4,8 @@ import json
 
 import pytest
 from dataset_fakes import telemetry
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sketchpilot.dataset.sample import DatasetSample, image_file_name, index_of_image_file
 from sketchpilot.geometry import BoxPx
@@ -67,3 +69,29 @@ def test_a_line_that_is_not_json_is_refused() -> None:
         DatasetSample.from_json_line(b'{"index": 1')
     with pytest.raises(ValueError, match="JSON object"):
         DatasetSample.from_json_line(b"[1, 2]")
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@given(
+    index=st.integers(1, 10**7),
+    x=st.floats(0, 600),
+    y=st.floats(0, 300),
+    w=st.floats(0.5, 40),
+    h=st.floats(0.5, 60),
+    psr=finite,
+    t=finite,
+    label=st.text(min_size=1, max_size=30).filter(
+        lambda s: s.strip() and "\n" not in s and "\r" not in s
+    ),
+    bearing=st.none() | finite,
+)
+def test_any_valid_sample_survives_a_json_line_round_trip(
+    index: int, x: float, y: float, w: float, h: float, psr: float, t: float, label: str,
+    bearing: float | None,
+) -> None:  # fmt: skip
+    sample = DatasetSample(
+        index, 640, 360, BoxPx(x, y, w, h), psr, t, index, label, target_bearing_rad=bearing
+    )
+    assert DatasetSample.from_json_line(sample.to_json_line()) == sample

@@ -33,3 +33,23 @@ def test_report_command_refuses_a_missing_or_foreign_file(
     junk.write_text("hello")
     assert main(["report", str(junk), "--out", str(tmp_path / "r")]) == 2
     assert "not an MCAP flight log" in capsys.readouterr().err
+
+
+def test_report_command_repairs_a_log_cut_short(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mcap.reader import make_reader
+
+    log = tmp_path / "flight.mcap"
+    write_synthetic_flight(log)
+    cut = tmp_path / "cut.mcap"
+    data = log.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    fixed = tmp_path / "fixed.mcap"
+    assert main(["report", str(cut), "--out", str(tmp_path / "r"), "--repair", str(fixed)]) == 0
+    out = capsys.readouterr().out
+    assert "cut short" in out and f"wrote {fixed}" in out
+    with open(fixed, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count > 1000
