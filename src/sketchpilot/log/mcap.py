@@ -18,7 +18,9 @@ import base64
 import json
 import logging
 import math
+import re
 import threading
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -58,6 +60,32 @@ log = logging.getLogger(__name__)
 
 PROFILE = ""  # MCAP's profile names ROS-style message definitions; ours are JSON Schemas.
 METADATA_NAME = "sketchpilot.flight"
+
+
+LOGS_DIR = "logs"
+_LOG_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,59}")
+
+
+def flight_log_path(data_dir: Path, started: datetime, name: str = "flight") -> Path:
+    """A new log path: ``data_dir/logs/<UTC start>-<name>.mcap``, made unique with -2, -3...
+
+    started: the flight's wall-clock start (time is an input: pass it in).
+
+    Raises:
+        ValueError: started has no time zone, or name is not a safe file name part.
+    """
+    if started.tzinfo is None:
+        raise ValueError("the flight's start time must carry its time zone")
+    if not _LOG_NAME.fullmatch(name):
+        raise ValueError(f"log name {name!r} must be 1-60 letters, digits, '.', '_' or '-'")
+    stamp = started.astimezone(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
+    folder = Path(data_dir) / LOGS_DIR
+    candidate = folder / f"{stamp}-{name}.mcap"
+    n = 1
+    while candidate.exists():
+        n += 1
+        candidate = folder / f"{stamp}-{name}-{n}.mcap"
+    return candidate
 
 
 def time_ns(now_s: float) -> int:
@@ -102,6 +130,7 @@ class FlightLog:
         self._closed = False
         self._failure: str | None = None
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 (closed in close())
         except FileExistsError:
             raise FlightLogError(

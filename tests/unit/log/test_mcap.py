@@ -207,3 +207,19 @@ def test_a_full_disk_stops_the_log_and_keeps_what_was_written(tmp_path: Path) ->
     record = read_flight_log(path)
     assert not record.complete
     assert len(record.commands) == written > 100
+
+
+def test_flight_log_paths_are_named_by_utc_start_and_never_reused(tmp_path: Path) -> None:
+    from datetime import UTC, datetime, timedelta, timezone
+
+    from sketchpilot.log.mcap import flight_log_path
+
+    start = datetime(2026, 5, 1, 14, 30, 5, tzinfo=timezone(timedelta(hours=2)))
+    first = flight_log_path(tmp_path, start, "study2")
+    assert first == tmp_path / "logs" / "2026-05-01T12-30-05Z-study2.mcap"
+    FlightLog(first).close()
+    assert flight_log_path(tmp_path, start, "study2").name == "2026-05-01T12-30-05Z-study2-2.mcap"
+    with pytest.raises(ValueError, match="time zone"):
+        flight_log_path(tmp_path, datetime(2026, 5, 1), "x")
+    with pytest.raises(ValueError, match="log name"):
+        flight_log_path(tmp_path, datetime(2026, 5, 1, tzinfo=UTC), "../x")
