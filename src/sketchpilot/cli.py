@@ -23,6 +23,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "sketchpilot.web.cli",
     "sketchpilot.dataset.cli",
     "sketchpilot.log.cli",
+    "sketchpilot.sim.emulate.cli",
+    "sketchpilot.sim.cli",
 )
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -132,6 +133,16 @@ class SimWorld:
     def time_s(self) -> float:
         """Simulated time since the world was built."""
         return self._steps * self._dt_s
+
+    @property
+    def model(self) -> Any:
+        """The MuJoCo model (for tools and tests that render or query it themselves)."""
+        return self._model
+
+    @property
+    def data(self) -> Any:
+        """The MuJoCo data of the current state (read it; do not step it yourself)."""
+        return self._data
 
     @property
     def state(self) -> DroneState:

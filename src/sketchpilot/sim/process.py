@@ -253,6 +253,8 @@ class SimProcess:
         self._cmd_seq = 0
         self._lost: LinkLost | None = None
         self._closed = False
+        self._advancing = False
+        self._held: list[_Msg] = []
 
     @property
     def pid(self) -> int | None:
@@ -308,6 +310,16 @@ class SimProcess:
 
     def _dispatch(self, msg: _Msg) -> None:
         kind = msg[0]
+        if kind in ("telemetry", "frame") and self._advancing:
+            # Stepped: deliver what an advance produced only after the advance has
+            # returned, so a SimClock has moved to the new time before readers wake.
+            self._held.append(msg)
+            return
+        if kind == "advanced":
+            fut = self._pending.pop(int(msg[1]), None)
+            if fut is not None and not fut.done():
+                fut.set_result(None)
+            return
         if kind == "telemetry":
             self._on_telemetry(msg[1])
         elif kind == "frame":
@@ -315,10 +327,10 @@ class SimProcess:
             image = self._read_slot(int(slot), int(frame_id))
             if image is not None:
                 self._on_frame(int(frame_id), float(time_s), image, truth)
-        elif kind in ("reply", "advanced"):
+        elif kind == "reply":
             fut = self._pending.pop(int(msg[1]), None)
             if fut is not None and not fut.done():
-                fut.set_result(msg[2] if kind == "reply" else None)
+                fut.set_result(msg[2])
         elif kind == "ready":
             if self._ready is not None and not self._ready.done():
                 self._ready.set_result(None)
@@ -409,7 +421,16 @@ class SimProcess:
     async def advance(self, t_s: float) -> None:
         """Stepped mode: step the child to simulated time t_s; returns once the frames
         and telemetry due are delivered."""
-        await self._round_trip(("advance", t_s), _ADVANCE_TIMEOUT_S)
+        self._advancing = True
+        try:
+            await self._round_trip(("advance", t_s), _ADVANCE_TIMEOUT_S)
+        finally:
+            self._advancing = False
+            held, self._held = self._held, []
+        # Delivered here, with no await before the caller resumes: a SimClock sets its
+        # new time before any reader woken by these runs.
+        for msg in held:
+            self._dispatch(msg)
 
     async def _round_trip(self, body: tuple[Any, ...], timeout_s: float) -> str | None:
         conn = self._check()

@@ -8,7 +8,9 @@ wall at 2.2 m, a soccer ball on a cabinet about 1 m high, and a few pieces of fu
 `to_mjcf(world, ...)` turns a `World` into an MJCF document and the in-memory assets it
 references (procedural PNG textures built with numpy, and the ball's mesh), so nothing is
 read from disk or downloaded. Every object part becomes a static geom named
-`"<object>/<index>"`; the drone is the body `"drone"` with the camera `"front"`.
+`"<object>/<index>"` (the ball's textured mesh, drawn but not colliding, is
+`"<object>/<index>/visual"`); the drone is the body `"drone"`, its collision hull the
+geom `"drone/hull"`, with the camera `"front"`.
 """
 
 from __future__ import annotations
@@ -557,7 +559,8 @@ def to_mjcf(
                     f'<geom {name} type="sphere" pos="{pos}" size="{r}" rgba="1 1 1 1" group="3"/>'
                 )
                 room.append(
-                    f'<geom type="mesh" mesh="{mesh}" pos="{pos}" material="{mat}" '
+                    f'<geom name="{obj.name}/{i}/visual" type="mesh" mesh="{mesh}" pos="{pos}" '
+                    f'material="{mat}" '
                     'contype="0" conaffinity="0" mass="0" group="1"/>'
                 )
                 continue

@@ -1,0 +1,135 @@
+"""Rendering and ground truth, in process (SimWorld)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from sketchpilot.errors import CommandRejected
+from sketchpilot.sim.config import SimConfig
+from sketchpilot.sim.engine import SimWorld
+from sketchpilot.sim.gl import mujoco
+from sketchpilot.sim.truth import Pose
+from sketchpilot.sim.world import Material, Part, Shape, World, WorldObject
+
+
+def facing(world: SimWorld, name: str, x: float, y: float, z: float) -> Pose:
+    ox, oy, _ = world.config.world.object(name).center_m
+    return Pose(x, y, z, math.atan2(oy - y, ox - x))
+
+
+@pytest.fixture(scope="module")
+def sim() -> SimWorld:
+    world = SimWorld(SimConfig())
+    yield world  # type: ignore[misc]
+    world.close()
+
+
+def test_a_frame_is_640x360_bgr_uint8_and_not_uniform(sim: SimWorld) -> None:
+    sim.place(facing(sim, "ball", -2.0, 0.0, 1.07))
+    frame = sim.render()
+    assert frame.image.shape == (360, 640, 3)
+    assert frame.image.dtype == np.uint8
+    assert frame.image.flags["C_CONTIGUOUS"]
+    assert frame.image.std() > 10
+    assert frame.truth.frame_id == frame.frame_id
+
+
+def test_the_ball_box_is_where_the_balls_pixels_are(sim: SimWorld) -> None:
+    sim.place(facing(sim, "ball", 1.3, 0.3, 1.2))
+    frame = sim.render()
+    ball = frame.truth.object("ball")
+    assert ball.visible and ball.box_px is not None
+    # MuJoCo's segmentation render says which geom drew each pixel.
+    r = mujoco.Renderer(sim.model, height=360, width=640)
+    r.enable_segmentation_rendering()
+    r.update_scene(sim.data, camera="front")
+    seg = r.render()
+    r.close()
+    gid = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "ball/0/visual")
+    ys, xs = np.nonzero((seg[..., 0] == gid) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM))
+    assert len(xs) > 500
+    from sketchpilot.geometry import BoxPx
+
+    pixels = BoxPx.from_corners(int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+    assert ball.box_px.iou(pixels) > 0.85
+    # And the picture itself: the panels inside differ from the wall around the box.
+    b = ball.box_px
+    x0, y0, x1, y1 = int(b.x), int(b.y), int(b.x_max), int(b.y_max)
+    inside = frame.image[y0:y1, x0:x1].reshape(-1, 3).astype(float)
+    above = frame.image[y0 - 8 : y0 - 2, x0:x1].reshape(-1, 3)
+    right = frame.image[y0:y1, x1 + 2 : x1 + 8].reshape(-1, 3)
+    ring = np.concatenate([above, right]).astype(float)
+    assert inside.std(axis=0).mean() > 1.5 * ring.std(axis=0).mean()
+
+
+def test_an_object_behind_the_camera_is_not_visible(sim: SimWorld) -> None:
+    pose = facing(sim, "ball", -2.0, 0.0, 1.07)
+    sim.place(dataclasses.replace(pose, yaw_rad=pose.yaw_rad + math.pi))
+    ball = sim.render().truth.object("ball")
+    assert not ball.visible
+    assert ball.box_px is None
+    assert ball.distance_m > 3
+
+
+def test_ground_truth_reports_pose_distance_and_bearing(sim: SimWorld) -> None:
+    pose = facing(sim, "fire_alarm", 0.0, -1.2, 2.0)
+    sim.place(pose)
+    truth = sim.render().truth
+    alarm = truth.object("fire_alarm")
+    assert alarm.visible
+    assert truth.pose.x_m == pytest.approx(0.0, abs=1e-6)
+    assert truth.pose.yaw_rad == pytest.approx(pose.yaw_rad, abs=1e-6)
+    assert alarm.bearing_rad == pytest.approx(pose.yaw_rad, abs=1e-6)
+    # The camera sits 0.46 m ahead of the body's centre.
+    assert alarm.distance_m == pytest.approx(3.94 - 0.06 - 0.46, abs=0.1)
+    assert alarm.box_px is not None
+    assert abs(alarm.box_px.cx - 320) < 15  # dead ahead: near the image centre column
+
+
+def test_an_object_hidden_behind_another_is_not_visible() -> None:
+    ball = WorldObject(
+        "ball", "ball", (Part(Shape.SPHERE, (0.15,), (2.0, 0.0, 1.0), Material.BALL),)
+    )
+
+    def screen(y: float) -> WorldObject:
+        return WorldObject(
+            "screen", "screen", (Part(Shape.BOX, (0.05, 0.5, 0.5), (1.0, y, 1.0), Material.WOOD),)
+        )
+
+    for screen_y, expect_visible in ((0.0, False), (1.5, True)):
+        world = World(objects=(ball, screen(screen_y)))
+        sim = SimWorld(SimConfig(world=world, start_pose=Pose(-1.0, 0.0, 1.0, 0.0)))
+        truth = sim.render().truth
+        sim.close()
+        assert truth.object("ball").visible is expect_visible
+        assert truth.object("screen").visible  # in view either way
+
+
+def test_sensor_noise_is_off_by_default_and_seeded_when_on() -> None:
+    def two_frames(noise: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        cam = dataclasses.replace(SimConfig().camera, image_noise_std=noise, width_px=160,
+                                  height_px=90)  # fmt: skip
+        sim = SimWorld(SimConfig(camera=cam, seed=seed, start_pose=Pose(0.0, 0.0, 1.0, 0.0)))
+        a, b = sim.render().image, sim.render().image
+        sim.close()
+        return a, b
+
+    a, b = two_frames(0.0, 0)
+    assert np.array_equal(a, b)
+    a, b = two_frames(4.0, 7)
+    assert not np.array_equal(a, b)
+    assert 1.0 < np.abs(a.astype(int) - b.astype(int)).mean() < 10
+    a2, _ = two_frames(4.0, 7)
+    assert np.array_equal(a, a2)
+
+
+def test_rendering_a_world_built_without_a_camera_is_rejected() -> None:
+    sim = SimWorld(SimConfig(render=False))
+    with pytest.raises(CommandRejected, match="render=False"):
+        sim.render()
+    assert sim.advance_to(1.0) == []
+    assert sim.time_s == pytest.approx(1.0)
