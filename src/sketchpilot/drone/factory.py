@@ -10,7 +10,6 @@ construction in `_BUILDERS`.
 from __future__ import annotations
 
 import argparse
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -51,20 +50,16 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     # Imported here: the simulator pulls in MuJoCo, which real-drone users do not need.
+    from sketchpilot.drone.sim import SimDrone
     from sketchpilot.sim.config import SimConfig
 
-    try:
-        sim_module = importlib.import_module("sketchpilot.drone.sim")
-    except ModuleNotFoundError as exc:
-        raise SketchpilotError(f"the simulator is not available: {exc}") from exc
     seed = int(getattr(args, "sim_seed", 0))
     if seed < 0:
         raise ValueError(f"--sim-seed must not be negative, got {seed}")
-    drone: Drone = sim_module.SimDrone(SimConfig(seed=seed), clock=clock, paced=True)
+    drone = SimDrone(SimConfig(seed=seed), clock=clock, paced=True)
 
     def truth() -> GroundTruth | None:
-        value: GroundTruth | None = getattr(drone, "last_truth", None)
-        return value
+        return drone.last_truth
 
     return DroneHandle(drone, truth)
 

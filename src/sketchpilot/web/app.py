@@ -17,8 +17,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+from collections.abc import Callable, Coroutine, Sequence
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from aiohttp import WSMsgType, web
 
@@ -105,8 +107,16 @@ def _log_failure(task: asyncio.Task[None]) -> None:
         log.error("the %s task stopped", task.get_name(), exc_info=task.exception())
 
 
-def build_app(hub: Hub, video: MjpegBroadcaster, loop: ControlLoop, auth: Auth) -> web.Application:
-    """The application; its startup runs `loop`, `video` and `hub`, its cleanup stops them."""
+def build_app(
+    hub: Hub,
+    video: MjpegBroadcaster,
+    loop: ControlLoop,
+    auth: Auth,
+    background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+) -> web.Application:
+    """The application; its startup runs `loop`, `video`, `hub` and each `background`
+    (name, coroutine function) pair; its cleanup stops them.
+    """
     app = web.Application(middlewares=[auth.middleware], client_max_size=MAX_MESSAGE_BYTES)
     app[HUB_KEY] = hub
     routes = _Routes(hub, video)
@@ -119,12 +129,9 @@ def build_app(hub: Hub, video: MjpegBroadcaster, loop: ControlLoop, auth: Auth) 
     tasks: list[asyncio.Task[None]] = []
 
     async def start(app: web.Application) -> None:
-        for name, coro in (
-            ("control loop", loop.run()),
-            ("video", video.run()),
-            ("hub", hub.run()),
-        ):
-            task = asyncio.create_task(coro, name=name)
+        runs = (("control loop", loop.run), ("video", video.run), ("hub", hub.run), *background)
+        for name, run in runs:
+            task = asyncio.create_task(run(), name=name)
             task.add_done_callback(_log_failure)
             tasks.append(task)
 

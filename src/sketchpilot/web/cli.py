@@ -9,21 +9,27 @@ import ipaddress
 import logging
 import os
 import sys
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
 from aiohttp import web
 
 from sketchpilot.clock import Clock, WallClock
 from sketchpilot.control.arbiter import Arbiter
-from sketchpilot.control.loop import Assist, ControlLoop
+from sketchpilot.control.flight import Flight, FlightEvent
+from sketchpilot.control.loop import ControlLoop
+from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
 from sketchpilot.errors import SketchpilotError
 from sketchpilot.sketch import check_speed_limit
+from sketchpilot.vision.factory import make_tracker
 from sketchpilot.web.app import build_app
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.messages import EventLevel
 from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
@@ -116,9 +122,17 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
-def build_assist(args: argparse.Namespace, handle: DroneHandle, clock: Clock) -> Assist | None:
-    """Semi-autonomous flight, when available (see control/loop.py); None flies MANUAL."""
-    return None
+def build_flight(
+    handle: DroneHandle, clock: Clock, data_dir: Path, on_event: Callable[[FlightEvent], None]
+) -> Flight:
+    """Semi-autonomous flight (tracking, orbit, dataset collection) for the drone."""
+    rng = np.random.default_rng()
+    return Flight(
+        lambda: make_tracker("default", rng),
+        clock,
+        collector=DatasetCollector(data_dir),
+        on_event=on_event,
+    )
 
 
 def run_serve(args: argparse.Namespace) -> int:
@@ -130,24 +144,36 @@ def run_serve(args: argparse.Namespace) -> int:
         from sketchpilot.cli import UsageError
 
         raise UsageError(str(exc)) from None
-    assist = build_assist(args, handle, clock)
-    return asyncio.run(serve(handle, options, clock, assist, out=sys.stdout))
+    return asyncio.run(serve(handle, options, clock, out=sys.stdout))
 
 
 async def serve(
     handle: DroneHandle,
     options: ServeOptions,
     clock: Clock,
-    assist: Assist | None,
     *,
     out: TextIO,
-    ready: asyncio.Event | None = None,
+    assisted: bool = True,
+    on_ready: Callable[[str], None] | None = None,
 ) -> int:
-    """Connect the drone, serve until cancelled (Ctrl-C), then land and close."""
+    """Connect the drone, serve until cancelled (Ctrl-C), then land and close.
+
+    assisted: with tracking, orbit and dataset collection (`Flight`); False flies
+    MANUAL only. on_ready: called with the link (token included) once listening.
+    """
     drone = handle.drone
     await drone.connect()
+    hubs: list[Hub] = []
+
+    def relay(event: FlightEvent) -> None:
+        for hub in hubs:
+            hub.announce(EventLevel.INFO, event.code, event.text)
+
+    flight = build_flight(handle, clock, options.data_dir, relay) if assisted else None
     arbiter = Arbiter()
-    loop = ControlLoop(drone, arbiter, clock, assist=assist)
+    loop = ControlLoop(drone, arbiter, clock, assist=flight)
+    if flight is not None:
+        flight.kick = loop.tick
     video = MjpegBroadcaster(drone, clock)
     hub = Hub(
         drone,
@@ -158,7 +184,12 @@ async def serve(
         truth=handle.truth,
         params=HubParams(speed_limit=options.speed_limit),
     )
-    app = build_app(hub, video, loop, options.auth)
+    hubs.append(hub)
+    background: list[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = []
+    if flight is not None:
+        tracked = flight
+        background.append(("flight", lambda: tracked.run(drone, handle.truth)))
+    app = build_app(hub, video, loop, options.auth, background)
     runner = web.AppRunner(app, access_log=None)
     await runner.setup()
     try:
@@ -175,8 +206,9 @@ async def serve(
         shown_host = "127.0.0.1" if options.host in ("0.0.0.0", "") else options.host
         if ":" in shown_host:
             shown_host = f"[{shown_host}]"
+        link = f"http://{shown_host}:{port}/?token={options.auth.token}"
         print("sketchpilot is running. Open this link in a browser:", file=out)
-        print(f"    http://{shown_host}:{port}/?token={options.auth.token}", file=out)
+        print(f"    {link}", file=out)
         if not _is_loopback(options.host):
             print(
                 "Listening on the network: anyone who has this link can fly the drone. "
@@ -184,8 +216,8 @@ async def serve(
                 file=out,
             )
         print("Press Ctrl-C to land and stop.", file=out, flush=True)
-        if ready is not None:
-            ready.set()
+        if on_ready is not None:
+            on_ready(link)
         with contextlib.suppress(asyncio.CancelledError):
             await asyncio.Event().wait()
     finally:
@@ -194,5 +226,8 @@ async def serve(
             with contextlib.suppress(SketchpilotError):
                 await drone.land()
         await runner.cleanup()
+        if flight is not None:
+            with contextlib.suppress(SketchpilotError):
+                await flight.aclose()
         await drone.close()
     return 0

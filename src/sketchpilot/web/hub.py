@@ -205,18 +205,31 @@ class Hub:
         """Something everyone should see changed: send the state now."""
         self._dirty.set()
 
+    def announce(self, level: EventLevel, code: str, text: str) -> None:
+        """An event for every browser (for example a mode change of the assist)."""
+        word = "".join(c if c.isalnum() else "_" for c in code) or "notice"
+        self.broadcast(EventMsg(level, word, text))
+        self.changed()
+
     def broadcast(self, message: ServerMessage) -> None:
         for session in self._sessions.values():
             session.send(message)
 
     def _notice(
-        self, session: ClientSession, level: EventLevel, code: str, text: str, every_s: float = 0.0
+        self,
+        session: ClientSession,
+        level: EventLevel,
+        code: str,
+        text: str,
+        every_s: float = 0.0,
+        key: str | None = None,
     ) -> None:
-        """Send an event, at most once per `every_s` per code (for floods and held strokes)."""
+        """Send an event, at most once per `every_s` per key (for floods and held strokes)."""
         now_s = self._clock.now_s()
-        last_s = session.last_notice_s.get(code, -math.inf)
+        key = key or code
+        last_s = session.last_notice_s.get(key, -math.inf)
         if now_s - last_s >= every_s:
-            session.last_notice_s[code] = now_s
+            session.last_notice_s[key] = now_s
             session.send(EventMsg(level, code, text))
 
     # --- messages ---------------------------------------------------------------------
@@ -250,6 +263,7 @@ class Hub:
                 "pilot_busy",
                 f"{name} is piloting: wait until they stop sketching.",
                 every_s=1.0,
+                key=f"pilot_busy:{type(message).__name__}",
             )
         except CommandRejected as exc:
             self._notice(session, EventLevel.ERROR, "rejected", str(exc))

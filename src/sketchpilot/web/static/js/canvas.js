@@ -15,8 +15,8 @@ export function fitCanvas(canvas, redraw) {
     ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
     redraw();
   };
+  // The observer also fires once right away, after the caller has kept the context.
   new ResizeObserver(fit).observe(canvas);
-  fit();
   return ctx;
 }
 

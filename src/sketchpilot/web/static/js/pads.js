@@ -188,12 +188,12 @@ export class SketchPad {
       ctx.fillText("forward", w / 2, 14);
       ctx.fillText("back", w / 2, h - 6);
       ctx.save();
-      ctx.translate(10, h / 2);
+      ctx.translate(12, h / 2);
       ctx.rotate(-Math.PI / 2);
       ctx.fillText("left", 0, 0);
       ctx.restore();
       ctx.save();
-      ctx.translate(w - 6, h / 2);
+      ctx.translate(w - 12, h / 2);
       ctx.rotate(Math.PI / 2);
       ctx.fillText("right", 0, 0);
       ctx.restore();

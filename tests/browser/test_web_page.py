@@ -1,0 +1,291 @@
+"""The page in Chromium, against `sketchpilot serve` on the real simulator.
+
+One server (paced simulator, wall clock, tracking on) and one browser serve every test
+in this module.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import json
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+from urllib.request import Request, urlopen
+
+import pytest
+from playwright.sync_api import Browser, Page, sync_playwright
+
+from sketchpilot.clock import WallClock
+from sketchpilot.drone.factory import DroneHandle
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.sim.config import SimConfig
+from sketchpilot.web.auth import Auth
+from sketchpilot.web.cli import ServeOptions, serve
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+TOKEN = "browser-test-token-42"
+VECTORS = Path(__file__).parent.parent / "fixtures" / "web" / "sketch_vectors.json"
+
+
+class Server:
+    """`serve` on the paced simulator in a thread of its own, on an ephemeral port."""
+
+    def __init__(self, data_dir: Path) -> None:
+        self.link = ""
+        self._ready = threading.Event()
+        self._loop = asyncio.new_event_loop()
+        self._task: asyncio.Task[int] | None = None
+        self._error: BaseException | None = None
+        self._data_dir = data_dir
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        asyncio.set_event_loop(self._loop)
+        clock = WallClock()
+        drone = SimDrone(SimConfig(), clock=clock, paced=True)
+        handle = DroneHandle(drone, lambda: drone.last_truth)
+        options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, self._data_dir)
+
+        def ready(link: str) -> None:
+            self.link = link
+            self._ready.set()
+
+        self._task = self._loop.create_task(
+            serve(handle, options, clock, out=io.StringIO(), on_ready=ready)
+        )
+        try:
+            self._loop.run_until_complete(self._task)
+        except BaseException as exc:
+            self._error = exc
+        finally:
+            self._ready.set()
+            self._loop.close()
+
+    def start(self) -> None:
+        self._thread.start()
+        if not self._ready.wait(90) or not self.link:
+            raise RuntimeError(f"the server did not start: {self._error!r}")
+
+    def stop(self) -> None:
+        if self._task is not None:
+            self._loop.call_soon_threadsafe(self._task.cancel)
+        self._thread.join(30)
+
+    @property
+    def base(self) -> str:
+        parts = urlsplit(self.link)
+        return f"{parts.scheme}://{parts.netloc}"
+
+    def api_state(self) -> dict[str, Any]:
+        request = Request(f"{self.base}/api/state", headers={"Authorization": f"Bearer {TOKEN}"})
+        with urlopen(request, timeout=5) as response:
+            state: dict[str, Any] = json.load(response)
+        return state
+
+    def wait_state(
+        self, check: Callable[[dict[str, Any]], bool], timeout_s: float
+    ) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            state = self.api_state()
+            if check(state):
+                return state
+            if time.monotonic() > deadline:
+                raise AssertionError(f"state never matched; last: {state}")
+            time.sleep(0.1)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    running = Server(tmp_path_factory.mktemp("data"))
+    running.start()
+    try:
+        yield running
+    finally:
+        running.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        try:
+            yield launched
+        finally:
+            launched.close()
+
+
+def open_page(browser: Browser, server: Server, width: int = 1280, height: int = 800) -> Page:
+    # bypass_csp: Playwright evaluates its helpers as strings, which the page's
+    # Content-Security-Policy (script-src 'self') rightly forbids.
+    context = browser.new_context(viewport={"width": width, "height": height}, bypass_csp=True)
+    page = context.new_page()
+    response = page.goto(server.link)
+    assert response is not None and response.status == 200
+    page.wait_for_function("window.sketchpilot && window.sketchpilot.page.state !== null")
+    return page
+
+
+def drag_and_hold(page: Page, element_id: str, du: float, dv: float, hold_s: float) -> None:
+    """Press at the pad's centre, move by (du, dv) pad sizes, hold, and keep the finger down."""
+    box = page.locator(f"#{element_id}").bounding_box()
+    assert box is not None
+    x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move(x0 + du * box["width"], y0 + dv * box["height"], steps=8)
+    page.wait_for_timeout(hold_s * 1000)
+
+
+def forward_m(start: dict[str, Any], end: dict[str, Any]) -> float:
+    """How far the drone went along its own heading at the start, in metres."""
+    yaw = start["yaw_rad"]
+    dx, dy = end["x_m"] - start["x_m"], end["y_m"] - start["y_m"]
+    return dx * math.cos(yaw) + dy * math.sin(yaw)
+
+
+def test_the_page_without_its_token_is_refused(browser: Browser, server: Server) -> None:
+    context = browser.new_context()
+    page = context.new_page()
+    response = page.goto(f"{server.base}/")
+    assert response is not None and response.status == 401
+    assert "token" in page.inner_text("body")
+    context.close()
+
+
+def test_sketch_js_matches_the_shared_vectors(browser: Browser, server: Server) -> None:
+    page = open_page(browser, server)
+    vectors = json.loads(VECTORS.read_text())
+    failures = page.evaluate(
+        """async (vectors) => {
+            const { strokeCommand } = await import("/static/js/sketch.js");
+            const bad = [];
+            for (const c of vectors.cases) {
+                const got = strokeCommand(c.pad, c.start, c.end, c.speed_limit, vectors.dead_zone);
+                for (const axis of ["roll", "pitch", "vz", "yaw_rate"]) {
+                    if (Math.abs(got[axis] - c.expect[axis]) > 1e-9) bad.push(`${c.name}: ${axis}`);
+                }
+                if (c.direction !== null && got.direction !== c.direction) {
+                    bad.push(`${c.name}: direction`);
+                }
+            }
+            for (const c of vectors.errors) {
+                try {
+                    strokeCommand(c.pad, c.start, c.end, c.speed_limit, vectors.dead_zone);
+                    bad.push(`${c.name}: accepted`);
+                } catch (e) {
+                    if (!(e instanceof RangeError)) bad.push(`${c.name}: ${e}`);
+                }
+            }
+            return bad;
+        }""",
+        vectors,
+    )
+    assert failures == []
+    page.context.close()
+
+
+def test_video_shows_frames_not_a_broken_image(browser: Browser, server: Server) -> None:
+    page = open_page(browser, server)
+    video = "document.getElementById('video')"
+    page.wait_for_function(f"{video}.complete && {video}.naturalWidth > 0", timeout=15000)
+    size = page.evaluate(f"[{video}.naturalWidth, {video}.naturalHeight]")
+    camera = SimConfig().camera
+    assert size == [camera.width_px, camera.height_px]
+    page.context.close()
+
+
+def test_take_off_sketch_forward_move_forward_release_and_hover(
+    browser: Browser, server: Server
+) -> None:
+    pilot = open_page(browser, server)
+    other = open_page(browser, server, width=390, height=844)
+    pilot.click("#btn-takeoff")
+    server.wait_state(lambda s: s["drone_state"] in ("flying", "hovering"), 20)
+    server.wait_state(lambda s: s["sim_pose"]["z_m"] > 0.5, 20)
+    before = server.api_state()["sim_pose"]
+
+    drag_and_hold(pilot, "pad-translate", 0.0, -0.4, hold_s=2.0)
+    during = server.api_state()
+    assert forward_m(before, during["sim_pose"]) > 0.3
+    assert during["command"][1] == pytest.approx(0.4)
+    # The second browser sees the same state and who pilots, and is refused the pads.
+    pilot_name = during["pilot"]["name"]
+    other.wait_for_function(
+        "(name) => document.getElementById('st-pilot').textContent.startsWith(name)", arg=pilot_name
+    )
+    assert pilot.inner_text("#st-pilot").startswith("you")
+    drag_and_hold(other, "pad-yaw", 0.3, 0.0, hold_s=0.3)
+    other.mouse.up()
+    other.wait_for_selector(f"#messages >> text={pilot_name} is piloting")
+    assert server.api_state()["command"][3] == 0.0
+
+    pilot.mouse.up()
+    server.wait_state(lambda s: s["command"] == [0.0, 0.0, 0.0, 0.0], 2)
+    pilot.wait_for_timeout(2500)
+    settled = server.api_state()["sim_pose"]
+    pilot.wait_for_timeout(500)
+    later = server.api_state()["sim_pose"]
+    assert math.dist((settled["x_m"], settled["y_m"]), (later["x_m"], later["y_m"])) < 0.15
+
+    # The second browser's stop is accepted while the first holds a stroke.
+    drag_and_hold(pilot, "pad-translate", 0.0, -0.4, hold_s=0.5)
+    assert server.api_state()["command"][1] > 0
+    other.click("#btn-stop")
+    stopped = server.wait_state(lambda s: s["stopped"], 2)
+    assert stopped["command"] == [0.0, 0.0, 0.0, 0.0]
+    pilot.wait_for_timeout(300)
+    assert server.api_state()["command"] == [0.0, 0.0, 0.0, 0.0]
+    pilot.mouse.up()
+
+    pilot.click("#btn-land")
+    server.wait_state(lambda s: s["drone_state"] in ("landing", "landed"), 10)
+    pilot.context.close()
+    other.context.close()
+
+
+def test_page_fits_a_phone_and_a_laptop(browser: Browser, server: Server, tmp_path: Path) -> None:
+    for width, height in ((390, 844), (1280, 800)):
+        page = open_page(browser, server, width, height)
+        page.wait_for_timeout(500)
+        overflow = page.evaluate("document.documentElement.scrollWidth - window.innerWidth")
+        assert overflow <= 0, f"{width} px wide: the page scrolls sideways by {overflow} px"
+        for element_id in (
+            "camera",
+            "pad-translate",
+            "pad-yaw",
+            "pad-altitude",
+            "btn-takeoff",
+            "btn-land",
+            "btn-stop",
+            "btn-go",
+            "btn-emergency",
+            "btn-reset",
+            "speed-limit",
+            "status",
+        ):
+            box = page.locator(f"#{element_id}").bounding_box()
+            assert box is not None and box["width"] >= 20 and box["height"] >= 10, element_id
+            assert box["x"] >= 0 and box["x"] + box["width"] <= width + 0.5, element_id
+        shot = tmp_path / f"page-{width}.png"
+        page.screenshot(path=str(shot), full_page=True)
+        assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        page.context.close()

@@ -1,0 +1,472 @@
+"""The web server through aiohttp's test client on loopback: every route and message."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+from collections.abc import AsyncIterator, Callable, Coroutine
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from aiohttp import WSMsgType, web
+from aiohttp.test_utils import TestClient, TestServer
+
+from sketchpilot.clock import FakeClock
+from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.loop import ControlLoop
+from sketchpilot.drone.api import DroneState
+from sketchpilot.web.app import build_app
+from sketchpilot.web.auth import COOKIE_NAME, Auth
+from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.video import BOUNDARY, MjpegBroadcaster
+from web_fakes import FakeDrone
+
+TOKEN = "test-token-0123456789"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+@dataclass
+class Rig:
+    client: TestClient[web.Request, web.Application]
+    clock: FakeClock
+    drone: FakeDrone
+    hub: Hub
+    loop: ControlLoop
+
+    async def ws(self, origin: str | None = None) -> Any:
+        headers = dict(AUTH)
+        if origin is not None:
+            headers["Origin"] = origin
+        return await self.client.ws_connect("/ws", headers=headers)
+
+    async def greeted(self, count: int) -> list[Any]:
+        """`count` connected WebSockets, each past its hello message."""
+        sockets = [await self.ws() for _ in range(count)]
+        for ws in sockets:
+            await hello(ws)
+        return sockets
+
+    async def tick(self, seconds: float = 0.01) -> None:
+        """Advance the simulated clock in 10 ms steps, letting the loop run each tick."""
+        for _ in range(max(1, round(seconds / 0.01))):
+            self.clock.advance(0.01)
+            for _ in range(3):
+                await asyncio.sleep(0)
+
+
+@contextlib.asynccontextmanager
+async def rig(params: HubParams | None = None) -> AsyncIterator[Rig]:
+    clock = FakeClock(100.0)
+    drone = FakeDrone(clock)
+    await drone.connect()
+    arbiter = Arbiter()
+    loop = ControlLoop(drone, arbiter, clock)
+    video = MjpegBroadcaster(drone, clock)
+    hub = Hub(drone, arbiter, loop, clock, video, truth=lambda: drone.last_truth, params=params)
+    app = build_app(hub, video, loop, Auth(TOKEN))
+    client = TestClient(TestServer(app, host="127.0.0.1", port=0))
+    await client.start_server()
+    try:
+        yield Rig(client, clock, drone, hub, loop)
+    finally:
+        await client.close()
+        await drone.close()
+
+
+def run(
+    scenario: Callable[[Rig], Coroutine[Any, Any, None]], params: HubParams | None = None
+) -> None:
+    async def main() -> None:
+        async with rig(params) as r:
+            await asyncio.wait_for(scenario(r), timeout=20)
+
+    asyncio.run(main())
+
+
+async def receive(
+    ws: Any, kind: str, where: Callable[[dict[str, Any]], bool] = lambda m: True
+) -> dict[str, Any]:
+    """The next message of type `kind` that satisfies `where` (others are skipped)."""
+    while True:
+        msg = await asyncio.wait_for(ws.receive(), timeout=5)
+        assert msg.type == WSMsgType.TEXT, msg
+        obj: dict[str, Any] = json.loads(msg.data)
+        if obj["type"] == kind and where(obj):
+            return obj
+
+
+async def hello(ws: Any) -> dict[str, Any]:
+    return await receive(ws, "hello")
+
+
+async def still_works(ws: Any) -> None:
+    await ws.send_json({"type": "ping", "t_ms": 42.5})
+    assert (await receive(ws, "pong"))["t_ms"] == 42.5
+
+
+# --- access ---------------------------------------------------------------------------
+
+
+def test_every_route_but_healthz_answers_401_without_the_token() -> None:
+    async def scenario(r: Rig) -> None:
+        for path in ("/", "/api/state", "/video.mjpg", "/ws", "/static/js/main.js"):
+            response = await r.client.get(path)
+            assert response.status == 401, path
+            assert "token" in await response.text()
+        wrong = await r.client.get("/api/state", headers={"Authorization": "Bearer nope-nope-nope"})
+        assert wrong.status == 401
+        health = await r.client.get("/healthz")
+        assert health.status == 200 and (await health.text()).strip() == "ok"
+
+    run(scenario)
+
+
+def test_token_in_the_link_sets_a_cookie_that_opens_everything_else() -> None:
+    async def scenario(r: Rig) -> None:
+        page = await r.client.get(f"/?token={TOKEN}")
+        assert page.status == 200
+        assert 'id="pad-translate"' in await page.text()
+        cookie = page.cookies[COOKIE_NAME]
+        assert cookie.value == TOKEN and cookie["httponly"] and cookie["samesite"] == "Strict"
+        # The test client's cookie jar now carries it.
+        script = await r.client.get("/static/js/sketch.js")
+        assert script.status == 200 and "strokeCommand" in await script.text()
+        state = await r.client.get("/api/state")
+        assert state.status == 200
+
+    run(scenario)
+
+
+def test_websocket_from_another_origin_is_refused_and_from_ours_accepted() -> None:
+    async def scenario(r: Rig) -> None:
+        response = await r.client.get(
+            "/ws",
+            headers={
+                **AUTH,
+                "Origin": "http://evil.example",
+                "Connection": "Upgrade",
+                "Upgrade": "websocket",
+                "Sec-WebSocket-Version": "13",
+                "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ==",
+            },
+        )
+        assert response.status == 403
+        own = f"http://{r.client.host}:{r.client.port}"
+        ws = await r.ws(origin=own)
+        assert (await hello(ws))["you"]["name"].startswith("Guest")
+        await ws.close()
+
+    run(scenario)
+
+
+# --- state ----------------------------------------------------------------------------
+
+
+def test_api_state_has_the_fields_scripts_rely_on() -> None:
+    async def scenario(r: Rig) -> None:
+        state = await (await r.client.get("/api/state", headers=AUTH)).json()
+        for key in (
+            "drone_state",
+            "mode",
+            "battery_pct",
+            "altitude_m",
+            "pilot",
+            "clients",
+            "track",
+        ):
+            assert key in state, key
+        assert state["drone_state"] == "landed" and state["mode"] == "MANUAL"
+        assert state["track"] is None and state["pilot"] is None and state["clients"] == []
+        assert state["sim_pose"] == {"x_m": 0.0, "y_m": 0.0, "z_m": 0.0, "yaw_rad": 0.0}
+
+    run(scenario)
+
+
+def test_connecting_sends_hello_then_state_and_state_repeats_at_10_hz() -> None:
+    async def scenario(r: Rig) -> None:
+        ws = await r.ws()
+        first = await hello(ws)
+        assert first["camera_width_px"] == 320 and first["dead_man_ms"] == 300.0
+        state = await receive(ws, "state")
+        assert state["clients"][0]["client_id"] == first["you"]["client_id"]
+        # 10 Hz on the server's clock: advancing it 0.1 s brings a fresh state.
+        await r.tick(0.1)
+        later = await receive(ws, "state", lambda m: m["time_s"] >= state["time_s"] + 0.1 - 1e-9)
+        assert later["drone_state"] == "landed"
+
+    run(scenario)
+
+
+# --- messages -------------------------------------------------------------------------
+
+
+def test_takeoff_and_a_forward_stroke_fly_the_drone_forward() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        await receive(ws, "state", lambda m: m["drone_state"] == "flying")
+        stroke = {"type": "stroke", "pad": "translate", "points": [[0.5, 0.5], [0.5, 0.1]]}
+        await ws.send_json({**stroke, "phase": "start"})
+        state = await receive(ws, "state", lambda m: m["pilot"] is not None)
+        # default speed limit 0.5 caps the 0.4-long stroke at 0.4
+        await r.tick(0.02)
+        assert r.drone.command == Command(pitch=0.4)
+        assert state["pilot"]["client_id"] == state["clients"][0]["client_id"]
+        await ws.send_json({"type": "stroke", "pad": "translate", "phase": "end", "points": []})
+        await still_works(ws)
+        await r.tick(0.02)
+        assert r.drone.command.is_hover
+
+    run(scenario)
+
+
+def test_target_selection_by_box_or_circle_is_shared_with_everyone() -> None:
+    async def scenario(r: Rig) -> None:
+        a, b = await r.greeted(2)
+        await a.send_json({"type": "target", "box_px": [10, 20, 50, 40]})
+        seen = await receive(b, "state", lambda m: m["target_box_px"] is not None)
+        assert seen["target_box_px"] == [10.0, 20.0, 50.0, 40.0]
+        circle = [[100, 50], [150, 60], [160, 100], [120, 120], [95, 90]]
+        await b.send_json({"type": "target", "points_px": circle})
+        newest = await receive(
+            a, "state", lambda m: m["target_box_px"] not in (None, [10.0, 20.0, 50.0, 40.0])
+        )
+        assert newest["target_box_px"] == [95.0, 50.0, 65.0, 70.0]
+        # Outside the 320 x 180 image: refused, nothing changes.
+        await a.send_json({"type": "target", "box_px": [400, 300, 20, 20]})
+        error = await receive(a, "event")
+        assert error["level"] == "error" and "320 x 180" in error["text"]
+        assert r.hub.target_box_px is not None and r.hub.target_box_px.x == 95.0
+
+    run(scenario)
+
+
+def test_speed_limit_setting_applies_to_strokes_and_names_can_be_set() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "settings", "speed_limit": 0.2, "name": "Ada"})
+        state = await receive(ws, "state", lambda m: m["speed_limit"] == 0.2)
+        assert state["clients"][0]["name"] == "Ada"
+        await ws.send_json(
+            {"type": "stroke", "pad": "yaw", "phase": "start", "points": [[0.5, 0.5], [0.9, 0.5]]}
+        )
+        await still_works(ws)
+        await r.tick(0.02)
+        assert r.drone.command == Command(yaw_rate=-0.2)
+
+    run(scenario)
+
+
+BAD_MESSAGES: list[tuple[str, str]] = [
+    ("not JSON", "{"),
+    ("not an object", "[1, 2]"),
+    ("unknown type", json.dumps({"type": "fly_to_the_moon"})),
+    ("missing field", json.dumps({"type": "stroke", "pad": "translate", "phase": "start"})),
+    ("unknown field", json.dumps({"type": "button", "action": "land", "extra": 1})),
+    (
+        "unknown pad",
+        json.dumps({"type": "stroke", "pad": "roll", "phase": "start", "points": [[0, 0]]}),
+    ),
+    ("unknown button", json.dumps({"type": "button", "action": "selfdestruct"})),
+    (
+        "out of range point",
+        json.dumps({"type": "stroke", "pad": "yaw", "phase": "move", "points": [[0, 0], [1e9, 0]]}),
+    ),
+    ("wrong type", json.dumps({"type": "settings", "speed_limit": "fast"})),
+    ("speed limit above 1", json.dumps({"type": "settings", "speed_limit": 2})),
+    ("box with no area", json.dumps({"type": "target", "box_px": [1, 2, 0, 5]})),
+    (
+        "both box and points",
+        json.dumps({"type": "target", "box_px": [1, 2, 3, 4], "points_px": [[1, 2]] * 3}),
+    ),
+    (
+        "too many points",
+        json.dumps({"type": "stroke", "pad": "yaw", "phase": "move", "points": [[0.5, 0.5]] * 300}),
+    ),
+    ("oversized", json.dumps({"type": "ping", "t_ms": 1, "pad": "x" * 70_000})),
+    ("NaN", '{"type": "ping", "t_ms": NaN}'),
+]
+
+
+def test_every_kind_of_bad_message_gets_an_error_event_and_changes_nothing() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        before = r.hub.state().to_json()
+        for name, text in BAD_MESSAGES:
+            await ws.send_str(text)
+            event = await receive(ws, "event")
+            assert event["level"] == "error" and event["code"] == "invalid_message", name
+            assert event["text"], name
+        await ws.send_bytes(b"\xff\xfe")
+        assert (await receive(ws, "event"))["code"] == "invalid_message"
+        await still_works(ws)
+        after = r.hub.state().to_json()
+        for key in ("drone_state", "speed_limit", "target_box_px", "pilot", "command"):
+            assert after[key] == before[key], key
+        assert r.drone.calls == ["connect"]
+
+    run(scenario)
+
+
+def test_rejected_drone_requests_come_back_as_events() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "reset"})
+        event = await receive(ws, "event")
+        assert event["code"] == "rejected" and "crashed" in event["text"]
+        await still_works(ws)
+
+    run(scenario)
+
+
+# --- several browsers -----------------------------------------------------------------
+
+
+def test_second_browser_is_refused_the_pads_but_its_stop_wins() -> None:
+    async def scenario(r: Rig) -> None:
+        a, b = await r.greeted(2)
+        await a.send_json({"type": "button", "action": "takeoff"})
+        await a.send_json({"type": "settings", "name": "Ada"})
+        await receive(b, "state", lambda m: m["drone_state"] == "flying")
+        held = {"type": "stroke", "pad": "translate", "points": [[0.5, 0.5], [0.75, 0.5]]}
+        await a.send_json({**held, "phase": "start"})
+        await receive(b, "state", lambda m: m["pilot"] is not None and m["pilot"]["name"] == "Ada")
+        await b.send_json({**held, "phase": "start"})
+        busy = await receive(b, "event")
+        assert busy["code"] == "pilot_busy" and "Ada is piloting" in busy["text"]
+        # Takeoff and go are the pilot's too; speeding up is refused, slowing down is not.
+        await b.send_json({"type": "button", "action": "go"})
+        assert (await receive(b, "event"))["code"] == "pilot_busy"
+        await r.tick(0.02)
+        assert r.drone.command == Command(roll=-0.25)
+        await b.send_json({"type": "button", "action": "stop"})
+        stopped = await receive(a, "state", lambda m: m["stopped"])
+        assert stopped["command"] == [0.0, 0.0, 0.0, 0.0]
+        assert r.drone.command.is_hover
+        # A's finger is still down: its refreshes do not fly until a new stroke starts.
+        await a.send_json({**held, "phase": "move"})
+        await still_works(a)
+        await r.tick(0.02)
+        assert r.drone.command.is_hover
+
+    run(scenario)
+
+
+def test_pilot_lease_passes_one_second_after_the_last_stroke() -> None:
+    async def scenario(r: Rig) -> None:
+        a, b = await r.greeted(2)
+        stroke = {"type": "stroke", "pad": "yaw", "points": [[0.5, 0.5], [0.2, 0.5]]}
+        await a.send_json({**stroke, "phase": "start"})
+        await a.send_json({**stroke, "phase": "end", "points": []})
+        await still_works(a)
+        await r.tick(0.9)
+        await b.send_json({**stroke, "phase": "start"})
+        assert (await receive(b, "event"))["code"] == "pilot_busy"
+        await r.tick(0.2)
+        await b.send_json({**stroke, "phase": "start"})
+        state = await receive(a, "state", lambda m: m["pilot"] is not None)
+        other = [c for c in state["clients"] if c["client_id"] == state["pilot"]["client_id"]]
+        assert other and other[0]["name"] == state["pilot"]["name"]
+        assert (await receive(b, "state", lambda m: m["pilot"] is not None))["pilot"] == state[
+            "pilot"
+        ]
+
+    run(scenario)
+
+
+def test_dead_man_hovers_the_drone_300_ms_after_the_last_refresh() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        stroke = {"type": "stroke", "pad": "altitude", "points": [[0.5, 0.5], [0.5, 0.2]]}
+        await ws.send_json({**stroke, "phase": "start"})
+        await still_works(ws)
+        await r.tick(0.25)
+        assert r.drone.command == Command(vz=0.3)
+        # The page stops refreshing (a frozen phone): at 300 ms the drone hovers.
+        await r.tick(0.08)
+        assert r.drone.command.is_hover
+
+    run(scenario)
+
+
+def test_a_closed_tab_ends_its_strokes_at_once() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json(
+            {"type": "stroke", "pad": "yaw", "phase": "start", "points": [[0.5, 0.5], [0.1, 0.5]]}
+        )
+        await still_works(ws)
+        await r.tick(0.02)
+        assert r.drone.command == Command(yaw_rate=0.4)
+        await ws.close()
+        for _ in range(50):
+            await asyncio.sleep(0.01)
+            if not r.hub.sessions:
+                break
+        await r.tick(0.02)
+        assert r.drone.command.is_hover and r.hub.state().pilot is None
+
+    run(scenario)
+
+
+def test_a_flooding_client_is_rate_limited_but_emergency_still_gets_through() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        for k in range(200):
+            await ws.send_json({"type": "ping", "t_ms": k})
+        await ws.send_json({"type": "button", "action": "emergency"})
+        warning = await receive(ws, "event", lambda m: m["code"] == "rate_limited")
+        assert warning["level"] == "warning"
+        await receive(ws, "state", lambda m: m["drone_state"] == "emergency")
+        assert "emergency" in r.drone.calls
+
+    run(scenario, HubParams(rate_per_s=10.0, burst=50.0))
+
+
+def test_land_from_any_browser_lands_the_drone() -> None:
+    async def scenario(r: Rig) -> None:
+        a, b = await r.greeted(2)
+        await a.send_json({"type": "button", "action": "takeoff"})
+        await a.send_json(
+            {"type": "stroke", "pad": "yaw", "phase": "start", "points": [[0.5, 0.5], [0.1, 0.5]]}
+        )
+        await receive(b, "state", lambda m: m["pilot"] is not None)
+        await b.send_json({"type": "button", "action": "land"})
+        await receive(a, "state", lambda m: m["drone_state"] == "landed")
+        assert r.drone.state is DroneState.LANDED
+
+    run(scenario)
+
+
+# --- video ----------------------------------------------------------------------------
+
+
+def test_mjpeg_stream_sends_each_jpeg_followed_by_the_next_parts_headers() -> None:
+    async def scenario(r: Rig) -> None:
+        response = await r.client.get("/video.mjpg", headers=AUTH)
+        assert response.status == 200
+        assert response.headers["Content-Type"] == f"multipart/x-mixed-replace; boundary={BOUNDARY}"
+        headers = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\n\r\n".encode()
+        buffer = b""
+        for _ in range(3):
+            while r.hub.state().video_viewers == 0:
+                await asyncio.sleep(0.01)
+            r.drone.step(0.033)
+            # Read until the headers of the part after this JPEG have arrived.
+            while buffer.count(headers) < 2:
+                buffer += await asyncio.wait_for(response.content.read(65536), timeout=5)
+            start = buffer.index(headers) + len(headers)
+            end = buffer.index(b"\r\n" + headers, start)
+            image = cv2.imdecode(np.frombuffer(buffer[start:end], np.uint8), cv2.IMREAD_COLOR)
+            assert image is not None and image.shape == (180, 320, 3)
+            assert abs(int(image[90, 160, 1]) - r.drone.last_truth.frame_id % 256) <= 3  # type: ignore[union-attr]
+            buffer = buffer[end + 2 :]
+        response.close()
+
+    run(scenario)
