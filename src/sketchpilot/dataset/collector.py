@@ -93,8 +93,9 @@ class CollectionGate:
     ) -> BoxPx | None:
         """The box to save with this frame (clipped to the image), or None to skip it.
 
-        Keeping a frame books the next one a period later, on a steady grid; after a
-        pause longer than a period the grid restarts at the next kept frame.
+        Keeping a frame books the next one a period later, on a steady grid (and at
+        least half a period after this one); after a pause longer than a period the grid
+        restarts at the next kept frame.
 
         Raises:
             ValueError: now_s is not finite or goes backwards.
@@ -116,7 +117,9 @@ class CollectionGate:
         if self._next_due_s is None or now_s - self._next_due_s >= period:
             self._next_due_s = now_s + period
         else:
-            self._next_due_s += period
+            # On the grid, but never two images closer than half a period: a frame kept
+            # late on its slot must not be followed by a near-duplicate.
+            self._next_due_s = max(self._next_due_s + period, now_s + period / 2)
         return box
 
 
@@ -145,11 +148,7 @@ class CollectionStatus:
 
 
 class DatasetCollector:
-    """Collects a dataset under ``data_dir/<collection>/`` while the loop offers frames.
-
-    Raises (constructor):
-        ValueError: data_dir is not a folder path.
-    """
+    """Collects a dataset under ``data_dir/<collection>/`` while the loop offers frames."""
 
     def __init__(self, data_dir: Path, params: CollectorParams | None = None) -> None:
         self.data_dir = Path(data_dir)
@@ -180,8 +179,8 @@ class DatasetCollector:
             CollectionError: already collecting, or the collection cannot be opened.
         """
         check_collection_name(name)
-        if not label.strip() or "\n" in label:
-            raise ValueError("give the target a label (one line, not empty)")
+        if not label.strip() or "\n" in label or "\r" in label or len(label) > 100:
+            raise ValueError("give the target a label (one line, 1-100 characters)")
         if self._writer is not None:
             raise CollectionError(f"already collecting {self._name!r}: stop it first")
         self._writer = CollectionWriter(self.data_dir, name, jpeg_quality=self.params.jpeg_quality)

@@ -204,5 +204,5 @@ def test_the_gate_never_keeps_more_than_the_rate_allows(
             kept.append(t)
             assert psr >= 8.0
     assert len(kept) <= (kept[-1] - kept[0]) * rate_hz + 1 + 1e-9 if kept else True
-    # Never two kept frames closer than one period (less the half-millisecond slack).
-    assert all(b - a >= 1 / rate_hz - 1e-3 for a, b in itertools.pairwise(kept))
+    # Never two kept frames closer than half a period (less the half-millisecond slack).
+    assert all(b - a >= 0.5 / rate_hz - 1e-3 for a, b in itertools.pairwise(kept))
