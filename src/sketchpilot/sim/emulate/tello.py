@@ -31,6 +31,7 @@ import dataclasses
 import logging
 import math
 import socket
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -89,6 +90,20 @@ _UNSUPPORTED = frozenset(
 )  # fmt: skip
 # A Tello's serial number is 14 characters; this one says it is not real.
 _SERIAL = "0TQEMULATOR000"
+
+
+_TIMING_HISTORY = 1024
+
+
+@dataclass(frozen=True, slots=True)
+class VideoTiming:
+    """One frame through the emulator: the simulator's capture time, when the emulator
+    got it, and when its last datagram was sent (all on the emulator's clock)."""
+
+    frame_id: int
+    capture_s: float
+    received_s: float
+    sent_s: float
 
 
 def _port(name: str, value: int, *, allow_zero: bool = False) -> None:
@@ -247,6 +262,8 @@ class TelloEmulator:
         self.auto_landings = 0
         """How many times it landed by itself for lack of commands."""
         self.video_datagrams_sent = 0
+        self.video_timings: deque[VideoTiming] = deque(maxlen=_TIMING_HISTORY)
+        """The newest frames sent, in order (for benchmarks and diagnostics)."""
 
     @property
     def port(self) -> int:
@@ -591,12 +608,16 @@ class TelloEmulator:
         async for frame in self.drone.frames():
             if self._client is None or self._transport is None:
                 continue
+            received_s = self._clock.now_s()
             image = self._resize(frame.image)
             target = (self._client[0], self._video_port)
             for piece in split_parameter_sets(encoder.encode(image)):
                 for datagram in packetize(piece):
                     self._transport.sendto(datagram, target)
                     self.video_datagrams_sent += 1
+            self.video_timings.append(
+                VideoTiming(frame.frame_id, frame.time_s, received_s, self._clock.now_s())
+            )
 
     @staticmethod
     def _resize(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
