@@ -41,6 +41,8 @@ TIMELINE_SIZE_PX = (1000, 800)
 _DPI = 100
 # A telemetry CRASHED state within this time of a crash event is the same crash.
 _SAME_CRASH_S = 1.0
+# Faster than this between two poses is a teleport (a reset), not flight.
+_MAX_SPEED_M_S = 10.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,6 +111,25 @@ def flight_path(record: FlightRecord) -> tuple[npt.NDArray[np.float64], str]:
     return np.array(rows, dtype=np.float64), "telemetry"
 
 
+def _flown_steps_m(path: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The length of each step of the path, with jumps no drone flies set to 0.
+
+    A reset after a crash moves the simulated drone back to its start at once; that jump
+    is not distance flown.
+    """
+    if len(path) < 2:
+        return np.zeros(0)
+    steps: npt.NDArray[np.float64] = np.linalg.norm(np.diff(path[:, 1:], axis=0), axis=1)
+    dt = np.diff(path[:, 0])
+    steps[steps > _MAX_SPEED_M_S * np.maximum(dt, 0.0) + 0.05] = 0.0
+    return steps
+
+
+def _moved(path: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    moved: npt.NDArray[np.bool_] = np.linalg.norm(np.diff(path[:, 1:], axis=0), axis=1) > 0
+    return moved
+
+
 def _crash_times(record: FlightRecord) -> list[float]:
     events = [e.time_s for e in record.events if e.value.kind is EventKind.CRASH]
     extra: list[float] = []
@@ -130,11 +151,7 @@ def flight_metrics(record: FlightRecord) -> FlightMetrics:
     if start is None or end is None:
         raise FlightLogError(f"{record.path} holds no messages: nothing to report")
     path, source = flight_path(record)
-    distance = (
-        float(np.sum(np.linalg.norm(np.diff(path[:, 1:], axis=0), axis=1)))
-        if len(path) > 1
-        else 0.0
-    )
+    distance = float(np.sum(_flown_steps_m(path)))
     reached: dict[str, float] = {}
     for e in record.events:
         if e.value.kind is EventKind.TARGET_REACHED and e.value.target:
@@ -178,7 +195,10 @@ def draw_flight_path(record: FlightRecord, path: Path) -> None:
                 obj.name, (ox, oy), textcoords="offset points", xytext=(5, -10), color="0.4"
             )
     if len(points):
-        ax.plot(points[:, 1], points[:, 2], "-", color="tab:blue", linewidth=1.5, label="path")
+        # Break the line at resets rather than draw a jump nobody flew.
+        jumps = np.flatnonzero((_flown_steps_m(points) == 0) & _moved(points)) + 1
+        xy = np.insert(points[:, 1:3], jumps, np.nan, axis=0)
+        ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", linewidth=1.5, label="path")
         ax.plot(points[0, 1], points[0, 2], "o", color="tab:green", markersize=10, label="start")
         ax.plot(points[-1, 1], points[-1, 2], "s", color="tab:blue", markersize=7, label="end")
         for i, t in enumerate(_crash_times(record)):

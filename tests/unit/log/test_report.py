@@ -83,3 +83,15 @@ def test_an_empty_log_has_nothing_to_report(tmp_path: Path) -> None:
     FlightLog(log).close()
     with pytest.raises(FlightLogError, match="no messages"):
         write_report(read_flight_log(log), tmp_path / "out")
+
+
+def test_a_reset_jump_back_to_the_start_is_not_distance_flown(tmp_path: Path) -> None:
+    from sketchpilot.sim.truth import GroundTruth, Pose
+
+    log = tmp_path / "f.mcap"
+    with FlightLog(log) as flight:
+        for i in range(31):  # 3 m east at 1 m/s
+            flight.log_truth(i / 10, GroundTruth(i, i / 10, Pose(i / 10, 0.0, 1.0, 0.0), ()))
+        for i in range(31, 41):  # reset to the start, then hover there
+            flight.log_truth(i / 10, GroundTruth(i, i / 10, Pose(0.0, 0.0, 1.0, 0.0), ()))
+    assert flight_metrics(read_flight_log(log)).distance_m == pytest.approx(3.0)
