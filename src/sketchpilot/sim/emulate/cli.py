@@ -10,7 +10,10 @@ import argparse
 import importlib
 from typing import Any
 
-_EMULATOR_MODULES: tuple[str, ...] = ("sketchpilot.sim.emulate.tello",)
+_EMULATOR_MODULES: tuple[str, ...] = (
+    "sketchpilot.sim.emulate.ardrone",
+    "sketchpilot.sim.emulate.tello",
+)
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:

@@ -1,0 +1,281 @@
+"""`ArdroneDrone`: a Parrot AR.Drone 2.0 behind sketchpilot's `Drone` interface.
+
+It pumps bytes between the sockets and the sans-I/O `ArdroneSession`, decodes the video
+with PyAV, and publishes `Telemetry` and `Frame`s. Signs follow `signs.py`:
+
+- `send(Command(roll, pitch, vz, yaw_rate))` flies PCMD(roll=-roll, pitch=-pitch,
+  gaz=vz, yaw=-yaw_rate), each a fraction of the maxima in `ArdroneConfig`
+  (tilt `euler_angle_max_rad`, `vz_max_m_s`, `yaw_rate_max_rad_s`); the zero command
+  is PCMD's hover. A command not refreshed for `command_timeout_s` becomes hover.
+- Telemetry: roll = phi, pitch = -theta, yaw = -psi, vx = vx, vy = -vy, vz = -vz
+  (sketchpilot's body frame is x forward, y left, z up; the drone's is y right,
+  z down).
+
+Times (`Telemetry.time_s`, `Frame.time_s`) are the arrival times on the given clock:
+the drone's own clock is not synchronised with ours. `Frame.frame_id` is the PaVE
+frame number.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+
+from sketchpilot.clock import Clock
+from sketchpilot.command import Command
+from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
+from sketchpilot.drone.ardrone.config import DEFAULT_HOST, ArdroneConfig, ArdronePorts
+from sketchpilot.drone.ardrone.pave import PaveFrame
+from sketchpilot.drone.ardrone.session import (
+    ArdroneSession,
+    BadNavdata,
+    ConfigFailed,
+    Connected,
+    LinkDown,
+    NavdataReceived,
+    StateChanged,
+)
+from sketchpilot.drone.ardrone.signs import telemetry_from_demo
+from sketchpilot.drone.ardrone.transport import DatagramLink, VideoStream
+from sketchpilot.drone.ardrone.video import H264Decoder
+from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.latest import Latest
+
+_log = logging.getLogger(__name__)
+
+# The AR.Drone 2.0 front camera as streamed in 360p: 92 degrees diagonal, about 80
+# horizontally at 16:9 (Parrot's specification), 30 fps.
+ARDRONE_CAMERA = CameraInfo(width_px=640, height_px=360, hfov_deg=80.0, fps=30.0)
+
+
+class ArdroneDrone:
+    """The `Drone` interface over the AR.Drone 2.0 protocol (see the module docstring)."""
+
+    def __init__(
+        self,
+        host: str = DEFAULT_HOST,
+        *,
+        clock: Clock,
+        ports: ArdronePorts | None = None,
+        config: ArdroneConfig | None = None,
+    ) -> None:
+        if not isinstance(host, str) or not host:
+            raise ValueError(f"host must be a host name or address, got {host!r}")
+        self.host = host
+        self.ports = ports if ports is not None else ArdronePorts()
+        self.config = config if config is not None else ArdroneConfig()
+        self._clock = clock
+        self._session: ArdroneSession | None = None
+        self._at: DatagramLink | None = None
+        self._navdata: DatagramLink | None = None
+        self._video: VideoStream | None = None
+        self._decoder = H264Decoder()
+        self._loop_task: asyncio.Task[None] | None = None
+        self._connected: asyncio.Future[None] | None = None
+        self._frames: Latest[Frame] = Latest()
+        self._telemetry: Latest[Telemetry] = Latest()
+        self._lost: LinkLost | None = None
+        self._closed = False
+
+    # ---- Drone properties ---------------------------------------------------------
+
+    @property
+    def camera(self) -> CameraInfo:
+        return ARDRONE_CAMERA
+
+    @property
+    def last_telemetry(self) -> Telemetry | None:
+        return self._telemetry.value
+
+    @property
+    def session(self) -> ArdroneSession | None:
+        """The protocol session (for diagnostics and tests)."""
+        return self._session
+
+    @property
+    def decoder(self) -> H264Decoder:
+        return self._decoder
+
+    # ---- lifecycle ----------------------------------------------------------------
+
+    async def connect(self) -> None:
+        """Wake navdata, configure the drone and start the video.
+
+        Raises:
+            LinkLost: no navdata, or the handshake did not finish, within
+                `config.connect_timeout_s`.
+            CommandRejected: called after `close()`.
+        """
+        if self._closed:
+            raise CommandRejected("this AR.Drone connection was closed: open a new one")
+        if self._session is not None:
+            return
+        loop = asyncio.get_running_loop()
+        self._connected = loop.create_future()
+        self._session = ArdroneSession(self.config, self._clock.now_s())
+        self._at = await DatagramLink.open(self.host, self.ports.at)
+        self._navdata = await DatagramLink.open(self.host, self.ports.navdata, self._on_navdata)
+        self._loop_task = loop.create_task(self._run())
+        try:
+            await self._connected
+        except LinkLost:
+            await self.close()
+            raise
+        self._video = VideoStream(
+            self.host, self.ports.video, self._on_video_frame, clock=self._clock
+        )
+        self._video.start()
+
+    async def close(self) -> None:
+        """Stop sending and close the sockets (landing first is the caller's business)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._session is not None:
+            self._session.close()
+        if self._video is not None:
+            await self._video.stop()
+        task, self._loop_task = self._loop_task, None
+        if task is not None and task is not asyncio.current_task():
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        for link in (self._at, self._navdata):
+            if link is not None:
+                link.close()
+        self._frames.close(self._lost)
+        self._telemetry.close(self._lost)
+
+    # ---- Drone requests -----------------------------------------------------------
+
+    def _live(self) -> ArdroneSession:
+        if self._lost is not None:
+            raise self._lost
+        if self._session is None or self._closed:
+            raise CommandRejected("the AR.Drone is not connected: call connect() first")
+        return self._session
+
+    async def takeoff(self) -> None:
+        self._live().takeoff(self._clock.now_s())
+        self._pump()
+
+    async def land(self) -> None:
+        self._live().land(self._clock.now_s())
+        self._pump()
+
+    async def emergency(self) -> None:
+        self._live().emergency(self._clock.now_s())
+        self._pump()
+
+    async def reset(self) -> None:
+        self._live().reset(self._clock.now_s())
+        self._pump()
+
+    def send(self, command: Command) -> None:
+        """Fly `command` (resent every 30 ms; hover once not refreshed for the timeout).
+
+        Raises:
+            ValueError: not a Command. LinkLost: the link is gone.
+        """
+        if not isinstance(command, Command):
+            raise ValueError(f"send() takes a Command, got {type(command).__name__}")
+        self._live().set_command(command, self._clock.now_s())
+
+    def frames(self) -> AsyncIterator[Frame]:
+        return aiter(self._frames)
+
+    def telemetry(self) -> AsyncIterator[Telemetry]:
+        return aiter(self._telemetry)
+
+    # ---- the pump -----------------------------------------------------------------
+
+    def _on_navdata(self, data: bytes) -> None:
+        if self._session is None:
+            return
+        self._session.receive_navdata(data, self._clock.now_s())
+        self._pump()
+
+    def _pump(self) -> None:
+        """Send what the session says is due and handle its events."""
+        session = self._session
+        if session is None:
+            return
+        out = session.poll(self._clock.now_s())
+        if self._navdata is not None:
+            for datagram in out.navdata:
+                self._navdata.send(datagram)
+        if self._at is not None:
+            for datagram in out.at:
+                self._at.send(datagram)
+        for event in session.events():
+            self._handle(event)
+
+    def _handle(self, event: object) -> None:
+        match event:
+            case NavdataReceived(navdata=nav, time_s=t) if nav.demo is not None:
+                self._telemetry.publish(telemetry_from_demo(nav.demo, nav.state, t))
+            case Connected():
+                if self._connected is not None and not self._connected.done():
+                    self._connected.set_result(None)
+            case StateChanged(old=old, new=new):
+                _log.info("AR.Drone %s -> %s", old.value if old else "unknown", new.value)
+            case ConfigFailed(key=key, value=value):
+                _log.warning("the AR.Drone did not acknowledge %s=%s", key, value)
+            case BadNavdata(reason=reason):
+                _log.debug("navdata dropped: %s", reason)
+            case LinkDown(silence_s=silence, during_connect=during_connect):
+                where = f"{self.host} (navdata port {self.ports.navdata})"
+                if during_connect:
+                    error = LinkLost(
+                        f"no answer from an AR.Drone at {where} within "
+                        f"{self.config.connect_timeout_s:g} s: is this computer on the "
+                        "drone's Wi-Fi network?"
+                    )
+                else:
+                    error = LinkLost(f"the AR.Drone at {where} stopped answering ({silence:.1f} s)")
+                self._lost = error
+                if self._connected is not None and not self._connected.done():
+                    self._connected.set_exception(error)
+                self._frames.close(error)
+                self._telemetry.close(error)
+
+    async def _run(self) -> None:
+        session = self._session
+        assert session is not None
+        while True:
+            self._pump()
+            deadline = session.next_deadline_s()
+            if deadline == float("inf"):
+                return
+            await self._clock.sleep_until(deadline)
+
+    def _on_video_frame(self, frame: PaveFrame) -> None:
+        if self._lost is not None or self._closed:
+            return
+        for image in self._decoder.decode(frame):
+            self._frames.publish(Frame(frame.header.frame_number, self._clock.now_s(), image))
+
+
+async def open_ardrone(
+    host: str = DEFAULT_HOST,
+    *,
+    port_base: int | None = None,
+    clock: Clock,
+    config: ArdroneConfig | None = None,
+) -> ArdroneDrone:
+    """Connect to an AR.Drone 2.0 (or an emulator) and return it ready, landed.
+
+    host: the drone's address (192.168.1.1 on its own Wi-Fi network). port_base: None
+    for the real ports (5554 navdata, 5555 video, 5556 AT); N for N+4, N+5, N+6, as
+    `sketchpilot emulate ardrone --port-base N` serves them.
+
+    Raises:
+        LinkLost: nothing answered, or the handshake did not finish in time.
+        ValueError: a bad host or port base.
+    """
+    ports = ArdronePorts() if port_base is None else ArdronePorts(port_base)
+    drone = ArdroneDrone(host, clock=clock, ports=ports, config=config)
+    await drone.connect()
+    return drone
