@@ -1,0 +1,339 @@
+"""The web interface's costs: glass-to-glass latency, MJPEG fan-out, loop timing.
+
+The server runs in a child process of its own (as `sketchpilot serve` does) with a
+synthetic 640x360 camera at `--fps` (30 by default) whose every frame carries its
+capture time, drawn into its top rows as 40 black or white 16-px blocks (milliseconds
+of the wall clock). Measured:
+
+- glass to glass: Chromium opens the real page; a script copies the page's video
+  `<img>` into a canvas at every animation frame, reads the time stamp back from the
+  pixels, and takes `Date.now()` minus the stamp for every new frame: median and p95.
+- fan-out: 1, 4 and 10 MJPEG viewers (HTTP clients in this process): frames each one
+  receives per second, and the server process's CPU (a share of one core), against the
+  same server with no viewer.
+- the 100 Hz control loop's p50/p99 tick lateness in the server during each phase.
+
+Goals on this machine: median glass-to-glass under 50 ms, 10 viewers at the full frame
+rate, loop p99 lateness under 5 ms. The numbers are noisy on a shared machine; compare
+phases of one run.
+
+    python bench/web.py [--seconds S] [--fps F] [--chromium PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import multiprocessing as mp
+import os
+import statistics
+import time
+from collections.abc import AsyncIterator
+from multiprocessing.connection import Connection
+from typing import Any
+
+import aiohttp
+import cv2
+import numpy as np
+import numpy.typing as npt
+from aiohttp import web
+
+from sketchpilot.clock import WallClock
+from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.loop import ControlLoop
+from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
+from sketchpilot.latest import Latest
+from sketchpilot.web.app import build_app
+from sketchpilot.web.auth import Auth
+from sketchpilot.web.hub import Hub
+from sketchpilot.web.video import BOUNDARY, MjpegBroadcaster
+
+TOKEN = "bench-token-0123456789"
+STAMP_BITS = 40
+STAMP_BLOCK_PX = 16
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+# --- the server side ------------------------------------------------------------------
+
+
+def draw_stamp(image: npt.NDArray[np.uint8], time_ms: int) -> None:
+    """Write `time_ms` (mod 2**40) into the top row of blocks, most significant bit first."""
+    value = time_ms % (1 << STAMP_BITS)
+    for bit in range(STAMP_BITS):
+        on = (value >> (STAMP_BITS - 1 - bit)) & 1
+        x = bit * STAMP_BLOCK_PX
+        image[:STAMP_BLOCK_PX, x : x + STAMP_BLOCK_PX] = 255 if on else 0
+
+
+class StampCamera:
+    """A `Drone` that only hovers and films: textured frames stamped with their time."""
+
+    def __init__(self, clock: WallClock, fps: float) -> None:
+        self._clock = clock
+        self._fps = fps
+        self._camera = CameraInfo(640, 360, 80.0, fps)
+        rng = np.random.default_rng(7)
+        # A texture that compresses like a real scene (about 30 KB per JPEG at q80).
+        noise = rng.integers(0, 256, (360, 640, 3), dtype=np.uint8)
+        self._background = cv2.GaussianBlur(noise, (0, 0), 3.0)
+        self._frames: Latest[Frame] = Latest()
+        self._telemetry: Latest[Telemetry] = Latest()
+        self._task: asyncio.Task[None] | None = None
+
+    @property
+    def camera(self) -> CameraInfo:
+        return self._camera
+
+    @property
+    def last_telemetry(self) -> Telemetry | None:
+        return self._telemetry.value
+
+    async def connect(self) -> None:
+        self._task = asyncio.create_task(self._film())
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+
+    async def takeoff(self) -> None:
+        pass
+
+    async def land(self) -> None:
+        pass
+
+    async def emergency(self) -> None:
+        pass
+
+    async def reset(self) -> None:
+        pass
+
+    def send(self, command: Command) -> None:
+        pass
+
+    def frames(self) -> AsyncIterator[Frame]:
+        return self._frames.__aiter__()
+
+    def telemetry(self) -> AsyncIterator[Telemetry]:
+        return self._telemetry.__aiter__()
+
+    async def _film(self) -> None:
+        period_s = 1.0 / self._fps
+        next_s = self._clock.now_s()
+        frame_id = 0
+        while True:
+            await self._clock.sleep_until(next_s)
+            next_s += period_s
+            image = self._background.copy()
+            draw_stamp(image, int(time.time() * 1000))
+            now_s = self._clock.now_s()
+            frame_id += 1
+            self._frames.publish(Frame(frame_id, now_s, image))
+            self._telemetry.publish(Telemetry(now_s, DroneState.HOVERING, 100.0, 1.0))
+
+
+def _serve_child(conn: Connection, fps: float) -> None:
+    asyncio.run(_serve(conn, fps))
+
+
+async def _serve(conn: Connection, fps: float) -> None:
+    clock = WallClock()
+    drone = StampCamera(clock, fps)
+    await drone.connect()
+    arbiter = Arbiter()
+    loop = ControlLoop(drone, arbiter, clock)
+    video = MjpegBroadcaster(drone, clock)
+    hub = Hub(drone, arbiter, loop, clock, video)
+    runner = web.AppRunner(build_app(hub, video, loop, Auth(TOKEN)), access_log=None)
+    await runner.setup()
+    site = web.TCPSite(runner, "127.0.0.1", 0)
+    await site.start()
+    conn.send(int(runner.addresses[0][1]))
+    cpu0, wall0, frames0 = os.times(), time.monotonic(), 0
+    while True:
+        command = await asyncio.to_thread(conn.recv)
+        if command == "reset":
+            loop.lateness.reset()
+            cpu0, wall0, frames0 = os.times(), time.monotonic(), video.frames_encoded
+            conn.send("ok")
+        elif command == "stats":
+            cpu1 = os.times()
+            conn.send(
+                {
+                    "cpu_pct": 100.0
+                    * (cpu1.user + cpu1.system - cpu0.user - cpu0.system)
+                    / (time.monotonic() - wall0),
+                    "loop_p50_ms": 1000.0 * loop.lateness.percentile_s(50),
+                    "loop_p99_ms": 1000.0 * loop.lateness.percentile_s(99),
+                    "ticks": loop.lateness.ticks,
+                    "encoded": video.frames_encoded - frames0,
+                }
+            )
+        elif command == "stop":
+            break
+    await runner.cleanup()
+    await drone.close()
+
+
+# --- the client side ------------------------------------------------------------------
+
+
+async def _view(
+    session: aiohttp.ClientSession, url: str, stop: asyncio.Event, counts: list[int], slot: int
+) -> None:
+    """Read the MJPEG stream until `stop`, counting parts into counts[slot]."""
+    marker = f"--{BOUNDARY}".encode()
+    tail = b""
+    async with session.get(url, headers={"Authorization": f"Bearer {TOKEN}"}) as response:
+        while not stop.is_set():
+            try:
+                chunk = await asyncio.wait_for(response.content.readany(), timeout=0.5)
+            except TimeoutError:
+                continue
+            if not chunk:
+                break
+            data = tail + chunk
+            counts[slot] += data.count(marker)
+            tail = data[-(len(marker) - 1) :]
+
+
+async def _phase(conn: Connection, base: str, viewers: int, seconds: float) -> dict[str, Any]:
+    stop = asyncio.Event()
+    counts = [0] * viewers
+    async with aiohttp.ClientSession() as session:
+        tasks = [
+            asyncio.create_task(_view(session, f"{base}/video.mjpg", stop, counts, k))
+            for k in range(viewers)
+        ]
+        await asyncio.sleep(1.0)  # connect, and let the first frames flow
+        await asyncio.to_thread(conn.send, "reset")
+        await asyncio.to_thread(conn.recv)
+        before, start = list(counts), time.monotonic()
+        await asyncio.sleep(seconds)
+        after, elapsed = list(counts), time.monotonic() - start
+        await asyncio.to_thread(conn.send, "stats")
+        stats: dict[str, Any] = await asyncio.to_thread(conn.recv)
+        stop.set()
+        await asyncio.gather(*tasks)
+    stats["fps_per_viewer"] = [(a - b) / elapsed for a, b in zip(after, before, strict=True)]
+    return stats
+
+
+_READ_STAMPS = """async ([durationMs, bits, block]) => {
+    const img = document.getElementById("video");
+    const canvas = document.createElement("canvas");
+    canvas.width = bits * block;
+    canvas.height = block;
+    const ctx = canvas.getContext("2d", { willReadFrequently: true });
+    const samples = [];
+    let last = -1;
+    const t0 = performance.now();
+    const modulus = 2 ** bits;
+    return await new Promise((resolve) => {
+        function step() {
+            if (img.complete && img.naturalWidth > 0) {
+                ctx.drawImage(img, 0, 0, bits * block, block, 0, 0, bits * block, block);
+                const data = ctx.getImageData(0, 0, bits * block, block).data;
+                let value = 0;
+                for (let i = 0; i < bits; i++) {
+                    const p = ((block >> 1) * bits * block + i * block + (block >> 1)) * 4;
+                    value = value * 2 + (data[p] > 127 ? 1 : 0);
+                }
+                if (value !== last) {
+                    last = value;
+                    samples.push((Date.now() % modulus) - value);
+                }
+            }
+            if (performance.now() - t0 < durationMs) requestAnimationFrame(step);
+            else resolve(samples);
+        }
+        requestAnimationFrame(step);
+    });
+}"""
+
+
+def _glass_to_glass(base: str, seconds: float, chromium: str) -> list[float]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_FLAGS)
+        context = browser.new_context(viewport={"width": 1280, "height": 800}, bypass_csp=True)
+        page = context.new_page()
+        page.goto(f"{base}/?token={TOKEN}")
+        page.wait_for_function("document.getElementById('video').naturalWidth > 0")
+        page.wait_for_timeout(1000)
+        samples: list[float] = page.evaluate(
+            _READ_STAMPS, [seconds * 1000, STAMP_BITS, STAMP_BLOCK_PX]
+        )
+        browser.close()
+    # The first sample may be a frame decoded before the script started.
+    return [float(s) for s in samples[1:]]
+
+
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=6.0, help="length of each phase")
+    parser.add_argument("--fps", type=float, default=30.0, help="camera frame rate")
+    parser.add_argument("--chromium", default="/usr/bin/chromium", help="Chromium to drive")
+    args = parser.parse_args()
+
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    server = ctx.Process(target=_serve_child, args=(child, args.fps), daemon=True)
+    server.start()
+    base = f"http://127.0.0.1:{parent.recv()}"
+    print(
+        f"web bench: {args.fps:g} fps 640x360 camera, {args.seconds:g} s phases, "
+        f"{os.cpu_count()} CPUs"
+    )
+    try:
+        rows = []
+        for viewers in (0, 1, 4, 10):
+            stats = asyncio.run(_phase(parent, base, viewers, args.seconds))
+            rows.append((viewers, stats))
+        baseline_cpu = rows[0][1]["cpu_pct"]
+        print(
+            f"{'viewers':>7} {'fps/viewer (min..max)':>22} {'server CPU %':>12} "
+            f"{'x baseline':>10} {'loop p50 ms':>11} {'loop p99 ms':>11}"
+        )
+        for viewers, stats in rows:
+            fps = stats["fps_per_viewer"]
+            fps_text = f"{min(fps):.1f}..{max(fps):.1f}" if fps else "-"
+            ratio = stats["cpu_pct"] / baseline_cpu if baseline_cpu > 0 else float("nan")
+            print(
+                f"{viewers:>7} {fps_text:>22} {stats['cpu_pct']:>12.1f} {ratio:>10.2f} "
+                f"{stats['loop_p50_ms']:>11.2f} {stats['loop_p99_ms']:>11.2f}"
+            )
+        samples = _glass_to_glass(base, args.seconds, args.chromium)
+        if samples:
+            print(
+                f"glass to glass (Chromium, {len(samples)} frames): median "
+                f"{statistics.median(samples):.1f} ms, p95 {_percentile(samples, 95):.1f} ms, "
+                f"min {min(samples):.1f} ms"
+            )
+        else:
+            print("glass to glass: no frames read back from the page")
+    finally:
+        parent.send("stop")
+        server.join(10)
+        if server.is_alive():
+            server.terminate()
+
+
+if __name__ == "__main__":
+    main()
