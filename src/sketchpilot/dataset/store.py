@@ -206,11 +206,22 @@ class CollectionWriter:
             raise CollectionError(
                 f"collection {self.directory} is being written by another collector"
             ) from None
+        self._dir_fd = -1
         try:
+            # The folder entries of samples.jsonl and images/ must survive a power cut too.
+            top = os.open(self.directory, os.O_RDONLY)
+            try:
+                os.fsync(top)
+            finally:
+                os.close(top)
             self._dir_fd = os.open(self._images, os.O_RDONLY)
             self._samples = self._recover()
-        except BaseException:
+        except BaseException as exc:
             os.close(self._fd)
+            if self._dir_fd >= 0:
+                os.close(self._dir_fd)
+            if isinstance(exc, OSError):
+                raise CollectionError(f"cannot resume collection {self.directory}: {exc}") from None
             raise
         self._closed = False
 
