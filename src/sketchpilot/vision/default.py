@@ -23,13 +23,14 @@ import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.image import FramePyramid, box_in_frame, to_grey
+from sketchpilot.vision.colour import ColourModel, ColourParams
+from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
+from sketchpilot.vision.image import FramePyramid, box_in_frame, to_bgr, to_grey
 from sketchpilot.vision.mosse import (
     CorrelationFilter,
     MosseParams,
     gaussian_peak,
     hann_window,
-    preprocess,
     psr,
     random_affine,
     warp_about_centre,
@@ -38,6 +39,14 @@ from sketchpilot.vision.scale import ScaleFilter, ScaleParams, parabola_offset
 from sketchpilot.vision.tracker import TrackResult
 
 FloatArray = npt.NDArray[np.float32]
+
+
+# The paper's filter with two measured changes: a slower learning rate (0.05, not
+# 0.125) and a sharper desired output (sigma 1 cell, not 2 px). On real drone video the
+# paper's rate lets the filter learn a walking person's shadow within a few dozen
+# frames and slide onto it; both changes roughly doubled success AUC there
+# (bench/tracker.py) and cost nothing on the synthetic sequences.
+DEFAULT_MOSSE = MosseParams(learning_rate=0.05, sigma_px=1.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +68,7 @@ class DefaultParams:
     scale: the scale filter's settings.
     """
 
-    mosse: MosseParams = field(default_factory=MosseParams)
+    mosse: MosseParams = field(default_factory=lambda: DEFAULT_MOSSE)
     padding: float = 2.0
     min_window_px: float = 64.0
     max_cells: int = 64
@@ -70,6 +79,11 @@ class DefaultParams:
     search_rings: int = 3
     search_step: float = 0.5
     scale: ScaleParams = field(default_factory=ScaleParams)
+    features: FeatureKind = FeatureKind.GREY_GRADIENT
+    n_orientations: int = 4
+    pool_px: int = 3
+    gradient_weight: float = 1.0
+    colour: ColourParams = field(default_factory=ColourParams)
 
     def __post_init__(self) -> None:
         if not isinstance(self.mosse, MosseParams):
@@ -92,6 +106,16 @@ class DefaultParams:
             raise ValueError(f"reacquire_psr must be >= 0, got {self.reacquire_psr}")
         if self.search_rings < 0:
             raise ValueError(f"search_rings must be >= 0, got {self.search_rings}")
+        if not isinstance(self.colour, ColourParams):
+            raise ValueError(f"colour must be ColourParams, got {type(self.colour).__name__}")
+        if not isinstance(self.features, FeatureKind):
+            raise ValueError(f"features must be a FeatureKind, got {self.features!r}")
+        if not 2 <= self.n_orientations <= 18:
+            raise ValueError(f"n_orientations must be in [2, 18], got {self.n_orientations}")
+        if not 1 <= self.pool_px <= 9:
+            raise ValueError(f"pool_px must be in [1, 9], got {self.pool_px}")
+        if not self.gradient_weight > 0:
+            raise ValueError(f"gradient_weight must be > 0, got {self.gradient_weight}")
         if not 0.0 < self.search_step <= 2.0:
             raise ValueError(f"search_step must be in (0, 2], got {self.search_step}")
 
@@ -102,6 +126,23 @@ class _Candidate:
     cy: float
     psr: float
     similarity: float
+
+
+class _Views:
+    """One frame as the tracker reads it: grey and colour pyramids (colour built lazily)."""
+
+    __slots__ = ("_colour", "_image", "grey")
+
+    def __init__(self, image: npt.NDArray[np.uint8]) -> None:
+        self.grey = FramePyramid(to_grey(image))
+        self._image = image
+        self._colour: FramePyramid | None = None
+
+    @property
+    def colour(self) -> FramePyramid:
+        if self._colour is None:
+            self._colour = FramePyramid(to_bgr(self._image))
+        return self._colour
 
 
 def _unit(x: FloatArray) -> FloatArray:
@@ -138,6 +179,7 @@ class DefaultTracker:
         self._lost_frames = 0
         self._filter: CorrelationFilter | None = None
         self._scale: ScaleFilter | None = None
+        self._colour: ColourModel | None = None
         self._window = np.ones((1, 1), np.float32)
         self._template0 = np.zeros(1, np.float32)
         self._template = np.zeros(1, np.float32)
@@ -155,28 +197,39 @@ class DefaultTracker:
 
     # -- features ---------------------------------------------------------------
 
-    def _features(self, pyramid: FramePyramid, cx: float, cy: float) -> FloatArray:
-        patch = pyramid.window(cx, cy, self._cells_w, self._cells_h, self._px_per_cell())
-        return preprocess(patch, self._window)[None, :, :]
+    def _patch(self, views: _Views, cx: float, cy: float) -> FloatArray:
+        k = self._px_per_cell()
+        return views.grey.window(cx, cy, self._cells_w, self._cells_h, k)
 
-    def _appearance(self, pyramid: FramePyramid, cx: float, cy: float) -> FloatArray:
+    def _colour_patch(self, views: _Views, cx: float, cy: float) -> npt.NDArray[np.uint8]:
+        k = self._px_per_cell()
+        return views.colour.window_u8(cx, cy, self._cells_w, self._cells_h, k)
+
+    def _channels(self, patch: FloatArray) -> FloatArray:
+        p = self.params
+        if p.features is FeatureKind.GREY:
+            return grey(patch, self._window)
+        return grey_gradient(patch, self._window, p.n_orientations, p.pool_px, p.gradient_weight)
+
+    def _appearance(self, views: _Views, cx: float, cy: float) -> FloatArray:
         k = self._base_w * self._factor / self._app_w
-        return _unit(pyramid.window(cx, cy, self._app_w, self._app_h, k))
+        return _unit(views.grey.window(cx, cy, self._app_w, self._app_h, k))
 
-    def _similarity(self, pyramid: FramePyramid, cx: float, cy: float) -> float:
-        v = self._appearance(pyramid, cx, cy)
+    def _similarity(self, views: _Views, cx: float, cy: float) -> float:
+        v = self._appearance(views, cx, cy)
         return max(float(np.dot(v, self._template0)), float(np.dot(v, self._template)))
 
     # -- lifecycle --------------------------------------------------------------
 
-    def _pyramid(self, image: npt.NDArray[np.uint8]) -> FramePyramid:
-        grey = to_grey(image)
-        if self._started and grey.shape != self._frame_shape:
+    def _views(self, image: npt.NDArray[np.uint8]) -> _Views:
+        views = _Views(image)
+        shape = (views.grey.height_px, views.grey.width_px)
+        if self._started and shape != self._frame_shape:
             raise ValueError(
                 f"frame size changed from {self._frame_shape[1]}x{self._frame_shape[0]} "
-                f"to {grey.shape[1]}x{grey.shape[0]}; init the tracker again"
+                f"to {shape[1]}x{shape[0]}; init the tracker again"
             )
-        return FramePyramid(grey)
+        return views
 
     def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:
         """Learn the target from the box on this frame.
@@ -186,8 +239,8 @@ class DefaultTracker:
             CommandRejected: the box is not inside the frame.
         """
         self._started = False
-        pyramid = self._pyramid(image)
-        box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
+        views = self._views(image)
+        box = box_in_frame(box_px, views.grey.width_px, views.grey.height_px)
         p = self.params
         m = p.mosse
         self._cx, self._cy = box.cx, box.cy
@@ -204,26 +257,39 @@ class DefaultTracker:
         self._window = hann_window(self._cells_h, self._cells_w)
         target = gaussian_peak(self._cells_h, self._cells_w, m.sigma_px)
         self._filter = CorrelationFilter(target, m.epsilon)
-        raw = pyramid.window(self._cx, self._cy, self._cells_w, self._cells_h, self._px_per_cell())
-        training = [preprocess(raw, self._window)[None]]
+        raw = self._patch(views, self._cx, self._cy)
+        training = [self._channels(raw)]
         for _ in range(m.n_init_warps):
             linear = random_affine(self._rng, m.warp_rotation_rad, m.warp_distortion)
-            training.append(preprocess(warp_about_centre(raw, linear), self._window)[None])
+            training.append(self._channels(warp_about_centre(raw, linear)))
         self._filter.fit(training)
         self._scale = ScaleFilter(p.scale, box.w, box.h)
-        self._scale.fit(pyramid, self._cx, self._cy, box.w, box.h)
-        self._template0 = self._appearance(pyramid, self._cx, self._cy)
+        self._scale.fit(views.grey, self._cx, self._cy, box.w, box.h)
+        self._colour = None
+        if p.colour.merge_factor > 0:
+            k = self._px_per_cell()
+            self._colour = ColourModel(
+                p.colour, (self._cells_h, self._cells_w), box.w / k, box.h / k
+            )
+            self._colour.fit(self._colour_patch(views, self._cx, self._cy))
+        self._template0 = self._appearance(views, self._cx, self._cy)
         self._template = self._template0.copy()
         self._lost_frames = 0
-        self._frame_shape = (pyramid.height_px, pyramid.width_px)
+        self._frame_shape = (views.grey.height_px, views.grey.width_px)
         self._started = True
-        response = self._filter.respond(self._features(pyramid, self._cx, self._cy))
+        response = self._filter.respond(self._channels(raw))
         return TrackResult(self.box_px, psr(response, m.psr_exclude_px), True, (box.cx, box.cy))
 
-    def _locate(self, pyramid: FramePyramid, cx: float, cy: float) -> _Candidate:
+    def _locate(self, views: _Views, cx: float, cy: float) -> _Candidate:
         """The response's sub-pixel peak for a window centred on (cx, cy)."""
         assert self._filter is not None
-        response = self._filter.respond(self._features(pyramid, cx, cy))
+        response = self._filter.respond(self._channels(self._patch(views, cx, cy)))
+        # The PSR is the correlation filter's alone, on the paper's scale.
+        confidence = psr(response, self.params.mosse.psr_exclude_px)
+        if self._colour is not None:
+            alpha = self.params.colour.merge_factor
+            colour = self._colour.respond(self._colour_patch(views, cx, cy))
+            response = (1.0 - alpha) * response + alpha * colour
         h, w = response.shape
         iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
         row, col = response[iy], response[:, ix]
@@ -232,8 +298,7 @@ class DefaultTracker:
         k = self._px_per_cell()
         px = cx + (int(ix) - w // 2 + ox) * k
         py = cy + (int(iy) - h // 2 + oy) * k
-        confidence = psr(response, self.params.mosse.psr_exclude_px)
-        return _Candidate(px, py, confidence, self._similarity(pyramid, px, py))
+        return _Candidate(px, py, confidence, self._similarity(views, px, py))
 
     def _search_centres(self) -> list[tuple[float, float]]:
         """Where to look while lost: the last position and one ring around it."""
@@ -264,12 +329,12 @@ class DefaultTracker:
         if not self._started or self._filter is None or self._scale is None:
             raise ValueError("call init(frame, box) before update(frame)")
         p = self.params
-        pyramid = self._pyramid(image)
+        views = self._views(image)
         if self._lost_frames == 0:
-            best = self._locate(pyramid, self._cx, self._cy)
+            best = self._locate(views, self._cx, self._cy)
             ok = best.psr >= p.mosse.psr_threshold and best.similarity >= p.min_similarity
         else:
-            candidates = [self._locate(pyramid, cx, cy) for cx, cy in self._search_centres()]
+            candidates = [self._locate(views, cx, cy) for cx, cy in self._search_centres()]
             best = max(candidates, key=lambda c: c.psr)
             ok = best.psr >= p.reacquire_psr and best.similarity >= p.min_similarity
         if not ok:
@@ -278,14 +343,16 @@ class DefaultTracker:
         self._lost_frames = 0
         self._cx, self._cy = best.cx, best.cy
         w, h = self._base_w * self._factor, self._base_h * self._factor
-        change = self._scale.estimate(pyramid, self._cx, self._cy, w, h)
+        change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
         self._factor = float(np.clip(self._factor * change, p.scale.min_factor, p.scale.max_factor))
         w, h = self._base_w * self._factor, self._base_h * self._factor
-        self._filter.update(self._features(pyramid, self._cx, self._cy), p.mosse.learning_rate)
-        self._scale.update(pyramid, self._cx, self._cy, w, h)
-        rate = p.appearance_rate
-        blended = (1.0 - rate) * self._template + rate * self._appearance(
-            pyramid, self._cx, self._cy
+        self._filter.update(
+            self._channels(self._patch(views, self._cx, self._cy)), p.mosse.learning_rate
         )
+        self._scale.update(views.grey, self._cx, self._cy, w, h)
+        if self._colour is not None:
+            self._colour.update(self._colour_patch(views, self._cx, self._cy))
+        rate = p.appearance_rate
+        blended = (1.0 - rate) * self._template + rate * self._appearance(views, self._cx, self._cy)
         self._template = _unit(blended)
         return TrackResult(self.box_px, best.psr, True, (best.cx, best.cy))

@@ -46,6 +46,16 @@ def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     return np.ascontiguousarray(grey)
 
 
+def to_bgr(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """The frame as (H, W, 3) uint8 BGR (grey is repeated, alpha dropped); see `to_grey`."""
+    grey = to_grey(image)  # validates
+    if image.ndim == 3 and image.shape[2] == 3:
+        return image
+    if image.ndim == 3 and image.shape[2] == 4:
+        return np.ascontiguousarray(image[:, :, :3])
+    return np.asarray(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), np.uint8)
+
+
 def box_in_frame(box_px: BoxPx, width_px: int, height_px: int) -> BoxPx:
     """The part of a selection box inside the frame (a box partly outside is clipped).
 
@@ -65,7 +75,7 @@ def box_in_frame(box_px: BoxPx, width_px: int, height_px: int) -> BoxPx:
 
 
 class FramePyramid:
-    """One grey frame and its halvings, built lazily, for cutting resampled windows.
+    """One frame (grey or BGR) and its halvings, built lazily, for cutting windows.
 
     A tracker builds one per frame and cuts every window of that frame from it, so
     the halvings are computed at most once per frame.
@@ -89,17 +99,7 @@ class FramePyramid:
             self._levels.append(np.asarray(cv2.pyrDown(self._levels[-1]), np.uint8))
         return self._levels[index]
 
-    def window(
-        self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float
-    ) -> npt.NDArray[np.float32]:
-        """A window resampled from the frame, (out_h, out_w) float32.
-
-        The centre of output pixel (out_w // 2, out_h // 2) lies at (cx, cy), in
-        continuous image coordinates (pixel i spans [i, i + 1)); px_per_cell is the
-        number of image pixels per output pixel (1 keeps the resolution, 2 halves it).
-        Beyond the frame's edge the edge pixels repeat, so a window may be larger than
-        the frame or hang over its border.
-        """
+    def _level_for(self, px_per_cell: float) -> tuple[npt.NDArray[np.uint8], float]:
         # Bilinear sampling aliases when shrinking by more than 2, so sample from a
         # halved frame (a 5x5 Gaussian, then decimation) until it no longer is.
         index = 0
@@ -107,7 +107,57 @@ class FramePyramid:
         while px_per_cell / level_scale > 2.0 and min(self._level(index).shape) >= 8:
             index += 1
             level_scale *= 2.0
-        src = self._level(index)
+        return self._level(index), level_scale
+
+    def windows(
+        self,
+        cx: float,
+        cy: float,
+        out_w: int,
+        out_h: int,
+        px_per_cell: npt.NDArray[np.float64],
+    ) -> npt.NDArray[np.float32]:
+        """Windows of several resolutions about one centre, (n, out_h, out_w) float32.
+
+        As `window`, once for each entry of px_per_cell (n entries), in one pass over
+        the frame; the frame halving used is the one that suits the middle entry.
+        """
+        k_all = np.asarray(px_per_cell, dtype=np.float64)
+        src, level_scale = self._level_for(float(np.median(k_all)))
+        k = (k_all / level_scale)[:, None, None]
+        us = (np.arange(out_w) - out_w // 2)[None, None, :]
+        vs = (np.arange(out_h) - out_h // 2)[None, :, None]
+        map_x = ((cx - 0.5) / level_scale + k * us) * np.ones_like(vs)
+        map_y = ((cy - 0.5) / level_scale + k * vs) * np.ones_like(us)
+        n = k_all.size
+        sampled = cv2.remap(
+            src,
+            map_x.reshape(n * out_h, out_w).astype(np.float32),
+            map_y.reshape(n * out_h, out_w).astype(np.float32),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+        out: npt.NDArray[np.float32] = sampled.reshape(n, out_h, out_w).astype(np.float32)
+        return out
+
+    def window(
+        self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float
+    ) -> npt.NDArray[np.float32]:
+        """As `window_u8`, as float32."""
+        return self.window_u8(cx, cy, out_w, out_h, px_per_cell).astype(np.float32)
+
+    def window_u8(
+        self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float
+    ) -> npt.NDArray[np.uint8]:
+        """A window resampled from the frame, (out_h, out_w) (or (out_h, out_w, 3)) uint8.
+
+        The centre of output pixel (out_w // 2, out_h // 2) lies at (cx, cy), in
+        continuous image coordinates (pixel i spans [i, i + 1)); px_per_cell is the
+        number of image pixels per output pixel (1 keeps the resolution, 2 halves it).
+        Beyond the frame's edge the edge pixels repeat, so a window may be larger than
+        the frame or hang over its border.
+        """
+        src, level_scale = self._level_for(px_per_cell)
         k = px_per_cell / level_scale
         # Pixel i of a halved frame is centred on pixel 2i of the frame below it.
         x0 = (cx - 0.5) / level_scale - k * (out_w // 2)
@@ -120,7 +170,7 @@ class FramePyramid:
             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
             borderMode=cv2.BORDER_REPLICATE,
         )
-        return window.astype(np.float32)
+        return np.asarray(window, np.uint8)
 
 
 def check_finite_positive(name: str, value: float) -> None:

@@ -152,19 +152,24 @@ def psr(response: FloatArray, exclude_px: int = 11) -> float:
     h, w = response.shape
     iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
     half = exclude_px // 2
-    mask = np.ones((h, w), dtype=bool)
     rows = np.arange(iy - half, iy + half + 1) % h
     cols = np.arange(ix - half, ix + half + 1) % w
-    mask[np.ix_(rows, cols)] = False
-    sidelobe = response[mask]
-    if sidelobe.size < 2:
+    # Sums over the whole response less those over the peak's window: the same
+    # statistics as masking the window out, at a fraction of the cost.
+    values = response.astype(np.float64, copy=False)
+    peak_window = values[np.ix_(np.unique(rows), np.unique(cols))]
+    n = values.size - peak_window.size
+    if n < 2:
         raise ValueError(
             f"a {h}x{w} response leaves no sidelobe outside a {exclude_px}x{exclude_px} peak"
         )
-    std = float(sidelobe.std())
-    if std <= 0 or not math.isfinite(std):
+    total = float(values.sum()) - float(peak_window.sum())
+    squares = float(np.sum(values * values)) - float(np.sum(peak_window * peak_window))
+    mean = total / n
+    variance = squares / n - mean * mean
+    if not variance > 1e-20 * max(1.0, mean * mean) or not math.isfinite(variance):
         return 0.0
-    return (float(response[iy, ix]) - float(sidelobe.mean())) / std
+    return float((float(values[iy, ix]) - mean) / math.sqrt(variance))
 
 
 def random_affine(
@@ -187,6 +192,24 @@ def warp_about_centre(patch: FloatArray, linear: npt.NDArray[np.float64]) -> Flo
     return warped.astype(np.float32)
 
 
+def fft2(features: FloatArray) -> ComplexArray:
+    """The 2-D DFT of each channel of (C, h, w) float32 features, (C, h, w) complex64."""
+    # OpenCV's DFT is 2-4x faster than numpy's on these small windows.
+    out = np.empty(features.shape, np.complex64)
+    for c in range(features.shape[0]):
+        out[c] = cv2.dft(features[c], flags=cv2.DFT_COMPLEX_OUTPUT).view(np.complex64)[..., 0]
+    return out
+
+
+def ifft2_real(spectrum: ComplexArray) -> FloatArray:
+    """The real part of the inverse 2-D DFT of a (h, w) complex64 spectrum, (h, w) float32."""
+    pairs = np.ascontiguousarray(spectrum, np.complex64)[..., None].view(np.float32)
+    out: FloatArray = np.asarray(
+        cv2.idft(pairs, flags=cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE), np.float32
+    )
+    return out
+
+
 class CorrelationFilter:
     """A MOSSE filter over windows of C feature channels, (C, h, w) float32.
 
@@ -201,7 +224,7 @@ class CorrelationFilter:
             raise ValueError(f"the desired output must be 2-D, got shape {target.shape}")
         self.shape: tuple[int, int] = (int(target.shape[0]), int(target.shape[1]))
         self.epsilon = epsilon
-        self._G: ComplexArray = np.fft.rfft2(target).astype(np.complex64)
+        self._G: ComplexArray = fft2(target.astype(np.float32)[None])[0]
         self._A: ComplexArray | None = None
         self._B: FloatArray | None = None
 
@@ -210,12 +233,17 @@ class CorrelationFilter:
             raise ValueError(
                 f"features must be (C, {self.shape[0]}, {self.shape[1]}), got {features.shape}"
             )
-        return np.fft.rfft2(features).astype(np.complex64, copy=False)
+        return fft2(features.astype(np.float32, copy=False))
 
     def _terms(self, F: ComplexArray) -> tuple[ComplexArray, FloatArray]:
-        A = self._G[None, :, :] * np.conj(F)
-        B = np.sum(F.real**2 + F.imag**2, axis=0).astype(np.float32)
-        return A.astype(np.complex64), B
+        A: ComplexArray = self._G[None, :, :] * np.conj(F)
+        B: FloatArray = np.sum(F.real**2 + F.imag**2, axis=0, dtype=np.float32)
+        return A, B
+
+    @property
+    def n_channels(self) -> int:
+        """The number of feature channels it was fitted on (0 before `fit`)."""
+        return 0 if self._A is None else int(self._A.shape[0])
 
     def fit(self, training: Sequence[FloatArray]) -> None:
         """The closed-form filter (eq. 10) over a training set of (C, h, w) windows."""
@@ -234,16 +262,20 @@ class CorrelationFilter:
         if self._A is None or self._B is None:
             raise ValueError("fit the filter before updating it")
         A, B = self._terms(self._spectrum(features))
-        self._A = (rate * A + (1.0 - rate) * self._A).astype(np.complex64)
-        self._B = (rate * B + (1.0 - rate) * self._B).astype(np.float32)
+        self._A = rate * A + (1.0 - rate) * self._A
+        self._B = rate * B + (1.0 - rate) * self._B
 
     def respond(self, features: FloatArray) -> FloatArray:
         """The correlation output for one (C, h, w) window, (h, w) float32."""
         if self._A is None or self._B is None:
             raise ValueError("fit the filter before using it")
         F = self._spectrum(features)
-        spectrum = np.sum(F * self._A, axis=0) / (self._B + self.epsilon)
-        return np.fft.irfft2(spectrum, s=self.shape).astype(np.float32)
+        if F.shape[0] != self._A.shape[0]:
+            raise ValueError(
+                f"{F.shape[0]} feature channels for a {self._A.shape[0]}-channel filter"
+            )
+        numerator = F[0] * self._A[0] if F.shape[0] == 1 else np.sum(F * self._A, axis=0)
+        return ifft2_real(numerator / (self._B + self.epsilon))
 
 
 def _window_side(side_px: float, min_px: int) -> int:

@@ -75,7 +75,19 @@ def parabola_offset(left: float, centre: float, right: float) -> float:
 class ScaleFilter:
     """Estimates the target's change of size between frames (see the module docstring)."""
 
-    __slots__ = ("_A", "_B", "_G", "_sample_h", "_sample_w", "_weights", "exponents", "params")
+    __slots__ = (
+        "_A",
+        "_B",
+        "_G",
+        "_dft_im",
+        "_dft_re",
+        "_sample_h",
+        "_sample_w",
+        "_steps",
+        "_weights",
+        "exponents",
+        "params",
+    )
 
     def __init__(self, params: ScaleParams, width_px: float, height_px: float) -> None:
         self.params = params
@@ -85,6 +97,12 @@ class ScaleFilter:
         g = np.exp(-0.5 * (self.exponents / sigma) ** 2)
         self._G: ComplexArray = np.fft.fft(g).astype(np.complex64)
         self._weights = np.hanning(n + 2)[1:-1].astype(np.float32)
+        self._steps = params.scale_step**self.exponents
+        # With so few scales a DFT matrix product beats an FFT call.
+        k = np.arange(n)
+        angle = -2.0 * np.pi * np.outer(k, k) / n
+        self._dft_re = np.cos(angle).astype(np.float32)
+        self._dft_im = np.sin(angle).astype(np.float32)
         shrink = min(1.0, math.sqrt(params.max_sample_area_px / (width_px * height_px)))
         self._sample_w = max(4, round(width_px * shrink))
         self._sample_h = max(4, round(height_px * shrink))
@@ -96,15 +114,15 @@ class ScaleFilter:
     ) -> ComplexArray:
         sw, sh = self._sample_w, self._sample_h
         base_k = math.sqrt(width_px * height_px / (sw * sh))
-        columns = []
-        for exponent, weight in zip(self.exponents, self._weights, strict=True):
-            k = base_k * self.params.scale_step**exponent
-            patch = pyramid.window(cx, cy, sw, sh, k)
-            x = np.log1p(patch).ravel()
-            x -= x.mean()
-            norm = float(np.sqrt(np.dot(x, x)))
-            columns.append(x * (weight / norm if norm > 0 else 0.0))
-        return np.fft.fft(np.stack(columns, axis=1), axis=1).astype(np.complex64)
+        patches = pyramid.windows(cx, cy, sw, sh, base_k * self._steps)
+        x = np.log1p(patches.reshape(self.params.n_scales, sw * sh))
+        x -= x.mean(axis=1, keepdims=True)
+        norms = np.sqrt(np.sum(x * x, axis=1, keepdims=True))
+        x *= self._weights[:, None] / np.maximum(norms, 1e-12)
+        # One column per scale: the filter runs along the scale axis.
+        columns = np.ascontiguousarray(x.T, np.float32)
+        spectrum: ComplexArray = (columns @ self._dft_re) + 1j * (columns @ self._dft_im)
+        return spectrum.astype(np.complex64)
 
     def _learn(self, F: ComplexArray, rate: float | None) -> None:
         A = (self._G[None, :] * np.conj(F)).astype(np.complex64)
@@ -135,7 +153,7 @@ class ScaleFilter:
             raise ValueError("fit the scale filter before using it")
         F = self._sample(pyramid, cx, cy, width_px, height_px)
         spectrum = np.sum(F * self._A, axis=0) / (self._B + self.params.regularisation)
-        response = np.real(np.fft.ifft(spectrum))
+        response = spectrum.real @ self._dft_re + spectrum.imag @ self._dft_im
         best = int(np.argmax(response))
         n = response.size
         offset = 0.0
