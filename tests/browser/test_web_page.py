@@ -24,9 +24,11 @@ from playwright.sync_api import Browser, Page, sync_playwright
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
+from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
+from sketchpilot.web.messages import TargetMsg, parse_client_message
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -200,6 +202,40 @@ def test_sketch_js_matches_the_shared_vectors(browser: Browser, server: Server) 
         vectors,
     )
     assert failures == []
+    page.context.close()
+
+
+def test_messages_built_by_the_page_are_valid_for_the_server(
+    browser: Browser, server: Server
+) -> None:
+    page = open_page(browser, server)
+    built = page.evaluate(
+        """async () => {
+            const { messages } = await import("/static/js/socket.js");
+            const { selectionFromPath } = await import("/static/js/camera.js");
+            const circle = [];
+            for (let k = 0; k <= 40; k++) {
+                const a = (k / 40) * 2 * Math.PI;
+                circle.push([200 + 50 * Math.cos(a), 150 + 30 * Math.sin(a)]);
+            }
+            return [
+                messages.stroke("translate", "start", [[0.5, 0.5], [0.5, 0.2]]),
+                messages.stroke("yaw", "end", []),
+                messages.button("emergency"),
+                messages.targetBox([10, 20, 30, 40]),
+                messages.settings({ speed_limit: 0.3 }),
+                messages.ping(12.5),
+                selectionFromPath([[10, 10], [60, 20], [110, 70]]),
+                selectionFromPath(circle),
+            ].map((m) => JSON.stringify(m));
+        }"""
+    )
+    parsed = [parse_client_message(text) for text in built]
+    drag, circled = parsed[-2], parsed[-1]
+    assert isinstance(drag, TargetMsg) and drag.box_px == BoxPx(10, 10, 100, 60)
+    assert isinstance(circled, TargetMsg) and circled.points_px is not None
+    box = circled.enclosing_box()
+    assert (box.x, box.y, box.w, box.h) == pytest.approx((150, 120, 100, 60), abs=0.2)
     page.context.close()
 
 

@@ -15,10 +15,11 @@ whole frame of latency (DESIGN.md: 6-7 ms instead of about 40 ms at 30 fps).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import cv2
@@ -99,6 +100,15 @@ class MjpegBroadcaster:
     def viewers(self) -> int:
         return self._viewers
 
+    @contextlib.contextmanager
+    def viewer(self) -> Iterator[None]:
+        """Count one viewer while inside: frames are encoded only while someone watches."""
+        self._viewers += 1
+        try:
+            yield
+        finally:
+            self._viewers -= 1
+
     def fps(self) -> float:
         """Frames per second received from the drone over the recent window."""
         times = self._frame_times_s
@@ -153,24 +163,22 @@ class MjpegBroadcaster:
             }
         )
         await response.prepare(request)
-        self._viewers += 1
-        try:
-            await response.write(_PART_HEADERS)
-            seen = 0
-            # The newest frame at once (if any), then every newer one.
-            if self._latest.version > 0 and self._latest.value is not None:
-                seen = self._latest.version - 1
-            while True:
-                try:
-                    seen, encoded = await self._latest.next(seen)
-                except (StopAsyncIteration, LinkLost):
-                    break
-                await response.write(encoded.part)
-                delay_s = self._clock.now_s() - encoded.time_s
-                if math.isfinite(delay_s):
-                    self._send_delays_s.append(max(0.0, delay_s))
-        except ConnectionResetError:
-            pass  # the viewer closed the page
-        finally:
-            self._viewers -= 1
+        with self.viewer():
+            try:
+                await response.write(_PART_HEADERS)
+                seen = 0
+                # The newest frame at once (if any), then every newer one.
+                if self._latest.version > 0 and self._latest.value is not None:
+                    seen = self._latest.version - 1
+                while True:
+                    try:
+                        seen, encoded = await self._latest.next(seen)
+                    except (StopAsyncIteration, LinkLost):
+                        break
+                    await response.write(encoded.part)
+                    delay_s = self._clock.now_s() - encoded.time_s
+                    if math.isfinite(delay_s):
+                        self._send_delays_s.append(max(0.0, delay_s))
+            except ConnectionResetError:
+                pass  # the viewer closed the page
         return response
