@@ -10,6 +10,7 @@ that a viewer can join at any keyframe.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -57,6 +58,7 @@ class H264Decoder:
         self._synced = False
         self.errors = 0
         self.decoded = 0
+        self.decode_cpu_s = 0.0  # this thread's CPU time spent decoding (for benchmarks)
 
     def decode(self, frame: PaveFrame) -> list[npt.NDArray[np.uint8]]:
         if not frame.payload:
@@ -65,6 +67,7 @@ class H264Decoder:
             if frame.header.frame_type != FrameType.IDR and not _has_sps(frame.payload):
                 return []
             self._synced = True
+        start = time.thread_time()
         try:
             images = [
                 np.ascontiguousarray(f.to_ndarray(format="bgr24"), dtype=np.uint8)
@@ -75,6 +78,8 @@ class H264Decoder:
             self._synced = False
             _log.debug("dropped an undecodable H.264 frame %d: %s", frame.header.frame_number, exc)
             return []
+        finally:
+            self.decode_cpu_s += time.thread_time() - start
         self.decoded += len(images)
         return images
 

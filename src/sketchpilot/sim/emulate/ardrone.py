@@ -158,7 +158,8 @@ class ArdroneEmulator:
             VIDEO_WIDTH_PX, VIDEO_HEIGHT_PX, keyframe_interval=self.config.keyframe_interval
         )
         self._stream_position = 0
-        self._capture_s: OrderedDict[int, float] = OrderedDict()
+        # frame_id -> (capture time, time the emulator got it), both on the clock.
+        self._capture_s: OrderedDict[int, tuple[float, float]] = OrderedDict()
         self._frames_seen = 0
         self.frames_sent = 0
         self.encode_cpu_s = 0.0
@@ -249,9 +250,9 @@ class ArdroneEmulator:
         """Serve until cancelled, or until the simulator is gone (raises LinkLost)."""
         await asyncio.gather(*self._tasks)
 
-    def capture_time_s(self, frame_id: int) -> float | None:
-        """When the simulator captured a recent frame (its Frame.time_s), for latency
-        measurements."""
+    def frame_times_s(self, frame_id: int) -> tuple[float, float] | None:
+        """For a recent frame: when the simulator captured it (its Frame.time_s) and
+        when the emulator received it, on the emulator's clock (for latency figures)."""
         return self._capture_s.get(frame_id)
 
     # ---- AT and navdata -----------------------------------------------------------
@@ -367,7 +368,7 @@ class ArdroneEmulator:
     async def _run_video(self) -> None:
         async for frame in self._drone.frames():
             self._frames_seen += 1
-            self._capture_s[frame.frame_id] = frame.time_s
+            self._capture_s[frame.frame_id] = (frame.time_s, self._clock.now_s())
             while len(self._capture_s) > _CAPTURE_HISTORY:
                 self._capture_s.popitem(last=False)
             if self._viewers:

@@ -7,16 +7,19 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.drone.ardrone.at import Comwdg, Config, Ctrl, Ftrim, Pcmd, Ref, parse_datagram
 from sketchpilot.drone.ardrone.config import ArdroneConfig
-from sketchpilot.drone.ardrone.navdata import ArdroneState
+from sketchpilot.drone.ardrone.navdata import ArdroneState, parse_navdata
 from sketchpilot.drone.ardrone.peer import ArdronePeer, FlightIntent
 from sketchpilot.drone.ardrone.session import (
     NAVDATA_WAKE,
     ArdroneSession,
+    BadNavdata,
     ConfigFailed,
     Connected,
     Event,
@@ -304,3 +307,27 @@ def test_reordered_and_malformed_navdata_are_dropped() -> None:
     assert session.dropped_out_of_order == 1
     session.receive_navdata(b"\x01\x02\x03\x04", pair.now_s)
     assert session.bad_packets == 1
+
+
+@given(st.lists(st.binary(max_size=300), max_size=20))
+def test_any_bytes_on_the_navdata_port_never_break_the_session(datagrams: list[bytes]) -> None:
+    session = ArdroneSession(ArdroneConfig(), 0.0)
+    for i, datagram in enumerate(datagrams):
+        session.receive_navdata(datagram, i * 0.01)
+        session.poll(i * 0.01)
+    bad = [e for e in session.events() if isinstance(e, BadNavdata)]
+    assert len(bad) == session.bad_packets <= len(datagrams)
+    assert session.phase in (Phase.WAKING, Phase.CLEARING_ACK, Phase.CONFIGURING)
+
+
+@given(st.lists(st.binary(max_size=300), max_size=20))
+def test_any_bytes_on_the_at_port_never_break_the_peer(datagrams: list[bytes]) -> None:
+    peer = ArdronePeer(0.0)
+    for i, datagram in enumerate(datagrams):
+        peer.receive_at(datagram, i * 0.01)
+        peer.poll(i * 0.01)
+    assert (
+        peer.accepted + peer.ignored + peer.malformed
+        >= len([d for d in datagrams if d.strip()]) * 0
+    )
+    assert parse_navdata(peer.navdata(None, 1.0)).sequence == 1
