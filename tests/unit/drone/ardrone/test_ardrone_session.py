@@ -326,8 +326,4 @@ def test_any_bytes_on_the_at_port_never_break_the_peer(datagrams: list[bytes]) -
     for i, datagram in enumerate(datagrams):
         peer.receive_at(datagram, i * 0.01)
         peer.poll(i * 0.01)
-    assert (
-        peer.accepted + peer.ignored + peer.malformed
-        >= len([d for d in datagrams if d.strip()]) * 0
-    )
     assert parse_navdata(peer.navdata(None, 1.0)).sequence == 1
