@@ -4,6 +4,7 @@ and a killed child giving LinkLost rather than a hang."""
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 import os
 import signal
@@ -16,12 +17,20 @@ from sketchpilot.command import Command
 from sketchpilot.drone.api import Drone, DroneState, Frame, Telemetry
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import Pose
 
 
-async def with_stepped_drone(body: Callable[[SimDrone, SimClock], Awaitable[None]]) -> None:
+def small_camera() -> SimConfig:
+    """A small camera where the test is not about the image (cheaper to render)."""
+    return SimConfig(camera=dataclasses.replace(SimConfig().camera, width_px=160, height_px=90))
+
+
+async def with_stepped_drone(
+    body: Callable[[SimDrone, SimClock], Awaitable[None]], config: SimConfig | None = None
+) -> None:
     clock = SimClock(start_s=100.0)
-    drone = SimDrone(clock=clock, paced=False)
+    drone = SimDrone(config if config is not None else small_camera(), clock=clock, paced=False)
     clock.set_advance(drone.advance_to)
     await drone.connect()
     ticker = asyncio.create_task(clock.run())
@@ -68,7 +77,7 @@ def test_a_stepped_flight_streams_frames_with_matching_ground_truth_on_the_sim_c
         assert truth.object("ball").visible  # the pad faces the cabinet and ball
         assert drone.last_truth is not None
 
-    asyncio.run(with_stepped_drone(body))
+    asyncio.run(with_stepped_drone(body, SimConfig()))
 
 
 def test_commands_cross_the_process_boundary_and_move_the_drone() -> None:
@@ -144,7 +153,7 @@ def test_calls_before_connect_are_rejected_and_close_is_idempotent() -> None:
 def test_killing_the_child_gives_link_lost_not_a_hang() -> None:
     async def main() -> None:
         clock = FakeClock()
-        drone = SimDrone(clock=clock, paced=False)
+        drone = SimDrone(small_camera(), clock=clock, paced=False)
         await drone.connect()
         frames = drone.frames()
         telemetry = drone.telemetry()
@@ -170,7 +179,7 @@ def test_killing_the_child_gives_link_lost_not_a_hang() -> None:
 
 def test_killing_the_child_during_an_advance_fails_it_with_link_lost() -> None:
     async def main() -> None:
-        drone = SimDrone(clock=FakeClock(), paced=False)
+        drone = SimDrone(clock=FakeClock(), paced=False)  # full size: slow to render
         await drone.connect()
         pid = drone.child_pid
         assert pid is not None
@@ -188,7 +197,7 @@ def test_killing_the_child_during_an_advance_fails_it_with_link_lost() -> None:
 def test_a_paced_drone_streams_frames_in_real_time_by_itself() -> None:
     async def main() -> None:
         clock = WallClock()
-        drone = SimDrone(clock=clock, paced=True)
+        drone = SimDrone(small_camera(), clock=clock, paced=True)
         await drone.connect()
         try:
             with pytest.raises(CommandRejected, match="stepped"):

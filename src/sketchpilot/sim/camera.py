@@ -13,6 +13,7 @@ Import this module only in a process where the OpenGL backend has been chosen: s
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,7 @@ class FrontCamera:
         self._objects = tuple(self._object_geometry(model, obj) for obj in world.objects)
         self._geomid = np.zeros(1, dtype=np.int32)
         self._noise_bank: npt.NDArray[np.int16] | None = None
+        self._finalizer: weakref.finalize[[], FrontCamera] | None = None
 
     def _object_geometry(self, model: object, obj: object) -> _ObjectGeometry:
         from sketchpilot.sim.world import WorldObject
@@ -90,6 +92,10 @@ class FrontCamera:
             self._renderer = mujoco.Renderer(
                 self._model, height=self._params.height_px, width=self._params.width_px
             )
+            # MuJoCo's OSMesa backend raises from Renderer.__del__ when the renderer is
+            # only freed during interpreter shutdown (PyOpenGL can no longer import its
+            # array handlers then). A finalizer closes it at exit, while it still can.
+            self._finalizer = weakref.finalize(self, self._renderer.close)
         self._renderer.update_scene(data, camera=self._cam_id)
         rgb = self._renderer.render()
         bgr: npt.NDArray[np.uint8] = np.ascontiguousarray(rgb[..., ::-1])
@@ -113,8 +119,8 @@ class FrontCamera:
 
     def close(self) -> None:
         """Release the renderer's OpenGL context (safe to call twice)."""
-        if self._renderer is not None:
-            self._renderer.close()
+        if self._renderer is not None and self._finalizer is not None:
+            self._finalizer()
             self._renderer = None
 
     # ------------------------------------------------------------------ ground truth

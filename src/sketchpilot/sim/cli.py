@@ -15,6 +15,7 @@ from sketchpilot.clock import Clock, SimClock, WallClock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.geometry import wrap_angle_rad
+from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth, Pose
 
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -97,9 +98,7 @@ def _snapshot(args: argparse.Namespace) -> int:
         base.z_m if args.z is None else args.z,
         base.yaw_rad if args.yaw_deg is None else math.radians(args.yaw_deg),
     )
-    from sketchpilot.sim.config import SimConfig
-
-    config = SimConfig(start_pose=None)
+    config = SimConfig()
     try:
         config.world.check_pose(pose)
     except ValueError as exc:
@@ -155,7 +154,7 @@ def _demo(args: argparse.Namespace) -> int:
     return asyncio.run(run_demo(fast=bool(args.fast), out=sys.stdout))
 
 
-async def run_demo(*, fast: bool, out: TextIO) -> int:
+async def run_demo(*, fast: bool, out: TextIO, config: SimConfig | None = None) -> int:
     """The scripted demo flight; returns 0 when it landed safely, 1 otherwise."""
     from sketchpilot.drone.sim import SimDrone
 
@@ -163,12 +162,12 @@ async def run_demo(*, fast: bool, out: TextIO) -> int:
     ticker: asyncio.Task[None] | None = None
     if fast:
         sim_clock = SimClock()
-        drone = SimDrone(clock=sim_clock, paced=False)
+        drone = SimDrone(config, clock=sim_clock, paced=False)
         sim_clock.set_advance(drone.advance_to)
         clock = sim_clock
     else:
-        drone = SimDrone(clock=WallClock(), paced=True)
         clock = WallClock()
+        drone = SimDrone(config, clock=clock, paced=True)
     await drone.connect()
     if fast:
         ticker = asyncio.create_task(sim_clock.run())

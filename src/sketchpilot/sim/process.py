@@ -26,6 +26,7 @@ import logging
 import math
 import multiprocessing
 import multiprocessing.connection
+import os
 import time
 from collections.abc import Callable
 from multiprocessing.shared_memory import SharedMemory
@@ -49,6 +50,7 @@ _HEADER_BYTES = 16
 # How long the parent waits for a reply to a request before calling the child lost.
 _REPLY_TIMEOUT_S = 10.0
 _ADVANCE_TIMEOUT_S = 120.0
+_PACED_NICENESS = 5
 
 # Messages (tuples, first item the kind):
 #   parent -> child: ("verb", id, name, pose|None) | ("advance", id, t_s) | ("close",)
@@ -95,6 +97,11 @@ def child_main(
     config: SimConfig, conn: multiprocessing.connection.Connection, shm_name: str, paced: bool
 ) -> None:
     """Entry point of the simulator process."""
+    if paced:
+        # Paced, the simulator stands in for a separate drone: under CPU contention the
+        # main process's 100 Hz loop comes first, and the simulator drops frames.
+        with contextlib.suppress(OSError):
+            os.nice(_PACED_NICENESS)
     try:
         from sketchpilot.sim.engine import SimWorld
 
