@@ -1,0 +1,94 @@
+"""`sketchpilot emulate ardrone` as a user runs it: a separate process, flown by the driver."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from sketchpilot.cli import main
+from sketchpilot.clock import WallClock
+from sketchpilot.drone.api import DroneState
+from sketchpilot.drone.ardrone import open_ardrone
+from sketchpilot.errors import LinkLost
+
+
+def emulate(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "sketchpilot", "emulate", "ardrone", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--port-base", "70000"], "--port-base must be in"),
+        (["--port-base", "-3"], "--port-base must be in"),
+        (["--sim-seed", "-1"], "--sim-seed must not be negative"),
+        (["--host", ""], "host must be an address"),
+    ],
+)
+def test_bad_options_exit_with_status_2_and_one_line(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["emulate", "ardrone", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_the_driver_flies_the_emulator_command_and_loses_the_link_when_it_stops() -> None:
+    rng = random.Random()
+    for _attempt in range(5):
+        port_base = rng.randrange(30000, 60000, 10)
+        process = emulate("--port-base", str(port_base))
+        assert process.stdout is not None
+        line = process.stdout.readline()  # blocks until it prints its ports, or exits
+        if "AR.Drone emulator on 127.0.0.1" in line:
+            break
+        process.wait(timeout=30)
+    else:
+        pytest.fail("the emulator never started on a free port")
+    assert f"UDP {port_base + 6}" in line and f"TCP {port_base + 5}" in line
+
+    async def fly() -> float:
+        drone = await open_ardrone("127.0.0.1", port_base=port_base, clock=WallClock())
+        try:
+            await drone.takeoff()
+            deadline = time.monotonic() + 10
+            async for telemetry in drone.telemetry():
+                if telemetry.state is DroneState.TAKING_OFF or time.monotonic() > deadline:
+                    break
+            assert drone.last_telemetry is not None
+            assert drone.last_telemetry.state is DroneState.TAKING_OFF
+            process.send_signal(signal.SIGINT)
+            stopped = time.monotonic()
+            with pytest.raises(LinkLost):
+                async for _ in drone.telemetry():
+                    pass
+            return time.monotonic() - stopped
+        finally:
+            await drone.close()
+
+    try:
+        assert asyncio.run(fly()) < 2.5
+        assert process.wait(timeout=15) in (0, 130)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        if process.stdout is not None:
+            process.stdout.close()
+        if process.stderr is not None:
+            process.stderr.close()
