@@ -74,8 +74,7 @@ class SimDrone:
 
     @property
     def camera(self) -> CameraInfo:
-        c = self.config.camera
-        return CameraInfo(c.width_px, c.height_px, c.hfov_deg, c.fps)
+        return self.config.camera.info
 
     @property
     def world(self) -> World:

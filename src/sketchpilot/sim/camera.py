@@ -56,7 +56,7 @@ class FrontCamera:
         if self._cam_id < 0:
             raise ValueError("the model has no camera named 'front'")
         self._renderer: mujoco.Renderer | None = None
-        self._focal_px = params.focal_px
+        self._focal_px = params.info.focal_px
         self._objects = tuple(self._object_geometry(model, obj) for obj in world.objects)
         self._geomid = np.zeros(1, dtype=np.int32)
         self._noise_bank: npt.NDArray[np.int16] | None = None

@@ -15,6 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sketchpilot.drone.api import CameraInfo
 from sketchpilot.sim.truth import Pose
 from sketchpilot.sim.world import World, default_world
 
@@ -157,13 +158,9 @@ class CameraParams:
             )
 
     @property
-    def vfov_deg(self) -> float:
-        half = math.radians(self.hfov_deg) / 2
-        return math.degrees(2 * math.atan(math.tan(half) * self.height_px / self.width_px))
-
-    @property
-    def focal_px(self) -> float:
-        return self.width_px / 2 / math.tan(math.radians(self.hfov_deg) / 2)
+    def info(self) -> CameraInfo:
+        """The camera as the Drone interface describes it (size, field of view, rate)."""
+        return CameraInfo(self.width_px, self.height_px, self.hfov_deg, self.fps)
 
     @classmethod
     def load(cls, path: Path | None = None) -> CameraParams:

@@ -100,7 +100,7 @@ class SimWorld:
             cfg.world,
             drone_half_size_m=half,
             drone_mass_kg=cfg.airframe.mass_kg,
-            camera_fovy_deg=cam.vfov_deg,
+            camera_fovy_deg=cam.info.vfov_deg,
             camera_pos_m=(half[0] + cam.forward_offset_m, 0.0, cam.up_offset_m),
             width_px=cam.width_px,
             height_px=cam.height_px,
@@ -150,8 +150,7 @@ class SimWorld:
 
     @property
     def camera_info(self) -> CameraInfo:
-        c = self.config.camera
-        return CameraInfo(c.width_px, c.height_px, c.hfov_deg, c.fps)
+        return self.config.camera.info
 
     @property
     def pose(self) -> Pose:
