@@ -9,6 +9,7 @@ import socket
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 
+import av
 import pytest
 
 from sketchpilot.clock import WallClock
@@ -95,8 +96,12 @@ async def run_flight(drone: object, emulator: TelloEmulator, sim: SimDrone) -> N
     assert drone.phase is DroneState.TAKING_OFF
     await wait_for(lambda: drone.phase is DroneState.HOVERING, 15, "the take-off's ok")
     assert pose_of(sim).z_m > 0.5
-    last = drone.last_telemetry
-    assert last is not None and last.altitude_m > 0.5
+    # The state stream (10 Hz) shows the height soon after.
+    await wait_for(
+        lambda: (t := drone.last_telemetry) is not None and t.altitude_m > 0.5,
+        2,
+        "the height in the state stream",
+    )
 
     # Idle in the air for longer than the emulator's auto-land time: the keep-alive
     # holds it up.
@@ -151,27 +156,55 @@ def test_the_emulator_answers_as_a_tello_and_lands_by_itself_after_silence() -> 
         state_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         state_sock.bind(("127.0.0.1", 0))
         state_sock.setblocking(False)
-        state_port = state_sock.getsockname()[1]
-        async with running_emulator(clock, auto_land_s=1.0, state_port=state_port) as (
-            emulator,
-            sim,
-        ):
+        video_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        video_sock.bind(("127.0.0.1", 0))
+        video_sock.setblocking(False)
+        ports = {
+            "state_port": state_sock.getsockname()[1],
+            "video_port": video_sock.getsockname()[1],
+        }
+        async with running_emulator(clock, auto_land_s=1.0, **ports) as (emulator, sim):
             client = RawTello(emulator.port)
             try:
+                await check_video_as_a_plain_h264_stream(client, video_sock)
                 await check_replies_and_auto_land(client, state_sock, emulator, sim)
             finally:
                 client.close()
                 state_sock.close()
+                video_sock.close()
 
     asyncio.run(asyncio.wait_for(scenario(), 90))
+
+
+async def check_video_as_a_plain_h264_stream(client: RawTello, video_sock: socket.socket) -> None:
+    """What the official Tello_Video sample does: join datagrams until a short one, feed
+    the bytes to a stock H.264 parser and decoder."""
+    assert await client.ask("takeoff") == "error"  # not in SDK mode yet
+    assert await client.ask("command") == "ok"
+    assert await client.ask("streamon") == "ok"
+    loop = asyncio.get_running_loop()
+    codec = av.CodecContext.create("h264", "r")
+    sizes: list[int] = []
+    images = []
+    buffer = b""
+    while len(images) < 5:
+        datagram = await asyncio.wait_for(loop.sock_recv(video_sock, 2048), 5)
+        sizes.append(len(datagram))
+        buffer += datagram
+        if len(datagram) < 1460:
+            for packet in codec.parse(buffer):
+                images += [f.to_ndarray(format="bgr24") for f in codec.decode(packet)]
+            buffer = b""
+    assert await client.ask("streamoff") == "ok"
+    assert max(sizes) == 1460
+    assert images[0].shape == (720, 960, 3)
+    assert sizes[:2] != [1460, 1460]  # SPS and PPS come first, each on its own
 
 
 async def check_replies_and_auto_land(
     client: RawTello, state_sock: socket.socket, emulator: TelloEmulator, sim: SimDrone
 ) -> None:
     ask: Callable[[str], Awaitable[str]] = client.ask
-    assert await ask("takeoff") == "error"  # not in SDK mode yet
-    assert await ask("command") == "ok"
     assert await ask("land") == "error"  # on the ground
     assert await ask("forward 50") == "error"
     assert (await ask("battery?")).isdigit()
@@ -189,6 +222,18 @@ async def check_replies_and_auto_land(
     assert await ask("takeoff", timeout_s=15) == "ok"
     assert await ask("takeoff") == "error"  # already flying
     assert pose_of(sim).z_m > 0.5
+
+    # Relative moves are flown on the ground truth and answered when done.
+    before = pose_of(sim)
+    assert await ask("speed 100") == "ok"
+    assert await ask("forward 50", timeout_s=15) == "ok"
+    after = pose_of(sim)
+    moved = math.hypot(after.x_m - before.x_m, after.y_m - before.y_m)
+    assert moved == pytest.approx(0.5, abs=0.1)
+    assert await ask("forward 5") == "out of range"
+    assert await ask("cw 90", timeout_s=15) == "ok"
+    turned = math.remainder(pose_of(sim).yaw_rad - after.yaw_rad, 2 * math.pi)
+    assert turned == pytest.approx(-math.pi / 2, abs=math.radians(6))  # clockwise
     # Now silence: the emulator must land by itself after auto_land_s.
     await wait_for(lambda: emulator.auto_landings == 1, 5, "the auto-land")
     await wait_for(lambda: pose_of(sim).z_m < 0.3, 15, "the drone on the ground")
