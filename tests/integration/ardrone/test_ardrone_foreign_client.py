@@ -128,7 +128,7 @@ async def fly_then_fall_silent(client: RawClient, sim: SimDrone) -> None:
     assert truth is not None and truth.pose.z_m < 0.15
 
 
-def test_a_plain_tcp_reader_gets_pave_frames_starting_with_an_idr_frame(
+def test_plain_tcp_readers_get_pave_frames_from_an_idr_frame_and_the_config_text(
     emulated_ardrone: Callable[..., AbstractAsyncContextManager[Rig]],
 ) -> None:
     async def main() -> None:
@@ -140,6 +140,21 @@ def test_a_plain_tcp_reader_gets_pave_frames_starting_with_an_idr_frame(
             while len(frames) < 10 and time.monotonic() < deadline:
                 frames += parser.feed(await asyncio.wait_for(reader.read(65536), 5.0))
             writer.close()
+            # AT*CTRL=<s>,4,0 asks for the configuration on the control port.
+            reader, writer = await asyncio.open_connection("127.0.0.1", emulator.ports.control)
+            client = RawClient(emulator.ports.port_base)
+            try:
+                await asyncio.sleep(0.05)
+                # Sequence number 0 is at or below the drone's counter: it is dropped.
+                client.send("COMWDG", 'CONFIG,"control:altitude_max","2500"', "CTRL,4,0")
+                text = b""
+                while b"video:video_codec" not in text:
+                    text += await asyncio.wait_for(reader.read(4096), 5.0)
+            finally:
+                client.close()
+                writer.close()
+            assert b"control:altitude_max = 2500\n" in text
+            assert b"general:navdata_demo = FALSE\n" in text
         assert len(frames) >= 10
         first = frames[0].header
         assert first.frame_type == 1 and first.header1_size > 0 and first.header2_size > 0

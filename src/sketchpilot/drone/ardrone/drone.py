@@ -225,13 +225,18 @@ class ArdroneDrone:
                 _log.warning("the AR.Drone did not acknowledge %s=%s", key, value)
             case BadNavdata(reason=reason):
                 _log.debug("navdata dropped: %s", reason)
-            case LinkDown(silence_s=silence, during_connect=during_connect):
+            case LinkDown(silence_s=silence, during_connect=during_connect, navdata_seen=seen):
                 where = f"{self.host} (navdata port {self.ports.navdata})"
-                if during_connect:
+                timeout = f"{self.config.connect_timeout_s:g} s"
+                if during_connect and not seen:
                     error = LinkLost(
-                        f"no answer from an AR.Drone at {where} within "
-                        f"{self.config.connect_timeout_s:g} s: is this computer on the "
-                        "drone's Wi-Fi network?"
+                        f"no answer from an AR.Drone at {where} within {timeout}: is this "
+                        "computer on the drone's Wi-Fi network?"
+                    )
+                elif during_connect:
+                    error = LinkLost(
+                        f"the AR.Drone at {where} answered but did not accept its "
+                        f"configuration within {timeout}: restart the drone and try again"
                     )
                 else:
                     error = LinkLost(f"the AR.Drone at {where} stopped answering ({silence:.1f} s)")

@@ -79,6 +79,7 @@ class Limits:
     euler_angle_max_rad: float = 0.2094
     vz_max_m_s: float = 0.7
     yaw_rate_max_rad_s: float = 1.745
+    altitude_max_m: float = 3.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,11 +219,15 @@ class ArdronePeer:
         self.config[key] = value
         try:
             if key == "control:euler_angle_max":
-                self.limits = _replace_limits(self.limits, euler=_bounded(value, 0.0, 0.52))
+                self.limits = replace(self.limits, euler_angle_max_rad=_bounded(value, 0.0, 0.52))
             elif key == "control:control_vz_max":
-                self.limits = _replace_limits(self.limits, vz=_bounded(value, 0.0, 2000.0) / 1000.0)
+                vz_m_s = _bounded(value, 0.0, 2000.0) / 1000.0
+                self.limits = replace(self.limits, vz_max_m_s=vz_m_s)
             elif key == "control:control_yaw":
-                self.limits = _replace_limits(self.limits, yaw=_bounded(value, 0.0, 6.11))
+                self.limits = replace(self.limits, yaw_rate_max_rad_s=_bounded(value, 0.0, 6.11))
+            elif key == "control:altitude_max":
+                altitude_m = _bounded(value, 0.0, 100000.0) / 1000.0
+                self.limits = replace(self.limits, altitude_max_m=altitude_m)
         except ValueError:
             _log.info("ignored configuration %s=%r (out of range)", key, value)
 
@@ -316,13 +321,3 @@ def _bounded(text: str, low: float, high: float) -> float:
     if not math.isfinite(value) or not low < value <= high:
         raise ValueError(f"{value} outside ({low}, {high}]")
     return value
-
-
-def _replace_limits(
-    limits: Limits, *, euler: float | None = None, vz: float | None = None, yaw: float | None = None
-) -> Limits:
-    return Limits(
-        euler if euler is not None else limits.euler_angle_max_rad,
-        vz if vz is not None else limits.vz_max_m_s,
-        yaw if yaw is not None else limits.yaw_rate_max_rad_s,
-    )

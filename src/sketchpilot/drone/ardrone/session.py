@@ -102,10 +102,13 @@ class BadNavdata:
 
 @dataclass(frozen=True, slots=True)
 class LinkDown:
-    """No navdata for `silence_s` seconds: the link is lost."""
+    """The link is lost: no navdata for `silence_s` seconds, or (during_connect) the
+    handshake did not finish within the connect timeout; navdata_seen says whether any
+    navdata came at all."""
 
     silence_s: float
     during_connect: bool
+    navdata_seen: bool = False
 
 
 Event = Connected | NavdataReceived | StateChanged | ConfigFailed | BadNavdata | LinkDown
@@ -308,7 +311,13 @@ class ArdroneSession:
 
     def _lose_link(self, now_s: float) -> None:
         ref = self._last_navdata_s if self._last_navdata_s is not None else self._started_s
-        self._events.append(LinkDown(now_s - ref, during_connect=self._phase is not Phase.READY))
+        self._events.append(
+            LinkDown(
+                now_s - ref,
+                during_connect=self._phase is not Phase.READY,
+                navdata_seen=self._last_navdata_s is not None,
+            )
+        )
         self._phase = Phase.LOST
 
     def _on_state_bits(self, bits: ArdroneState, now_s: float) -> None:

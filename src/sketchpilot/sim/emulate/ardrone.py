@@ -323,7 +323,11 @@ class ArdroneEmulator:
                 await drone.land()
         except CommandRejected as exc:
             _log.info("the simulator refused: %s", exc)
-        drone.send(self._scaled(pcmd_to_command(intent.pcmd)))
+        command = self._scaled(pcmd_to_command(intent.pcmd))
+        altitude_m = telemetry.altitude_m if telemetry is not None else 0.0
+        if command.vz > 0 and altitude_m >= self.peer.limits.altitude_max_m:
+            command = command.replace(vz=0.0)  # control:altitude_max is a ceiling
+        drone.send(command)
 
     def _scaled(self, command: Command) -> Command:
         """The wire fractions (of the configured maxima) as fractions of the simulator's."""

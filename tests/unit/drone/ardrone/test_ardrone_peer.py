@@ -71,9 +71,13 @@ def test_configured_maxima_are_kept_and_bad_values_ignored() -> None:
     peer.receive_at(b'AT*CONFIG=1,"control:euler_angle_max","0.35"\r', 0.0)
     peer.receive_at(b'AT*CONFIG=2,"control:control_vz_max","1500"\r', 0.0)
     peer.receive_at(b'AT*CONFIG=3,"control:control_yaw","banana"\r', 0.0)
+    peer.receive_at(b'AT*CONFIG=4,"control:altitude_max","2500"\r', 0.0)
+    peer.receive_at(b'AT*CONFIG=5,"control:euler_angle_max","2.0"\r', 0.0)
     assert peer.limits.euler_angle_max_rad == 0.35
     assert peer.limits.vz_max_m_s == 1.5
     assert peer.limits.yaw_rate_max_rad_s == 1.745
+    assert peer.limits.altitude_max_m == 2.5
+    assert b"control:altitude_max = 2500\n" in peer.config_text()
 
 
 def test_silence_sets_the_watchdog_then_hovers_then_lands_once() -> None:

@@ -252,8 +252,17 @@ def test_no_navdata_at_all_is_link_down_during_connect() -> None:
     pair.navdata_up = False
     pair.run(1.2)
     down = [e for e in pair.events if isinstance(e, LinkDown)]
-    assert len(down) == 1 and down[0].during_connect
+    assert len(down) == 1 and down[0].during_connect and not down[0].navdata_seen
     assert len(pair.wakes) >= 4
+
+
+def test_a_drone_that_never_clears_its_ack_is_link_down_with_navdata_seen() -> None:
+    pair = make_pair(connect_timeout_s=1.0)
+    pair.at_filter = lambda d: b"AT*CTRL" not in d
+    pair.run(1.2)
+    down = [e for e in pair.events if isinstance(e, LinkDown)]
+    assert len(down) == 1 and down[0].during_connect and down[0].navdata_seen
+    assert pair.session.phase is Phase.LOST
 
 
 def test_take_off_before_the_handshake_is_rejected() -> None:
