@@ -13,10 +13,11 @@ import pytest
 
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
-from sketchpilot.drone.api import DroneState
+from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.drone.tello import TelloConfig, TelloDrone, TelloSessionConfig, open_tello
 from sketchpilot.drone.tello.commands import TelloCommandError
-from sketchpilot.errors import CommandTimeout, LinkLost
+from sketchpilot.drone.tello.transport import TelloAddress
+from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost
 
 FLYING_STATE = b"pitch:0;roll:0;yaw:0;vgx:0;vgy:0;vgz:0;tof:110;h:100;bat:80;\r\n"
 GROUND_STATE = b"pitch:0;roll:0;yaw:0;vgx:0;vgy:0;vgz:0;tof:10;h:0;bat:80;\r\n"
@@ -123,6 +124,9 @@ def test_connect_enters_sdk_mode_and_moves_the_ports_then_telemetry_flows() -> N
         assert telemetry.state is DroneState.LANDED
         await drone.connect()  # again: nothing happens
         assert peer.texts().count("command") == 1
+        assert isinstance(drone, Drone)
+        with pytest.raises(ValueError, match="Command"):
+            drone.send((0.0, 0.5, 0.0, 0.0))  # type: ignore[arg-type]
 
     fly(peer, body)
 
@@ -140,6 +144,8 @@ def test_when_the_state_stops_the_streams_end_with_link_lost() -> None:
         with pytest.raises(LinkLost):
             await drone.takeoff()
         with pytest.raises(LinkLost):
+            drone.send(Command.hover())
+        with pytest.raises(LinkLost):
             await anext(drone.frames())
 
     fly(peer, body)
@@ -149,9 +155,14 @@ def test_a_silent_drone_makes_connect_time_out() -> None:
     async def scenario() -> None:
         peer = ScriptedTello(answer=lambda text: None)
         async with scripted_tello(peer) as port:
+            drone = TelloDrone(
+                TelloAddress("127.0.0.1", port, 0, 0), clock=WallClock(), config=FAST
+            )
             with pytest.raises(CommandTimeout, match="'command'"):
-                await connect(port)
+                await drone.connect()
             assert peer.texts().count("command") == 3  # sent, then retried twice
+            with pytest.raises(CommandRejected, match="closed"):
+                await drone.connect()
 
     run(scenario)
 

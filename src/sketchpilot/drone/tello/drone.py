@@ -140,6 +140,7 @@ class TelloDrone:
         self._reassembler = VideoReassembler()
         self._decoder = H264Decoder()
         self._frame_id = 0
+        self._closed = False
         self._battery_pct: float | None = None
         self._camera = CameraInfo(FRAME_WIDTH_PX, FRAME_HEIGHT_PX, self.config.hfov_deg, TELLO_FPS)
         self.last_error: Exception | None = None
@@ -170,6 +171,8 @@ class TelloDrone:
                 Tello's Wi-Fi?).
             TelloCommandError: the Tello refused ``command``, ``port`` or ``streamon``.
         """
+        if self._closed:
+            raise CommandRejected("this Tello connection was closed: open a new one")
         if self._session.phase is SessionPhase.CONNECTED:
             return
         if self._session.phase is SessionPhase.LOST:
@@ -195,6 +198,8 @@ class TelloDrone:
             raise
 
     async def close(self) -> None:
+        """Release the sockets (the drone is not landed first) and end the streams."""
+        self._closed = True
         if self._timer is not None:
             self._timer.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -252,7 +257,15 @@ class TelloDrone:
             self._phase = DroneState.LANDED
 
     def send(self, command: Command) -> None:
-        """Fly `command` (sent as ``rc`` at once); ignored unless flying or hovering."""
+        """Fly `command` (sent as ``rc`` at once); ignored unless flying or hovering.
+
+        Raises:
+            ValueError: not a Command. LinkLost: the link was lost.
+        """
+        if not isinstance(command, Command):
+            raise ValueError(f"send() takes a Command, got {type(command).__name__}")
+        if self._session.phase is SessionPhase.LOST:
+            raise LinkLost("the link to the Tello was lost")
         if not self._phase.airborne or self._phase is DroneState.TAKING_OFF:
             return
         if self._session.phase is not SessionPhase.CONNECTED:
