@@ -1,0 +1,80 @@
+"""The asyncio transports on loopback, against plain sockets (no simulator)."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from sketchpilot.clock import WallClock
+from sketchpilot.drone.ardrone.pave import PaveFrame
+from sketchpilot.drone.ardrone.transport import DatagramLink, VideoStream
+
+FIXTURES = Path(__file__).resolve().parents[2] / "fixtures" / "ardrone"
+
+
+def test_the_video_stream_reads_frames_across_reads_and_reconnects_after_a_drop() -> None:
+    data = (FIXTURES / "pave.bin").read_bytes()
+
+    async def scenario() -> tuple[list[PaveFrame], int]:
+        served = 0
+
+        async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            nonlocal served
+            served += 1
+            for i in range(0, len(data), 1500):  # TCP segments never line up with frames
+                writer.write(data[i : i + 1500])
+                await writer.drain()
+            writer.close()  # the drone's video server drops us
+
+        server = await asyncio.start_server(serve, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        frames: list[PaveFrame] = []
+        stream = VideoStream("127.0.0.1", port, frames.append, clock=WallClock(), retry_s=0.05)
+        stream.start()
+        for _ in range(200):
+            if len(frames) >= 40:
+                break
+            await asyncio.sleep(0.02)
+        await stream.stop()
+        server.close()
+        await server.wait_closed()
+        return frames, stream.connections
+
+    frames, connections = asyncio.run(scenario())
+    assert connections >= 2
+    assert len(frames) >= 40
+    assert [f.header.frame_number for f in frames[:20]] == [17368, *range(17563, 17582)]
+    assert frames[20].header.frame_number == 17368  # the second connection starts again
+
+
+def test_a_datagram_link_sends_to_its_port_and_hands_back_replies() -> None:
+    async def scenario() -> tuple[bytes, list[bytes]]:
+        loop = asyncio.get_running_loop()
+        received: asyncio.Future[bytes] = loop.create_future()
+
+        class Echo(asyncio.DatagramProtocol):
+            def connection_made(self, transport: asyncio.BaseTransport) -> None:
+                self.transport = transport
+
+            def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
+                received.set_result(data)
+                self.transport.sendto(b"reply:" + data, addr)  # type: ignore[attr-defined]
+
+        server, _ = await loop.create_datagram_endpoint(Echo, local_addr=("127.0.0.1", 0))
+        port = server.get_extra_info("sockname")[1]
+        replies: list[bytes] = []
+        link = await DatagramLink.open("127.0.0.1", port, replies.append)
+        link.send(b"\x01\x00\x00\x00")
+        got = await asyncio.wait_for(received, 2.0)
+        for _ in range(100):
+            if replies:
+                break
+            await asyncio.sleep(0.01)
+        link.close()
+        link.send(b"after close")  # ignored, not an error
+        server.close()
+        return got, replies
+
+    got, replies = asyncio.run(scenario())
+    assert got == b"\x01\x00\x00\x00"
+    assert replies == [b"reply:\x01\x00\x00\x00"]
