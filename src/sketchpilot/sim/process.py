@@ -262,6 +262,7 @@ class SimProcess:
         self._closed = False
         self._advancing = False
         self._held: list[_Msg] = []
+        self._advance_lock = asyncio.Lock()
 
     @property
     def pid(self) -> int | None:
@@ -428,6 +429,10 @@ class SimProcess:
     async def advance(self, t_s: float) -> None:
         """Stepped mode: step the child to simulated time t_s; returns once the frames
         and telemetry due are delivered."""
+        async with self._advance_lock:
+            await self._advance_locked(t_s)
+
+    async def _advance_locked(self, t_s: float) -> None:
         self._advancing = True
         try:
             await self._round_trip(("advance", t_s), _ADVANCE_TIMEOUT_S)
