@@ -65,8 +65,15 @@ def test_connect_take_off_fly_forward_land_with_video_then_link_lost(
     run: Callable[[Scenario], None],
 ) -> None:
     async def scenario(sim: SimDrone, emulator: ArdroneEmulator, clock: WallClock) -> None:
-        drone = await open_ardrone("127.0.0.1", port_base=emulator.ports.port_base, clock=clock)
+        # Limits other than the defaults, to see them reach the drone.
+        config = ArdroneConfig(euler_angle_max_rad=0.18, vz_max_m_s=1.0)
+        drone = await open_ardrone(
+            "127.0.0.1", port_base=emulator.ports.port_base, clock=clock, config=config
+        )
         try:
+            assert emulator.peer.limits.euler_angle_max_rad == pytest.approx(0.18)
+            assert emulator.peer.limits.vz_max_m_s == pytest.approx(1.0)
+            assert emulator.peer.config["video:video_codec"] == "129"
             await fly_forward_and_back(drone, sim, emulator)
         finally:
             await drone.close()
@@ -77,7 +84,7 @@ def test_connect_take_off_fly_forward_land_with_video_then_link_lost(
 async def fly_forward_and_back(
     drone: ArdroneDrone, sim: SimDrone, emulator: ArdroneEmulator
 ) -> None:
-    """Take off, fly forward, land, check the video, stop the emulator."""
+    """Take off, fly forward, turn left, land, check the video, stop the emulator."""
     frames: list[Frame] = []
 
     async def collect() -> None:
@@ -95,10 +102,18 @@ async def fly_forward_and_back(
     telemetry = drone.last_telemetry
     assert telemetry is not None
     assert telemetry.vx_m_s > 0.3 and telemetry.pitch_rad > 0.05  # forward, nose down
+    # 0.6 of 0.18 rad, flown by a simulator whose full command is 0.21 rad.
+    assert telemetry.pitch_rad == pytest.approx(0.6 * 0.18, abs=0.02)
     truth = sim.last_truth
     assert truth is not None
     assert truth.pose.x_m - x0 > 0.5  # the simulator's drone faces +x
     assert abs(truth.pose.y_m - y0) < 0.2
+    yaw0 = truth.pose.yaw_rad
+    await fly_for(drone, Command(yaw_rate=0.5), 1.0)
+    truth = sim.last_truth
+    assert truth is not None
+    turned = math.remainder(truth.pose.yaw_rad - yaw0, 2 * math.pi)
+    assert turned > 0.4  # counter-clockwise: about 0.87 rad/s for 1 s, less the lag
     await drone.land()
     await wait_for(lambda: state_of(drone) is DroneState.LANDED, 8.0, "landed")
     truth = sim.last_truth
@@ -137,32 +152,3 @@ def test_the_driver_gives_link_lost_when_nothing_answers() -> None:
         assert time.monotonic() - started < 1.5
 
     asyncio.run(main())
-
-
-def test_yaw_left_turns_the_simulated_drone_counter_clockwise_with_the_configured_limits(
-    run: Callable[[Scenario], None],
-) -> None:
-    async def scenario(sim: SimDrone, emulator: ArdroneEmulator, clock: WallClock) -> None:
-        config = ArdroneConfig(euler_angle_max_rad=0.3, vz_max_m_s=1.0)
-        drone = await open_ardrone(
-            "127.0.0.1", port_base=emulator.ports.port_base, clock=clock, config=config
-        )
-        try:
-            assert emulator.peer.limits.euler_angle_max_rad == pytest.approx(0.3)
-            assert emulator.peer.limits.vz_max_m_s == pytest.approx(1.0)
-            assert emulator.peer.config["video:video_codec"] == "129"
-            await drone.takeoff()
-            await wait_for(lambda: state_of(drone) is DroneState.HOVERING, 8.0, "hovering")
-            truth = sim.last_truth
-            assert truth is not None
-            yaw0 = truth.pose.yaw_rad
-            await fly_for(drone, Command(yaw_rate=0.5), 1.0)
-            truth = sim.last_truth
-            assert truth is not None
-            turned = math.remainder(truth.pose.yaw_rad - yaw0, 2 * math.pi)
-            assert turned > 0.4  # counter-clockwise, about 0.87 rad/s for ~1 s minus lag
-            await drone.land()
-        finally:
-            await drone.close()
-
-    run(scenario)

@@ -97,7 +97,12 @@ async def fly_then_fall_silent(client: RawClient, sim: SimDrone) -> None:
     assert ArdroneState.NAVDATA_DEMO in client.last.state
     assert ArdroneState.COMMAND in client.last.state  # the CONFIG's ACK
     client.send("CTRL,5,0")
-    await every_30_ms(client, 3.5, "REF,512", "PCMD,0,0,0,0,0")
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:  # take-off: the REF bit held, as a level
+        await every_30_ms(client, 0.3, "REF,512", "PCMD,0,0,0,0,0")
+        demo = client.last.demo
+        if demo is not None and demo.major in (CtrlState.HOVERING, CtrlState.FLYING):
+            break
     assert client.last.demo is not None
     assert client.last.demo.major in (CtrlState.HOVERING, CtrlState.FLYING)
     assert ArdroneState.FLY in client.last.state
