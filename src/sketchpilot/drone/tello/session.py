@@ -39,6 +39,11 @@ from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost, Sketch
 _TIME_EPSILON_S = 1e-6
 
 
+def _due(deadline_s: float, now_s: float) -> bool:
+    """True when `deadline_s` has come; the same test `next_deadline_s` callers use."""
+    return now_s >= deadline_s - _TIME_EPSILON_S
+
+
 def _positive(name: str, value: float) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{name} must be a number, got {value!r}")
@@ -303,7 +308,8 @@ class TelloSession:
             times.append(self._rc_sent_s + self.config.rc_resend_interval_s)
             times.append(self._rc_set_s + self.config.rc_expiry_s)
         if self._phase is SessionPhase.CONNECTED:
-            times.append(self._last_sent_s + self.config.keepalive_interval_s)
+            if not self.busy:  # a command waiting for its reply holds the keep-alive back
+                times.append(self._last_sent_s + self.config.keepalive_interval_s)
             times.append(self._last_state_s + self.config.link_timeout_s)
         finite = [t for t in times if t < math.inf]
         return min(finite) if finite else None
@@ -313,9 +319,8 @@ class TelloSession:
         events: list[Event] = []
         if self._phase is SessionPhase.LOST:
             return events
-        if (
-            self._phase is SessionPhase.CONNECTED
-            and now_s - self._last_state_s >= self.config.link_timeout_s
+        if self._phase is SessionPhase.CONNECTED and _due(
+            self._last_state_s + self.config.link_timeout_s, now_s
         ):
             silence_s = now_s - self._last_state_s
             self._phase = SessionPhase.LOST
@@ -325,29 +330,29 @@ class TelloSession:
             return events
         pending = self._inflight
         if pending is not None:
-            if now_s >= pending.deadline_s:
+            if _due(pending.deadline_s, now_s):
                 self._inflight = None
                 timeout = CommandTimeout(pending.command.text, pending.timeout_s)
                 events.append(CommandFailed(pending.request_id, pending.command, timeout))
                 if pending.request_id == self._connect_id:
                     self._phase = SessionPhase.IDLE
-            elif now_s >= pending.next_send_s and pending.sends_left > 0:
+            elif _due(pending.next_send_s, now_s) and pending.sends_left > 0:
                 self._send_attempt(pending, now_s)
         if self._rc_streaming:
-            if now_s - self._rc_set_s >= self.config.rc_expiry_s:
+            if _due(self._rc_set_s + self.config.rc_expiry_s, now_s):
                 # Not refreshed: hover, and stop streaming (safety first).
                 self._rc = cmds.rc(0, 0, 0, 0)
                 self._rc_streaming = False
                 self._rc_dirty = False
                 self._send(self._rc.encode(), now_s)
                 self._rc_sent_s = now_s
-            elif now_s - self._rc_sent_s >= self.config.rc_resend_interval_s:
+            elif _due(self._rc_sent_s + self.config.rc_resend_interval_s, now_s):
                 self._rc_dirty = True
             self._send_rc_if_due(now_s)
         if (
             self._phase is SessionPhase.CONNECTED
             and not self.busy
-            and now_s - self._last_sent_s >= self.config.keepalive_interval_s
+            and _due(self._last_sent_s + self.config.keepalive_interval_s, now_s)
         ):
             self._enqueue(cmds.battery(), now_s)
         self._pump(now_s)
@@ -369,7 +374,7 @@ class TelloSession:
         return request_id
 
     def _pump(self, now_s: float) -> None:
-        if self._inflight is not None or not self._queue or now_s < self._quiet_until_s:
+        if self._inflight is not None or not self._queue or not _due(self._quiet_until_s, now_s):
             return
         pending = self._queue.popleft()
         pending.deadline_s = now_s + pending.timeout_s
@@ -393,7 +398,7 @@ class TelloSession:
         if not self._rc_dirty:
             return
         # The tolerance lets a caller at exactly the capped rate send every value.
-        if now_s - self._rc_sent_s < 1.0 / self.config.rc_max_rate_hz - _TIME_EPSILON_S:
+        if not _due(self._rc_sent_s + 1.0 / self.config.rc_max_rate_hz, now_s):
             return
         self._send(self._rc.encode(), now_s)
         self._rc_sent_s = now_s

@@ -7,6 +7,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sketchpilot.drone.tello import commands as cmds
 from sketchpilot.drone.tello.commands import TelloCommandError
@@ -79,6 +81,9 @@ class Pair:
             deadline = self.session.next_deadline_s()
             if deadline is not None and deadline <= self.now_s + 1e-9:
                 self.events += self.session.on_timer(self.now_s)
+                # A deadline still due after on_timer would make a transport spin.
+                after = self.session.next_deadline_s()
+                assert after is None or after > self.now_s, (after, self.now_s)
             self.deliver()
 
     def connect(self) -> None:
@@ -400,3 +405,53 @@ def test_connect_twice_is_rejected() -> None:
 def test_bad_session_timing_is_rejected(kwargs: dict[str, object]) -> None:
     with pytest.raises(ValueError):
         TelloSessionConfig(**kwargs)  # type: ignore[arg-type]
+
+
+operations = st.lists(
+    st.one_of(
+        st.tuples(st.just("request"), st.sampled_from(["takeoff", "land", "battery?", "sdk?"])),
+        st.tuples(st.just("rc"), st.integers(-100, 100)),
+        st.tuples(st.just("emergency"), st.just(0)),
+        st.tuples(st.just("wait"), st.integers(1, 300)),
+        st.tuples(st.just("state"), st.booleans()),
+    ),
+    max_size=25,
+)
+answers = st.lists(st.sampled_from([b"ok", b"error", b"77", None, b"\xff"]), min_size=1)
+
+
+@settings(max_examples=100, deadline=None)
+@given(operations, answers)
+def test_every_request_ends_exactly_once_and_no_deadline_is_left_due(
+    ops: list[tuple[str, object]], replies: list[bytes | None]
+) -> None:
+    script = iter(replies * 200)
+    pair = make_pair()
+    pair.connect()
+    pair.tello.answer = lambda text: next(script, b"ok")
+    requested: list[int] = []
+    verbs = {
+        "takeoff": cmds.takeoff,
+        "land": cmds.land,
+        "battery?": cmds.battery,
+        "sdk?": cmds.sdk,
+    }
+    for op, arg in ops:
+        if pair.session.phase is not SessionPhase.CONNECTED:
+            break
+        if op == "request":
+            requested.append(pair.request(verbs[str(arg)]()))
+        elif op == "rc":
+            pair.session.rc(0, int(str(arg)), 0, 0, pair.now_s)
+            pair.deliver()
+        elif op == "emergency":
+            pair.events += pair.session.emergency(pair.now_s)
+            pair.deliver()
+        elif op == "wait":
+            pair.run(int(str(arg)) / 100)
+        else:
+            pair.tello.sending_state = bool(arg)
+    pair.run(25.0, tick_s=0.05)  # longer than any deadline
+    ended = [e.request_id for e in pair.events if isinstance(e, (CommandDone, CommandFailed))]
+    for request_id in requested:
+        assert ended.count(request_id) == 1, (request_id, ended)
