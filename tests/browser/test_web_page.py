@@ -148,7 +148,9 @@ def open_page(browser: Browser, server: Server, width: int = 1280, height: int =
 
 def drag_and_hold(page: Page, element_id: str, du: float, dv: float, hold_s: float) -> None:
     """Press at the pad's centre, move by (du, dv) pad sizes, hold, and keep the finger down."""
-    box = page.locator(f"#{element_id}").bounding_box()
+    pad = page.locator(f"#{element_id}")
+    pad.scroll_into_view_if_needed()
+    box = pad.bounding_box()
     assert box is not None
     x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
     page.mouse.move(x0, y0)
@@ -225,6 +227,10 @@ def test_messages_built_by_the_page_are_valid_for_the_server(
                 messages.targetBox([10, 20, 30, 40]),
                 messages.settings({ speed_limit: 0.3 }),
                 messages.ping(12.5),
+                messages.orbit("start", { direction: "left", speed_deg_s: 15 }),
+                messages.orbit("stop"),
+                messages.collect("start", { label: "soccer ball" }),
+                messages.collect("stop"),
                 selectionFromPath([[10, 10], [60, 20], [110, 70]]),
                 selectionFromPath(circle),
             ].map((m) => JSON.stringify(m));

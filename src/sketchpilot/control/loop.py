@@ -35,6 +35,8 @@ to the web server), without changes here.
   the user, such as "target too close") and `collection` (None or a
   `CollectionStatus`).
 
+Orbit and dataset collection are a second, optional protocol, `AssistExtras`.
+
 With no assist (`assist=None`) the mode is MANUAL, `track` and `collection` are None,
 and the pilot has all four axes.
 """
@@ -49,6 +51,7 @@ from typing import Protocol
 from sketchpilot.clock import Clock
 from sketchpilot.command import Command, PartialCommand
 from sketchpilot.control.arbiter import ALL_AXES, Arbiter
+from sketchpilot.control.autopilot import OrbitPlan
 from sketchpilot.drone.api import Drone
 from sketchpilot.geometry import BoxPx
 
@@ -115,6 +118,22 @@ class Assist(Protocol):
     def go(self, now_s: float) -> None: ...
 
     def status(self) -> AssistStatus: ...
+
+
+class AssistExtras(Protocol):
+    """Beyond the paper, when the assist offers them: orbit and dataset collection.
+
+    The web server forwards the page's orbit and collect requests to this (Flight
+    implements it); without it the page says these are not available.
+    """
+
+    def start_orbit(self, plan: OrbitPlan, now_s: float) -> None: ...
+
+    def stop_orbit(self, now_s: float) -> None: ...
+
+    def start_collection(self, name: str, label: str) -> None: ...
+
+    def stop_collection(self) -> None: ...
 
 
 @dataclass(slots=True)

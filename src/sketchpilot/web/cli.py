@@ -182,6 +182,7 @@ async def serve(
         clock,
         video,
         truth=handle.truth,
+        extras=flight,
         params=HubParams(speed_limit=options.speed_limit),
     )
     hubs.append(hub)

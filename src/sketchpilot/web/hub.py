@@ -18,13 +18,14 @@ import itertools
 import logging
 import math
 import secrets
+import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from sketchpilot.clock import Clock
 from sketchpilot.control.arbiter import Arbiter, PilotBusy
-from sketchpilot.control.loop import AssistStatus, ControlLoop
+from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
 from sketchpilot.drone.api import Drone
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
@@ -35,10 +36,12 @@ from sketchpilot.web.messages import (
     ButtonMsg,
     ClientInfo,
     ClientMessage,
+    CollectMsg,
     EventLevel,
     EventMsg,
     HelloMsg,
     InvalidMessage,
+    OrbitMsg,
     OverlayMsg,
     PingMsg,
     PongMsg,
@@ -49,6 +52,7 @@ from sketchpilot.web.messages import (
     StrokeMsg,
     StrokePhase,
     TargetMsg,
+    Toggle,
     encode,
     parse_client_message,
 )
@@ -57,6 +61,13 @@ from sketchpilot.web.video import MjpegBroadcaster
 log = logging.getLogger(__name__)
 
 MIN_TARGET_PX = 4.0
+
+
+def collection_name(label: str, when: time.struct_time) -> str:
+    """A folder name for a collection of `label` started at `when` (e.g. ball-20260114-093000)."""
+    stem = "".join(c if c.isalnum() else "-" for c in label.strip().lower()).strip("-")
+    stem = "-".join(part for part in stem.split("-") if part)[:60] or "object"
+    return f"{stem}-{time.strftime('%Y%m%d-%H%M%S', when)}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,6 +156,7 @@ class Hub:
         video: MjpegBroadcaster,
         *,
         truth: Callable[[], GroundTruth | None] | None = None,
+        extras: AssistExtras | None = None,
         params: HubParams | None = None,
         sketch_params: SketchParams | None = None,
     ) -> None:
@@ -154,6 +166,7 @@ class Hub:
         self._clock = clock
         self._video = video
         self._truth = truth
+        self._extras = extras
         self._params = params or HubParams()
         self._sketch = sketch_params or SketchParams()
         self._sessions: dict[str, ClientSession] = {}
@@ -302,6 +315,10 @@ class Hub:
             self._settings(session, message)
         elif isinstance(message, PingMsg):
             session.send(PongMsg(message.t_ms))
+        elif isinstance(message, OrbitMsg):
+            self._orbit(session, message)
+        elif isinstance(message, CollectMsg):
+            self._collect(session, message)
 
     def _stroke(self, session: ClientSession, message: StrokeMsg) -> None:
         now_s = self._clock.now_s()
@@ -376,6 +393,34 @@ class Hub:
             self._loop.assist.select_target(
                 box, (camera.width_px, camera.height_px), self._clock.now_s()
             )
+        self.changed()
+
+    def _require_extras(self, what: str) -> AssistExtras:
+        if self._extras is None:
+            raise CommandRejected(f"{what} is not available on this server (no tracking)")
+        return self._extras
+
+    def _orbit(self, session: ClientSession, message: OrbitMsg) -> None:
+        extras = self._require_extras("orbiting")
+        now_s = self._clock.now_s()
+        if message.action is Toggle.STOP:
+            extras.stop_orbit(now_s)
+        else:
+            self._claim_free(session)
+            extras.start_orbit(message.plan(), now_s)
+        self.changed()
+
+    def _collect(self, session: ClientSession, message: CollectMsg) -> None:
+        extras = self._require_extras("dataset collection")
+        if message.action is Toggle.STOP:
+            extras.stop_collection()
+        else:
+            assert message.label is not None
+            name = message.name or collection_name(message.label, time.localtime())
+            try:
+                extras.start_collection(name, message.label)
+            except ValueError as exc:
+                raise InvalidMessage(str(exc)) from None
         self.changed()
 
     def _settings(self, session: ClientSession, message: SettingsMsg) -> None:

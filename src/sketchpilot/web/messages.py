@@ -4,7 +4,8 @@ Each message is a frozen dataclass with `to_json()` (a JSON-ready dict, with its
 `type`) and `from_json(obj)` (which validates everything and raises `InvalidMessage`).
 `web/static/js/socket.js` builds and reads the same fields, units included.
 
-Browser to server: `stroke`, `button`, `target`, `settings`, `ping`.
+Browser to server: `stroke`, `button`, `target`, `settings`, `ping`, and for
+semi-autonomous flight `orbit` and `collect`.
 Server to browser: `hello` (once, on connect), `state` (10 Hz and on every change; also
 `/api/state`), `overlay` (per tracked frame), `event` (errors, warnings), `pong`.
 """
@@ -18,6 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, ClassVar
 
+from sketchpilot.control.autopilot import OrbitDirection, OrbitPlan
 from sketchpilot.control.loop import CollectionStatus, TrackStatus
 from sketchpilot.errors import MalformedPacket
 from sketchpilot.geometry import BoxPx
@@ -267,10 +269,84 @@ class PingMsg(_Message):
         return cls(t_ms=_number(obj, "t_ms", -1e15, 1e15))
 
 
-ClientMessage = StrokeMsg | ButtonMsg | TargetMsg | SettingsMsg | PingMsg
+class Toggle(enum.Enum):
+    START = "start"
+    STOP = "stop"
+
+
+@dataclass(frozen=True, slots=True)
+class OrbitMsg(_Message):
+    """Circle the tracked target (start), or end the orbit and keep tracking (stop).
+
+    speed_deg_s: angular speed around the target, (0, 45]. direction: "right" slides
+    right in the camera view (counter-clockwise seen from above), "left" the other way.
+    angle_deg: how far to go around, (0, 3600], or None for until stopped.
+    """
+
+    TYPE: ClassVar[str] = "orbit"
+    action: Toggle
+    speed_deg_s: float = 10.0
+    direction: OrbitDirection = OrbitDirection.RIGHT
+    angle_deg: float | None = 360.0
+
+    def plan(self) -> OrbitPlan:
+        try:
+            return OrbitPlan(self.speed_deg_s, self.direction, self.angle_deg)
+        except ValueError as exc:
+            raise InvalidMessage(str(exc)) from None
+
+    @classmethod
+    def from_json(cls, obj: Mapping[str, Any]) -> OrbitMsg:
+        _fields(obj, cls.TYPE, {"action"}, {"speed_deg_s", "direction", "angle_deg"})
+        message = cls(
+            action=_enum(Toggle, obj, "action"),
+            speed_deg_s=_number(obj, "speed_deg_s", 0.0, 45.0) if "speed_deg_s" in obj else 10.0,
+            direction=_enum(OrbitDirection, obj, "direction")
+            if "direction" in obj
+            else OrbitDirection.RIGHT,
+            angle_deg=_number(obj, "angle_deg", 0.0, 3600.0)
+            if obj.get("angle_deg") is not None
+            else (None if "angle_deg" in obj else 360.0),
+        )
+        message.plan()
+        return message
+
+
+@dataclass(frozen=True, slots=True)
+class CollectMsg(_Message):
+    """Start collecting a dataset of the target (`label`, e.g. "soccer ball"), or stop.
+
+    name: the collection's folder name (letters, digits, '.', '_', '-'); None lets the
+    server make one from the label and the time.
+    """
+
+    TYPE: ClassVar[str] = "collect"
+    action: Toggle
+    label: str | None = None
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.action is Toggle.START and not (self.label and self.label.strip()):
+            raise InvalidMessage("name the object to collect: give a label")
+        for key in ("label", "name"):
+            value = getattr(self, key)
+            if value is not None and (len(value) > 100 or not value.isprintable()):
+                raise InvalidMessage(f"{key} must be 1-100 printable characters")
+
+    @classmethod
+    def from_json(cls, obj: Mapping[str, Any]) -> CollectMsg:
+        _fields(obj, cls.TYPE, {"action"}, {"label", "name"})
+        for key in ("label", "name"):
+            if obj.get(key) is not None and not isinstance(obj[key], str):
+                raise InvalidMessage(f"{key} must be a string")
+        return cls(_enum(Toggle, obj, "action"), obj.get("label"), obj.get("name"))
+
+
+ClientMessage = StrokeMsg | ButtonMsg | TargetMsg | SettingsMsg | PingMsg | OrbitMsg | CollectMsg
 
 _CLIENT_TYPES: dict[str, Any] = {
-    cls.TYPE: cls for cls in (StrokeMsg, ButtonMsg, TargetMsg, SettingsMsg, PingMsg)
+    cls.TYPE: cls
+    for cls in (StrokeMsg, ButtonMsg, TargetMsg, SettingsMsg, PingMsg, OrbitMsg, CollectMsg)
 }
 
 

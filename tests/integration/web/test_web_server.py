@@ -17,8 +17,10 @@ from aiohttp.test_utils import TestClient, TestServer
 from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command
 from sketchpilot.control.arbiter import Arbiter
-from sketchpilot.control.loop import ControlLoop
+from sketchpilot.control.autopilot import OrbitPlan
+from sketchpilot.control.loop import AssistExtras, ControlLoop
 from sketchpilot.drone.api import DroneState
+from sketchpilot.errors import CollectionError
 from sketchpilot.web.app import build_app
 from sketchpilot.web.auth import COOKIE_NAME, Auth
 from sketchpilot.web.hub import Hub, HubParams
@@ -59,14 +61,25 @@ class Rig:
 
 
 @contextlib.asynccontextmanager
-async def rig(params: HubParams | None = None) -> AsyncIterator[Rig]:
+async def rig(
+    params: HubParams | None = None, extras: AssistExtras | None = None
+) -> AsyncIterator[Rig]:
     clock = FakeClock(100.0)
     drone = FakeDrone(clock)
     await drone.connect()
     arbiter = Arbiter()
     loop = ControlLoop(drone, arbiter, clock)
     video = MjpegBroadcaster(drone, clock)
-    hub = Hub(drone, arbiter, loop, clock, video, truth=lambda: drone.last_truth, params=params)
+    hub = Hub(
+        drone,
+        arbiter,
+        loop,
+        clock,
+        video,
+        truth=lambda: drone.last_truth,
+        extras=extras,
+        params=params,
+    )
     app = build_app(hub, video, loop, Auth(TOKEN))
     client = TestClient(TestServer(app, host="127.0.0.1", port=0))
     await client.start_server()
@@ -78,10 +91,12 @@ async def rig(params: HubParams | None = None) -> AsyncIterator[Rig]:
 
 
 def run(
-    scenario: Callable[[Rig], Coroutine[Any, Any, None]], params: HubParams | None = None
+    scenario: Callable[[Rig], Coroutine[Any, Any, None]],
+    params: HubParams | None = None,
+    extras: AssistExtras | None = None,
 ) -> None:
     async def main() -> None:
-        async with rig(params) as r:
+        async with rig(params, extras) as r:
             await asyncio.wait_for(scenario(r), timeout=20)
 
     asyncio.run(main())
@@ -470,3 +485,57 @@ def test_mjpeg_stream_sends_each_jpeg_followed_by_the_next_parts_headers() -> No
         response.close()
 
     run(scenario)
+
+
+class RecordingExtras:
+    """Orbit and collection as the hub sees them, recording what it is asked."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[Any, ...]] = []
+
+    def start_orbit(self, plan: OrbitPlan, now_s: float) -> None:
+        self.calls.append(("start_orbit", plan.direction.value, plan.speed_deg_s))
+
+    def stop_orbit(self, now_s: float) -> None:
+        self.calls.append(("stop_orbit",))
+
+    def start_collection(self, name: str, label: str) -> None:
+        if label == "taken":
+            raise CollectionError("already collecting 'x': stop it first")
+        self.calls.append(("start_collection", name, label))
+
+    def stop_collection(self) -> None:
+        self.calls.append(("stop_collection",))
+
+
+def test_orbit_and_collect_need_tracking_on_the_server() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "orbit", "action": "start"})
+        event = await receive(ws, "event")
+        assert event["code"] == "rejected" and "not available" in event["text"]
+        await ws.send_json({"type": "collect", "action": "start", "label": "ball"})
+        assert (await receive(ws, "event"))["code"] == "rejected"
+
+    run(scenario)
+
+
+def test_orbit_and_collect_requests_reach_the_assist() -> None:
+    extras = RecordingExtras()
+
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "orbit", "action": "start", "direction": "left"})
+        await ws.send_json({"type": "orbit", "action": "stop"})
+        await ws.send_json({"type": "collect", "action": "start", "label": "Soccer Ball!"})
+        await ws.send_json({"type": "collect", "action": "start", "label": "taken"})
+        assert "already collecting" in (await receive(ws, "event"))["text"]
+        await ws.send_json({"type": "collect", "action": "stop"})
+        await still_works(ws)
+
+    run(scenario, extras=extras)
+    assert extras.calls[:2] == [("start_orbit", "left", 10.0), ("stop_orbit",)]
+    kind, name, label = extras.calls[2]
+    assert kind == "start_collection" and label == "Soccer Ball!"
+    assert name.startswith("soccer-ball-") and len(name) == len("soccer-ball-20260101-120000")
+    assert extras.calls[3] == ("stop_collection",)

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from sketchpilot.control.autopilot import OrbitDirection
 from sketchpilot.control.loop import CollectionStatus, TrackStatus
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sketch import Pad
@@ -15,10 +16,12 @@ from sketchpilot.web.messages import (
     ButtonMsg,
     ClientInfo,
     ClientMessage,
+    CollectMsg,
     EventLevel,
     EventMsg,
     HelloMsg,
     InvalidMessage,
+    OrbitMsg,
     OverlayMsg,
     PingMsg,
     PongMsg,
@@ -28,6 +31,7 @@ from sketchpilot.web.messages import (
     StrokeMsg,
     StrokePhase,
     TargetMsg,
+    Toggle,
     encode,
     parse_client_message,
 )
@@ -43,6 +47,12 @@ CLIENT_MESSAGES: list[ClientMessage] = [
     SettingsMsg(name="Ada"),
     SettingsMsg(speed_limit=1.0, name="Grace"),
     PingMsg(1234.5),
+    OrbitMsg(Toggle.START),
+    OrbitMsg(Toggle.START, 20.0, OrbitDirection.LEFT, None),
+    OrbitMsg(Toggle.STOP),
+    CollectMsg(Toggle.START, "soccer ball"),
+    CollectMsg(Toggle.START, "fire alarm", "alarm-1"),
+    CollectMsg(Toggle.STOP),
 ]
 
 
@@ -141,6 +151,13 @@ def test_a_circled_target_on_one_line_is_refused() -> None:
         ('{"type": "settings", "speed_limit": -0.5}', "between 0 and 1"),
         ('{"type": "ping", "t_ms": Infinity}', "between"),
         ('{"type": "button", "action": "land", "why": "because"}', "unknown field"),
+        ('{"type": "orbit", "action": "go"}', "action must be"),
+        ('{"type": "orbit", "action": "start", "speed_deg_s": 90}', "between 0 and 45"),
+        ('{"type": "orbit", "action": "start", "speed_deg_s": 0}', "speed_deg_s"),
+        ('{"type": "orbit", "action": "start", "direction": "up"}', "direction must be"),
+        ('{"type": "collect", "action": "start"}', "give a label"),
+        ('{"type": "collect", "action": "start", "label": "  "}', "give a label"),
+        ('{"type": "collect", "action": "start", "label": 7}', "must be a string"),
         ("[" * 100_000, "too large"),
         ('{"a":' * 5000 + "1" + "}" * 5000, "not valid JSON"),
     ],
@@ -152,3 +169,8 @@ def test_bad_input_raises_invalid_message_with_a_reason(text: str, reason: str) 
 
 def test_only_stop_land_and_emergency_are_safety_buttons() -> None:
     assert {a for a in Action if a.safety} == {Action.STOP, Action.LAND, Action.EMERGENCY}
+
+
+def test_an_open_ended_orbit_has_no_angle() -> None:
+    message = parse_client_message('{"type": "orbit", "action": "start", "angle_deg": null}')
+    assert isinstance(message, OrbitMsg) and message.plan().angle_deg is None

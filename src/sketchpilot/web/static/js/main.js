@@ -1,5 +1,6 @@
 // The page's entry point: connect, and wire the modules together.
 
+import { wireAssist } from "./assist.js";
 import { wireButtons } from "./buttons.js";
 import { CameraView } from "./camera.js";
 import { Notices } from "./notices.js";
@@ -54,6 +55,7 @@ const camera = new CameraView(
 );
 
 wireButtons(link, notices);
+const renderAssist = wireAssist(link, notices);
 
 const slider = document.getElementById("speed-limit");
 const sliderValue = document.getElementById("speed-value");
@@ -85,6 +87,7 @@ function handle(msg) {
       }
       page.speedLimit = msg.speed_limit;
       renderStatus(msg, link, page.you);
+      renderAssist(msg);
       camera.setTarget(msg.target_box_px);
       if (!before || (before.pilot?.client_id ?? null) !== (msg.pilot?.client_id ?? null)) {
         for (const pad of pads) pad.draw();

@@ -10,6 +10,10 @@ export const messages = {
   targetPoints: (points_px) => ({ type: "target", points_px }),
   settings: (fields) => ({ type: "settings", ...fields }),
   ping: (t_ms) => ({ type: "ping", t_ms }),
+  // action: "start" | "stop"; fields: speed_deg_s, direction ("left" | "right"), angle_deg.
+  orbit: (action, fields = {}) => ({ type: "orbit", action, ...fields }),
+  // action: "start" | "stop"; fields: label (what the object is), name (folder).
+  collect: (action, fields = {}) => ({ type: "collect", action, ...fields }),
 };
 
 // Connects to /ws, reconnects after a drop, and calls onMessage(obj) for every message
