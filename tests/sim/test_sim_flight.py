@@ -8,6 +8,7 @@ accuracy, speed limits, crashes and recovery.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import pytest
@@ -104,10 +105,11 @@ def test_a_zero_command_after_motion_holds_position_within_0_2_m_for_5_s() -> No
 def test_speed_saturates_below_the_configured_maximum(max_speed_m_s: float) -> None:
     air = dataclasses.replace(SimConfig().airframe, max_speed_m_s=max_speed_m_s)
     world = physics_world(start_pose=LANE_START, airframe=air)
-    speeds = []
-    for _ in fly(world, Command(pitch=1.0), 4.0):
-        vx, vy, _ = world.velocity_m_s
-        speeds.append(math.hypot(vx, vy))
+    poses = fly(world, Command(pitch=1.0), 4.0)
+    speeds = [
+        math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) / CONTROL_DT_S
+        for a, b in itertools.pairwise(poses)
+    ]
     assert world.state is DroneState.FLYING
     assert max(speeds) < max_speed_m_s
     assert speeds[-1] > 0.9 * max_speed_m_s  # it does get there
@@ -187,3 +189,12 @@ def test_the_battery_drains_with_flight_time() -> None:
     fly(world, Command.hover(), 36.0)  # 5 % of 12 minutes
     assert world.battery_pct == pytest.approx(95.0, abs=0.1)
     assert world.telemetry().battery_pct == world.battery_pct
+
+
+def test_holding_full_descent_slows_near_the_floor_and_does_not_crash() -> None:
+    world = physics_world(start_pose=Pose(-2.0, 1.5, 1.5, 0.0))
+    poses = fly(world, Command(vz=-1.0), 5.0)
+    speeds = [(b.z_m - a.z_m) / CONTROL_DT_S for a, b in itertools.pairwise(poses)]
+    assert min(speeds) == pytest.approx(-0.7, abs=0.05)  # full speed high up
+    assert world.state is DroneState.FLYING
+    assert world.telemetry().altitude_m < 0.05  # it reached the floor, gently

@@ -68,14 +68,14 @@ def _usage(message: str) -> Exception:
     return UsageError(message)
 
 
-def default_snapshot_pose() -> Pose:
-    """Hovering 1 m over the default world's start pad, facing the ball."""
-    from sketchpilot.sim.world import default_world
-
-    world = default_world()
+def default_snapshot_pose(config: SimConfig | None = None) -> Pose:
+    """Hovering at take-off height over the world's start pad, facing the ball."""
+    config = config if config is not None else SimConfig()
+    world = config.world
     ball = world.object("ball").center_m
-    x, y = world.pad_m
-    return Pose(x, y, 1.07, math.atan2(ball[1] - y, ball[0] - x))
+    pad = world.pad_pose
+    z = pad.z_m + config.airframe.half_size_m[2] + config.airframe.takeoff_height_m
+    return Pose(pad.x_m, pad.y_m, z, math.atan2(ball[1] - pad.y_m, ball[0] - pad.x_m))
 
 
 def _finite(name: str, value: float | None) -> None:
@@ -91,14 +91,14 @@ def _snapshot(args: argparse.Namespace) -> int:
         raise _usage(f"--out: the folder {str(out.parent)!r} does not exist")
     for name in ("x", "y", "z", "yaw_deg"):
         _finite(f"--{name.replace('_', '-')}", getattr(args, name))
-    base = default_snapshot_pose()
+    config = SimConfig()
+    base = default_snapshot_pose(config)
     pose = Pose(
         base.x_m if args.x is None else args.x,
         base.y_m if args.y is None else args.y,
         base.z_m if args.z is None else args.z,
         base.yaw_rad if args.yaw_deg is None else math.radians(args.yaw_deg),
     )
-    config = SimConfig()
     try:
         config.world.check_pose(pose)
     except ValueError as exc:

@@ -249,6 +249,7 @@ class SimWorld:
             touching_ground=self._touching_ground(),
             now_s=self.time_s,
             dt_s=self._dt_s,
+            altitude_m=self.altitude_m if self._flight.motors_on else math.inf,
         )
         if act.motors_on:
             # The flight controller holds the attitude; physics moves the body.

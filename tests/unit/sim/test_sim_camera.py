@@ -84,8 +84,9 @@ def test_ground_truth_reports_pose_distance_and_bearing(sim: SimWorld) -> None:
     assert truth.pose.x_m == pytest.approx(0.0, abs=1e-6)
     assert truth.pose.yaw_rad == pytest.approx(pose.yaw_rad, abs=1e-6)
     assert alarm.bearing_rad == pytest.approx(pose.yaw_rad, abs=1e-6)
-    # The camera sits 0.46 m ahead of the body's centre.
-    assert alarm.distance_m == pytest.approx(3.94 - 0.06 - 0.46, abs=0.1)
+    # The camera sits at the front of the hull, ahead of the body's centre.
+    ahead = sim.config.airframe.half_size_m[0] + sim.config.camera.forward_offset_m
+    assert alarm.distance_m == pytest.approx(3.94 - 0.06 - ahead, abs=0.1)
     assert alarm.box_px is not None
     assert abs(alarm.box_px.cx - 320) < 15  # dead ahead: near the image centre column
 
@@ -133,3 +134,18 @@ def test_rendering_a_world_built_without_a_camera_is_rejected() -> None:
         sim.render()
     assert sim.advance_to(1.0) == []
     assert sim.time_s == pytest.approx(1.0)
+
+
+def test_advance_renders_every_frame_due_in_the_span_at_the_camera_rate() -> None:
+    cam = dataclasses.replace(SimConfig().camera, width_px=64, height_px=36)
+    sim = SimWorld(SimConfig(camera=cam))
+    frames = sim.advance_to(1.0)
+    assert [f.frame_id for f in frames] == list(range(31))  # t = 0, 1/30, ..., 30/30
+    for k, frame in enumerate(frames):
+        # Captured at the first physics step at or after k / 30 s.
+        assert k / 30 - 1e-9 <= frame.time_s < k / 30 + 1 / sim.config.physics_rate_hz
+        assert frame.truth.time_s == frame.time_s
+    late = sim.advance_to(2.0, latest_frame_only=True)
+    assert len(late) == 1 and late[0].time_s == pytest.approx(2.0)
+    assert sim.advance_to(1.5) == []  # the past: nothing to do
+    sim.close()
