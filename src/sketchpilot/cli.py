@@ -25,6 +25,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "sketchpilot.log.cli",
     "sketchpilot.sim.emulate.cli",
     "sketchpilot.sim.cli",
+    "sketchpilot.vision.cli",
 )
 
 

@@ -7,7 +7,7 @@ accuracy on real drone video (see the project's tracker notes and `bench/tracker
   `min_window_px` a side), resampled to at most `max_cells` a side so that the cost
   per frame does not grow with the box;
 - a sub-pixel peak (a parabola through the peak and its neighbours);
-- scale estimation with a DSST-style 1-D scale filter (`sketchpilot.vision.scale`);
+- scale estimation by a small multi-scale search (`sketchpilot.vision.scale`);
 - a failure check that does not trust a high PSR alone: the target's window must also
   still look like the target (normalised correlation with its appearance model);
 - re-acquisition after a loss: while lost it searches rings of windows around the last
@@ -35,7 +35,7 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
-from sketchpilot.vision.scale import ScaleFilter, ScaleParams, parabola_offset
+from sketchpilot.vision.scale import ScaleParams, ScaleSearch, parabola_offset
 from sketchpilot.vision.tracker import TrackResult
 
 FloatArray = npt.NDArray[np.float32]
@@ -61,11 +61,13 @@ class DefaultParams:
     min_similarity: below this normalised correlation between the target's window
         and its appearance model, the frame is not trusted whatever its PSR.
     appearance_rate: how fast the appearance model follows the target.
-    reacquire_psr: the PSR a window found while searching must reach to re-acquire.
+    reacquire_psr, reacquire_similarity: what a window found while searching must
+        reach to re-acquire the target: stricter than the checks while tracking, since
+        a search looks at many windows and one of them may match by chance.
     search_rings: how many rings of windows the search widens to before it starts
         over from the nearest ring.
     search_step: the distance between rings, in window sides.
-    scale: the scale filter's settings.
+    scale: the scale search's settings.
     """
 
     mosse: MosseParams = field(default_factory=lambda: DEFAULT_MOSSE)
@@ -75,7 +77,8 @@ class DefaultParams:
     appearance_cells: int = 256
     min_similarity: float = 0.3
     appearance_rate: float = 0.05
-    reacquire_psr: float = 9.0
+    reacquire_psr: float = 12.0
+    reacquire_similarity: float = 0.6
     search_rings: int = 3
     search_step: float = 0.5
     scale: ScaleParams = field(default_factory=ScaleParams)
@@ -104,6 +107,10 @@ class DefaultParams:
             raise ValueError(f"appearance_rate must be in [0, 1], got {self.appearance_rate}")
         if not self.reacquire_psr >= 0:
             raise ValueError(f"reacquire_psr must be >= 0, got {self.reacquire_psr}")
+        if not -1.0 <= self.reacquire_similarity < 1.0:
+            raise ValueError(
+                f"reacquire_similarity must be in [-1, 1), got {self.reacquire_similarity}"
+            )
         if self.search_rings < 0:
             raise ValueError(f"search_rings must be >= 0, got {self.search_rings}")
         if not isinstance(self.colour, ColourParams):
@@ -178,7 +185,7 @@ class DefaultTracker:
         self._app_w = self._app_h = 1
         self._lost_frames = 0
         self._filter: CorrelationFilter | None = None
-        self._scale: ScaleFilter | None = None
+        self._scale: ScaleSearch | None = None
         self._colour: ColourModel | None = None
         self._window = np.ones((1, 1), np.float32)
         self._template0 = np.zeros(1, np.float32)
@@ -263,7 +270,7 @@ class DefaultTracker:
             linear = random_affine(self._rng, m.warp_rotation_rad, m.warp_distortion)
             training.append(self._channels(warp_about_centre(raw, linear)))
         self._filter.fit(training)
-        self._scale = ScaleFilter(p.scale, box.w, box.h)
+        self._scale = ScaleSearch(p.scale, box.w, box.h)
         self._scale.fit(views.grey, self._cx, self._cy, box.w, box.h)
         self._colour = None
         if p.colour.merge_factor > 0:
@@ -336,7 +343,7 @@ class DefaultTracker:
         else:
             candidates = [self._locate(views, cx, cy) for cx, cy in self._search_centres()]
             best = max(candidates, key=lambda c: c.psr)
-            ok = best.psr >= p.reacquire_psr and best.similarity >= p.min_similarity
+            ok = best.psr >= p.reacquire_psr and best.similarity >= p.reacquire_similarity
         if not ok:
             self._lost_frames += 1
             return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))

@@ -31,6 +31,8 @@ def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
         raise ValueError(f"a frame must be a numpy array, got {type(image).__name__}")
     if image.dtype != np.uint8:
         raise ValueError(f"a frame must be uint8, got {image.dtype}")
+    if image.size == 0:
+        raise ValueError(f"a frame must not be empty, got shape {image.shape}")
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[:, :, 0]
     if image.ndim == 2:
@@ -41,8 +43,6 @@ def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
         raise ValueError(
             f"a frame must be (H, W, 3) BGR, (H, W, 4) BGRA or (H, W) grey, got shape {image.shape}"
         )
-    if grey.shape[0] < 1 or grey.shape[1] < 1:
-        raise ValueError(f"a frame must not be empty, got shape {image.shape}")
     return np.ascontiguousarray(grey)
 
 
