@@ -40,6 +40,21 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
         "or a DJI/Ryze Tello on this computer's Wi-Fi",
     )
     group.add_argument(
+        "--tello-host",
+        default="192.168.10.1",
+        metavar="HOST",
+        help="Tello only: its address (default 192.168.10.1, the Tello's own Wi-Fi; "
+        "127.0.0.1 for `sketchpilot emulate tello`)",
+    )
+    group.add_argument(
+        "--tello-port-base",
+        type=int,
+        default=8889,
+        metavar="N",
+        help="Tello only: its command port N; state arrives on N+1 and video on N+2222 "
+        "(default 8889, the Tello's 8889, 8890 and 11111)",
+    )
+    group.add_argument(
         "--sim-seed",
         type=int,
         default=0,
@@ -64,6 +79,17 @@ def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     return DroneHandle(drone, truth)
 
 
+def _build_tello(args: argparse.Namespace, clock: Clock) -> DroneHandle:
+    from sketchpilot.drone.tello import TelloDrone
+    from sketchpilot.drone.tello.transport import TelloAddress
+
+    base = int(getattr(args, "tello_port_base", 8889))
+    if not 1 <= base <= 65535 - 2222:
+        raise ValueError(f"--tello-port-base must be in 1..{65535 - 2222}, got {base}")
+    address = TelloAddress(getattr(args, "tello_host", "192.168.10.1"), base, base + 1, base + 2222)
+    return DroneHandle(TelloDrone(address, clock=clock))
+
+
 def _not_yet(kind: str) -> Callable[[argparse.Namespace, Clock], DroneHandle]:
     def build(args: argparse.Namespace, clock: Clock) -> DroneHandle:
         raise SketchpilotError(
@@ -77,7 +103,7 @@ def _not_yet(kind: str) -> Callable[[argparse.Namespace, Clock], DroneHandle]:
 _BUILDERS: dict[str, Callable[[argparse.Namespace, Clock], DroneHandle]] = {
     "sim": _build_sim,
     "ardrone": _not_yet("AR.Drone 2.0"),
-    "tello": _not_yet("Tello"),
+    "tello": _build_tello,
 }
 
 

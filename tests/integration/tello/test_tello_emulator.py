@@ -6,11 +6,11 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
-from collections.abc import AsyncIterator, Awaitable, Callable
-from contextlib import asynccontextmanager
+from collections.abc import Awaitable, Callable
 
 import av
 import pytest
+from tello_rig import pose_of, running_emulator, wait_for
 
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
@@ -18,45 +18,9 @@ from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.drone.tello import TelloConfig, TelloSessionConfig, open_tello
 from sketchpilot.drone.tello.state import parse_state
-from sketchpilot.sim.emulate.tello import TelloEmulator, TelloEmulatorConfig, tello_sim_config
-from sketchpilot.sim.truth import Pose
+from sketchpilot.sim.emulate.tello import TelloEmulator
 
 pytestmark = pytest.mark.slow
-
-
-@asynccontextmanager
-async def running_emulator(
-    clock: WallClock, **config: float | int
-) -> AsyncIterator[tuple[TelloEmulator, SimDrone]]:
-    sim = SimDrone(tello_sim_config(160, 120), clock=clock, paced=True)
-    emulator = TelloEmulator(
-        sim,
-        clock=clock,
-        config=TelloEmulatorConfig(command_port=0, **config),  # type: ignore[arg-type]
-        truth=lambda: sim.last_truth,
-    )
-    await emulator.start()
-    try:
-        yield emulator, sim
-    finally:
-        await emulator.close()
-
-
-async def wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    async def poll() -> None:
-        while not condition():
-            await asyncio.sleep(0.02)
-
-    try:
-        await asyncio.wait_for(poll(), timeout_s)
-    except TimeoutError:
-        raise AssertionError(f"timed out after {timeout_s} s waiting for {what}") from None
-
-
-def pose_of(sim: SimDrone) -> Pose:
-    truth = sim.last_truth
-    assert truth is not None
-    return truth.pose
 
 
 def test_the_driver_takes_off_flies_forward_sees_video_and_lands() -> None:
