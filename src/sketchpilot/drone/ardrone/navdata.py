@@ -17,7 +17,7 @@ from __future__ import annotations
 import enum
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from sketchpilot.errors import MalformedPacket
@@ -318,6 +318,39 @@ class NavdataOption:
                 items.append((field, tuple(values[pos : pos + count])))
             pos += count
         return OptionFields(layout.name, tuple(items))
+
+    @classmethod
+    def from_fields(
+        cls, tag: int, values: Mapping[str, FieldValue] | None = None, *, gps: bool = False
+    ) -> NavdataOption:
+        """An option with its SDK layout, the named fields set and every other field 0.
+
+        gps: for id 27, the 216-byte GPS layout instead of the SDK's zimmu_3000.
+
+        Raises:
+            ValueError: an unknown id or field name, or a value that does not fit.
+        """
+        layout = _GPS if tag == 27 and gps else _layout_for(tag, 0)
+        if layout is None:
+            raise ValueError(f"navdata option id {tag} has no known layout")
+        given = dict(values or {})
+        flat: list[int | float] = []
+        for field, count in layout.fields:
+            value = given.pop(field, None)
+            if value is None:
+                items: tuple[int | float, ...] = (0,) * count
+            else:
+                items = value if isinstance(value, tuple) else (value,)
+            if len(items) != count:
+                raise ValueError(f"{layout.name}.{field} takes {count} values, got {len(items)}")
+            flat.extend(items)
+        if given:
+            raise ValueError(f"option {layout.name} has no fields {sorted(given)}")
+        try:
+            payload = layout.struct.pack(*flat)
+        except struct.error as exc:
+            raise ValueError(f"option {layout.name}: {exc}") from None
+        return cls(tag, payload)
 
 
 def _mdeg_to_rad(value_mdeg: float) -> float:

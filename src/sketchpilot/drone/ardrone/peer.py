@@ -41,7 +41,13 @@ from sketchpilot.drone.ardrone.at import (
     parse_command,
     split_commands,
 )
-from sketchpilot.drone.ardrone.navdata import ArdroneState, NavdataOption, encode_navdata
+from sketchpilot.drone.ardrone.navdata import (
+    ArdroneState,
+    Demo,
+    FieldValue,
+    NavdataOption,
+    encode_navdata,
+)
 from sketchpilot.drone.ardrone.signs import demo_from_telemetry
 
 _log = logging.getLogger(__name__)
@@ -57,8 +63,11 @@ _HEALTHY = (
     | ArdroneState.VIDEO_THREAD_ON
     | ArdroneState.ACQ_THREAD_ON
 )
-_VISION_DETECT_TAG = 16
-_VISION_DETECT_PAYLOAD = bytes(324)  # nb_detected = 0 and empty arrays
+# Full navdata carries every option (27 as the SDK's zimmu_3000); demo mode the demo
+# and vision_detect options unless general:navdata_options asks for others.
+_FULL_TAGS = tuple(range(28))
+_DEMO_MASK = (1 << 0) | (1 << 16)
+_ZERO_OPTIONS = {tag: NavdataOption.from_fields(tag) for tag in _FULL_TAGS}
 _COM_WATCHDOG_S = 0.05
 _HOVERING_LOST_COM = 8  # minor state of HOVERING (control_states.h)
 _LOW_BATTERY_PCT = 20.0
@@ -150,6 +159,7 @@ class ArdronePeer:
         self._pcmd_s = -math.inf
         self._landed_by_watchdog = False
         self._navdata_seq = 0
+        self._bootstrap = True
         self.accepted = 0
         self.ignored = 0
         self.malformed = 0
@@ -157,6 +167,24 @@ class ArdronePeer:
     @property
     def demo_mode(self) -> bool:
         return self.config["general:navdata_demo"].upper() == "TRUE"
+
+    @property
+    def bootstrap(self) -> bool:
+        """True until a client sets general:navdata_demo (TRUE for demo navdata, FALSE
+        for full navdata): until then only headers are sent."""
+        return self._bootstrap
+
+    def option_tags(self) -> tuple[int, ...]:
+        """The options each navdata packet carries now (empty in bootstrap mode)."""
+        if self._bootstrap:
+            return ()
+        if not self.demo_mode:
+            return _FULL_TAGS
+        try:
+            mask = int(self.config.get("general:navdata_options", str(_DEMO_MASK)), 0)
+        except ValueError:
+            mask = _DEMO_MASK
+        return tuple(tag for tag in _FULL_TAGS if mask & (1 << tag)) or (0,)
 
     # ---- AT commands --------------------------------------------------------------
 
@@ -204,6 +232,8 @@ class ArdronePeer:
                 self._pcmd, self._pcmd_s = command.as_pcmd(), now_s
             case Config():
                 self._set_config(command.key, command.value)
+                if command.key == "general:navdata_demo":
+                    self._bootstrap = False
                 self._ack = True
             case Ctrl():
                 if command.mode == CTRL_ACK_CONTROL_MODE:
@@ -274,7 +304,7 @@ class ArdronePeer:
         link = self.link_state(now_s)
         if self.demo_mode:
             bits |= ArdroneState.NAVDATA_DEMO
-        else:
+        if self._bootstrap:
             bits |= ArdroneState.NAVDATA_BOOTSTRAP
         if self._ack:
             bits |= ArdroneState.COMMAND
@@ -294,22 +324,45 @@ class ArdronePeer:
         return bits
 
     def navdata(self, telemetry: Telemetry | None, now_s: float, *, num_frames: int = 0) -> bytes:
-        """The next navdata datagram: bootstrap (header only) until navdata_demo is
-        TRUE, then demo + vision_detect."""
+        """The next navdata datagram: headers only in bootstrap mode; then demo +
+        vision_detect (or the options general:navdata_options asks for) in demo mode,
+        every option in full mode. Options the simulator has no data for are zeros."""
         self._navdata_seq = self._navdata_seq + 1 if self._navdata_seq < _SEQ_MAX else 1
         bits = self.state_bits(telemetry, now_s)
-        if not self.demo_mode or telemetry is None:
+        tags = self.option_tags()
+        if not tags or telemetry is None:
             return encode_navdata(bits, self._navdata_seq)
         demo = demo_from_telemetry(telemetry, num_frames=num_frames)
         if self.link_state(now_s) is LinkState.LOST and telemetry.state.airborne:
             demo = replace(demo, ctrl_minor=_HOVERING_LOST_COM)
+        options = [self._option(tag, demo, telemetry, now_s) for tag in tags if tag != 0]
         return encode_navdata(
-            bits,
-            self._navdata_seq,
-            demo=demo,
-            options=[NavdataOption(_VISION_DETECT_TAG, _VISION_DETECT_PAYLOAD)],
-            vision_defined=False,
+            bits, self._navdata_seq, demo=demo if 0 in tags else None, options=options
         )
+
+    def _option(self, tag: int, demo: Demo, telemetry: Telemetry, now_s: float) -> NavdataOption:
+        # The options the simulator can fill from its telemetry; the rest are zeros.
+        elapsed_s = max(0.0, now_s - self._started_s)
+        if tag == 1:
+            seconds = int(elapsed_s) & 0x7FF
+            micros = int((elapsed_s % 1.0) * 1e6) & 0x1FFFFF
+            return NavdataOption.from_fields(1, {"time": (seconds << 21) | micros})
+        if tag == 2:
+            # A 3-cell battery: about 12.5 V full, 10.5 V empty.
+            vbat_mv = round(10500 + 20 * max(0.0, min(100.0, telemetry.battery_pct)))
+            return NavdataOption.from_fields(2, {"vbat_raw": vbat_mv})
+        if tag == 5:
+            theta, phi = math.degrees(demo.theta_rad), math.degrees(demo.phi_rad)
+            return NavdataOption.from_fields(5, {"theta_a": theta * 1000, "phi_a": phi * 1000})
+        if tag == 10:
+            altitude_mm = round(demo.altitude_m * 1000)
+            values: dict[str, FieldValue] = {
+                "altitude_vision": altitude_mm,
+                "altitude_raw": altitude_mm,
+                "altitude_vz": -demo.vz_m_s * 1000,
+            }
+            return NavdataOption.from_fields(10, values)
+        return _ZERO_OPTIONS[tag]
 
     def config_text(self) -> bytes:
         """The configuration as the drone sends it on the control port ("key = value")."""

@@ -10,9 +10,12 @@ this module binds them to sockets and to a `Drone` (the simulator):
   simulator; PCMD is flown through `send()`, rescaled from the configured maxima
   (control:euler_angle_max, control_vz_max, control_yaw) to the simulator's own.
 - UDP `navdata` port (5554): any datagram (the wake, `01 00 00 00`) makes its sender
-  the navdata client; navdata goes to it at `navdata_rate_hz`, bootstrap packets until
-  `general:navdata_demo` is TRUE, then demo + vision_detect with the checksum, state
-  bits that follow the flight (flying, ACK, watchdog, com lost, emergency, low battery).
+  the navdata client. It gets bootstrap packets (headers only) until it sets
+  `general:navdata_demo`; then, with TRUE, demo + vision_detect (or the options of
+  `general:navdata_options`) at `navdata_rate_hz` (15 Hz), with FALSE every option at
+  `full_navdata_rate_hz` (200 Hz; options the simulator has no data for are zeros).
+  Checksums are correct; state bits follow the flight (flying, ACK, watchdog, com
+  lost, emergency, low battery).
 - TCP `video` port (5555): the simulator's front camera, H.264 by libx264 (zero-latency
   tuning, 640x360), one PaVE frame (64-byte header) per picture. A new viewer gets an
   IDR frame first; a viewer that cannot keep up skips to the next IDR frame.
@@ -64,7 +67,8 @@ class EmulatorConfig:
     host: the address to bind (127.0.0.1: this computer only). port_base: the AR.Drone
     ports are port_base + 4 (navdata), + 5 (video), + 6 (AT), + 9 (control); 5550 gives
     the real ones, 0 picks free ports. navdata_rate_hz: the demo-mode rate (15 Hz on
-    the real drone). control_rate_hz: how often commands are passed to the simulator.
+    the real drone); full_navdata_rate_hz: the full-mode rate (200 Hz).
+    control_rate_hz: how often commands are passed to the simulator.
     link_timeout_s / land_after_s: the watchdog (hover, then land).
     keyframe_interval: frames between IDR frames.
     """
@@ -72,6 +76,7 @@ class EmulatorConfig:
     host: str = "127.0.0.1"
     port_base: int = DEFAULT_PORT_BASE
     navdata_rate_hz: float = 15.0
+    full_navdata_rate_hz: float = 200.0
     control_rate_hz: float = 50.0
     link_timeout_s: float = 2.0
     land_after_s: float = 2.0
@@ -82,12 +87,13 @@ class EmulatorConfig:
             raise ValueError(f"host must be an address, got {self.host!r}")
         if self.port_base != 0:
             ArdronePorts(self.port_base)  # validates the range
-        for name in ("navdata_rate_hz", "control_rate_hz", "link_timeout_s", "land_after_s"):
+        rates = ("navdata_rate_hz", "full_navdata_rate_hz", "control_rate_hz")
+        for name in (*rates, "link_timeout_s", "land_after_s"):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be positive, got {value!r}")
-        if self.navdata_rate_hz > 500 or self.control_rate_hz > 500:
-            raise ValueError("navdata_rate_hz and control_rate_hz must be at most 500")
+        if any(getattr(self, name) > 500 for name in rates):
+            raise ValueError("navdata and control rates must be at most 500 Hz")
         if not 1 <= self.keyframe_interval <= 300:
             raise ValueError(f"keyframe_interval must be in 1..300, got {self.keyframe_interval}")
 
@@ -283,10 +289,11 @@ class ArdroneEmulator:
         self._navdata_transport.sendto(packet, self._navdata_client)
 
     async def _run_navdata(self) -> None:
-        period = 1.0 / self.config.navdata_rate_hz
         next_s = self._clock.now_s()
         while True:
-            next_s = max(next_s + period, self._clock.now_s())
+            full = not self.peer.bootstrap and not self.peer.demo_mode
+            rate_hz = self.config.full_navdata_rate_hz if full else self.config.navdata_rate_hz
+            next_s = max(next_s + 1.0 / rate_hz, self._clock.now_s())
             await self._clock.sleep_until(next_s)
             self._send_navdata()
 

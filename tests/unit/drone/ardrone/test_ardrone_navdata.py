@@ -301,3 +301,30 @@ def test_corrupted_options_in_a_valid_frame_raise_only_navdata_error(
     for option in nav.options:
         with contextlib.suppress(NavdataError):
             option.fields()
+
+
+def test_options_built_from_fields_decode_to_the_same_fields() -> None:
+    option = NavdataOption.from_fields(22, {"mx": 30, "my": -56, "magneto_raw": (1.0, 2.0, 3.0)})
+    assert option.size == 75
+    fields = option.fields()
+    assert (fields["mx"], fields["my"], fields["magneto_raw"]) == (30, -56, (1.0, 2.0, 3.0))
+    assert fields["magneto_state"] == 0
+    assert NavdataOption.from_fields(27, gps=True).size == 216
+    with pytest.raises(ValueError, match="no fields"):
+        NavdataOption.from_fields(1, {"nonsense": 1})
+    with pytest.raises(ValueError, match="takes 3 values"):
+        NavdataOption.from_fields(4, {"offset_g": (1.0,)})
+    with pytest.raises(ValueError):
+        NavdataOption.from_fields(17, {"watchdog": -1})  # a u32
+    with pytest.raises(ValueError, match="no known layout"):
+        NavdataOption.from_fields(99)
+
+
+def test_the_capture_rebuilt_from_its_decoded_fields_is_byte_identical(navdata_bin: bytes) -> None:
+    nav = parse_navdata(navdata_bin)
+    rebuilt = [
+        NavdataOption.from_fields(o.tag, dict(o.fields().items), gps=o.tag == 27)
+        for o in nav.options
+    ]
+    packet = encode_navdata(nav.state, nav.sequence, options=rebuilt, vision_defined=True)
+    assert packet == navdata_bin

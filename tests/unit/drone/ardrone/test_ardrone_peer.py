@@ -6,7 +6,7 @@ import pytest
 
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.drone.ardrone.at import Pcmd
-from sketchpilot.drone.ardrone.navdata import ArdroneState, CtrlState, parse_navdata
+from sketchpilot.drone.ardrone.navdata import ArdroneState, CtrlState, parse_navdata, split_time_s
 from sketchpilot.drone.ardrone.peer import ArdronePeer, LinkState
 
 
@@ -131,3 +131,33 @@ def test_navdata_reports_flight_state_in_the_drone_signs() -> None:
     bits = parse_navdata(peer.navdata(crashed, 0.0)).state
     assert ArdroneState.EMERGENCY in bits and ArdroneState.VBAT_LOW in bits
     assert parse_navdata(peer.navdata(crashed, 0.0)).sequence == 3
+
+
+def test_navdata_demo_false_ends_bootstrap_with_every_option() -> None:
+    peer = ArdronePeer(0.0)
+    assert peer.bootstrap
+    peer.receive_at(b'AT*CONFIG=1,"general:navdata_demo","FALSE"\r', 0.0)
+    assert not peer.bootstrap and not peer.demo_mode
+    nav = parse_navdata(peer.navdata(flying(1.5), 1.5))
+    assert ArdroneState.NAVDATA_BOOTSTRAP not in nav.state
+    assert ArdroneState.NAVDATA_DEMO not in nav.state
+    assert [o.tag for o in nav.options] == list(range(28))
+    assert nav.options[27].name == "zimmu_3000"
+    for option in nav.options:
+        option.fields()
+    altitude = nav.option(10)
+    assert altitude is not None and altitude.fields()["altitude_vision"] == 1200
+    time_option = nav.option(1)
+    assert time_option is not None
+    assert split_time_s(time_option.fields()["time"]) == pytest.approx(1.5)  # type: ignore[arg-type]
+
+
+def test_navdata_options_chooses_the_options_of_demo_mode() -> None:
+    peer = ArdronePeer(0.0)
+    mask = (1 << 0) | (1 << 2) | (1 << 10)
+    peer.receive_at(b'AT*CONFIG=1,"general:navdata_demo","TRUE"\r', 0.0)
+    peer.receive_at(f'AT*CONFIG=2,"general:navdata_options","{mask}"\r'.encode(), 0.0)
+    nav = parse_navdata(peer.navdata(flying(0.0), 0.0))
+    assert [o.tag for o in nav.options] == [0, 2, 10]
+    raw = nav.option(2)
+    assert raw is not None and raw.fields()["vbat_raw"] == 10500 + 20 * 70
