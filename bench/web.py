@@ -40,14 +40,11 @@ from aiohttp import web
 
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
-from sketchpilot.control.arbiter import Arbiter
-from sketchpilot.control.loop import ControlLoop
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
 from sketchpilot.latest import Latest
-from sketchpilot.web.app import build_app
+from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
-from sketchpilot.web.hub import Hub
-from sketchpilot.web.video import BOUNDARY, MjpegBroadcaster
+from sketchpilot.web.video import BOUNDARY
 
 TOKEN = "bench-token-0123456789"
 STAMP_BITS = 40
@@ -150,11 +147,9 @@ async def _serve(conn: Connection, fps: float) -> None:
     clock = WallClock()
     drone = StampCamera(clock, fps)
     await drone.connect()
-    arbiter = Arbiter()
-    loop = ControlLoop(drone, arbiter, clock)
-    video = MjpegBroadcaster(drone, clock)
-    hub = Hub(drone, arbiter, loop, clock, video)
-    runner = web.AppRunner(build_app(hub, video, loop, Auth(TOKEN)), access_log=None)
+    station = compose(drone, clock, Auth(TOKEN))
+    loop, video = station.loop, station.video
+    runner = web.AppRunner(station.app, access_log=None)
     await runner.setup()
     site = web.TCPSite(runner, "127.0.0.1", 0)
     await site.start()

@@ -18,15 +18,20 @@ import asyncio
 import contextlib
 import logging
 from collections.abc import Callable, Coroutine, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from aiohttp import WSMsgType, web
 
-from sketchpilot.control.loop import ControlLoop
+from sketchpilot.clock import Clock
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.loop import Assist, AssistExtras, ControlLoop
+from sketchpilot.drone.api import Drone
+from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.web.auth import Auth
-from sketchpilot.web.hub import ClientSession, Hub
+from sketchpilot.web.hub import ClientSession, Hub, HubParams
 from sketchpilot.web.messages import MAX_MESSAGE_BYTES
 from sketchpilot.web.video import MjpegBroadcaster
 
@@ -147,3 +152,33 @@ def build_app(
     app.on_startup.append(start)
     app.on_cleanup.append(stop)
     return app
+
+
+@dataclass(frozen=True, slots=True)
+class Station:
+    """Everything behind the page for one drone: arbiter, loop, video, hub, application."""
+
+    arbiter: Arbiter
+    loop: ControlLoop
+    video: MjpegBroadcaster
+    hub: Hub
+    app: web.Application
+
+
+def compose(
+    drone: Drone,
+    clock: Clock,
+    auth: Auth,
+    *,
+    truth: Callable[[], GroundTruth | None] | None = None,
+    assist: Assist | None = None,
+    extras: AssistExtras | None = None,
+    params: HubParams | None = None,
+    background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+) -> Station:
+    """Build the arbiter, the 100 Hz loop, the video fan-out, the hub and the application."""
+    arbiter = Arbiter()
+    loop = ControlLoop(drone, arbiter, clock, assist=assist)
+    video = MjpegBroadcaster(drone, clock)
+    hub = Hub(drone, arbiter, loop, clock, video, truth=truth, extras=extras, params=params)
+    return Station(arbiter, loop, video, hub, build_app(hub, video, loop, auth, background))

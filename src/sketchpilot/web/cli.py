@@ -9,7 +9,7 @@ import ipaddress
 import logging
 import os
 import sys
-from collections.abc import Callable, Coroutine
+from collections.abc import Callable, Coroutine, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -18,19 +18,18 @@ import numpy as np
 from aiohttp import web
 
 from sketchpilot.clock import Clock, WallClock
-from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.flight import Flight, FlightEvent
-from sketchpilot.control.loop import ControlLoop
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
 from sketchpilot.errors import SketchpilotError
+from sketchpilot.log.live import FlightLogger
+from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import check_speed_limit
 from sketchpilot.vision.factory import make_tracker
-from sketchpilot.web.app import build_app
+from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.hub import Hub, HubParams
 from sketchpilot.web.messages import EventLevel
-from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
 
@@ -123,14 +122,22 @@ def _is_loopback(host: str) -> bool:
 
 
 def build_flight(
-    handle: DroneHandle, clock: Clock, data_dir: Path, on_event: Callable[[FlightEvent], None]
+    handle: DroneHandle,
+    clock: Clock,
+    data_dir: Path,
+    on_event: Callable[[FlightEvent], None],
+    flight_logger: FlightLogger | None = None,
 ) -> Flight:
-    """Semi-autonomous flight (tracking, orbit, dataset collection) for the drone."""
+    """Semi-autonomous flight (tracking, orbit, dataset collection) for the drone; with
+    a flight logger, its tracking, events and dataset samples go into the flight logs."""
     rng = np.random.default_rng()
     return Flight(
         lambda: make_tracker("default", rng),
         clock,
-        collector=DatasetCollector(data_dir),
+        collector=DatasetCollector(data_dir)
+        if flight_logger is None
+        else flight_logger.collector(),
+        recorder=flight_logger,
         on_event=on_event,
     )
 
@@ -155,42 +162,52 @@ async def serve(
     out: TextIO,
     assisted: bool = True,
     on_ready: Callable[[str], None] | None = None,
+    flight_logger: FlightLogger | None = None,
+    tasks: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
 ) -> int:
     """Connect the drone, serve until cancelled (Ctrl-C), then land and close.
 
     assisted: with tracking, orbit and dataset collection (`Flight`); False flies
     MANUAL only. on_ready: called with the link (token included) once listening.
+    flight_logger: writes each flight's log (default: one into options.data_dir).
+    tasks: more (name, coroutine function) pairs to run beside the server.
     """
     drone = handle.drone
     await drone.connect()
     hubs: list[Hub] = []
+    logger = flight_logger or FlightLogger(
+        options.data_dir,
+        clock,
+        metadata={"drone": type(drone).__name__},
+        truth_for=_truth_for(handle.truth),
+    )
 
     def relay(event: FlightEvent) -> None:
         for hub in hubs:
             hub.announce(EventLevel.INFO, event.code, event.text)
 
-    flight = build_flight(handle, clock, options.data_dir, relay) if assisted else None
-    arbiter = Arbiter()
-    loop = ControlLoop(drone, arbiter, clock, assist=flight)
-    if flight is not None:
-        flight.kick = loop.tick
-    video = MjpegBroadcaster(drone, clock)
-    hub = Hub(
-        drone,
-        arbiter,
-        loop,
-        clock,
-        video,
-        truth=handle.truth,
-        extras=flight,
-        params=HubParams(speed_limit=options.speed_limit),
-    )
-    hubs.append(hub)
+    flight = build_flight(handle, clock, options.data_dir, relay, logger) if assisted else None
     background: list[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = []
     if flight is not None:
         tracked = flight
         background.append(("flight", lambda: tracked.run(drone, handle.truth)))
-    app = build_app(hub, video, loop, options.auth, background)
+    background.append(("flight log", lambda: logger.run(drone)))
+    background.extend(tasks)
+    station = compose(
+        logger.wrap(drone),
+        clock,
+        options.auth,
+        truth=handle.truth,
+        assist=flight,
+        extras=flight,
+        params=HubParams(speed_limit=options.speed_limit),
+        background=background,
+    )
+    if flight is not None:
+        flight.kick = station.loop.tick
+    logger.attach(station.arbiter, flight)
+    hubs.append(station.hub)
+    app = station.app
     runner = web.AppRunner(app, access_log=None)
     await runner.setup()
     try:
@@ -230,5 +247,21 @@ async def serve(
         if flight is not None:
             with contextlib.suppress(SketchpilotError):
                 await flight.aclose()
+        logger.close()
         await drone.close()
     return 0
+
+
+def _truth_for(
+    truth: Callable[[], GroundTruth | None] | None,
+) -> Callable[[int], GroundTruth | None] | None:
+    """The simulator's ground truth of one frame, when it is the newest (for the log)."""
+    if truth is None:
+        return None
+    newest = truth
+
+    def of_frame(frame_id: int) -> GroundTruth | None:
+        value = newest()
+        return value if value is not None and value.frame_id == frame_id else None
+
+    return of_frame

@@ -16,15 +16,14 @@ from aiohttp.test_utils import TestClient, TestServer
 
 from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command
-from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.autopilot import OrbitPlan
 from sketchpilot.control.loop import AssistExtras, ControlLoop
 from sketchpilot.drone.api import DroneState
 from sketchpilot.errors import CollectionError
-from sketchpilot.web.app import build_app
+from sketchpilot.web.app import compose
 from sketchpilot.web.auth import COOKIE_NAME, Auth
 from sketchpilot.web.hub import Hub, HubParams
-from sketchpilot.web.video import BOUNDARY, MjpegBroadcaster
+from sketchpilot.web.video import BOUNDARY
 from web_fakes import FakeDrone
 
 TOKEN = "test-token-0123456789"
@@ -67,24 +66,19 @@ async def rig(
     clock = FakeClock(100.0)
     drone = FakeDrone(clock)
     await drone.connect()
-    arbiter = Arbiter()
-    loop = ControlLoop(drone, arbiter, clock)
-    video = MjpegBroadcaster(drone, clock)
-    hub = Hub(
+    station = compose(
         drone,
-        arbiter,
-        loop,
         clock,
-        video,
+        Auth(TOKEN),
         truth=lambda: drone.last_truth,
         extras=extras,
         params=params,
     )
-    app = build_app(hub, video, loop, Auth(TOKEN))
+    app = station.app
     client = TestClient(TestServer(app, host="127.0.0.1", port=0))
     await client.start_server()
     try:
-        yield Rig(client, clock, drone, hub, loop)
+        yield Rig(client, clock, drone, station.hub, station.loop)
     finally:
         await client.close()
         await drone.close()
