@@ -132,6 +132,8 @@ class TelloDrone:
         self._transport: TelloTransport | None = None
         self._timer: asyncio.Task[None] | None = None
         self._wake = asyncio.Event()
+        # When the timer task will next wake by itself (it is woken early when needed).
+        self._timer_deadline_s = math.inf
         self._waiters: dict[int, asyncio.Future[Reply]] = {}
         self._phase = DroneState.LANDED
         self._ground_samples = 0
@@ -342,9 +344,11 @@ class TelloDrone:
             self._phase = DroneState.HOVERING
 
     def _flush(self) -> None:
-        """Send what the session has queued, and let the timer see its new deadline."""
+        """Send what the session has queued; wake the timer if it must wake earlier."""
         self._send_out()
-        self._wake.set()
+        deadline_s = self._session.next_deadline_s()
+        if deadline_s is not None and deadline_s < self._timer_deadline_s:
+            self._wake.set()
 
     def _send_out(self) -> None:
         datagrams = self._session.datagrams_to_send()
@@ -402,6 +406,7 @@ class TelloDrone:
     async def _run_timer(self) -> None:
         while True:
             deadline_s = self._session.next_deadline_s()
+            self._timer_deadline_s = math.inf if deadline_s is None else deadline_s
             self._wake.clear()
             waiter = asyncio.ensure_future(self._wake.wait())
             sleeper = (

@@ -30,6 +30,7 @@ import contextlib
 import dataclasses
 import logging
 import math
+import signal
 import socket
 from collections import deque
 from collections.abc import Callable
@@ -712,8 +713,13 @@ async def _serve(config: TelloEmulatorConfig, seed: int) -> int:
         "Ctrl-C stops it.",
         flush=True,
     )
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    # A polite kill (SIGTERM) stops it as Ctrl-C does: the simulator process is closed.
+    with contextlib.suppress(NotImplementedError, RuntimeError):
+        loop.add_signal_handler(signal.SIGTERM, stop.set)
     try:
-        await asyncio.Event().wait()
+        await stop.wait()
     finally:
         await emulator.close()
     return 0
