@@ -173,12 +173,27 @@ def compose(
     truth: Callable[[], GroundTruth | None] | None = None,
     assist: Assist | None = None,
     extras: AssistExtras | None = None,
+    journal: Callable[[float, str, str], None] | None = None,
     params: HubParams | None = None,
     background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
 ) -> Station:
-    """Build the arbiter, the 100 Hz loop, the video fan-out, the hub and the application."""
+    """Build the arbiter, the 100 Hz loop, the video fan-out, the hub and the application.
+
+    journal(now_s, code, text): told of the users' actions that only the page sees (who
+    pilots: "pilot", a target selected: "select", "stop", "go"), for a flight log.
+    """
     arbiter = Arbiter()
     loop = ControlLoop(drone, arbiter, clock, assist=assist)
     video = MjpegBroadcaster(drone, clock)
-    hub = Hub(drone, arbiter, loop, clock, video, truth=truth, extras=extras, params=params)
+    hub = Hub(
+        drone,
+        arbiter,
+        loop,
+        clock,
+        video,
+        truth=truth,
+        extras=extras,
+        journal=journal,
+        params=params,
+    )
     return Station(arbiter, loop, video, hub, build_app(hub, video, loop, auth, background))

@@ -200,6 +200,7 @@ async def serve(
         truth=handle.truth,
         assist=flight,
         extras=flight,
+        journal=logger.record_event,
         params=HubParams(speed_limit=options.speed_limit),
         background=background,
     )

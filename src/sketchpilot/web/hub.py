@@ -157,6 +157,7 @@ class Hub:
         *,
         truth: Callable[[], GroundTruth | None] | None = None,
         extras: AssistExtras | None = None,
+        journal: Callable[[float, str, str], None] | None = None,
         params: HubParams | None = None,
         sketch_params: SketchParams | None = None,
     ) -> None:
@@ -167,6 +168,7 @@ class Hub:
         self._video = video
         self._truth = truth
         self._extras = extras
+        self._journal = journal
         self._params = params or HubParams()
         self._sketch = sketch_params or SketchParams()
         self._sessions: dict[str, ClientSession] = {}
@@ -298,10 +300,16 @@ class Hub:
             return False
         return isinstance(message, ButtonMsg) and message.action.safety
 
+    def _record(self, code: str, text: str) -> None:
+        if self._journal is not None:
+            self._journal(self._clock.now_s(), code, text)
+
     def _check_pilot(self) -> None:
         pilot = self._arbiter.pilot(self._clock.now_s())
         if pilot != self._last_pilot:
             self._last_pilot = pilot
+            session = self._sessions.get(pilot) if pilot is not None else None
+            self._record("pilot", session.info.name if session is not None else "")
             self.changed()
 
     async def _dispatch(self, session: ClientSession, message: ClientMessage) -> None:
@@ -351,6 +359,10 @@ class Hub:
 
     async def _button(self, session: ClientSession, action: Action) -> None:
         now_s = self._clock.now_s()
+        if action in (Action.STOP, Action.GO):
+            # Take-off, landing and emergency are the drone's own requests: a flight log
+            # that wraps the drone sees them there.
+            self._record(action.value, f"{session.info.name} pressed {action.value}")
         assist = self._loop.assist
         if action.safety:
             self._arbiter.stop()
@@ -388,11 +400,14 @@ class Hub:
                 f"the selection must cover at least {MIN_TARGET_PX:g} x {MIN_TARGET_PX:g} px "
                 f"of the {camera.width_px} x {camera.height_px} camera image"
             )
-        self.target_box_px = box
         if self._loop.assist is not None:
+            # May refuse (CommandRejected): then nothing changes.
             self._loop.assist.select_target(
                 box, (camera.width_px, camera.height_px), self._clock.now_s()
             )
+        self.target_box_px = box
+        corners = f"[{box.x:.0f}, {box.y:.0f}, {box.w:.0f}, {box.h:.0f}] px"
+        self._record("select", f"{session.info.name} selected {corners}")
         self.changed()
 
     def _require_extras(self, what: str) -> AssistExtras:
