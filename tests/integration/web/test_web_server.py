@@ -15,11 +15,12 @@ from aiohttp import WSMsgType, web
 from aiohttp.test_utils import TestClient, TestServer
 
 from sketchpilot.clock import FakeClock
-from sketchpilot.command import Command
+from sketchpilot.command import Command, PartialCommand
 from sketchpilot.control.autopilot import OrbitPlan
-from sketchpilot.control.loop import AssistExtras, ControlLoop
+from sketchpilot.control.loop import Assist, AssistExtras, AssistStatus, ControlLoop
 from sketchpilot.drone.api import DroneState
-from sketchpilot.errors import CollectionError
+from sketchpilot.errors import CollectionError, CommandRejected
+from sketchpilot.geometry import BoxPx
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import COOKIE_NAME, Auth
 from sketchpilot.web.hub import Hub, HubParams
@@ -61,7 +62,10 @@ class Rig:
 
 @contextlib.asynccontextmanager
 async def rig(
-    params: HubParams | None = None, extras: AssistExtras | None = None
+    params: HubParams | None = None,
+    extras: AssistExtras | None = None,
+    assist: Assist | None = None,
+    journal: Callable[[float, str, str], None] | None = None,
 ) -> AsyncIterator[Rig]:
     clock = FakeClock(100.0)
     drone = FakeDrone(clock)
@@ -71,7 +75,9 @@ async def rig(
         clock,
         Auth(TOKEN),
         truth=lambda: drone.last_truth,
+        assist=assist,
         extras=extras,
+        journal=journal,
         params=params,
     )
     app = station.app
@@ -88,9 +94,11 @@ def run(
     scenario: Callable[[Rig], Coroutine[Any, Any, None]],
     params: HubParams | None = None,
     extras: AssistExtras | None = None,
+    assist: Assist | None = None,
+    journal: Callable[[float, str, str], None] | None = None,
 ) -> None:
     async def main() -> None:
-        async with rig(params, extras) as r:
+        async with rig(params, extras, assist, journal) as r:
             await asyncio.wait_for(scenario(r), timeout=20)
 
     asyncio.run(main())
@@ -533,3 +541,69 @@ def test_orbit_and_collect_requests_reach_the_assist() -> None:
     assert kind == "start_collection" and label == "Soccer Ball!"
     assert name.startswith("soccer-ball-") and len(name) == len("soccer-ball-20260101-120000")
     assert extras.calls[3] == ("stop_collection",)
+
+
+class PickyAssist:
+    """An assist that refuses selections smaller than 50 px and reports TRACKING."""
+
+    def __init__(self) -> None:
+        self.selected: list[BoxPx] = []
+
+    def autopilot_command(self, now_s: float) -> PartialCommand | None:
+        return None
+
+    def pilot_axes(self) -> frozenset[str]:
+        return frozenset({"roll", "pitch", "vz", "yaw_rate"})
+
+    def select_target(self, box_px: BoxPx, image_size_px: tuple[int, int], now_s: float) -> None:
+        if box_px.w < 50:
+            raise CommandRejected("the selection box is too small: draw at least 50 px")
+        self.selected.append(box_px)
+
+    def stop(self, now_s: float) -> None:
+        pass
+
+    def go(self, now_s: float) -> None:
+        pass
+
+    def status(self) -> AssistStatus:
+        return AssistStatus(mode="TRACKING" if self.selected else "MANUAL")
+
+
+def test_a_selection_the_assist_refuses_changes_nothing_and_says_why() -> None:
+    assist = PickyAssist()
+
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "target", "box_px": [10, 10, 60, 60]})
+        await receive(ws, "state", lambda m: m["mode"] == "TRACKING")
+        await ws.send_json({"type": "target", "box_px": [100, 10, 20, 20]})
+        event = await receive(ws, "event")
+        assert event["code"] == "rejected" and "too small" in event["text"]
+        assert r.hub.state().target_box_px == BoxPx(10, 10, 60, 60)
+
+    run(scenario, assist=assist)
+    assert assist.selected == [BoxPx(10, 10, 60, 60)]
+
+
+def test_the_journal_hears_who_pilots_what_was_selected_and_stop_and_go() -> None:
+    heard: list[tuple[str, str]] = []
+
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "settings", "name": "Ada"})
+        await ws.send_json(
+            {"type": "stroke", "pad": "yaw", "phase": "start", "points": [[0.5, 0.5], [0.2, 0.5]]}
+        )
+        await ws.send_json({"type": "target", "box_px": [10, 10, 60, 60]})
+        await ws.send_json({"type": "button", "action": "stop"})
+        await ws.send_json({"type": "button", "action": "go"})
+        await still_works(ws)
+        await r.tick(1.2)
+        await receive(ws, "state", lambda m: m["pilot"] is None)
+
+    run(scenario, journal=lambda now_s, code, text: heard.append((code, text)))
+    codes = [code for code, _ in heard]
+    assert codes == ["pilot", "select", "stop", "go", "pilot"]
+    assert heard[0][1] == "Ada" and heard[-1][1] == ""
+    assert "[10, 10, 60, 60] px" in heard[1][1]
