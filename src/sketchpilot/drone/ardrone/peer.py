@@ -276,6 +276,12 @@ class ArdronePeer:
             return LinkState.WATCHDOG
         return LinkState.OK
 
+    def pcmd(self, now_s: float) -> Pcmd:
+        """The progressive command to fly now (hover when stale or the link is lost)."""
+        stale = now_s - self._pcmd_s > self.pcmd_hold_s
+        lost = self.link_state(now_s) in (LinkState.LOST, LinkState.LANDING)
+        return Pcmd.hover() if stale or lost else self._pcmd
+
     def poll(self, now_s: float) -> FlightIntent:
         """The client's requests since the last poll, and the command to fly now."""
         link = self.link_state(now_s)
@@ -285,13 +291,11 @@ class ArdronePeer:
             self._landed_by_watchdog = True
             # The drone lands on its own; a new take-off needs a new rising bit 9.
             self._takeoff_bit = False
-        stale = now_s - self._pcmd_s > self.pcmd_hold_s
-        pcmd = Pcmd.hover() if stale or link in (LinkState.LOST, LinkState.LANDING) else self._pcmd
         intent = FlightIntent(
             takeoffs=self._takeoffs,
             landings=self._landings,
             emergency_toggles=self._toggles,
-            pcmd=pcmd,
+            pcmd=self.pcmd(now_s),
             link=link,
             land_now=land_now,
             flat_trims=self._trims,

@@ -43,7 +43,7 @@ import numpy.typing as npt
 from sketchpilot.clock import Clock, WallClock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import Drone, DroneState, Frame
-from sketchpilot.drone.ardrone.at import CTRL_CFG_GET_CONTROL_MODE, Ctrl, parse_datagram
+from sketchpilot.drone.ardrone.at import CTRL_CFG_GET_CONTROL_MODE, Ctrl, Pcmd, parse_datagram
 from sketchpilot.drone.ardrone.config import DEFAULT_PORT_BASE, ArdronePorts
 from sketchpilot.drone.ardrone.pave import FrameType, PaveHeader, encode_frame
 from sketchpilot.drone.ardrone.peer import ArdronePeer, FlightIntent, Limits
@@ -167,6 +167,7 @@ class ArdroneEmulator:
         # frame_id -> (capture time, time the emulator got it), both on the clock.
         self._capture_s: OrderedDict[int, tuple[float, float]] = OrderedDict()
         self._frames_seen = 0
+        self._control_running = False  # the control loop has started passing commands on
         self.frames_sent = 0
         self.encode_cpu_s = 0.0
         self.frames_encoded = 0
@@ -264,7 +265,13 @@ class ArdroneEmulator:
     # ---- AT and navdata -----------------------------------------------------------
 
     def _on_at(self, data: bytes, addr: tuple[Any, ...]) -> None:
-        self.peer.receive_at(data, self._clock.now_s())
+        now_s = self._clock.now_s()
+        self.peer.receive_at(data, now_s)
+        if b"PCMD" in data and self._control_running:
+            # Fly a new command at once rather than at the next control tick; the REF
+            # edges (take-off, landing, emergency) wait for the tick.
+            with contextlib.suppress(SketchpilotError):
+                self._drone.send(self._command_for(self.peer.pcmd(now_s)))
         if b"CTRL" in data and self._controls:
             with contextlib.suppress(SketchpilotError):
                 for sequenced in parse_datagram(data):
@@ -330,11 +337,16 @@ class ArdroneEmulator:
                 await drone.land()
         except CommandRejected as exc:
             _log.info("the simulator refused: %s", exc)
-        command = self._scaled(pcmd_to_command(intent.pcmd))
+        self._control_running = True
+        drone.send(self._command_for(intent.pcmd))
+
+    def _command_for(self, pcmd: Pcmd) -> Command:
+        command = self._scaled(pcmd_to_command(pcmd))
+        telemetry = self._drone.last_telemetry
         altitude_m = telemetry.altitude_m if telemetry is not None else 0.0
         if command.vz > 0 and altitude_m >= self.peer.limits.altitude_max_m:
             command = command.replace(vz=0.0)  # control:altitude_max is a ceiling
-        drone.send(command)
+        return command
 
     def _scaled(self, command: Command) -> Command:
         """The wire fractions (of the configured maxima) as fractions of the simulator's."""
