@@ -165,6 +165,10 @@ async def check_video_as_a_plain_h264_stream(client: RawTello, video_sock: socke
     assert sizes[:2] != [1460, 1460]  # SPS and PPS come first, each on its own
 
 
+async def loop_send(client: RawTello, data: bytes) -> None:
+    await asyncio.get_running_loop().sock_sendall(client.command, data)
+
+
 async def check_replies_and_auto_land(
     client: RawTello, state_sock: socket.socket, emulator: TelloEmulator, sim: SimDrone
 ) -> None:
@@ -178,6 +182,14 @@ async def check_replies_and_auto_land(
     assert await ask("speed?") == "50.0"
     assert await ask("flip l") == "error Not supported"
     assert await ask("dance") == "unknown command: dance"
+    # Bad arguments are refused, and nothing a client sends stops the emulator.
+    for bad in ("speed fast", "speed", "port 0 0", "port 1 2 3", "battery? now", "land x"):
+        assert (await ask(bad)).startswith(("error", "unknown command")), bad
+    await loop_send(client, b"\xff\xfe\x00garbage")
+    await loop_send(client, b"rc 500 0 0 0")
+    await loop_send(client, b"rc a b c d")
+    await loop_send(client, b"   ")
+    assert (await ask("battery?")).isdigit()  # still answering
 
     loop = asyncio.get_running_loop()
     state = parse_state(await asyncio.wait_for(loop.sock_recv(state_sock, 2048), 2))

@@ -222,15 +222,18 @@ def parse_state(data: bytes) -> TelloState:
     )
 
 
-def format_state(state: TelloState) -> bytes:
-    """The datagram a Tello with SDK 2.0 firmware sends for `state` (for the emulator).
+def format_state(state: TelloState, *, mission_pad_fields: bool = True) -> bytes:
+    """The datagram a Tello sends for `state` (for the emulator).
 
-    Values are rounded to the wire's units (whole degrees, cm, dm/s, 0.01 m, 0.01 mg);
-    without a mission pad the SDK 2.0 "detection off" values are sent (mid -2, x/y/z
-    -200), as a Tello does after ``moff``.
+    Values are rounded to the wire's units (whole degrees, cm, dm/s, 0.01 m, 0.01 mg).
+    mission_pad_fields: True for SDK 2.0+ firmware, which starts with ``mid;x;y;z;mpry``
+    (without a mission pad, the "detection off" values mid -2 and x/y/z -200, as after
+    ``moff``); False for SDK 1.3 firmware, which has none of them.
     """
     pad = state.mission_pad
-    if pad is None:
+    if not mission_pad_fields:
+        head = ""
+    elif pad is None:
         head = "mid:-2;x:-200;y:-200;z:-200;mpry:0,0,0;"
     else:
         mpry = ",".join(

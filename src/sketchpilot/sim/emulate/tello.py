@@ -89,6 +89,8 @@ _UNSUPPORTED = frozenset(
      "setbitrate", "setresolution", "downvision", "motoron", "motoroff", "throwfly",
      "reboot", "EXT"}
 )  # fmt: skip
+# Commands that take no arguments (emergency is obeyed whatever follows it).
+_NO_ARGUMENTS = frozenset({"takeoff", "land", "stop", "streamon", "streamoff"})
 # A Tello's serial number is 14 characters; this one says it is not real.
 _SERIAL = "0TQEMULATOR000"
 
@@ -122,6 +124,8 @@ class TelloEmulatorConfig:
     state_port, video_port: the client's ports it sends state and video to.
     auto_land_s: it lands after this long without a command (a Tello: 15 s).
     reply_timeout_s: how long ``takeoff``, ``land`` and moves may take before ``error``.
+    sdk_version: what ``sdk?`` answers; "13" also sends the SDK 1.3 state string (no
+    mission-pad fields).
 
     Raises:
         ValueError: a port out of range, or a time or rate that is not positive.
@@ -369,12 +373,14 @@ class TelloEmulator:
             self._rc = Command.hover()
             self._spawn(self._call(self.drone.emergency()))
             return "ok"
+        if args and verb in _NO_ARGUMENTS:
+            return "error"
         if verb == "stop":
             self._cancel_action()
             self._rc = Command.hover()
             return "ok"
         if verb.endswith("?"):
-            return self._read(verb)
+            return "error" if args else self._read(verb)
         if verb in ("streamon", "streamoff"):
             self._set_video(verb == "streamon")
             return "ok"
@@ -592,7 +598,8 @@ class TelloEmulator:
                     self.drone.last_telemetry, self._truth_now(), self._motor_time_s
                 )
                 target = (self._client[0], self._state_port)
-                self._transport.sendto(format_state(state), target)
+                sdk2 = self.config.sdk_version != "13"
+                self._transport.sendto(format_state(state, mission_pad_fields=sdk2), target)
 
     async def _run_control(self) -> None:
         # The simulator expires a command that is not refreshed; an rc holds until the

@@ -191,6 +191,11 @@ def test_formatted_state_parses_back_to_the_same_values(
     assert back.mission_pad is not None and back.mission_pad.mid == -2
 
 
+def test_formatting_the_real_strings_gives_them_back_byte_for_byte() -> None:
+    assert format_state(parse_state(SDK13), mission_pad_fields=False) == SDK13
+    assert format_state(parse_state(SDK20)) == SDK20
+
+
 def test_state_values_are_validated_on_construction() -> None:
     with pytest.raises(ValueError, match="finite"):
         TelloState(0.0, 0.0, math.nan, 0.0, 50.0)
