@@ -7,6 +7,7 @@ import pytest
 
 from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command
+from sketchpilot.drone.api import Drone
 from sketchpilot.drone.ardrone import ArdroneConfig, ArdroneDrone, ArdronePorts
 from sketchpilot.errors import CommandRejected
 
@@ -72,3 +73,10 @@ def test_the_drone_refuses_bad_arguments_and_use_before_connect() -> None:
             await drone.connect()
 
     asyncio.run(scenario())
+
+
+def test_the_driver_implements_the_drone_interface() -> None:
+    drone = ArdroneDrone("192.168.1.1", clock=FakeClock())
+    assert isinstance(drone, Drone)
+    assert (drone.camera.width_px, drone.camera.height_px) == (640, 360)
+    assert drone.last_telemetry is None

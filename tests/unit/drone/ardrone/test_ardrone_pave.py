@@ -198,3 +198,18 @@ def test_the_decoder_skips_frames_until_a_keyframe_and_survives_garbage() -> Non
     broken = type(frames[0])(frames[0].header, b"\0\0\0\x01\x65" + bytes(200))  # type: ignore[attr-defined]
     decoder.decode(broken)  # must not raise
     assert len(decoder.decode(frames[0])) <= 1  # type: ignore[arg-type]
+
+
+@given(st.lists(st.integers(1, 5000), min_size=1, max_size=60))
+def test_any_split_of_the_stream_gives_the_same_frames(cuts: list[int]) -> None:
+    data = (FIXTURES / "pave.bin").read_bytes()
+    parser = PaveParser()
+    frames = []
+    pos = 0
+    for size in cuts:
+        frames += parser.feed(data[pos : pos + size])
+        pos += size
+    frames += parser.feed(data[pos:])
+    assert len(frames) == 20
+    assert sum(len(f.payload) + f.header.header_size for f in frames) == len(data)
+    assert parser.buffered == 0 and parser.bytes_skipped == 0
