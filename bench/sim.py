@@ -8,7 +8,8 @@ timing while the simulator streams.
   tests run it).
 - Main loop: p50/p99 lateness of a 100 Hz asyncio ticker in this process while a paced
   `SimDrone` streams 30 fps frames into it (each frame is read, as the web page and
-  tracker do), against the same ticker with no simulator, interleaved in one process.
+  tracker do), against the same ticker with no simulator just before and after, in one
+  process.
 
 Goals on a 2-core machine: render >= 30 fps, real-time factor >= 1, ticker p99 <= 5 ms.
 
@@ -90,6 +91,11 @@ async def bench_ticker(seconds: float) -> tuple[list[float], list[float], int, f
     """(lateness with the simulator, lateness without, frames read, frame span)."""
     idle: list[float] = []
     busy: list[float] = []
+    # The idle runs bracket the streaming one (half before, half after), so that a
+    # change in the machine's other load shows up on both sides.
+    slices = max(2, round(seconds))
+    for _ in range(slices // 2):
+        idle += await ticker_lateness(1.0)
     drone = SimDrone(clock=WallClock(), paced=True)
     await drone.connect()
     await drone.takeoff()
@@ -106,12 +112,11 @@ async def bench_ticker(seconds: float) -> tuple[list[float], list[float], int, f
             frames += 1
 
     reader = asyncio.create_task(read_frames())
-    # Interleave 1 s slices so both sides share whatever else the machine is doing.
-    for _ in range(max(1, round(seconds))):
+    for _ in range(slices):
         busy += await ticker_lateness(1.0)
     reader.cancel()
     await drone.close()
-    for _ in range(max(1, round(seconds))):
+    for _ in range(slices - slices // 2):
         idle += await ticker_lateness(1.0)
     return busy, idle, frames, last_t - first_t
 

@@ -46,6 +46,9 @@ _GROUND_SLOW_M = 0.4
 _TOUCHDOWN_VZ_M_S = -0.05
 
 
+_HOVER = Command()
+
+
 @dataclass(frozen=True, slots=True)
 class Actuation:
     """What the model asks of the physics for one step.
@@ -75,6 +78,7 @@ class FlightModel:
         self._p = airframe
         self._max_tilt_rad = math.radians(airframe.max_tilt_deg)
         self._max_yaw_rate_rad_s = math.radians(airframe.max_yaw_rate_deg_s)
+        self._drag_per_s = airframe.drag_per_s
         self.state = DroneState.LANDED
         self.battery_pct = 100.0
         self.roll_rad = 0.0
@@ -82,7 +86,7 @@ class FlightModel:
         self.yaw_rad = 0.0
         self.yaw_rate_rad_s = 0.0
         self._vz_ref_m_s = 0.0
-        self._command = Command.hover()
+        self._command = _HOVER
         self._command_time_s = -math.inf
         self._hold_xy_m: tuple[float, float] | None = None
         self._hold_z_m: float | None = None
@@ -94,7 +98,7 @@ class FlightModel:
         """Back to rest at a new heading: landed, or hovering at `airborne_z_m`."""
         self.roll_rad = self.pitch_rad = self.yaw_rate_rad_s = self._vz_ref_m_s = 0.0
         self.yaw_rad = wrap_angle_rad(yaw_rad)
-        self._command = Command.hover()
+        self._command = _HOVER
         self._command_time_s = -math.inf
         self._hold_xy_m = None
         self._hold_z_m = airborne_z_m
@@ -147,7 +151,7 @@ class FlightModel:
     def effective_command(self, now_s: float) -> Command:
         """The command in force: the latest one, or hover once it has expired."""
         if now_s - self._command_time_s > self._p.command_timeout_s:
-            return Command.hover()
+            return _HOVER
         return self._command
 
     def step(
@@ -183,7 +187,7 @@ class FlightModel:
 
         cmd = self.effective_command(now_s)
         if self.state in (DroneState.TAKING_OFF, DroneState.LANDING):
-            cmd = Command.hover()  # the AR.Drone ignores the sticks during both
+            cmd = _HOVER  # the AR.Drone ignores the sticks during both
         elif self.state.airborne:
             self.state = DroneState.HOVERING if cmd.is_hover else DroneState.FLYING
 
@@ -206,8 +210,8 @@ class FlightModel:
         fwd_acc = GRAVITY_M_S2 * sp * cr / (cp * cr)
         left_acc = GRAVITY_M_S2 * -sr / (cp * cr)
         cy, sy = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        ax = cy * fwd_acc - sy * left_acc - p.drag_per_s * float(vel_m_s[0])
-        ay = sy * fwd_acc + cy * left_acc - p.drag_per_s * float(vel_m_s[1])
+        ax = cy * fwd_acc - sy * left_acc - self._drag_per_s * float(vel_m_s[0])
+        ay = sy * fwd_acc + cy * left_acc - self._drag_per_s * float(vel_m_s[1])
         m = p.mass_kg
         force = (m * ax, m * ay, m * (az + GRAVITY_M_S2))
         return Actuation(
@@ -231,8 +235,8 @@ class FlightModel:
             ax -= p.hold_kp_per_s2 * (float(pos_m[0]) - self._hold_xy_m[0])
             ay -= p.hold_kp_per_s2 * (float(pos_m[1]) - self._hold_xy_m[1])
         # The tilt must also overcome drag at the current speed.
-        ax += p.drag_per_s * vx
-        ay += p.drag_per_s * vy
+        ax += self._drag_per_s * vx
+        ay += self._drag_per_s * vy
         cy, sy = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
         fwd, left = cy * ax + sy * ay, -sy * ax + cy * ay
         limit = self._max_tilt_rad
