@@ -221,6 +221,37 @@ def test_commands_stream_as_rc_and_expire_to_hover_when_not_refreshed() -> None:
     fly(peer, body)
 
 
+def test_a_lost_takeoff_reply_is_made_good_by_the_height_in_the_state() -> None:
+    peer = ScriptedTello(answer=lambda text: None if text == "takeoff" else b"ok")
+
+    async def body(drone: TelloDrone) -> None:
+        await drone.takeoff()
+        await asyncio.sleep(0.2)
+        assert drone.phase is DroneState.TAKING_OFF
+        peer.state = FLYING_STATE  # it took off; only the ok was lost
+        while drone.phase is DroneState.TAKING_OFF:  # the 1 s take-off deadline passes
+            await asyncio.sleep(0.02)
+        assert isinstance(drone.last_error, CommandTimeout)
+        await asyncio.sleep(0.3)
+        assert drone.phase is DroneState.HOVERING
+
+    fly(peer, body)
+
+
+def test_land_after_an_emergency_sends_nothing() -> None:
+    peer = ScriptedTello()
+
+    async def body(drone: TelloDrone) -> None:
+        await take_off(drone, peer)
+        await drone.emergency()
+        await drone.land()
+        await asyncio.sleep(0.05)
+        assert "land" not in peer.texts()
+        assert drone.phase is DroneState.EMERGENCY
+
+    fly(peer, body)
+
+
 def test_a_drone_that_reports_the_ground_while_flying_has_landed_by_itself() -> None:
     peer = ScriptedTello()
 

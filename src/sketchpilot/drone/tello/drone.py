@@ -17,8 +17,10 @@ and velocities (see `state`) become FLU: roll as is, pitch, yaw and the y and z
 velocities negated; altitude is the state's ``h`` (height above the take-off point).
 
 The state string says nothing of flight phase, so the phase is tracked from the
-commands and their replies; a drone that was flying and reports h = 0 with the
-ground-distance sensor at its resting value for a few samples has landed by itself.
+commands and their replies, and corrected by the heights: a drone that was flying or
+landing and reports h = 0 with the ground-distance sensor at its resting value for a
+few samples has landed (by itself, or its ``ok`` was lost); a landed one that reports
+30 cm or more is in the air (its take-off reply was lost).
 """
 
 from __future__ import annotations
@@ -64,7 +66,9 @@ TELLO_HFOV_DEG = 70.2
 TELLO_FPS = 30.0
 # On the ground the downward distance sensor reads its minimum, 10 cm (SDK state notes).
 _ON_GROUND_TOF_M = 0.1
-_LANDED_SAMPLES = 3
+# Heights that say "in the air" whatever the replies said; samples in a row to believe it.
+_IN_AIR_HEIGHT_M = 0.3
+_PHASE_SAMPLES = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -137,6 +141,7 @@ class TelloDrone:
         self._waiters: dict[int, asyncio.Future[Reply]] = {}
         self._phase = DroneState.LANDED
         self._ground_samples = 0
+        self._air_samples = 0
         self._frames: Latest[Frame] = Latest()
         self._telemetry: Latest[Telemetry] = Latest()
         self._reassembler = VideoReassembler()
@@ -234,12 +239,13 @@ class TelloDrone:
     async def land(self) -> None:
         """Hover, then send ``land``; the phase is LANDING until the drone's ``ok``.
 
-        Does nothing when already landed or landing.
+        Does nothing unless taking off, flying or hovering (after an emergency stop the
+        motors are already off).
 
         Raises:
             LinkLost: the link was lost.
         """
-        if self._phase in (DroneState.LANDED, DroneState.LANDING):
+        if not self._phase.airborne:
             return
         if self._session.phase is SessionPhase.CONNECTED:
             self._session.rc(0, 0, 0, 0, self._clock.now_s())
@@ -378,14 +384,19 @@ class TelloDrone:
                 self._telemetry.close(error)
 
     def _on_state_event(self, state: TelloState, time_s: float) -> None:
+        # The state string has no flight phase: the replies set it, and the heights
+        # correct it when a reply was lost or the drone acted on its own (auto-land).
         on_ground = state.height_m <= 0.0 and state.tof_m <= _ON_GROUND_TOF_M
+        in_air = state.height_m >= _IN_AIR_HEIGHT_M
         self._ground_samples = self._ground_samples + 1 if on_ground else 0
-        if (
-            self._phase in (DroneState.FLYING, DroneState.HOVERING)
-            and self._ground_samples >= _LANDED_SAMPLES
-        ):
-            logger.info("the Tello is on the ground (it landed by itself)")
+        self._air_samples = self._air_samples + 1 if in_air else 0
+        flying = (DroneState.FLYING, DroneState.HOVERING, DroneState.LANDING)
+        if self._phase in flying and self._ground_samples >= _PHASE_SAMPLES:
+            logger.info("the Tello is on the ground")
             self._phase = DroneState.LANDED
+        elif self._phase is DroneState.LANDED and self._air_samples >= _PHASE_SAMPLES:
+            logger.info("the Tello is in the air (its take-off reply was lost?)")
+            self._phase = DroneState.HOVERING
         self._telemetry.publish(telemetry_from_state(state, self._phase, time_s))
 
     def _on_reply(self, data: bytes) -> None:
