@@ -13,7 +13,8 @@ AR.Drone driver connected to the emulator, all on one clock.
   interleaved in the same process.
 - Camera latency: the simulator's capture time of a frame to the moment the driver
   has decoded it, and the protocol's share of it (emulator receipt -> encode -> PaVE
-  -> TCP -> parse -> decode).
+  -> TCP -> parse -> decode); and the error of the driver's estimate of the capture
+  time (`Frame.time_s`, from the PaVE timestamps).
 - CPU per frame (thread CPU time): libx264 encode in the emulator and PyAV decode in
   the driver, against a bare encode and decode of the same kind of picture.
 
@@ -96,6 +97,7 @@ async def main(trials: int, video_seconds: float) -> int:
     drone = await open_ardrone("127.0.0.1", port_base=emulator.ports.port_base, clock=clock)
     camera_ms: list[float] = []
     protocol_ms: list[float] = []
+    estimate_ms: list[float] = []
     images: list[np.ndarray] = []
 
     async def watch_video() -> None:
@@ -103,12 +105,16 @@ async def main(trials: int, video_seconds: float) -> int:
             record(frame)
 
     def record(frame: Frame) -> None:
+        # Frame.time_s is the driver's estimate of the capture time: measure the
+        # decoded frame's arrival here instead.
+        decoded_s = clock.now_s()
         times = emulator.frame_times_s(frame.frame_id)
         if times is None:
             return
         captured_s, received_s = times
-        camera_ms.append((frame.time_s - captured_s) * 1000)
-        protocol_ms.append((frame.time_s - received_s) * 1000)
+        camera_ms.append((decoded_s - captured_s) * 1000)
+        protocol_ms.append((decoded_s - received_s) * 1000)
+        estimate_ms.append((frame.time_s - captured_s) * 1000)
         if len(images) < 90:
             images.append(frame.image)
 
@@ -138,6 +144,7 @@ async def main(trials: int, video_seconds: float) -> int:
         print("camera latency (simulator capture -> decoded in the driver):")
         summary("capture -> decoded", camera_ms)
         summary("of which emulator receipt -> decoded", protocol_ms)
+        summary("driver's capture-time estimate - capture", estimate_ms)
         decoder = drone.decoder
         encode_ms = emulator.encode_cpu_s / max(emulator.frames_encoded, 1) * 1000
         decode_ms = decoder.decode_cpu_s / max(decoder.decoded, 1) * 1000

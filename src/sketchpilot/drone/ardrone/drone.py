@@ -11,9 +11,11 @@ with PyAV, and publishes `Telemetry` and `Frame`s. Signs follow `signs.py`:
   (sketchpilot's body frame is x forward, y left, z up; the drone's is y right,
   z down).
 
-Times (`Telemetry.time_s`, `Frame.time_s`) are the arrival times on the given clock:
-the drone's own clock is not synchronised with ours. `Frame.frame_id` is the PaVE
-frame number.
+Times are on the given clock. `Telemetry.time_s` is the navdata's arrival time (demo
+navdata carries no timestamp). `Frame.time_s` is the capture time estimated from the
+PaVE timestamp (`video.CaptureClock`): the drone's clock is not synchronised with ours,
+so it is the arrival time less the frame's delay beyond the quickest delivery seen.
+`Frame.frame_id` is the PaVE frame number.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from sketchpilot.drone.ardrone.session import (
 )
 from sketchpilot.drone.ardrone.signs import telemetry_from_demo
 from sketchpilot.drone.ardrone.transport import DatagramLink, VideoStream
-from sketchpilot.drone.ardrone.video import H264Decoder
+from sketchpilot.drone.ardrone.video import CaptureClock, H264Decoder
 from sketchpilot.errors import CommandRejected, LinkLost
 from sketchpilot.latest import Latest
 
@@ -72,6 +74,7 @@ class ArdroneDrone:
         self._navdata: DatagramLink | None = None
         self._video: VideoStream | None = None
         self._decoder = H264Decoder()
+        self._capture_clock = CaptureClock()
         self._loop_task: asyncio.Task[None] | None = None
         self._connected: asyncio.Future[None] | None = None
         self._frames: Latest[Frame] = Latest()
@@ -260,7 +263,10 @@ class ArdroneDrone:
         if self._lost is not None or self._closed:
             return
         for image in self._decoder.decode(frame):
-            self._frames.publish(Frame(frame.header.frame_number, self._clock.now_s(), image))
+            time_s = self._capture_clock.capture_time_s(
+                frame.header.timestamp_ms, self._clock.now_s()
+            )
+            self._frames.publish(Frame(frame.header.frame_number, time_s, image))
 
 
 async def open_ardrone(

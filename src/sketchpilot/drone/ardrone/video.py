@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -86,6 +87,35 @@ class H264Decoder:
 
 def _has_sps(payload: bytes) -> bool:
     return any(kind == NAL_SPS for kind, _, _ in nal_units(payload[:256]))
+
+
+class CaptureClock:
+    """Maps the drone's frame timestamps (milliseconds on its own clock) to our clock.
+
+    The offset between the clocks is taken as the smallest (arrival - timestamp) seen
+    over the last `window` frames: a frame's capture time is then its timestamp plus
+    that offset, that is, its arrival time less the excess over the quickest delivery.
+    That is never later than the arrival, and it keeps frame intervals as the camera
+    made them rather than as the network delivered them. The window lets the offset
+    follow a slow drift of the drone's clock; a timestamp that jumps back (the drone
+    restarted) starts afresh.
+    """
+
+    def __init__(self, window: int = 300) -> None:
+        if window < 1:
+            raise ValueError(f"window must be at least 1, got {window}")
+        self._window = window
+        self._offsets: deque[float] = deque()
+        self._last_ms: int | None = None
+
+    def capture_time_s(self, timestamp_ms: int, arrival_s: float) -> float:
+        if self._last_ms is not None and timestamp_ms < self._last_ms:
+            self._offsets.clear()  # wrapped or restarted
+        self._last_ms = timestamp_ms
+        self._offsets.append(arrival_s - timestamp_ms / 1000.0)
+        if len(self._offsets) > self._window:
+            self._offsets.popleft()
+        return min(arrival_s, timestamp_ms / 1000.0 + min(self._offsets))
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,7 +16,7 @@ from sketchpilot.drone.ardrone.pave import (
     encode_frame,
     parse_header,
 )
-from sketchpilot.drone.ardrone.video import H264Decoder, H264Encoder
+from sketchpilot.drone.ardrone.video import CaptureClock, H264Decoder, H264Encoder
 
 FIXTURES = Path(__file__).resolve().parents[3] / "fixtures" / "ardrone"
 
@@ -213,3 +213,19 @@ def test_any_split_of_the_stream_gives_the_same_frames(cuts: list[int]) -> None:
     assert len(frames) == 20
     assert sum(len(f.payload) + f.header.header_size for f in frames) == len(data)
     assert parser.buffered == 0 and parser.bytes_skipped == 0
+
+
+def test_capture_times_keep_the_cameras_intervals_despite_network_jitter() -> None:
+    clock = CaptureClock(window=50)
+    delays = [0.020, 0.045, 0.021, 0.080, 0.020, 0.030]  # arrival delay of each frame
+    base_s = 100.0  # our clock when the drone's clock read 0
+    times = [
+        clock.capture_time_s(i * 33, base_s + i * 0.033 + delay) for i, delay in enumerate(delays)
+    ]
+    # Once the quickest delivery (20 ms) has been seen, frames are 33 ms apart.
+    assert times[4] - times[2] == pytest.approx(0.066)
+    assert times[5] - times[4] == pytest.approx(0.033)
+    for i, t in enumerate(times):
+        assert t <= base_s + i * 0.033 + delays[i]  # never later than the arrival
+    # The drone restarts its clock: the estimate starts afresh instead of going wrong.
+    assert clock.capture_time_s(0, 200.0) == 200.0
