@@ -304,6 +304,24 @@ def test_take_off_sketch_forward_move_forward_release_and_hover(
     other.context.close()
 
 
+def test_emergency_needs_a_hold_and_reset_recovers(browser: Browser, server: Server) -> None:
+    page = open_page(browser, server)
+    server.wait_state(lambda s: s["drone_state"] == "landed", 15)
+    button = page.locator("#btn-emergency")
+    button.click()  # a tap is not enough
+    page.wait_for_selector("#messages >> text=Emergency cancelled")
+    assert server.api_state()["drone_state"] == "landed"
+    box = button.bounding_box()
+    assert box is not None
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    server.wait_state(lambda s: s["drone_state"] == "emergency", 5)
+    page.mouse.up()
+    page.click("#btn-reset")
+    server.wait_state(lambda s: s["drone_state"] == "landed", 10)
+    page.context.close()
+
+
 def test_page_fits_a_phone_and_a_laptop(browser: Browser, server: Server, tmp_path: Path) -> None:
     for width, height in ((390, 844), (1280, 800)):
         page = open_page(browser, server, width, height)

@@ -79,8 +79,9 @@ class HubParams:
     """
 
     state_rate_hz: float = 10.0
-    rate_per_s: float = 60.0
-    burst: float = 120.0
+    # A page holding all three pads sends about 3 x 30 stroke messages a second.
+    rate_per_s: float = 150.0
+    burst: float = 300.0
     outbox: int = 64
     speed_limit: float = 0.5
 

@@ -28,19 +28,30 @@ export function wireButtons(link, notices) {
     }
     emergency.classList.remove("holding");
   };
-  emergency.addEventListener("pointerdown", (event) => {
-    event.preventDefault();
-    emergency.setPointerCapture(event.pointerId);
+  const hold = () => {
     emergency.classList.add("holding");
     timer = setTimeout(() => {
       timer = null;
       press("emergency");
       emergency.classList.remove("holding");
     }, EMERGENCY_HOLD_MS);
+  };
+  emergency.addEventListener("pointerdown", (event) => {
+    event.preventDefault();
+    emergency.setPointerCapture(event.pointerId);
+    hold();
   });
   for (const type of ["pointerup", "pointercancel", "lostpointercapture"]) {
     emergency.addEventListener(type, cancel);
   }
+  // The same hold from the keyboard: Enter or Space held on the focused button.
+  emergency.addEventListener("keydown", (event) => {
+    if ((event.key !== "Enter" && event.key !== " ") || event.repeat) return;
+    event.preventDefault();
+    hold();
+  });
+  emergency.addEventListener("keyup", cancel);
+  emergency.addEventListener("blur", cancel);
   // Keyboard: Escape stops (hover now) wherever the focus is.
   window.addEventListener("keydown", (event) => {
     if (event.key === "Escape") press("stop");
