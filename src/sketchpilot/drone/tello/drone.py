@@ -148,7 +148,6 @@ class TelloDrone:
         self._decoder = H264Decoder()
         self._frame_id = 0
         self._closed = False
-        self._battery_pct: float | None = None
         self._camera = CameraInfo(FRAME_WIDTH_PX, FRAME_HEIGHT_PX, self.config.hfov_deg, TELLO_FPS)
         self.last_error: Exception | None = None
         """The last failure of a request that returned before its reply (take-off, land)."""
@@ -365,9 +364,6 @@ class TelloDrone:
     def _dispatch(self, events: list[Event]) -> None:
         for event in events:
             if isinstance(event, CommandDone):
-                if event.command.verb is cmds.Verb.BATTERY:
-                    with contextlib.suppress(cmds.TelloReplyError):
-                        self._battery_pct = cmds.parse_battery_pct(event.reply)
                 future = self._waiters.pop(event.request_id, None)
                 if future is not None and not future.done():
                     future.set_result(event.reply)
