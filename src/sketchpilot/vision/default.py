@@ -136,20 +136,14 @@ class _Candidate:
 
 
 class _Views:
-    """One frame as the tracker reads it: grey and colour pyramids (colour built lazily)."""
+    """One frame as the tracker reads it: one pyramid, BGR when the colour model is on."""
 
-    __slots__ = ("_colour", "_image", "grey")
+    __slots__ = ("colour", "grey")
 
-    def __init__(self, image: npt.NDArray[np.uint8]) -> None:
-        self.grey = FramePyramid(to_grey(image))
-        self._image = image
-        self._colour: FramePyramid | None = None
-
-    @property
-    def colour(self) -> FramePyramid:
-        if self._colour is None:
-            self._colour = FramePyramid(to_bgr(self._image))
-        return self._colour
+    def __init__(self, image: npt.NDArray[np.uint8], colour: bool) -> None:
+        # Grey windows are cut from the BGR pyramid and converted one by one.
+        self.grey = FramePyramid(to_bgr(image) if colour else to_grey(image))
+        self.colour = self.grey
 
 
 def _unit(x: FloatArray) -> FloatArray:
@@ -229,7 +223,7 @@ class DefaultTracker:
     # -- lifecycle --------------------------------------------------------------
 
     def _views(self, image: npt.NDArray[np.uint8]) -> _Views:
-        views = _Views(image)
+        views = _Views(image, self.params.colour.merge_factor > 0)
         shape = (views.grey.height_px, views.grey.width_px)
         if self._started and shape != self._frame_shape:
             raise ValueError(
@@ -356,7 +350,7 @@ class DefaultTracker:
         self._filter.update(
             self._channels(self._patch(views, self._cx, self._cy)), p.mosse.learning_rate
         )
-        self._scale.update(views.grey, self._cx, self._cy, w, h)
+        self._scale.learn_estimated()
         if self._colour is not None:
             self._colour.update(self._colour_patch(views, self._cx, self._cy))
         rate = p.appearance_rate

@@ -33,7 +33,7 @@ def draw_track(
     thickness = max(1, round(min(image.shape[:2]) / 240))
     top_left = (round(box.x), round(box.y))
     bottom_right = (round(box.x_max), round(box.y_max))
-    cv2.rectangle(image, top_left, bottom_right, colour, thickness, cv2.LINE_AA)
+    cv2.rectangle(image, top_left, bottom_right, colour, thickness)
     px, py = (round(v) for v in result.peak_px)
     cv2.drawMarker(image, (px, py), colour, cv2.MARKER_CROSS, 4 + 4 * thickness, thickness)
     if label:

@@ -48,9 +48,10 @@ def to_grey(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
 
 def to_bgr(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     """The frame as (H, W, 3) uint8 BGR (grey is repeated, alpha dropped); see `to_grey`."""
-    grey = to_grey(image)  # validates
-    if image.ndim == 3 and image.shape[2] == 3:
+    is_u8 = isinstance(image, np.ndarray) and image.dtype == np.uint8
+    if is_u8 and image.size > 0 and image.ndim == 3 and image.shape[2] == 3:
         return image
+    grey = to_grey(image)  # validates, and says what is wrong
     if image.ndim == 3 and image.shape[2] == 4:
         return np.ascontiguousarray(image[:, :, :3])
     return np.asarray(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), np.uint8)
@@ -74,11 +75,18 @@ def box_in_frame(box_px: BoxPx, width_px: int, height_px: int) -> BoxPx:
     return clipped
 
 
+def _grey_float(pixels: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+    if pixels.ndim == 3:
+        pixels = np.asarray(cv2.cvtColor(pixels, cv2.COLOR_BGR2GRAY), np.uint8)
+    return pixels.astype(np.float32)
+
+
 class FramePyramid:
-    """One frame (grey or BGR) and its halvings, built lazily, for cutting windows.
+    """One frame, (H, W) grey or (H, W, 3) BGR uint8, and its halvings, built lazily.
 
     A tracker builds one per frame and cuts every window of that frame from it, so
-    the halvings are computed at most once per frame.
+    the halvings are computed at most once per frame. Grey windows of a BGR frame are
+    converted window by window, which costs less than converting the whole frame.
     """
 
     __slots__ = ("_levels",)
@@ -109,42 +117,35 @@ class FramePyramid:
             level_scale *= 2.0
         return self._level(index), level_scale
 
-    def windows(
+    def sample(
         self,
         cx: float,
         cy: float,
-        out_w: int,
-        out_h: int,
-        px_per_cell: npt.NDArray[np.float64],
+        px_per_cell: float,
+        grid_u: npt.NDArray[np.float32],
+        grid_v: npt.NDArray[np.float32],
     ) -> npt.NDArray[np.float32]:
-        """Windows of several resolutions about one centre, (n, out_h, out_w) float32.
+        """Sample the frame, in grey, at (cx + px_per_cell * grid_u, cy + px_per_cell * grid_v).
 
-        As `window`, once for each entry of px_per_cell (n entries), in one pass over
-        the frame; the frame halving used is the one that suits the middle entry.
+        grid_u, grid_v: offsets in cells from the centre, any shape (they are reshaped
+        to 2-D for OpenCV and back); the result has their shape, float32. The centre
+        and coordinates follow `window`.
         """
-        k_all = np.asarray(px_per_cell, dtype=np.float64)
-        src, level_scale = self._level_for(float(np.median(k_all)))
-        k = (k_all / level_scale)[:, None, None]
-        us = (np.arange(out_w) - out_w // 2)[None, None, :]
-        vs = (np.arange(out_h) - out_h // 2)[None, :, None]
-        map_x = ((cx - 0.5) / level_scale + k * us) * np.ones_like(vs)
-        map_y = ((cy - 0.5) / level_scale + k * vs) * np.ones_like(us)
-        n = k_all.size
-        sampled = cv2.remap(
-            src,
-            map_x.reshape(n * out_h, out_w).astype(np.float32),
-            map_y.reshape(n * out_h, out_w).astype(np.float32),
-            cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )
-        out: npt.NDArray[np.float32] = sampled.reshape(n, out_h, out_w).astype(np.float32)
-        return out
+        src, level_scale = self._level_for(px_per_cell)
+        k = px_per_cell / level_scale
+        shape = grid_u.shape
+        flat_u = grid_u.reshape(-1, shape[-1])
+        flat_v = grid_v.reshape(-1, shape[-1])
+        map_x = (flat_u * np.float32(k) + np.float32((cx - 0.5) / level_scale)).astype(np.float32)
+        map_y = (flat_v * np.float32(k) + np.float32((cy - 0.5) / level_scale)).astype(np.float32)
+        sampled = cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return _grey_float(sampled).reshape(shape)
 
     def window(
         self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float
     ) -> npt.NDArray[np.float32]:
-        """As `window_u8`, as float32."""
-        return self.window_u8(cx, cy, out_w, out_h, px_per_cell).astype(np.float32)
+        """As `window_u8`, in grey, (out_h, out_w) float32."""
+        return _grey_float(self.window_u8(cx, cy, out_w, out_h, px_per_cell))
 
     def window_u8(
         self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float

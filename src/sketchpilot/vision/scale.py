@@ -71,7 +71,18 @@ def parabola_offset(left: float, centre: float, right: float) -> float:
 class ScaleSearch:
     """Estimates the target's change of size between frames (see the module docstring)."""
 
-    __slots__ = ("_sample_h", "_sample_w", "_steps", "_template", "exponents", "params")
+    __slots__ = (
+        "_best",
+        "_grid_u",
+        "_grid_v",
+        "_last",
+        "_sample_h",
+        "_sample_w",
+        "_steps",
+        "_template",
+        "exponents",
+        "params",
+    )
 
     def __init__(self, params: ScaleParams, width_px: float, height_px: float) -> None:
         if not isinstance(params, ScaleParams):
@@ -86,21 +97,22 @@ class ScaleSearch:
         self._sample_w = max(4, round(width_px * shrink))
         self._sample_h = max(4, round(height_px * shrink))
         self._template: FloatArray | None = None
+        self._last: FloatArray | None = None
+        self._best = self.params.n_scales // 2
+        # Sampling offsets in cells of every scale's window, built once.
+        us = (np.arange(self._sample_w) - self._sample_w // 2).astype(np.float32)
+        vs = (np.arange(self._sample_h) - self._sample_h // 2).astype(np.float32)
+        steps = self._steps.astype(np.float32)[:, None, None]
+        self._grid_u = steps * np.broadcast_to(us[None, None, :], (1, self._sample_h, us.size))
+        self._grid_v = steps * np.broadcast_to(vs[None, :, None], (1, vs.size, self._sample_w))
 
     def _samples(
-        self,
-        pyramid: FramePyramid,
-        cx: float,
-        cy: float,
-        width_px: float,
-        height_px: float,
-        steps: npt.NDArray[np.float64],
+        self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float
     ) -> FloatArray:
-        """One normalised row per scale, (len(steps), sample area)."""
-        sw, sh = self._sample_w, self._sample_h
-        base_k = math.sqrt(width_px * height_px / (sw * sh))
-        patches = pyramid.windows(cx, cy, sw, sh, base_k * steps)
-        x = np.log1p(patches.reshape(steps.size, sw * sh))
+        """One normalised row per scale, (n_scales, sample area)."""
+        base_k = math.sqrt(width_px * height_px / (self._sample_w * self._sample_h))
+        patches = pyramid.sample(cx, cy, base_k, self._grid_u, self._grid_v)
+        x = np.log1p(patches.reshape(self.params.n_scales, -1))
         x -= x.mean(axis=1, keepdims=True)
         x /= np.maximum(np.sqrt(np.sum(x * x, axis=1, keepdims=True)), 1e-12)
         out: FloatArray = x.astype(np.float32, copy=False)
@@ -118,28 +130,23 @@ class ScaleSearch:
         self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float
     ) -> None:
         """Learn the first template from the target at (cx, cy) of this size."""
-        one = np.ones(1)
-        self._learn(self._samples(pyramid, cx, cy, width_px, height_px, one)[0], None)
-
-    def update(
-        self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float
-    ) -> None:
-        """One running update at the target's new position and size."""
-        one = np.ones(1)
-        sample = self._samples(pyramid, cx, cy, width_px, height_px, one)[0]
-        self._learn(sample, self.params.learning_rate)
+        samples = self._samples(pyramid, cx, cy, width_px, height_px)
+        self._learn(samples[self.params.n_scales // 2], None)
+        self._last = samples
 
     def estimate(
         self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float
     ) -> float:
         """The target's size now relative to (width_px, height_px): 1.0 means unchanged.
 
+        Call `learn_estimated` afterwards to update the template with what was found.
+
         Raises:
             ValueError: called before `fit`.
         """
         if self._template is None:
             raise ValueError("fit the scale search before using it")
-        samples = self._samples(pyramid, cx, cy, width_px, height_px, self._steps)
+        samples = self._samples(pyramid, cx, cy, width_px, height_px)
         scores = samples @ self._template
         best = int(np.argmax(scores))
         offset = 0.0
@@ -147,4 +154,16 @@ class ScaleSearch:
             offset = parabola_offset(
                 float(scores[best - 1]), float(scores[best]), float(scores[best + 1])
             )
+        self._last = samples
+        self._best = best
         return float(self.params.scale_step ** (self.exponents[best] + offset))
+
+    def learn_estimated(self) -> None:
+        """Update the template with the sample at the scale the last `estimate` chose.
+
+        The sample is the one already cut for the estimate (within half a scale step of
+        the chosen size), which saves cutting the target's window again.
+        """
+        if self._last is None:
+            raise ValueError("call estimate before learn_estimated")
+        self._learn(self._last[self._best], self.params.learning_rate)

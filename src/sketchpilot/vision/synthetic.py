@@ -50,7 +50,9 @@ class SyntheticParams:
 
     def __post_init__(self) -> None:
         if self.width_px < 16 or self.height_px < 16:
-            raise ValueError(f"frames must be at least 16x16, got {self.width_px}x{self.height_px}")
+            raise ValueError(
+                f"width_px and height_px must be at least 16, got {self.width_px}x{self.height_px}"
+            )
         if self.n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {self.n_frames}")
         if not self.radius_px >= 2:
