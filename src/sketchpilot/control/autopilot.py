@@ -89,19 +89,34 @@ class OrbitPlan:
 
 @dataclass(frozen=True, slots=True)
 class AutopilotParams:
-    """Tuning of the autopilot; the PD defaults are the paper's (K_p = K_d = 0.25).
+    """Tuning of the autopilot.
 
-    yaw, vz: PD gains on error_x and error_y. distance: PD gains on the distance error
-    (ORBIT). too_close_height_frac: the guard trips when the box is taller than this
-    fraction of the image, in (0, 1]. too_close_growth: ... or taller than this many
-    times its height at selection, >= 1. guard_release: the guard releases once both
-    ratios fall below this fraction of their limits, in (0, 1]. backoff_pitch: the pitch
-    fraction used to back off, in [0, 1]. max_yaw_rate_rad_s: the drone's full-scale yaw
-    rate, used to feed the orbit's turn forward (the AR.Drone's default is 100 deg/s).
+    yaw, vz: PD gains on error_x and error_y. The paper's K_p = K_d = 0.25 (`paper()`)
+    are slow on an AR.Drone-like response (measured in the simulator: 3.6 s to bring a
+    target from 10 % to 5 % of the image width, 6.9 s from 20 %; altitude 4x slower), so
+    the defaults are tuned for it: yaw K_p 1.0, K_d 0.3 (20 % to 5 % in 1.8 s, no
+    overshoot), vz K_p 2.5, K_d 0.5.
+    distance: PD gains on the distance error (ORBIT).
+    too_close_height_frac: the guard trips when the box is taller than this fraction of
+    the image, in (0, 1]; too_close_growth: ... or taller than this many times its
+    height at selection (or at the start of an orbit), >= 1; guard_release: it releases
+    once both ratios fall below this fraction of their limits, in (0, 1];
+    guard_lookahead_s: it trips on the box's height this far ahead at its present growth
+    rate (the time-to-contact idea), in [0, 10].
+    backoff_pitch: the pitch fraction used to back off, in [0, 1]; brake_per_m_s: more of
+    it per m/s that the drone still moves forward (telemetry vx), so that a fast approach
+    stops short, >= 0.
+    max_yaw_rate_rad_s: the drone's full-scale yaw rate, used to feed turns forward (the
+    AR.Drone's default is 100 deg/s).
+    yaw_feedforward: in TRACKING, the share (0-2; 0 is the paper's plain PD) of the
+    target's measured bearing rate fed forward to the yaw rate, so that the target stays
+    centred while the pilot strafes (a PD alone lags by rate / K_p);
+    bearing_rate_cutoff_hz: the low-pass corner on that rate; camera_hfov_deg: the
+    camera's horizontal field of view, to turn image offsets into angles.
     orbit_max_roll, orbit_max_pitch: limits of the orbit's strafe and distance hold, in
-    [0, 1]. orbit_roll_gain: how fast the strafe adapts to keep the target centred, per
-    unit error_x per second, >= 0, and orbit_roll_kp its proportional part, >= 0.
-    orbit_start_roll: the strafe the orbit starts with. orbit_ramp_s: the orbit's turn
+    [0, 1]; orbit_roll_gain: how fast the strafe adapts to keep the target centred, per
+    unit error_x per second, >= 0, and orbit_roll_kp its proportional part, >= 0;
+    orbit_start_roll: the strafe the orbit starts with; orbit_ramp_s: the orbit's turn
     ramps up to its speed over this time, in [0, 60].
     min_altitude_m, max_altitude_m: the autopilot never descends below / climbs above.
 
@@ -109,14 +124,19 @@ class AutopilotParams:
         ValueError: a value is out of its range.
     """
 
-    yaw: PdGains = field(default_factory=PdGains)
-    vz: PdGains = field(default_factory=PdGains)
+    yaw: PdGains = field(default_factory=lambda: PdGains(kp=1.0, kd=0.3))
+    vz: PdGains = field(default_factory=lambda: PdGains(kp=2.5, kd=0.5))
     distance: PdGains = field(default_factory=lambda: PdGains(kp=0.6, kd=0.6))
     too_close_height_frac: float = 0.55
-    too_close_growth: float = 2.0
+    too_close_growth: float = 4.0
     guard_release: float = 0.9
     backoff_pitch: float = 0.12
+    brake_per_m_s: float = 0.5
+    guard_lookahead_s: float = 0.6
     max_yaw_rate_rad_s: float = math.radians(100.0)
+    yaw_feedforward: float = 1.0
+    bearing_rate_cutoff_hz: float = 1.0
+    camera_hfov_deg: float = 80.0
     orbit_max_roll: float = 0.4
     orbit_max_pitch: float = 0.2
     orbit_roll_gain: float = 2.0
@@ -126,12 +146,22 @@ class AutopilotParams:
     min_altitude_m: float = 0.3
     max_altitude_m: float = 3.0
 
+    @classmethod
+    def paper(cls) -> AutopilotParams:
+        """The paper's PD on both axes (K_p = K_d = 0.25) and no feed-forward."""
+        return cls(yaw=PdGains(), vz=PdGains(), yaw_feedforward=0.0)
+
     def __post_init__(self) -> None:
         _check_range("too_close_height_frac", self.too_close_height_frac, 1e-6, 1.0)
         _check_range("too_close_growth", self.too_close_growth, 1.0, 1e6)
         _check_range("guard_release", self.guard_release, 1e-6, 1.0)
         _check_range("backoff_pitch", self.backoff_pitch, 0.0, 1.0)
+        _check_range("brake_per_m_s", self.brake_per_m_s, 0.0, 100.0)
+        _check_range("guard_lookahead_s", self.guard_lookahead_s, 0.0, 10.0)
         _check_range("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 1e-6, 100.0)
+        _check_range("yaw_feedforward", self.yaw_feedforward, 0.0, 2.0)
+        _check_range("bearing_rate_cutoff_hz", self.bearing_rate_cutoff_hz, 1e-3, 100.0)
+        _check_range("camera_hfov_deg", self.camera_hfov_deg, 1.0, 179.0)
         _check_range("orbit_max_roll", self.orbit_max_roll, 0.0, 1.0)
         _check_range("orbit_max_pitch", self.orbit_max_pitch, 0.0, 1.0)
         _check_range("orbit_roll_gain", self.orbit_roll_gain, 0.0, 1e6)
@@ -160,6 +190,27 @@ class AutopilotOutput:
     warning: str | None = None
     orbit_turned_deg: float = 0.0
     orbit_done: bool = False
+
+
+class _Rate:
+    """The low-pass filtered rate of change of a measurement (an angle when `wrap`)."""
+
+    __slots__ = ("_last", "_wrap", "rate")
+
+    def __init__(self, *, wrap: bool) -> None:
+        self._wrap = wrap
+        self._last: float | None = None
+        self.rate = 0.0
+
+    def update(self, value: float, dt_s: float, max_gap_s: float, cutoff_hz: float) -> float:
+        last, self._last = self._last, value
+        if last is None or dt_s <= 0 or dt_s > max_gap_s:
+            self.rate = 0.0
+            return 0.0
+        step = wrap_angle_rad(value - last) if self._wrap else value - last
+        alpha = 1.0 - math.exp(-dt_s * 2.0 * math.pi * cutoff_hz)
+        self.rate += alpha * (step / dt_s - self.rate)
+        return self.rate
 
 
 def centroid_errors(box_px: BoxPx, width_px: int, height_px: int) -> tuple[float, float]:
@@ -196,6 +247,8 @@ class Autopilot:
         self._orbit_elapsed_s = 0.0
         self._last_yaw_rad: float | None = None
         self._last_output: AutopilotOutput | None = None
+        self._bearing = _Rate(wrap=True)
+        self._growth = _Rate(wrap=False)
 
     @property
     def params(self) -> AutopilotParams:
@@ -213,6 +266,8 @@ class Autopilot:
         self._last_time_s = None
         self._last_output = None
         self._too_close = False
+        self._bearing = _Rate(wrap=True)
+        self._growth = _Rate(wrap=False)
         self.stop_orbit()
 
     def start_orbit(self, plan: OrbitPlan, box_px: BoxPx) -> None:
@@ -225,6 +280,10 @@ class Autopilot:
             raise ValueError("select a target before starting an orbit")
         self._orbit = plan
         self._orbit_ref_height_px = box_px.h
+        # The orbit holds this distance, so it is the guard's new reference: the target
+        # may grow past the ratio from here, not from a selection made far away.
+        self._selected_height_px = box_px.h
+        self._too_close = False
         self._orbit_strafe = self._params.orbit_start_roll
         self._orbit_turned_rad = 0.0
         self._orbit_elapsed_s = 0.0
@@ -267,7 +326,7 @@ class Autopilot:
         if self._last_output is not None and last_s is not None and time_s <= last_s:
             # The same frame again (or one older than the last): nothing new to act on.
             return self._last_output
-        output = self._decide(result, telemetry, error_x, error_y, height_px, time_s)
+        output = self._decide(result, telemetry, error_x, error_y, width_px, height_px, time_s)
         self._last_output = output
         return output
 
@@ -277,6 +336,7 @@ class Autopilot:
         telemetry: Telemetry | None,
         error_x: float,
         error_y: float,
+        width_px: int,
         height_px: int,
         time_s: float,
     ) -> AutopilotOutput:
@@ -284,16 +344,34 @@ class Autopilot:
         dt_s = self._dt_s(time_s)
         # The PD controllers ignore dt on their first update, so any positive value will do.
         pd_dt_s = dt_s if dt_s > 0 else 1.0
+        focal_px = width_px / 2 / math.tan(math.radians(p.camera_hfov_deg) / 2)
         yaw_rate = -self._yaw.update(error_x, pd_dt_s)
-        vz = -self._vz.update(error_y, pd_dt_s)
+        if telemetry is not None:
+            # The target's world bearing: the heading less its angle right of the axis.
+            bearing_rad = telemetry.yaw_rad - math.atan(error_x * width_px / focal_px)
+            rate_rad_s = self._bearing.update(
+                bearing_rad, dt_s, p.yaw.max_gap_s, p.bearing_rate_cutoff_hz
+            )
+            if self._orbit is None:
+                feed = p.yaw_feedforward * rate_rad_s / p.max_yaw_rate_rad_s
+                yaw_rate = _clamp(yaw_rate + feed, 1.0)
+        level_error_y = error_y
+        if telemetry is not None:
+            # The camera is fixed to the body: pitching (to fly forward or to brake)
+            # moves the target up or down the image. Climb on its angle from the horizon.
+            angle_rad = math.atan(error_y * height_px / focal_px) + telemetry.pitch_rad
+            level_error_y = math.tan(_clamp(angle_rad, 1.2)) * focal_px / height_px
+        vz = -self._vz.update(level_error_y, pd_dt_s)
         if telemetry is not None and (
             (vz < 0 and telemetry.altitude_m <= p.min_altitude_m)
             or (vz > 0 and telemetry.altitude_m >= p.max_altitude_m)
         ):
             vz = 0.0
-        too_close = self._guard(result.box_px.h, height_px)
+        growth_px_s = self._growth.update(result.box_px.h, dt_s, p.yaw.max_gap_s, 2.0)
+        too_close = self._guard(result.box_px.h, max(0.0, growth_px_s), height_px)
         warning = TOO_CLOSE_WARNING if too_close else None
-        backoff = -p.backoff_pitch
+        closing_m_s = max(0.0, telemetry.vx_m_s) if telemetry is not None else 0.0
+        backoff = -min(1.0, p.backoff_pitch + p.brake_per_m_s * closing_m_s)
         if self._orbit is None:
             pitch = backoff if too_close else None
             return AutopilotOutput(
@@ -337,14 +415,21 @@ class Autopilot:
         last, self._last_time_s = self._last_time_s, time_s
         return 0.0 if last is None else time_s - last
 
-    def _guard(self, box_height_px: float, image_height_px: int) -> bool:
+    def _guard(self, box_height_px: float, growth_px_s: float, image_height_px: int) -> bool:
         p = self._params
         assert self._selected_height_px is not None
-        frac = box_height_px / image_height_px / p.too_close_height_frac
-        growth = box_height_px / self._selected_height_px / p.too_close_growth
-        worst = max(frac, growth)
-        # Hysteresis: trip at the limit, release well below it, so it does not chatter.
-        self._too_close = worst >= p.guard_release if self._too_close else worst >= 1.0
+
+        selected_px = self._selected_height_px
+
+        def worst(height_px: float) -> float:
+            frac = height_px / image_height_px / p.too_close_height_frac
+            return max(frac, height_px / selected_px / p.too_close_growth)
+
+        # Judge the box where it will be `guard_lookahead_s` from now at its present
+        # growth (the time-to-contact idea), so that a fast approach stops short; trip
+        # at the limit and release well below it, so that the guard does not chatter.
+        ahead = worst(box_height_px + p.guard_lookahead_s * growth_px_s)
+        self._too_close = ahead >= (p.guard_release if self._too_close else 1.0)
         return self._too_close
 
     def _count_turn(self, telemetry: Telemetry | None, sign: int) -> float:

@@ -297,3 +297,61 @@ def test_an_empty_image_size_is_refused() -> None:
     box = BoxPx(0, 0, 10, 10)
     with pytest.raises(ValueError, match="image size"):
         selected(box).update(track(box), None, 0, H, 0.0)
+
+
+def test_the_papers_gains_are_one_call_away() -> None:
+    paper = AutopilotParams.paper()
+    assert (paper.yaw.kp, paper.yaw.kd, paper.vz.kp, paper.vz.kd) == (0.25, 0.25, 0.25, 0.25)
+    assert paper.yaw_feedforward == 0.0
+
+
+def test_a_fast_growing_box_trips_the_guard_before_it_reaches_the_limit() -> None:
+    params = AutopilotParams(too_close_height_frac=0.5, too_close_growth=100, guard_lookahead_s=0.6)
+    steady, fast = selected(BoxPx(0, 0, 50, 50), params), selected(BoxPx(0, 0, 50, 50), params)
+    # Both end at 160 px (under the 180 px limit); one grew 10 px/s, the other 100 px/s.
+    for i, h in enumerate((150.0, 151.0, 152.0, 153.0, 154.0, 155.0, 156.0, 157.0, 158.0, 160.0)):
+        slow_out = steady.update(track(BoxPx(0, 0, h, h)), telemetry(), W, H, i * 0.1)
+    for i, h in enumerate((70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 150.0, 160.0)):
+        fast_out = fast.update(track(BoxPx(0, 0, h, h)), telemetry(), W, H, i * 0.1)
+    assert not slow_out.too_close
+    assert fast_out.too_close
+
+
+def test_the_guard_brakes_harder_while_the_drone_still_moves_forward() -> None:
+    params = AutopilotParams(too_close_height_frac=0.5, backoff_pitch=0.1, brake_per_m_s=0.5)
+    big = BoxPx.from_center(320, 180, 200, 200)
+    still = selected(BoxPx(0, 0, 100, 100), params).update(track(big), telemetry(), W, H, 0.0)
+    moving = Telemetry(0.0, DroneState.FLYING, 80.0, 1.0, vx_m_s=0.8)
+    rushing = selected(BoxPx(0, 0, 100, 100), params).update(track(big), moving, W, H, 0.0)
+    assert still.command.pitch == pytest.approx(-0.1)
+    assert rushing.command.pitch == pytest.approx(-0.5)
+
+
+def test_pitching_forward_does_not_make_the_drone_climb() -> None:
+    # Nose down by 0.12 rad: a target level with the drone shows above the centre.
+    focal_px = W / 2 / math.tan(math.radians(80) / 2)
+    shown_y = H / 2 - focal_px * math.tan(0.12)
+    box = BoxPx.from_center(320, shown_y, 40, 40)
+    pitched = Telemetry(0.0, DroneState.FLYING, 80.0, 1.0, pitch_rad=0.12)
+    out = selected(box).update(track(box), pitched, W, H, 0.0)
+    assert out.error_y < -0.1
+    assert out.command.vz == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize(("feedforward", "limit"), [(1.0, 0.02), (0.0, 1.0)])
+def test_the_targets_bearing_rate_is_fed_forward_while_the_pilot_strafes(
+    feedforward: float, limit: float
+) -> None:
+    world = PlanarWorld(hfov_rad=math.radians(80))
+    autopilot = selected(world.box(), AutopilotParams(yaw_feedforward=feedforward))
+    dt_s, errors = 1 / 30, []
+    for i in range(30 * 8):
+        out = autopilot.update(
+            track(world.box()), telemetry(i * dt_s, yaw_rad=world.heading_rad), W, H, i * dt_s
+        )
+        world.fly(-0.15, 0.0, out.command.yaw_rate or 0.0, dt_s)  # strafe right
+        errors.append(abs(out.error_x))
+    settled = max(errors[-60:])
+    assert settled < limit
+    if feedforward == 0.0:
+        assert settled > 0.05  # the plain PD lags behind the strafing target

@@ -1,0 +1,292 @@
+"""A headless flight on the stepped simulator, faster than real time.
+
+`SimFlight` composes what `sketchpilot serve` composes for the web page (simulated
+drone, arbiter, 100 Hz control loop, `Flight` with its tracker and collector), minus the
+web server, on a `SimClock`: simulated time moves as fast as the CPU allows, so a
+minute of flight takes seconds. `sketchpilot collect` and the closed-loop checks use it
+as a script would: take off, select an object by its name (from the simulator's
+ground truth), hold strokes as a pilot would, orbit, land.
+
+Every tracked frame is logged to `trace` (ground truth and what the flight did), and
+crashes are counted from the telemetry.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+
+import numpy as np
+
+from sketchpilot.clock import SimClock
+from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.flight import Flight, FlightParams
+from sketchpilot.control.loop import ControlLoop
+from sketchpilot.control.modes import Mode
+from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
+from sketchpilot.drone.api import DroneState, Frame, Telemetry
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.errors import CommandRejected, SketchpilotError
+from sketchpilot.geometry import BoxPx
+from sketchpilot.sim.config import SimConfig
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
+from sketchpilot.sketch import Pad
+from sketchpilot.vision.factory import make_tracker
+
+PILOT_ID = "script"
+# Held strokes are refreshed this often: well inside the arbiter's dead-man time.
+_REFRESH_S = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class TracePoint:
+    """One tracked frame: what the world was and what the flight made of it."""
+
+    time_s: float
+    frame_id: int
+    mode: Mode
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    target_box_px: BoxPx | None
+    target_distance_m: float | None
+    target_bearing_rad: float | None
+    track_box_px: BoxPx | None
+    track_ok: bool
+    too_close: bool
+    command: tuple[float, float, float, float]
+
+
+class SimFlight:
+    """The stepped simulator with the whole control stack (see the module docstring).
+
+    Use it as an async context manager. tracker: "default" or "paper". seed: the
+    tracker's random numbers. data_dir: where collections go (None: no collector).
+    """
+
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        *,
+        tracker: str = "default",
+        seed: int = 0,
+        flight_params: FlightParams | None = None,
+        data_dir: Path | None = None,
+        collector_params: CollectorParams | None = None,
+    ) -> None:
+        make_tracker(tracker, np.random.default_rng(seed))  # fail early on a bad name
+        self.clock = SimClock()
+        self.drone = SimDrone(config, clock=self.clock, paced=False)
+        self.clock.set_advance(self.drone.advance_to)
+        self.arbiter = Arbiter()
+        rng = np.random.default_rng(seed)
+        collector = None if data_dir is None else DatasetCollector(data_dir, collector_params)
+        self.flight = Flight(
+            lambda: make_tracker(tracker, rng),
+            self.clock,
+            flight_params,
+            collector=collector,
+        )
+        self.loop = ControlLoop(self.drone, self.arbiter, self.clock, assist=self.flight)
+        self.flight.kick = self.loop.tick
+        self.trace: list[TracePoint] = []
+        self.crashes = 0
+        self._tasks: list[asyncio.Task[None]] = []
+        self._held: dict[Pad, Command] = {}
+
+    async def __aenter__(self) -> SimFlight:
+        await self.drone.connect()
+        self._tasks = [
+            asyncio.create_task(self.clock.run()),
+            asyncio.create_task(self.loop.run()),
+            asyncio.create_task(self._frames()),
+            asyncio.create_task(self._watch_crashes()),
+            asyncio.create_task(self._refresh_strokes()),
+        ]
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        with contextlib.suppress(Exception):
+            await self.flight.aclose()
+        for task in reversed(self._tasks):
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
+                await task
+        await self.drone.close()
+
+    # --- time ----------------------------------------------------------------------
+
+    def now_s(self) -> float:
+        return self.clock.now_s()
+
+    async def wait(self, duration_s: float) -> None:
+        """Let `duration_s` of simulated time pass."""
+        await self.clock.sleep(duration_s)
+        self._check_tasks()
+
+    async def wait_for_state(self, states: tuple[DroneState, ...], timeout_s: float) -> None:
+        """Wait until the drone's state is one of `states`.
+
+        Raises:
+            CommandRejected: not reached within timeout_s of simulated time.
+        """
+        deadline_s = self.now_s() + timeout_s
+        while self.now_s() < deadline_s:
+            telemetry = self.drone.last_telemetry
+            if telemetry is not None and telemetry.state in states:
+                return
+            await self.wait(0.05)
+        names = ", ".join(s.value for s in states)
+        raise CommandRejected(f"the drone did not reach {names} within {timeout_s:g} s")
+
+    # --- the pilot -----------------------------------------------------------------
+
+    async def takeoff(self, timeout_s: float = 15.0) -> None:
+        await self.drone.takeoff()
+        await self.wait_for_state((DroneState.HOVERING, DroneState.FLYING), timeout_s)
+
+    async def land(self, timeout_s: float = 20.0) -> None:
+        self.release_all()
+        self.arbiter.stop()
+        self.flight.release(self.now_s())
+        await self.drone.land()
+        await self.wait_for_state(
+            (DroneState.LANDED, DroneState.CRASHED, DroneState.EMERGENCY), timeout_s
+        )
+
+    def hold(self, pad: Pad, command: Command) -> None:
+        """Hold a stroke on `pad` (its axes of `command`) until `release`."""
+        self.arbiter.stroke(PILOT_ID, pad, command, self.now_s(), start=pad not in self._held)
+        self._held[pad] = command
+
+    def release(self, pad: Pad) -> None:
+        if self._held.pop(pad, None) is not None:
+            self.arbiter.end_stroke(PILOT_ID, pad, self.now_s())
+
+    def release_all(self) -> None:
+        for pad in list(self._held):
+            self.release(pad)
+
+    def stop(self) -> None:
+        """The stop button: hover now and leave the autonomous mode."""
+        self.release_all()
+        self.arbiter.stop()
+        self.flight.stop(self.now_s())
+        self.loop.tick(self.now_s())
+
+    def go(self) -> None:
+        self.arbiter.go()
+        self.flight.go(self.now_s())
+
+    # --- the target ----------------------------------------------------------------
+
+    def truth(self) -> GroundTruth:
+        truth = self.drone.last_truth
+        if truth is None:
+            raise CommandRejected("no simulator frame yet")
+        return truth
+
+    def object_truth(self, name: str) -> ObjectTruth:
+        """The named object in the newest frame.
+
+        Raises:
+            ValueError: the world has no object of that name.
+        """
+        try:
+            return self.truth().object(name)
+        except KeyError as exc:
+            raise ValueError(str(exc.args[0])) from None
+
+    def select(self, name: str) -> BoxPx:
+        """Select the named object from its ground-truth box in the newest frame.
+
+        Raises:
+            ValueError: no such object. CommandRejected: it is not in view, or the
+                flight refused the box.
+        """
+        obj = self.object_truth(name)
+        frame = self.drone.last_frame
+        if frame is None or obj.box_px is None or not obj.visible:
+            raise CommandRejected(f"the {name} is not in the camera's view")
+        box = obj.box_px.clipped(frame.width_px, frame.height_px)
+        if box is None:
+            raise CommandRejected(f"the {name} is not in the camera's view")
+        self.arbiter.go()
+        self.flight.select_target(box, (frame.width_px, frame.height_px), self.now_s())
+        return box
+
+    # --- inside --------------------------------------------------------------------
+
+    def _check_tasks(self) -> None:
+        for task in self._tasks:
+            if task.done() and not task.cancelled() and task.exception() is not None:
+                raise SketchpilotError(f"the flight stopped: {task.exception()}")
+
+    async def _frames(self) -> None:
+        async for frame in self.drone.frames():
+            truth = self.drone.truth_for(frame.frame_id)
+            telemetry = self.drone.last_telemetry
+            await self.flight.on_frame(frame, truth, telemetry)
+            self._record(frame, truth, telemetry)
+
+    def _record(self, frame: Frame, truth: GroundTruth | None, telemetry: Telemetry | None) -> None:
+        if truth is None:
+            return
+        name = self.flight.target_name
+        obj = None
+        if name is not None:
+            with contextlib.suppress(KeyError):
+                obj = truth.object(name)
+        status = self.flight.status().track
+        decision = self.flight.last_decision
+        pose = truth.pose
+        self.trace.append(
+            TracePoint(
+                time_s=frame.time_s,
+                frame_id=frame.frame_id,
+                mode=self.flight.mode,
+                x_m=pose.x_m,
+                y_m=pose.y_m,
+                z_m=pose.z_m,
+                yaw_rad=pose.yaw_rad,
+                target_box_px=None if obj is None or not obj.visible else obj.box_px,
+                target_distance_m=None if obj is None else obj.distance_m,
+                target_bearing_rad=None if obj is None else obj.bearing_rad,
+                track_box_px=None if status is None else status.box_px,
+                track_ok=status is not None and status.ok,
+                too_close=decision is not None and decision.too_close,
+                command=self.loop.last_command.as_tuple(),
+            )
+        )
+
+    async def _watch_crashes(self) -> None:
+        last = None
+        async for telemetry in self.drone.telemetry():
+            if telemetry.state is DroneState.CRASHED and last is not DroneState.CRASHED:
+                self.crashes += 1
+            last = telemetry.state
+
+    async def _refresh_strokes(self) -> None:
+        while True:
+            await self.clock.sleep(_REFRESH_S)
+            for pad, command in self._held.items():
+                self.arbiter.stroke(PILOT_ID, pad, command, self.now_s(), start=False)
+
+
+def heading_error_rad(point: TracePoint) -> float:
+    """How far the target's bearing is from the drone's heading (0 when dead ahead)."""
+    if point.target_bearing_rad is None:
+        return math.nan
+    return (point.target_bearing_rad - point.yaw_rad + math.pi) % (2 * math.pi) - math.pi
