@@ -43,7 +43,9 @@ def test_the_box_is_the_discs_box_and_grows_as_asked() -> None:
     )
     diff = np.abs(scene.frame(0).astype(int) - covered.frame(0).astype(int)).sum(axis=2)
     ys, xs = np.nonzero(diff)
-    assert xs.min() >= first.x - 0.3 * first.w - 1 and xs.max() <= first.x_max + 0.3 * first.w + 1
+    margin = 0.3 * first.w + 1  # the card reaches 1.3 radii from the centre
+    assert first.x - margin <= xs.min() and xs.max() <= first.x_max + margin
+    assert first.y - margin <= ys.min() and ys.max() <= first.y_max + margin
     centre = diff[int(first.cy), int(first.cx)]
     assert centre > 0
 
