@@ -74,6 +74,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--speed-limit",
         type=float,
         default=0.5,
+        metavar="F",
         help="initial speed limit, a fraction of full speed from 0 to 1 (default 0.5)",
     )
     web_group.add_argument(

@@ -1,0 +1,36 @@
+"""`sketchpilot serve`: bad options are refused with one clear line and exit status 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from sketchpilot.cli import main
+
+
+@pytest.mark.parametrize(
+    ("argv", "reason"),
+    [
+        (["--port", "70000"], "--port must be 0-65535"),
+        (["--token", "short"], "at least 8"),
+        (["--token", "has spaces in it"], "must not contain spaces"),
+        (["--speed-limit", "1.5"], "between 0 and 1"),
+        (["--speed-limit", "nan"], "between 0 and 1"),
+        (["--allow-origin", "evil.example"], "http://host:port"),
+    ],
+)
+def test_bad_serve_options_exit_2_with_a_reason(
+    argv: list[str], reason: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["serve", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sketchpilot serve: ") and reason in err
+    assert "Traceback" not in err
+
+
+def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as done:
+        main(["serve", "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--drone", "--host", "--port", "--token", "--speed-limit", "--data"):
+        assert option in text
