@@ -118,7 +118,7 @@ class ArdronePeer:
         self,
         now_s: float,
         *,
-        link_timeout_s: float = 2.0,
+        link_timeout_s: float = 2.0,  # general:com_watchdog; a client may change it
         land_after_s: float = 2.0,
         pcmd_hold_s: float = 0.5,
     ) -> None:
@@ -255,6 +255,8 @@ class ArdronePeer:
                 self.limits = replace(self.limits, vz_max_m_s=vz_m_s)
             elif key == "control:control_yaw":
                 self.limits = replace(self.limits, yaw_rate_max_rad_s=_bounded(value, 0.0, 6.11))
+            elif key == "general:com_watchdog":
+                self.link_timeout_s = _bounded(value, 0.0, 60.0)
             elif key == "control:altitude_max":
                 altitude_m = _bounded(value, 0.0, 100000.0) / 1000.0
                 self.limits = replace(self.limits, altitude_max_m=altitude_m)
@@ -289,8 +291,10 @@ class ArdronePeer:
         if link is LinkState.LANDING and not self._landed_by_watchdog:
             land_now = True
             self._landed_by_watchdog = True
-            # The drone lands on its own; a new take-off needs a new rising bit 9.
-            self._takeoff_bit = False
+            # The drone lands on its own. A client that comes back still holding the
+            # take-off bit must not send it straight up again: a take-off then needs
+            # the bit released and set anew (so it counts as held from here).
+            self._takeoff_bit = True
         intent = FlightIntent(
             takeoffs=self._takeoffs,
             landings=self._landings,

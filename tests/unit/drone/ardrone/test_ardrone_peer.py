@@ -161,3 +161,21 @@ def test_navdata_options_chooses_the_options_of_demo_mode() -> None:
     assert [o.tag for o in nav.options] == [0, 2, 10]
     raw = nav.option(2)
     assert raw is not None and raw.fields()["vbat_raw"] == 10500 + 20 * 70
+
+
+def test_after_a_watchdog_landing_a_held_take_off_bit_does_not_take_off_again() -> None:
+    peer = ArdronePeer(0.0, link_timeout_s=1.0, land_after_s=1.0)
+    peer.receive_at(b"AT*REF=1,290718208\r", 0.0)
+    assert peer.poll(0.1).takeoffs == 1
+    assert peer.poll(2.1).land_now
+    peer.receive_at(b"AT*REF=2,290718208\r", 3.0)  # the client is back, bit still held
+    assert peer.poll(3.1).takeoffs == 0
+    peer.receive_at(b"AT*REF=3,290717696\rAT*REF=4,290718208\r", 3.2)  # released, set
+    assert peer.poll(3.3).takeoffs == 1
+
+
+def test_a_client_may_change_the_link_watchdog() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b'AT*CONFIG=1,"general:com_watchdog","5"\r', 0.0)
+    assert peer.link_state(3.0) is LinkState.WATCHDOG
+    assert peer.link_state(5.5) is LinkState.LOST
