@@ -236,7 +236,7 @@ class TelloDrone:
         future.add_done_callback(self._after_takeoff)
 
     async def land(self) -> None:
-        """Hover, then send ``land``; the phase is LANDING until the drone's ``ok``.
+        """Stop the sticks and send ``land``; the phase is LANDING until the drone's ``ok``.
 
         Does nothing unless taking off, flying or hovering (after an emergency stop the
         motors are already off).
@@ -246,8 +246,7 @@ class TelloDrone:
         """
         if not self._phase.airborne:
             return
-        if self._session.phase is SessionPhase.CONNECTED:
-            self._session.rc(0, 0, 0, 0, self._clock.now_s())
+        self._session.stop_rc()
         future = self._submit(cmds.land())
         self._phase = DroneState.LANDING
         future.add_done_callback(self._after_land)

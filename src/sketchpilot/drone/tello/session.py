@@ -240,15 +240,20 @@ class TelloSession:
         self._rc_dirty = True
         self._send_rc_if_due(now_s)
 
+    def stop_rc(self) -> None:
+        """Stop streaming the stick setpoint, sending nothing (before ``land``: the
+        drone ignores sticks while landing, and no rc then overlaps its reply)."""
+        self._rc = cmds.rc(0, 0, 0, 0)
+        self._rc_streaming = False
+        self._rc_dirty = False
+
     def emergency(self, now_s: float) -> list[Event]:
         """Send ``emergency`` now, ahead of everything; cancel the pending commands.
 
         Allowed in every phase: stopping the motors is always worth a try.
         """
         self._send(cmds.emergency().encode(), now_s)
-        self._rc = cmds.rc(0, 0, 0, 0)
-        self._rc_streaming = False
-        self._rc_dirty = False
+        self.stop_rc()
         self._quiet_until_s = now_s + self.config.emergency_quiet_s
         cancelled = CommandRejected("cancelled by an emergency stop")
         return self._fail_all(cancelled)
@@ -341,9 +346,7 @@ class TelloSession:
         if self._rc_streaming:
             if _due(self._rc_set_s + self.config.rc_expiry_s, now_s):
                 # Not refreshed: hover, and stop streaming (safety first).
-                self._rc = cmds.rc(0, 0, 0, 0)
-                self._rc_streaming = False
-                self._rc_dirty = False
+                self.stop_rc()
                 self._send(self._rc.encode(), now_s)
                 self._rc_sent_s = now_s
             elif _due(self._rc_sent_s + self.config.rc_resend_interval_s, now_s):

@@ -270,6 +270,18 @@ def test_an_rc_setpoint_is_resent_and_expires_to_hover_when_not_refreshed() -> N
     assert rc_sent[-1][1] == "rc 0 0 0 0"
 
 
+def test_stop_rc_ends_the_stream_without_sending_anything() -> None:
+    pair = make_pair(lambda text: None if text == "land" else b"ok")
+    pair.connect()
+    pair.session.rc(0, 40, 0, 0, pair.now_s)
+    pair.deliver()
+    pair.run(0.2)
+    pair.session.stop_rc()
+    pair.request(cmds.land())
+    pair.run(1.0)
+    assert pair.tello.texts()[-1] == "land"  # no rc overlaps the land's reply
+
+
 def test_keepalive_keeps_an_idle_tello_from_auto_landing() -> None:
     pair = make_pair()
     pair.connect()
