@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import math
 import time
 from collections.abc import Awaitable, Callable
@@ -18,7 +19,7 @@ from sketchpilot.drone.api import Drone, DroneState, Frame
 from sketchpilot.drone.ardrone.config import ArdroneConfig, ArdronePorts
 from sketchpilot.drone.ardrone.drone import ArdroneDrone, open_ardrone
 from sketchpilot.drone.sim import SimDrone
-from sketchpilot.errors import LinkLost
+from sketchpilot.errors import CommandRejected, LinkLost
 from sketchpilot.sim.emulate.ardrone import ArdroneEmulator
 
 pytestmark = pytest.mark.slow
@@ -152,3 +153,17 @@ def test_the_driver_gives_link_lost_when_nothing_answers() -> None:
         assert time.monotonic() - started < 1.5
 
     asyncio.run(main())
+
+
+def test_giving_up_on_connect_releases_the_sockets() -> None:
+    async def main() -> ArdroneDrone:
+        drone = ArdroneDrone("127.0.0.1", clock=WallClock(), ports=ArdronePorts(40020))
+        with pytest.raises(asyncio.TimeoutError):
+            await asyncio.wait_for(drone.connect(), 0.2)
+        with pytest.raises(CommandRejected, match="closed"):
+            await drone.takeoff()
+        return drone
+
+    drone = asyncio.run(main())
+    assert drone.session is not None and drone.session.phase.value == "closed"
+    gc.collect()  # an unclosed socket would warn here, and warnings are errors

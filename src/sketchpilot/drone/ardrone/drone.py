@@ -118,12 +118,13 @@ class ArdroneDrone:
         loop = asyncio.get_running_loop()
         self._connected = loop.create_future()
         self._session = ArdroneSession(self.config, self._clock.now_s())
-        self._at = await DatagramLink.open(self.host, self.ports.at)
-        self._navdata = await DatagramLink.open(self.host, self.ports.navdata, self._on_navdata)
-        self._loop_task = loop.create_task(self._run())
         try:
+            self._at = await DatagramLink.open(self.host, self.ports.at)
+            self._navdata = await DatagramLink.open(self.host, self.ports.navdata, self._on_navdata)
+            self._loop_task = loop.create_task(self._run())
             await self._connected
-        except LinkLost:
+        except BaseException:
+            # Nothing answered, or the caller gave up (cancelled): release the sockets.
             await self.close()
             raise
         self._video = VideoStream(
@@ -156,7 +157,9 @@ class ArdroneDrone:
     def _live(self) -> ArdroneSession:
         if self._lost is not None:
             raise self._lost
-        if self._session is None or self._closed:
+        if self._closed:
+            raise CommandRejected("the AR.Drone connection is closed")
+        if self._session is None:
             raise CommandRejected("the AR.Drone is not connected: call connect() first")
         return self._session
 
