@@ -291,6 +291,15 @@ class Hub:
             )
         except SketchpilotError as exc:
             self._notice(session, EventLevel.ERROR, "failed", str(exc))
+        except Exception:
+            # A bug below (a driver, the assist) must not cost the user the connection.
+            log.exception("handling a %s message failed", type(message).__name__)
+            self._notice(
+                session,
+                EventLevel.ERROR,
+                "internal_error",
+                f"sketchpilot failed to handle that {message.TYPE} request; see the server log.",
+            )
         self._check_pilot()
 
     @staticmethod

@@ -607,3 +607,19 @@ def test_the_journal_hears_who_pilots_what_was_selected_and_stop_and_go() -> Non
     assert codes == ["pilot", "select", "stop", "go", "pilot"]
     assert heard[0][1] == "Ada" and heard[-1][1] == ""
     assert "[10, 10, 60, 60] px" in heard[1][1]
+
+
+class BrokenAssist(PickyAssist):
+    def go(self, now_s: float) -> None:
+        raise RuntimeError("a bug in the assist")
+
+
+def test_a_failure_below_the_hub_is_reported_and_the_connection_survives() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "go"})
+        event = await receive(ws, "event")
+        assert event["code"] == "internal_error" and "button" in event["text"]
+        await still_works(ws)
+
+    run(scenario, assist=BrokenAssist())
