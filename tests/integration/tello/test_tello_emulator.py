@@ -18,7 +18,8 @@ from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.drone.tello import TelloConfig, TelloSessionConfig, open_tello
 from sketchpilot.drone.tello.state import parse_state
-from sketchpilot.sim.emulate.tello import TelloEmulator
+from sketchpilot.errors import LinkLost
+from sketchpilot.sim.emulate.tello import TelloEmulator, TelloEmulatorConfig, tello_sim_config
 
 pytestmark = pytest.mark.slow
 
@@ -227,3 +228,21 @@ async def check_replies_and_auto_land(
     fresh = parse_state(await asyncio.wait_for(loop.sock_recv(state_sock, 2048), 2))
     assert fresh.height_m == 0.0
     assert fresh.tof_m == pytest.approx(0.1)
+
+
+def test_a_taken_command_port_is_a_clear_error_before_the_simulator_starts() -> None:
+    async def scenario() -> None:
+        taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        taken.bind(("127.0.0.1", 0))
+        try:
+            clock = WallClock()
+            sim = SimDrone(tello_sim_config(160, 120), clock=clock, paced=True)
+            config = TelloEmulatorConfig(command_port=taken.getsockname()[1])
+            emulator = TelloEmulator(sim, clock=clock, config=config)
+            with pytest.raises(LinkLost, match=r"cannot listen on 127\.0\.0\.1"):
+                await emulator.start()
+            assert sim.child_pid is None  # no simulator process was started
+        finally:
+            taken.close()
+
+    asyncio.run(asyncio.wait_for(scenario(), 20))

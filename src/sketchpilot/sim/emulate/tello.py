@@ -283,7 +283,6 @@ class TelloEmulator:
         Raises:
             LinkLost: the simulator does not start, or the port is taken.
         """
-        await self.drone.connect()
         loop = asyncio.get_running_loop()
         try:
             self._transport, _ = await loop.create_datagram_endpoint(
@@ -293,8 +292,16 @@ class TelloEmulator:
             )
         except OSError as exc:
             raise LinkLost(
-                f"cannot listen on {self.config.host}:{self.config.command_port}: {exc}"
+                f"cannot listen on {self.config.host}:{self.config.command_port}: "
+                f"{exc.strerror or exc}"
             ) from exc
+        try:
+            await self.drone.connect()
+        except BaseException:
+            self._transport.close()
+            self._transport = None
+            await self.drone.close()
+            raise
         self._last_command_s = self._clock.now_s()
         self._tasks = [
             asyncio.create_task(self._run_state(), name="tello-emulator-state"),
