@@ -179,6 +179,24 @@ class ArdroneDrone:
         self._live().reset(self._clock.now_s())
         self._pump()
 
+    async def flat_trim(self) -> None:
+        """AT*FTRIM: tell the landed drone it lies level (done once at connection).
+
+        Raises:
+            CommandRejected: not landed. LinkLost: the link is gone.
+        """
+        self._live().flat_trim(self._clock.now_s())
+        self._pump()
+
+    async def calibrate_magnetometer(self) -> None:
+        """AT*CALIB: calibrate the compass; the drone turns in place (in flight only).
+
+        Raises:
+            CommandRejected: not flying. LinkLost: the link is gone.
+        """
+        self._live().calibrate_magnetometer(self._clock.now_s())
+        self._pump()
+
     def send(self, command: Command) -> None:
         """Fly `command` (resent every 30 ms; hover once not refreshed for the timeout).
 

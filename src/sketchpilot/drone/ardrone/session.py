@@ -32,6 +32,7 @@ from sketchpilot.drone.ardrone.at import (
     CTRL_ACK_CONTROL_MODE,
     AtCommand,
     AtSequencer,
+    Calib,
     Comwdg,
     Config,
     ConfigIds,
@@ -157,6 +158,7 @@ class ArdroneSession:
         self._want_flying = False
         self._emergency = _Emergency.NONE
         self._emergency_s = 0.0
+        self._extra: list[AtCommand] = []  # one-off commands for the next datagram
         self.bad_packets = 0
         self.dropped_out_of_order = 0
 
@@ -243,6 +245,30 @@ class ArdroneSession:
             self._emergency = _Emergency.CLEAR
             self._emergency_s = now_s
             self._next_command_s = min(self._next_command_s, now_s)
+
+    def flat_trim(self, now_s: float) -> None:
+        """Tell the drone it lies level (AT*FTRIM); on the ground only.
+
+        Raises:
+            CommandRejected: the drone is not landed, or the link is down.
+        """
+        self._check_open()
+        if self.state is not None and self.state is not DroneState.LANDED:
+            raise CommandRejected("flat trim is for a drone landed on level ground")
+        self._extra.append(Ftrim())
+        self._next_command_s = min(self._next_command_s, now_s)
+
+    def calibrate_magnetometer(self, now_s: float) -> None:
+        """Start the magnetometer calibration (AT*CALIB=..,0): the drone turns in place.
+
+        Raises:
+            CommandRejected: the drone is not flying, or the link is down.
+        """
+        self._check_open()
+        if self.state is None or not self.state.airborne:
+            raise CommandRejected("the magnetometer is calibrated in flight: take off first")
+        self._extra.append(Calib(0))
+        self._next_command_s = min(self._next_command_s, now_s)
 
     def close(self) -> None:
         """Stop: nothing more is sent."""
@@ -391,4 +417,6 @@ class ArdroneSession:
         if ArdroneState.COM_WATCHDOG in bits and ArdroneState.NAVDATA_BOOTSTRAP not in bits:
             commands.append(Comwdg())
         commands += self._handshake(now_s)
+        commands += self._extra
+        self._extra = []
         return commands

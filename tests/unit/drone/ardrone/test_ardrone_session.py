@@ -12,7 +12,16 @@ from hypothesis import strategies as st
 
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
-from sketchpilot.drone.ardrone.at import Comwdg, Config, Ctrl, Ftrim, Pcmd, Ref, parse_datagram
+from sketchpilot.drone.ardrone.at import (
+    Calib,
+    Comwdg,
+    Config,
+    Ctrl,
+    Ftrim,
+    Pcmd,
+    Ref,
+    parse_datagram,
+)
 from sketchpilot.drone.ardrone.config import ArdroneConfig
 from sketchpilot.drone.ardrone.navdata import ArdroneState, parse_navdata
 from sketchpilot.drone.ardrone.peer import ArdronePeer, FlightIntent
@@ -336,3 +345,22 @@ def test_any_bytes_on_the_at_port_never_break_the_peer(datagrams: list[bytes]) -
         peer.receive_at(datagram, i * 0.01)
         peer.poll(i * 0.01)
     assert parse_navdata(peer.navdata(None, 1.0)).sequence == 1
+
+
+def test_flat_trim_on_the_ground_and_compass_calibration_in_flight() -> None:
+    pair = make_pair()
+    pair.connect()
+    with pytest.raises(CommandRejected, match="in flight"):
+        pair.session.calibrate_magnetometer(pair.now_s)
+    t0 = pair.now_s
+    pair.session.flat_trim(pair.now_s)
+    pair.run(0.05)
+    assert sum(isinstance(c, Ftrim) for c in pair.commands_between(t0, pair.now_s)) == 1
+    pair.session.takeoff(pair.now_s)
+    pair.run(1.0)
+    with pytest.raises(CommandRejected, match="landed"):
+        pair.session.flat_trim(pair.now_s)
+    t1 = pair.now_s
+    pair.session.calibrate_magnetometer(pair.now_s)
+    pair.run(0.05)
+    assert Calib(0) in pair.commands_between(t1, pair.now_s)
