@@ -198,3 +198,25 @@ def test_holding_full_descent_slows_near_the_floor_and_does_not_crash() -> None:
     assert min(speeds) == pytest.approx(-0.7, abs=0.05)  # full speed high up
     assert world.state is DroneState.FLYING
     assert world.telemetry().altitude_m < 0.05  # it reached the floor, gently
+
+
+def test_a_start_pose_inside_furniture_is_rejected_naming_it() -> None:
+    world = physics_world()
+    before = world.pose
+    with pytest.raises(ValueError, match="inside 'cabinet'"):
+        world.reset(Pose(2.5, 0.6, 0.5, 0.0))
+    assert world.pose == before  # unchanged by the refusal
+    assert world.state is DroneState.LANDED
+
+
+def test_a_low_start_pose_lands_the_drone_on_whatever_is_below() -> None:
+    world = physics_world()
+    world.reset(Pose(0.3, -2.0, 0.0, 0.0))  # over the table, 0.75 m high
+    assert world.state is DroneState.LANDED
+    fly(world, Command.hover(), 0.5)
+    assert world.pose.z_m == pytest.approx(0.75 + world.config.airframe.half_size_m[2], abs=0.02)
+    assert world.telemetry().altitude_m < 0.02
+    world.takeoff()
+    fly(world, Command.hover(), 5.0)
+    assert world.state is DroneState.HOVERING
+    assert world.telemetry().altitude_m == pytest.approx(1.0, abs=0.2)

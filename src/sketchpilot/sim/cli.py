@@ -183,10 +183,10 @@ async def _fly_demo(drone: Any, clock: Clock, out: TextIO) -> int:
     start = clock.now_s()
     last_print = [-math.inf]
 
-    def report(phase: str) -> None:
+    def report(phase: str, *, now_anyway: bool = False) -> None:
         tel: Telemetry | None = drone.last_telemetry
         now = clock.now_s()
-        if tel is None or now - last_print[0] < 0.5:
+        if tel is None or (now - last_print[0] < 0.5 and not now_anyway):
             return
         last_print[0] = now
         out.write(
@@ -200,6 +200,7 @@ async def _fly_demo(drone: Any, clock: Clock, out: TextIO) -> int:
         phase: str, until: Callable[[], bool], command: Callable[[], Command], timeout_s: float
     ) -> bool:
         deadline = clock.now_s() + timeout_s
+        report(phase, now_anyway=True)
         while clock.now_s() < deadline:
             if until():
                 return True

@@ -50,6 +50,8 @@ from sketchpilot.sim.world import to_mjcf
 
 # A pose this high above the floor starts the drone hovering rather than landed.
 AIRBORNE_MIN_Z_M = 0.2
+# A start pose whose hull penetrates something deeper than this is inside it.
+_OVERLAP_M = 0.01
 # Allowance for float rounding when deciding whether a step or frame is due.
 _EPS_S = 1e-9
 
@@ -125,6 +127,7 @@ class SimWorld:
         self._next_frame_index = 0
         self._contacts: set[int] = set()
         self._geomid = np.zeros(1, dtype=np.int32)
+        mujoco.mj_forward(self._model, self._data)  # geom positions, for the rays
         self.reset(cfg.start_pose)
 
     # ------------------------------------------------------------------ properties
@@ -191,28 +194,60 @@ class SimWorld:
         self._flight.emergency()
 
     def reset(self, pose: Pose | None = None) -> None:
-        """Put the drone back: landed on the start pad, or at `pose` (hovering when it is
-        more than 0.2 m above the floor, else landed there).
+        """Put the drone back: landed on the start pad, or at `pose`.
+
+        A pose more than 0.2 m above the floor hovers there; a lower one lands the drone
+        on whatever is under (x, y) (its z is not used).
 
         Raises:
-            ValueError: the pose is not finite or outside the room.
+            ValueError: the pose is not finite, outside the room, or inside an object.
         """
         if pose is None:
             pose = self.config.start_pose or self.config.world.pad_pose
         self.config.world.check_pose(pose)
         airborne = pose.z_m >= AIRBORNE_MIN_Z_M
-        z = pose.z_m if airborne else pose.z_m + self._half_z_m
-        self._flight.reset(pose.yaw_rad, airborne_z_m=z if airborne else None)
+        z = pose.z_m if airborne else self._surface_below_m(pose.x_m, pose.y_m) + self._half_z_m
+        saved = (self._data.qpos.copy(), self._data.qvel.copy())
         self._set_body(pose.x_m, pose.y_m, z, 0.0, 0.0, pose.yaw_rad)
+        overlap = self._overlapping_geom()
+        if overlap is not None:
+            self._data.qpos[:], self._data.qvel[:] = saved
+            mujoco.mj_forward(self._model, self._data)
+            raise ValueError(
+                f"the drone would be inside {overlap!r} at x={pose.x_m:g}, y={pose.y_m:g}, "
+                f"z={z:g} m: choose a free spot"
+            )
+        self._flight.reset(pose.yaw_rad, airborne_z_m=z if airborne else None)
         self._contacts = self._hull_contacts()
 
-    def place(self, pose: Pose) -> None:
-        """Move the drone to `pose` now, keeping its flight state (for scripted paths).
+    def _surface_below_m(self, x_m: float, y_m: float) -> float:
+        """Height of the first surface under (x, y), looking down from the ceiling."""
+        top = np.array([x_m, y_m, self.config.world.size_m[2] - 0.01])
+        dist = mujoco.mj_ray(
+            self._model, self._data, top, np.array([0.0, 0.0, -1.0]), None, 1, self._body_id,
+            self._geomid,
+        )  # fmt: skip
+        return 0.0 if dist < 0 else float(top[2] - dist)
 
-        The attitude is taken from the pose; the hover loop holds the new position.
+    def _overlapping_geom(self) -> str | None:
+        """The name of a geom the hull penetrates by more than 1 cm (for its object)."""
+        d = self._data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if self._hull_id in (c.geom1, c.geom2) and c.dist < -_OVERLAP_M:
+                other = int(c.geom2 if c.geom1 == self._hull_id else c.geom1)
+                name = mujoco.mj_id2name(self._model, mujoco.mjtObj.mjOBJ_GEOM, other) or "?"
+                return str(name).split("/")[0]
+        return None
+
+    def place(self, pose: Pose) -> None:
+        """Move the drone to `pose` now (for scripted camera paths).
+
+        The attitude is taken from the pose; an airborne drone keeps its state and the
+        hover loop holds the new position; the battery is kept.
 
         Raises:
-            ValueError: the pose is not finite or outside the room.
+            ValueError: the pose is not finite, outside the room, or inside an object.
         """
         self.config.world.check_pose(pose)
         state, battery = self._flight.state, self._flight.battery_pct
