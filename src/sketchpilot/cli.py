@@ -26,6 +26,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "sketchpilot.sim.emulate.cli",
     "sketchpilot.sim.cli",
     "sketchpilot.vision.cli",
+    "sketchpilot.studies.cli",
 )
 
 
