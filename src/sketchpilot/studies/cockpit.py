@@ -1,0 +1,296 @@
+"""`Cockpit`: a scripted person at the web page, on simulated time.
+
+A study's pilot flies through the real web server exactly as a browser does: it opens
+the link `sketchpilot serve` prints (which sets the token cookie), opens the WebSocket
+`/ws` with the page's `Origin`, and sends the page's JSON messages (`stroke` on the
+three pads, `button`, `target`, `orbit`, `collect`). It reads the `state` messages the
+page reads, and it sees the camera: the simulator's projected object boxes stand in for
+a person looking at the video.
+
+The person acts on simulated time, every `period_s`. While it thinks and types, time
+stands still: `hold` is the gate the study runner puts in front of the simulator's
+`advance`, and `tick()` ends each turn with a ping, waiting for the matching pong, so
+every message of the turn has been handled by the server before the world moves on.
+That makes a run repeatable for a seed, whatever the machine's load.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+from urllib.parse import urlsplit
+
+import aiohttp
+
+from sketchpilot.clock import Clock
+from sketchpilot.errors import LinkLost, SketchpilotError
+from sketchpilot.geometry import BoxPx
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
+from sketchpilot.sketch import Pad
+
+# The page resends a held stroke at least this often (see web/messages.py StrokeMsg).
+_CENTRE = (0.5, 0.5)
+_SYNC_TIMEOUT_S = 30.0
+
+
+class PilotError(SketchpilotError):
+    """The scripted pilot could not use the web page (refused, disconnected)."""
+
+
+@dataclass(frozen=True, slots=True)
+class View:
+    """What the person sees at one turn: the page's state and the camera.
+
+    state: the newest `state` message (a dict, as the page has it). truth: the
+    simulator's ground truth of the newest frame (the objects' boxes in the video).
+    """
+
+    time_s: float
+    state: dict[str, Any]
+    truth: GroundTruth | None
+    width_px: int
+    height_px: int
+
+    @property
+    def drone_state(self) -> str:
+        return str(self.state.get("drone_state", "connecting"))
+
+    @property
+    def mode(self) -> str:
+        return str(self.state.get("mode", "MANUAL"))
+
+    @property
+    def pose(self) -> tuple[float, float, float, float] | None:
+        """(x_m, y_m, z_m, yaw_rad) from the state's sim_pose (None on a real drone)."""
+        pose = self.state.get("sim_pose")
+        if not isinstance(pose, dict):
+            return None
+        return (pose["x_m"], pose["y_m"], pose["z_m"], pose["yaw_rad"])
+
+    @property
+    def images(self) -> int:
+        collection = self.state.get("collection")
+        return int(collection.get("images_kept", 0)) if isinstance(collection, dict) else 0
+
+    def seen(self, name: str, min_side_px: float = 6.0) -> ObjectTruth | None:
+        """The named object if it shows in the camera image at least this large."""
+        if self.truth is None:
+            return None
+        try:
+            obj = self.truth.object(name)
+        except KeyError:
+            return None
+        box = obj.box_px
+        if not obj.visible or box is None or min(box.w, box.h) < min_side_px:
+            return None
+        return obj
+
+    def offset(self, box: BoxPx) -> tuple[float, float]:
+        """The box centre's offset from the image centre, as fractions of its size
+        (right and down positive)."""
+        return (box.cx - self.width_px / 2) / self.width_px, (
+            box.cy - self.height_px / 2
+        ) / self.height_px
+
+
+class Cockpit:
+    """The scripted person's browser (see the module docstring).
+
+    link: the page's link with its token. clock: the simulated clock. eyes: the
+    simulator's newest ground truth. period_s: how often the person acts.
+    """
+
+    def __init__(
+        self,
+        link: str,
+        clock: Clock,
+        eyes: Callable[[], GroundTruth | None],
+        *,
+        period_s: float = 0.1,
+    ) -> None:
+        if not (math.isfinite(period_s) and 0.02 <= period_s <= 1.0):
+            raise ValueError(f"the pilot's period must be 0.02-1 s, got {period_s!r}")
+        parts = urlsplit(link)
+        if parts.scheme != "http" or not parts.netloc:
+            raise ValueError(f"not a sketchpilot link: {link!r}")
+        self._link = link
+        self._origin = f"{parts.scheme}://{parts.netloc}"
+        self._clock = clock
+        self._eyes = eyes
+        self.period_s = period_s
+        self.hold = asyncio.Event()  # set: time may move on
+        self.hold.set()
+        self._session: aiohttp.ClientSession | None = None
+        self._ws: aiohttp.ClientWebSocketResponse | None = None
+        self._reader: asyncio.Task[None] | None = None
+        self._state: dict[str, Any] = {}
+        self._hello: dict[str, Any] = {}
+        self.events: list[dict[str, Any]] = []
+        self._pongs: dict[float, asyncio.Future[None]] = {}
+        self._pings = 0
+        self._held: dict[Pad, tuple[float, float]] = {}
+        self._outbox: list[dict[str, Any]] = []
+
+    # --- the link -------------------------------------------------------------------
+
+    async def open(self) -> None:
+        """Open the page (its cookie) and the WebSocket, and wait for hello and state.
+
+        Raises:
+            PilotError: the server refused the page or the WebSocket.
+        """
+        jar = aiohttp.CookieJar(unsafe=True)  # the server is an IP address, as in a browser
+        self._session = aiohttp.ClientSession(cookie_jar=jar)
+        try:
+            async with self._session.get(self._link) as page:
+                if page.status != 200:
+                    raise PilotError(f"the page answered {page.status}")
+                await page.read()
+            ws_url = self._origin.replace("http://", "ws://", 1) + "/ws"
+            self._ws = await self._session.ws_connect(ws_url, origin=self._origin)
+        except aiohttp.ClientError as exc:
+            await self.close()
+            raise PilotError(f"cannot open the page: {exc}") from None
+        self._reader = asyncio.create_task(self._read())
+        # hello and the first state come at once, without time passing.
+        for _ in range(1000):
+            if self._hello and self._state:
+                return
+            await asyncio.sleep(0.001)
+        raise PilotError("the server sent no hello and state")
+
+    async def close(self) -> None:
+        if self._ws is not None:
+            with contextlib.suppress(aiohttp.ClientError, ConnectionError):
+                await self._ws.close()
+        if self._reader is not None:
+            self._reader.cancel()
+            with contextlib.suppress(asyncio.CancelledError, PilotError):
+                await self._reader
+        if self._session is not None:
+            await self._session.close()
+        self.hold.set()
+
+    async def _read(self) -> None:
+        assert self._ws is not None
+        async for msg in self._ws:
+            if msg.type is not aiohttp.WSMsgType.TEXT:
+                continue
+            obj = json.loads(msg.data)
+            kind = obj.get("type")
+            if kind == "state":
+                self._state = obj
+            elif kind == "hello":
+                self._hello = obj
+            elif kind == "event":
+                self.events.append(obj)
+                del self.events[:-200]
+            elif kind == "pong":
+                waiter = self._pongs.pop(obj["t_ms"], None)
+                if waiter is not None and not waiter.done():
+                    waiter.set_result(None)
+        for waiter in self._pongs.values():
+            if not waiter.done():
+                waiter.set_exception(PilotError("the server closed the WebSocket"))
+
+    # --- turns ----------------------------------------------------------------------
+
+    def view(self) -> View:
+        return View(
+            time_s=self._clock.now_s(),
+            state=self._state,
+            truth=self._eyes(),
+            width_px=int(self._hello.get("camera_width_px", 640)),
+            height_px=int(self._hello.get("camera_height_px", 360)),
+        )
+
+    async def tick(self) -> View:
+        """End this turn (send everything, held strokes refreshed, wait until the server
+        has handled it), let `period_s` of simulated time pass, and look again."""
+        await self.flush()
+        self.hold.set()
+        await self._clock.sleep(self.period_s)
+        self.hold.clear()
+        return self.view()
+
+    async def flush(self) -> None:
+        """Send this turn's messages and wait for the server to have handled them."""
+        ws = self._ws
+        if ws is None or ws.closed:
+            raise PilotError("the WebSocket is closed")
+        for pad, end in self._held.items():
+            self._outbox.append(_stroke(pad, "move", end))
+        self._pings += 1
+        t_ms = float(self._pings)
+        waiter: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        self._pongs[t_ms] = waiter
+        self._outbox.append({"type": "ping", "t_ms": t_ms})
+        outbox, self._outbox = self._outbox, []
+        try:
+            for message in outbox:
+                await ws.send_str(json.dumps(message))
+            await asyncio.wait_for(waiter, _SYNC_TIMEOUT_S)
+        except (aiohttp.ClientError, ConnectionError, TimeoutError) as exc:
+            raise PilotError(f"the web page lost the server: {exc!r}") from None
+        except LinkLost as exc:
+            raise PilotError(str(exc)) from None
+
+    # --- the page's controls ----------------------------------------------------------
+
+    def button(self, action: str) -> None:
+        self._outbox.append({"type": "button", "action": action})
+
+    def select(self, box: BoxPx) -> None:
+        """Draw a box on the camera view (pixels)."""
+        self._outbox.append({"type": "target", "box_px": box.as_list()})
+
+    def orbit(self, action: str, **fields: object) -> None:
+        self._outbox.append({"type": "orbit", "action": action, **fields})
+
+    def collect(self, action: str, **fields: object) -> None:
+        self._outbox.append({"type": "collect", "action": action, **fields})
+
+    def translate(self, forward: float, right: float) -> None:
+        """Hold a stroke on the movement pad: its direction (forward = up the pad) and
+        length (fraction of the pad; the server snaps it to 8 directions)."""
+        self._hold(Pad.TRANSLATE, (_CENTRE[0] + right, _CENTRE[1] - forward))
+
+    def turn(self, right: float) -> None:
+        """Hold a stroke on the turn pad: right > 0 turns right, its size the speed."""
+        self._hold(Pad.YAW, (_CENTRE[0] + right, _CENTRE[1]))
+
+    def climb(self, up: float) -> None:
+        """Hold a stroke on the altitude pad: up > 0 climbs."""
+        self._hold(Pad.ALTITUDE, (_CENTRE[0], _CENTRE[1] - up))
+
+    def release(self, *pads: Pad) -> None:
+        """Lift the finger from these pads (all of them when none is named)."""
+        for pad in pads or tuple(self._held):
+            if self._held.pop(pad, None) is not None:
+                self._outbox.append(
+                    {"type": "stroke", "pad": pad.value, "phase": "end", "points": []}
+                )
+
+    def _hold(self, pad: Pad, end: tuple[float, float]) -> None:
+        end = (_clip(end[0]), _clip(end[1]))
+        if pad not in self._held:
+            self._outbox.append(_stroke(pad, "start", end))
+        self._held[pad] = end
+
+
+def _clip(value: float) -> float:
+    return min(2.0, max(-1.0, value))
+
+
+def _stroke(pad: Pad, phase: str, end: tuple[float, float]) -> dict[str, Any]:
+    return {
+        "type": "stroke",
+        "pad": pad.value,
+        "phase": phase,
+        "points": [list(_CENTRE), list(end)],
+    }
