@@ -211,6 +211,12 @@ async def check_replies_and_auto_land(
     assert await ask("cw 90", timeout_s=15) == "ok"
     turned = math.remainder(pose_of(sim).yaw_rad - after.yaw_rad, 2 * math.pi)
     assert turned == pytest.approx(-math.pi / 2, abs=math.radians(6))  # clockwise
+
+    # Emergency: the motors stop and it falls; a Tello may take off again after it.
+    assert await ask("emergency") == "ok"
+    await wait_for(lambda: pose_of(sim).z_m < 0.3, 10, "the fall")
+    assert await ask("takeoff", timeout_s=15) == "ok"
+    assert pose_of(sim).z_m > 0.5
     # Now silence: the emulator must land by itself after auto_land_s.
     await wait_for(lambda: emulator.auto_landings == 1, 5, "the auto-land")
     await wait_for(lambda: pose_of(sim).z_m < 0.3, 15, "the drone on the ground")

@@ -17,6 +17,8 @@ Tello client software can fly it:
 - ``port s v`` (SDK 2.0) moves the state and video ports. Relative moves (``forward
   50``, ``cw 90``...) are flown on the simulator's ground truth; ``flip``, ``go``,
   ``curve`` and the mission-pad commands answer ``error Not supported``.
+- After ``emergency`` (or a crash) ``takeoff`` works again, from the simulator's start
+  pad (it resets the simulated drone first).
 
 Axes: the simulator is FLU (REP-103); the state string is in the Tello's FRD axes
 (`sketchpilot.drone.tello.state`), so pitch, yaw and the y and z velocities change sign.
@@ -256,6 +258,7 @@ class TelloEmulator:
         self._tasks: list[asyncio.Task[None]] = []
         self._video_task: asyncio.Task[None] | None = None
         self._action: asyncio.Task[None] | None = None
+        self._action_is_move = False
         self._client: tuple[str, int] | None = None
         self._state_port = self.config.state_port
         self._video_port = self.config.video_port
@@ -383,7 +386,9 @@ class TelloEmulator:
         if args and verb in _NO_ARGUMENTS:
             return "error"
         if verb == "stop":
-            self._cancel_action()
+            # Hover now: a relative move ends here (a take-off or landing goes on).
+            if self._moving:
+                self._cancel_action()
             self._rc = Command.hover()
             return "ok"
         if verb.endswith("?"):
@@ -407,14 +412,16 @@ class TelloEmulator:
             if self._action is not None and not self._action.done():
                 return "error"
             if verb == "takeoff":
-                if phase is not DroneState.LANDED:
+                if phase.airborne or phase is DroneState.LANDING:
                     return "error"
-                self._action = self._spawn(self._takeoff(addr))
+                self._action = self._spawn(self._takeoff(addr, phase))
+                self._action_is_move = False
                 return None
             if not phase.airborne:
                 return "error"
             if verb == "land":
                 self._action = self._spawn(self._land(addr))
+                self._action_is_move = False
                 return None
             return self._start_move(verb, args, addr)
         if verb in _UNSUPPORTED:
@@ -472,6 +479,12 @@ class TelloEmulator:
         if self._action is not None and not self._action.done():
             self._action.cancel()
         self._action = None
+        self._action_is_move = False
+
+    @property
+    def _moving(self) -> bool:
+        """A relative move (not a take-off or landing) is being flown."""
+        return self._action_is_move and self._action is not None and not self._action.done()
 
     async def _wait_phase(self, done: Callable[[DroneState], bool]) -> bool:
         deadline_s = self._clock.now_s() + self.config.reply_timeout_s
@@ -481,9 +494,13 @@ class TelloEmulator:
             await self._clock.sleep(1.0 / self.config.control_rate_hz)
         return False
 
-    async def _takeoff(self, addr: tuple[str, int]) -> None:
+    async def _takeoff(self, addr: tuple[str, int], phase: DroneState) -> None:
         self._rc = Command.hover()
         try:
+            if phase is not DroneState.LANDED:
+                # After an emergency stop or a crash a Tello may take off again; the
+                # simulator's reset puts the drone back on its start pad first.
+                await self.drone.reset()
             await self.drone.takeoff()
         except SketchpilotError as exc:
             logger.info("take-off refused by the simulator: %s", exc)
@@ -521,6 +538,7 @@ class TelloEmulator:
         if self._truth_now() is None:
             return "error Not supported"
         self._action = self._spawn(self._move(offset_m, turn_rad, addr))
+        self._action_is_move = True
         return None
 
     async def _move(
