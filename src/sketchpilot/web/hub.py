@@ -394,6 +394,8 @@ class Hub:
         self._claim_free(session)
         if action is Action.TAKEOFF:
             await self._drone.takeoff()
+            # A new flight starts with no stop latched (nothing autonomous resumes).
+            self._arbiter.go()
         elif action is Action.RESET:
             await self._drone.reset()
         elif action is Action.GO:
@@ -415,6 +417,8 @@ class Hub:
             self._loop.assist.select_target(
                 box, (camera.width_px, camera.height_px), self._clock.now_s()
             )
+        # Selecting is asking for tracking: it ends a stop as `go` would.
+        self._arbiter.go()
         self.target_box_px = box
         corners = f"[{box.x:.0f}, {box.y:.0f}, {box.w:.0f}, {box.h:.0f}] px"
         self._record("select", f"{session.info.name} selected {corners}")
@@ -433,6 +437,7 @@ class Hub:
         else:
             self._claim_free(session)
             extras.start_orbit(message.plan(), now_s)
+            self._arbiter.go()
         self.changed()
 
     def _collect(self, session: ClientSession, message: CollectMsg) -> None:

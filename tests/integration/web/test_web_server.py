@@ -623,3 +623,18 @@ def test_a_failure_below_the_hub_is_reported_and_the_connection_survives() -> No
         await still_works(ws)
 
     run(scenario, assist=BrokenAssist())
+
+
+def test_selecting_a_target_or_taking_off_ends_a_stop() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "stop"})
+        await receive(ws, "state", lambda m: m["stopped"])
+        await ws.send_json({"type": "target", "box_px": [10, 10, 60, 60]})
+        await receive(ws, "state", lambda m: not m["stopped"])
+        await ws.send_json({"type": "button", "action": "land"})
+        await receive(ws, "state", lambda m: m["stopped"])
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        await receive(ws, "state", lambda m: not m["stopped"] and m["drone_state"] == "flying")
+
+    run(scenario, assist=PickyAssist())

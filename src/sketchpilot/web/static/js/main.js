@@ -65,6 +65,16 @@ slider.addEventListener("input", () => {
   link.send(messages.settings({ speed_limit: page.speedLimit }));
 });
 
+// Your name, as the others see it ("Ada is piloting"); kept for the next visit.
+const NAME_KEY = "sketchpilot-name";
+const nameInput = document.getElementById("your-name");
+nameInput.addEventListener("change", () => {
+  const name = nameInput.value.trim();
+  if (!name) return;
+  localStorage.setItem(NAME_KEY, name);
+  link.send(messages.settings({ name }));
+});
+
 // A hidden tab cannot lift its finger: end every stroke (the server's dead man would
 // hover the drone within 300 ms anyway).
 document.addEventListener("visibilitychange", () => {
@@ -74,10 +84,18 @@ window.addEventListener("blur", () => { for (const pad of pads) pad.finish(); })
 
 function handle(msg) {
   switch (msg.type) {
-    case "hello":
+    case "hello": {
       page.you = msg.you;
       camera.setImageSize(msg.camera_width_px, msg.camera_height_px);
+      const saved = localStorage.getItem(NAME_KEY);
+      if (saved) {
+        nameInput.value = saved;
+        link.send(messages.settings({ name: saved }));
+      } else {
+        nameInput.placeholder = msg.you.name;
+      }
       break;
+    }
     case "state": {
       const before = page.state;
       page.state = msg;
