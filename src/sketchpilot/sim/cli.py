@@ -36,13 +36,20 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
             "Render one frame of the simulated front camera from a pose (default: hovering "
             "1 m over the start pad, facing the soccer ball), save it, and print the visible "
             "objects with their boxes as JSON. Room coordinates: x east, y north, z up, in "
-            "metres, origin at the centre of the floor; yaw counter-clockwise from east."
+            f"metres, origin at the centre of the floor ({_room_extent()}); yaw is "
+            "counter-clockwise from east. Below z 0.2 the drone sits on whatever is under it."
         ),
     )
     snap.add_argument("--out", required=True, metavar="FILE.png", help="image file to write")
     snap.add_argument("--x", type=float, default=None, metavar="M", help="east position (m)")
     snap.add_argument("--y", type=float, default=None, metavar="M", help="north position (m)")
-    snap.add_argument("--z", type=float, default=None, metavar="M", help="height (m)")
+    snap.add_argument(
+        "--z",
+        type=float,
+        default=None,
+        metavar="M",
+        help="height of the drone's centre above the floor (m)",
+    )
     snap.add_argument(
         "--yaw-deg", type=float, default=None, metavar="D", help="heading (degrees, 0 = east)"
     )
@@ -60,6 +67,17 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--fast", action="store_true", help="run on simulated time, as fast as the computer can"
     )
     demo.set_defaults(func=_demo)
+
+
+def _room_extent() -> str:
+    from sketchpilot.sim.world import World
+
+    room = World()
+    (lx, ly, lz), (px, py) = room.size_m, room.pad_m
+    return (
+        f"the room spans x {-lx / 2:g} to {lx / 2:g}, y {-ly / 2:g} to {ly / 2:g}, z 0 to "
+        f"{lz:g}; the start pad is at x {px:g}, y {py:g}"
+    )
 
 
 def _usage(message: str) -> Exception:
@@ -112,6 +130,8 @@ def _snapshot(args: argparse.Namespace) -> int:
     try:
         world.place(pose)
         frame = world.render()
+    except ValueError as exc:
+        raise _usage(str(exc)) from None
     finally:
         world.close()
     if not cv2.imwrite(str(out), frame.image):

@@ -52,6 +52,7 @@ def test_snapshot_from_a_given_pose_facing_away_lists_no_ball(
         (["--x", "12"], "outside the room"),
         (["--z", "nan"], "finite"),
         (["--z", "-1"], "pose z"),
+        (["--x", "2.5", "--y", "0.6", "--z", "0.5"], "inside 'cabinet'"),
     ],
 )
 def test_snapshot_rejects_poses_outside_the_room_with_exit_2(
