@@ -22,6 +22,7 @@ from sketchpilot.errors import SketchpilotError
 _COMMAND_MODULES: tuple[str, ...] = (
     "sketchpilot.web.cli",
     "sketchpilot.dataset.cli",
+    "sketchpilot.control.cli",
     "sketchpilot.log.cli",
     "sketchpilot.sim.emulate.cli",
     "sketchpilot.sim.cli",
