@@ -194,7 +194,7 @@ def test_killing_the_child_during_an_advance_fails_it_with_link_lost() -> None:
 
 
 @pytest.mark.slow
-def test_a_paced_drone_streams_frames_in_real_time_by_itself() -> None:
+def test_a_paced_drone_streams_frames_in_real_time_and_reports_a_killed_child() -> None:
     async def main() -> None:
         clock = WallClock()
         drone = SimDrone(small_camera(), clock=clock, paced=True)
@@ -214,6 +214,14 @@ def test_a_paced_drone_streams_frames_in_real_time_by_itself() -> None:
             assert span > 1.0
             assert len(frames) >= 10  # 30 fps wanted; a loaded CI machine drops some
             assert drone.last_telemetry is not None
+            pid = drone.child_pid
+            assert pid is not None
+            os.kill(pid, signal.SIGKILL)
+            with pytest.raises(LinkLost):
+                async for _ in drone.frames():
+                    pass
+            with pytest.raises(LinkLost):
+                await drone.land()
         finally:
             await drone.close()
 
