@@ -140,7 +140,7 @@ class AssistExtras(Protocol):
 class LatenessStats:
     """Tick lateness in seconds: the newest `capacity` samples, and counters."""
 
-    capacity: int = 6000
+    capacity: int = 1000  # the last 10 s at 100 Hz
     ticks: int = 0
     skipped_ticks: int = 0
     samples_s: list[float] = field(default_factory=list)

@@ -28,12 +28,33 @@ const link = new Connection({
     if (!open) {
       for (const pad of pads) pad.finish();
       notices.show("error", "Connection to the server lost: reconnecting…", { key: "link" });
+      checkToken();
     } else {
       notices.show("info", "Connected.", { key: "link", ttlMs: 2000 });
     }
     if (page.state) renderStatus(page.state, link, page.you);
   },
 });
+
+// After a restart the server has a new token: say so rather than retry in silence.
+let tokenWarned = false;
+async function checkToken() {
+  if (tokenWarned) return;
+  try {
+    const response = await fetch("/api/state", { cache: "no-store" });
+    if (response.status === 401) {
+      tokenWarned = true;
+      notices.show(
+        "error",
+        "This page's access token is no longer valid (did the server restart?): " +
+          "open the new link that sketchpilot serve printed.",
+        { key: "token", ttlMs: 600000 },
+      );
+    }
+  } catch {
+    // The server is down: the reconnect loop goes on.
+  }
+}
 
 const lockedBy = () => {
   const pilot = page.state?.pilot;
