@@ -16,7 +16,11 @@ keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros
   `rc_resend_interval_s`, and when the caller stops refreshing it for `rc_expiry_s` the
   session sends ``rc 0 0 0 0`` (hover) and stops streaming.
 - A Tello lands by itself after 15 s without a command: when nothing was sent for
-  `keepalive_interval_s` the session sends ``battery?``.
+  `keepalive_interval_s` (5 s) and no command waits for its reply, the session sends
+  ``battery?`` (a drone busy with a command does not count the time).
+- Replies cannot be told apart, so a reply is taken for the command in flight; one
+  that comes with nothing in flight is counted in `ignored_datagrams` and dropped.
+  This assumes the drone does not answer ``rc``, as DJITelloPy and tello_ros do.
 - The link is lost when no state datagram came for `link_timeout_s` (2 s).
 - ``emergency`` jumps the queue: it is sent at once, the command in flight and the
   queued ones are cancelled, and replies that arrive in the next `emergency_quiet_s`
