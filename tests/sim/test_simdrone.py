@@ -128,6 +128,8 @@ def test_bad_input_is_rejected_with_value_error() -> None:
             drone.send((0.0, 0.5, 0.0, 0.0))  # type: ignore[arg-type]
         with pytest.raises(ValueError, match="outside the room"):
             await drone.reset(Pose(20.0, 0.0, 1.0, 0.0))
+        with pytest.raises(ValueError, match="inside 'cabinet'"):
+            await drone.reset(Pose(2.5, 0.6, 0.5, 0.0))
         with pytest.raises(ValueError, match="finite"):
             await drone.advance_to(math.nan)
         assert drone.last_telemetry is not None

@@ -189,7 +189,7 @@ class SimDrone:
         when it is more than 0.2 m above the floor).
 
         Raises:
-            ValueError: the pose is not finite or outside the room.
+            ValueError: the pose is not finite, outside the room or inside furniture.
         """
         if pose is not None:
             self.config.world.check_pose(pose)

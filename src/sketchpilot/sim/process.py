@@ -56,7 +56,8 @@ _PACED_NICENESS = 5
 #   parent -> child: ("verb", id, name, pose|None) | ("advance", id, t_s) | ("close",)
 #   child -> parent: ("ready",) | ("failed", text) | ("telemetry", Telemetry)
 #                    | ("frame", frame_id, time_s, slot, GroundTruth)
-#                    | ("reply", id, error_text|None) | ("advanced", id)
+#                    | ("reply", id, None | ("value"|"rejected", text)) | ("advanced", id)
+#                    | ("error", text): the child is dying of an unexpected error
 _Msg = tuple[Any, ...]
 
 
@@ -121,6 +122,11 @@ def child_main(
             host.run_stepped()
     except (EOFError, OSError, KeyboardInterrupt):
         pass  # the parent went away
+    except Exception as exc:
+        # Say why before dying, so the parent's LinkLost names the cause.
+        with contextlib.suppress(OSError):
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        raise
     finally:
         world.close()
         shared.release()
@@ -157,7 +163,7 @@ class _ChildHost:
         kind = msg[0]
         if kind == "verb":
             _, req_id, name, pose = msg
-            error = None
+            error: tuple[str, str] | None = None
             try:
                 if name == "takeoff":
                     self.world.takeoff()
@@ -168,9 +174,11 @@ class _ChildHost:
                 elif name == "reset":
                     self.world.reset(pose)
                 else:
-                    error = f"unknown request {name!r}"
-            except (SketchpilotError, ValueError) as exc:
-                error = str(exc)
+                    error = ("rejected", f"unknown request {name!r}")
+            except ValueError as exc:
+                error = ("value", str(exc))
+            except SketchpilotError as exc:
+                error = ("rejected", str(exc))
             self.conn.send(("reply", req_id, error))
             if name == "reset" and error is None:
                 self.send_telemetry()
@@ -254,7 +262,7 @@ class SimProcess:
         self._shm: SharedMemory | None = None
         self._shared: _Shared | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._pending: dict[int, asyncio.Future[str | None]] = {}
+        self._pending: dict[int, asyncio.Future[Any]] = {}
         self._ready: asyncio.Future[None] | None = None
         self._next_id = 0
         self._cmd_seq = 0
@@ -344,6 +352,8 @@ class SimProcess:
                 self._ready.set_result(None)
         elif kind == "failed":
             self._lose(f"the simulator could not start: {msg[1]}")
+        elif kind == "error":
+            self._lose(f"the simulator stopped: {msg[1]}")
 
     def _read_slot(self, slot: int, frame_id: int) -> npt.NDArray[np.uint8] | None:
         shared = self._shared
@@ -420,11 +430,13 @@ class SimProcess:
         Raises:
             CommandRejected: the simulated drone refused (for example a take-off while
                 crashed).
+            ValueError: the pose given to a reset is not usable (inside furniture).
             LinkLost: the child is gone or did not answer.
         """
         error = await self._round_trip(("verb", name, pose), _REPLY_TIMEOUT_S)
         if error is not None:
-            raise CommandRejected(error)
+            kind, text = error
+            raise ValueError(text) if kind == "value" else CommandRejected(text)
 
     async def advance(self, t_s: float) -> None:
         """Stepped mode: step the child to simulated time t_s; returns once the frames
@@ -444,12 +456,12 @@ class SimProcess:
         for msg in held:
             self._dispatch(msg)
 
-    async def _round_trip(self, body: tuple[Any, ...], timeout_s: float) -> str | None:
+    async def _round_trip(self, body: tuple[Any, ...], timeout_s: float) -> Any:
         conn = self._check()
         assert self._loop is not None
         self._next_id += 1
         req_id = self._next_id
-        fut: asyncio.Future[str | None] = self._loop.create_future()
+        fut: asyncio.Future[Any] = self._loop.create_future()
         self._pending[req_id] = fut
         try:
             conn.send((body[0], req_id, *body[1:]))
