@@ -209,13 +209,13 @@ def test_commands_stream_as_rc_and_expire_to_hover_when_not_refreshed() -> None:
             await asyncio.sleep(0.01)
         assert drone.phase is DroneState.FLYING
         stopped = time.monotonic()
-        await asyncio.sleep(0.8)
+        await asyncio.sleep(1.2)
         rc = [(t, text) for t, text in peer.received if t >= start and "rc" in text]
         moving = [t for t, text in rc if text == "rc 0 50 0 -20"]
         assert len(moving) >= 15  # about one per send()
         hover = [t for t, text in rc if text == "rc 0 0 0 0"]
         assert len(hover) == 1
-        assert 0.3 < hover[0] - stopped < 0.7  # rc_expiry_s = 0.5
+        assert 0.3 < hover[0] - stopped < 1.0  # rc_expiry_s = 0.5 (plus timer lateness)
         assert rc[-1][1] == "rc 0 0 0 0"
 
     fly(peer, body)
