@@ -149,3 +149,14 @@ def test_advance_renders_every_frame_due_in_the_span_at_the_camera_rate() -> Non
     assert len(late) == 1 and late[0].time_s == pytest.approx(2.0)
     assert sim.advance_to(1.5) == []  # the past: nothing to do
     sim.close()
+
+
+def test_the_fire_alarms_box_holds_red_pixels(sim: SimWorld) -> None:
+    sim.place(facing(sim, "fire_alarm", 1.5, -1.2, 2.1))
+    frame = sim.render()
+    alarm = frame.truth.object("fire_alarm")
+    assert alarm.visible and alarm.box_px is not None
+    b = alarm.box_px
+    patch = frame.image[int(b.y) : int(b.y_max), int(b.x) : int(b.x_max)].astype(float)
+    blue, green, red = patch[..., 0].mean(), patch[..., 1].mean(), patch[..., 2].mean()
+    assert red > 1.8 * green and red > 1.8 * blue

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState
@@ -111,3 +113,32 @@ def test_the_battery_drains_over_its_life_and_an_empty_battery_lands() -> None:
 def test_sending_something_that_is_not_a_command_is_a_value_error() -> None:
     with pytest.raises(ValueError, match="Command"):
         hovering_model().command((0.0, 1.0, 0.0, 0.0), now_s=0.0)  # type: ignore[arg-type]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(*(st.floats(-1.0, 1.0) for _ in range(4)), st.integers(1, 80)),
+        min_size=1,
+        max_size=8,
+    )
+)
+def test_no_command_sequence_exceeds_the_configured_maxima(
+    legs: list[tuple[float, float, float, float, int]],
+) -> None:
+    air = AirframeParams.load()
+    model = hovering_model()
+    now = 0.0
+    vel = np.zeros(3)
+    for roll, pitch, vz, yaw_rate, steps in legs:
+        model.command(Command(roll, pitch, vz, yaw_rate), now_s=now)
+        for _ in range(steps):
+            vel[0] = math.sin(now)  # some motion, so the hover loop has work to do
+            act = model.step(np.array([now, 0.0, 1.0]), vel, touching_ground=False,
+                             now_s=now, dt_s=DT)  # fmt: skip
+            now += DT
+            assert abs(act.roll_rad) <= math.radians(air.max_tilt_deg) + 1e-9
+            assert abs(act.pitch_rad) <= math.radians(air.max_tilt_deg) + 1e-9
+            assert abs(act.yaw_rate_rad_s) <= math.radians(air.max_yaw_rate_deg_s) + 1e-9
+            assert all(math.isfinite(f) for f in act.force_n)
+            assert -math.pi <= act.yaw_rad < math.pi
