@@ -4,7 +4,8 @@ Runs, in one process and on the same frames, `paper` and `default` (sketchpilot)
 OpenCV's legacy MOSSE, KCF and CSRT, on:
 
 (a) synthetic sequences rendered by `sketchpilot.vision.synthetic`;
-(b) sequences rendered by the simulator (when its in-process renderer is available);
+(b) sequences rendered by the simulator (`sketchpilot.sim.engine.SimWorld`) as the
+    drone flies scripted paths around the ball, with the simulator's ground truth;
 (c) real sequences when --seq-root is given, laid out as <seq>/img/*.jpg and
     <seq>/groundtruth_rect.txt (x,y,w,h a line; NaN lines are left unscored).
 
@@ -141,6 +142,52 @@ def synthetic_sequences(seed: int) -> Iterator[Sequence]:
         yield Sequence(name, "synthetic", frames, truth)
 
 
+# Simulator paths around the ball: (name, frames, start/end radius m, arc rad, yaw wobble rad).
+SIM_PATHS = (
+    ("sim-orbit", 90, 1.4, 1.4, 1.2, 0.18),
+    ("sim-approach", 90, 2.0, 0.8, 0.6, 0.12),
+)
+
+
+def sim_sequences() -> Iterator[Sequence]:
+    """The drone flies scripted paths around the ball; ground truth from the simulator."""
+    try:
+        from sketchpilot.sim.config import SimConfig
+        from sketchpilot.sim.engine import SimWorld
+        from sketchpilot.sim.truth import Pose
+    except ImportError as exc:  # the simulator is optional for this benchmark
+        print(f"skipping simulator sequences: {exc}", file=sys.stderr)
+        return
+    world = SimWorld(SimConfig())
+    try:
+        bx, by, bz = world.truth(0).object("ball").position_m
+        for name, n, r0, r1, arc, wobble in SIM_PATHS:
+            frames: list[Image] = []
+            truth: list[BoxPx | None] = []
+            for k in range(n):
+                t = k / (n - 1)
+                radius = r0 + (r1 - r0) * t
+                angle = math.pi - arc / 2 + arc * t
+                x, y = bx + radius * math.cos(angle), by + radius * math.sin(angle)
+                # Facing the ball, give or take a wobble, so that it moves in the image.
+                yaw = math.atan2(by - y, bx - x) + wobble * math.sin(5.0 * math.pi * t)
+                z = bz + 0.15 + 0.12 * math.sin(3.0 * math.pi * t)
+                try:
+                    world.place(Pose(x, y, z, yaw))
+                except ValueError:
+                    continue  # a pose inside the furniture or a wall: skip it
+                frame = world.render()
+                ball = frame.truth.object("ball")
+                if not frames and (ball.box_px is None or not ball.visible):
+                    continue  # start on a frame where the ball is in view
+                frames.append(frame.image)
+                truth.append(ball.box_px if ball.visible else None)
+            if len(frames) > 1:
+                yield Sequence(name, "sim", frames, truth)
+    finally:
+        world.close()
+
+
 def _parse_truth(line: str, scale: float) -> BoxPx | None:
     values = [float(v) for v in line.replace("\t", ",").replace(" ", ",").split(",") if v]
     if len(values) != 4 or not all(math.isfinite(v) for v in values):
@@ -262,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         "--only", action="append", default=[], help="run only sequences whose name has this"
     )
     parser.add_argument("--no-synthetic", action="store_true", help="skip the synthetic set")
+    parser.add_argument("--no-sim", action="store_true", help="skip the simulator's sequences")
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
         parser.error("--scale must be in [0.05, 4]")
@@ -271,6 +319,8 @@ def main(argv: list[str] | None = None) -> int:
     sources: list[Iterator[Sequence]] = []
     if not args.no_synthetic:
         sources.append(synthetic_sequences(args.seed))
+    if not args.no_sim:
+        sources.append(sim_sequences())
     if args.seq_root is not None:
         sources.append(real_sequences(args.seq_root, args.scale))
 

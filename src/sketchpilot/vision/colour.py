@@ -52,7 +52,18 @@ class ColourModel:
     target_h cells about cell (w // 2, h // 2), as in the correlation filter.
     """
 
-    __slots__ = ("_bg", "_bg_mask", "_box", "_fg", "_fg_mask", "_shift", "params")
+    __slots__ = (
+        "_bg",
+        "_bg_mask",
+        "_box",
+        "_fg",
+        "_fg_mask",
+        "_shift",
+        "_size",
+        "_xs",
+        "_ys",
+        "params",
+    )
 
     def __init__(
         self, params: ColourParams, shape: tuple[int, int], target_w: float, target_h: float
@@ -60,16 +71,23 @@ class ColourModel:
         self.params = params
         h, w = shape
         self._shift = 8 - int(params.bins_per_channel).bit_length() + 1
-        ys = np.arange(h)[:, None] - h // 2
-        xs = np.arange(w)[None, :] - w // 2
-        # Foreground: the box's inner 80 % (its corners are often background);
-        # background: the window outside a margin around the box.
-        self._fg_mask: BoolArray = (np.abs(xs) <= 0.4 * target_w) & (np.abs(ys) <= 0.4 * target_h)
-        self._bg_mask: BoolArray = (np.abs(xs) > 0.6 * target_w) | (np.abs(ys) > 0.6 * target_h)
+        self._ys = np.arange(h)[:, None] - h // 2
+        self._xs = np.arange(w)[None, :] - w // 2
+        self._size = (target_w, target_h)
+        self._fg_mask, self._bg_mask = self._masks(0.0, 0.0)
         self._box = (max(1, round(target_w)), max(1, round(target_h)))
         n_bins = params.bins_per_channel**3
         self._fg = np.zeros(n_bins, np.float32)
         self._bg = np.zeros(n_bins, np.float32)
+
+    def _masks(self, dx: float, dy: float) -> tuple[BoolArray, BoolArray]:
+        # Foreground: the box's inner 80 % (its corners are often background);
+        # background: the window outside a margin around the box.
+        ax, ay = np.abs(self._xs - dx), np.abs(self._ys - dy)
+        w, h = self._size
+        fg: BoolArray = (ax <= 0.4 * w) & (ay <= 0.4 * h)
+        bg: BoolArray = (ax > 0.6 * w) | (ay > 0.6 * h)
+        return fg, bg
 
     def _indices(self, window: npt.NDArray[np.uint8]) -> npt.NDArray[np.intp]:
         q = (window >> self._shift).astype(np.intp)
@@ -77,20 +95,26 @@ class ColourModel:
         out: npt.NDArray[np.intp] = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
         return out
 
-    def _histograms(self, window: npt.NDArray[np.uint8]) -> tuple[FloatArray, FloatArray]:
+    def _histograms(
+        self, window: npt.NDArray[np.uint8], fg_mask: BoolArray, bg_mask: BoolArray
+    ) -> tuple[FloatArray, FloatArray]:
         idx = self._indices(window)
         size = self._fg.size
-        fg = np.bincount(idx[self._fg_mask], minlength=size).astype(np.float32)
-        bg = np.bincount(idx[self._bg_mask], minlength=size).astype(np.float32)
+        fg = np.bincount(idx[fg_mask], minlength=size).astype(np.float32)
+        bg = np.bincount(idx[bg_mask], minlength=size).astype(np.float32)
         return fg / max(1.0, float(fg.sum())), bg / max(1.0, float(bg.sum()))
 
     def fit(self, window: npt.NDArray[np.uint8]) -> None:
         """Learn both histograms from the first window."""
-        self._fg, self._bg = self._histograms(window)
+        self._fg, self._bg = self._histograms(window, self._fg_mask, self._bg_mask)
 
-    def update(self, window: npt.NDArray[np.uint8]) -> None:
-        """One running update from a window centred on the target."""
-        fg, bg = self._histograms(window)
+    def update(
+        self, window: npt.NDArray[np.uint8], shift_cells: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
+        """One running update from a window with the target (dx, dy) cells off its middle."""
+        masks = self._masks(*shift_cells) if shift_cells != (0.0, 0.0) else None
+        fg_mask, bg_mask = masks or (self._fg_mask, self._bg_mask)
+        fg, bg = self._histograms(window, fg_mask, bg_mask)
         rate = self.params.learning_rate
         self._fg = (1.0 - rate) * self._fg + rate * fg
         self._bg = (1.0 - rate) * self._bg + rate * bg

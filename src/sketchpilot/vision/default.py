@@ -25,7 +25,7 @@ import numpy.typing as npt
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.colour import ColourModel, ColourParams
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
-from sketchpilot.vision.image import FramePyramid, box_in_frame, to_bgr, to_grey
+from sketchpilot.vision.image import FramePyramid, box_in_frame, grey_float, to_bgr, to_grey
 from sketchpilot.vision.mosse import (
     CorrelationFilter,
     MosseParams,
@@ -127,12 +127,17 @@ class DefaultParams:
             raise ValueError(f"search_step must be in (0, 2], got {self.search_step}")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class _Candidate:
+    """A window searched: the peak found (image pixels), its checks, what it was cut from."""
+
     cx: float
     cy: float
     psr: float
     similarity: float
+    features: FloatArray
+    pixels: npt.NDArray[np.uint8]
+    shift_cells: tuple[float, float]
 
 
 class _Views:
@@ -284,22 +289,26 @@ class DefaultTracker:
     def _locate(self, views: _Views, cx: float, cy: float) -> _Candidate:
         """The response's sub-pixel peak for a window centred on (cx, cy)."""
         assert self._filter is not None
-        response = self._filter.respond(self._channels(self._patch(views, cx, cy)))
+        k = self._px_per_cell()
+        # One cut serves the grey features and the colour model alike.
+        pixels = views.grey.window_u8(cx, cy, self._cells_w, self._cells_h, k)
+        features = self._channels(grey_float(pixels))
+        response = self._filter.respond(features)
         # The PSR is the correlation filter's alone, on the paper's scale.
         confidence = psr(response, self.params.mosse.psr_exclude_px)
         if self._colour is not None:
             alpha = self.params.colour.merge_factor
-            colour = self._colour.respond(self._colour_patch(views, cx, cy))
+            colour = self._colour.respond(pixels)
             response = (1.0 - alpha) * response + alpha * colour
         h, w = response.shape
         iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
         row, col = response[iy], response[:, ix]
         ox = parabola_offset(float(row[ix - 1]), float(row[ix]), float(row[(ix + 1) % w]))
         oy = parabola_offset(float(col[iy - 1]), float(col[iy]), float(col[(iy + 1) % h]))
-        k = self._px_per_cell()
-        px = cx + (int(ix) - w // 2 + ox) * k
-        py = cy + (int(iy) - h // 2 + oy) * k
-        return _Candidate(px, py, confidence, self._similarity(views, px, py))
+        sx, sy = int(ix) - w // 2 + ox, int(iy) - h // 2 + oy
+        px, py = cx + sx * k, cy + sy * k
+        similarity = self._similarity(views, px, py)
+        return _Candidate(px, py, confidence, similarity, features, pixels, (sx, sy))
 
     def _search_centres(self) -> list[tuple[float, float]]:
         """Where to look while lost: the last position and one ring around it."""

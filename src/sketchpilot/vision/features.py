@@ -54,7 +54,7 @@ def orientation_channels(patch: FloatArray, n_bins: int, pool_px: int) -> FloatA
     channels = np.empty((n_bins, *patch.shape), np.float32)
     for b in range(n_bins):
         angle = b * math.pi / n_bins
-        edge = cv2.absdiff(cv2.addWeighted(gx, math.cos(angle), gy, math.sin(angle), 0.0), 0.0)
+        edge = np.abs(cv2.addWeighted(gx, math.cos(angle), gy, math.sin(angle), 0.0))
         channels[b] = cv2.blur(edge, (pool_px, pool_px))
     energy = cv2.blur(gx * gx + gy * gy, (2 * pool_px + 1, 2 * pool_px + 1))
     channels /= np.sqrt(energy + 1.0)[None]

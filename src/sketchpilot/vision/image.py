@@ -75,7 +75,8 @@ def box_in_frame(box_px: BoxPx, width_px: int, height_px: int) -> BoxPx:
     return clipped
 
 
-def _grey_float(pixels: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+def grey_float(pixels: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+    """A window, (h, w) grey or (h, w, 3) BGR uint8, as (h, w) grey float32."""
     if pixels.ndim == 3:
         pixels = np.asarray(cv2.cvtColor(pixels, cv2.COLOR_BGR2GRAY), np.uint8)
     return pixels.astype(np.float32)
@@ -139,13 +140,13 @@ class FramePyramid:
         map_x = (flat_u * np.float32(k) + np.float32((cx - 0.5) / level_scale)).astype(np.float32)
         map_y = (flat_v * np.float32(k) + np.float32((cy - 0.5) / level_scale)).astype(np.float32)
         sampled = cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        return _grey_float(sampled).reshape(shape)
+        return grey_float(np.asarray(sampled, np.uint8)).reshape(shape)
 
     def window(
         self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float
     ) -> npt.NDArray[np.float32]:
         """As `window_u8`, in grey, (out_h, out_w) float32."""
-        return _grey_float(self.window_u8(cx, cy, out_w, out_h, px_per_cell))
+        return grey_float(self.window_u8(cx, cy, out_w, out_h, px_per_cell))
 
     def window_u8(
         self, cx: float, cy: float, out_w: int, out_h: int, px_per_cell: float

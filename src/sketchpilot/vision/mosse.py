@@ -157,7 +157,12 @@ def psr(response: FloatArray, exclude_px: int = 11) -> float:
     # Sums over the whole response less those over the peak's window: the same
     # statistics as masking the window out, at a fraction of the cost.
     values = response.astype(np.float64, copy=False)
-    peak_window = values[np.ix_(np.unique(rows), np.unique(cols))]
+    # A window wider than the response covers each row or column once.
+    if exclude_px >= h:
+        rows = np.arange(h)
+    if exclude_px >= w:
+        cols = np.arange(w)
+    peak_window = values[np.ix_(rows, cols)]
     n = values.size - peak_window.size
     if n < 2:
         raise ValueError(
@@ -217,7 +222,7 @@ class CorrelationFilter:
     multi-channel form of eq. 10. With C = 1 it is the paper's filter.
     """
 
-    __slots__ = ("_A", "_B", "_G", "epsilon", "shape")
+    __slots__ = ("_A", "_B", "_G", "_freq_x", "_freq_y", "epsilon", "shape")
 
     def __init__(self, target: FloatArray, epsilon: float) -> None:
         if target.ndim != 2:
@@ -225,6 +230,9 @@ class CorrelationFilter:
         self.shape: tuple[int, int] = (int(target.shape[0]), int(target.shape[1]))
         self.epsilon = epsilon
         self._G: ComplexArray = fft2(target.astype(np.float32)[None])[0]
+        # Frequencies in cycles per cell, for moving g by a phase ramp (`update`).
+        self._freq_y = np.fft.fftfreq(self.shape[0])[:, None]
+        self._freq_x = np.fft.fftfreq(self.shape[1])[None, :]
         self._A: ComplexArray | None = None
         self._B: FloatArray | None = None
 
@@ -235,8 +243,16 @@ class CorrelationFilter:
             )
         return fft2(features.astype(np.float32, copy=False))
 
-    def _terms(self, F: ComplexArray) -> tuple[ComplexArray, FloatArray]:
-        A: ComplexArray = self._G[None, :, :] * np.conj(F)
+    def _terms(
+        self, F: ComplexArray, shift_cells: tuple[float, float] = (0.0, 0.0)
+    ) -> tuple[ComplexArray, FloatArray]:
+        G = self._G
+        dx, dy = shift_cells
+        if dx or dy:
+            # g peaked (dx, dy) cells off the middle: the same Gaussian, phase-shifted.
+            ramp = np.exp(-2j * np.pi * (self._freq_x * dx + self._freq_y * dy))
+            G = (G * ramp).astype(np.complex64)
+        A: ComplexArray = G[None, :, :] * np.conj(F)
         B: FloatArray = np.sum(F.real**2 + F.imag**2, axis=0, dtype=np.float32)
         return A, B
 
@@ -257,11 +273,19 @@ class CorrelationFilter:
             B_sum = B if B_sum is None else B_sum + B
         self._A, self._B = A_sum, B_sum
 
-    def update(self, features: FloatArray, rate: float) -> None:
-        """One running update (eqs. 11-12) with learning rate `rate`."""
+    def update(
+        self, features: FloatArray, rate: float, shift_cells: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
+        """One running update (eqs. 11-12) with learning rate `rate`.
+
+        shift_cells: where the target is in this window, (dx, dy) cells from its middle.
+        Training on the window the target was found in, with g moved onto the target,
+        teaches the filter the same as a new window centred on it (the correlation
+        does not care where the pair sits) and saves cutting and transforming one.
+        """
         if self._A is None or self._B is None:
             raise ValueError("fit the filter before updating it")
-        A, B = self._terms(self._spectrum(features))
+        A, B = self._terms(self._spectrum(features), shift_cells)
         self._A = rate * A + (1.0 - rate) * self._A
         self._B = rate * B + (1.0 - rate) * self._B
 
