@@ -25,7 +25,14 @@ import numpy.typing as npt
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.colour import ColourModel, ColourParams
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
-from sketchpilot.vision.image import FramePyramid, box_in_frame, grey_float, to_bgr, to_grey
+from sketchpilot.vision.image import (
+    FramePyramid,
+    box_in_frame,
+    check_frame_size,
+    grey_float,
+    to_bgr,
+    to_grey,
+)
 from sketchpilot.vision.mosse import (
     CorrelationFilter,
     MosseParams,
@@ -229,12 +236,8 @@ class DefaultTracker:
 
     def _views(self, image: npt.NDArray[np.uint8]) -> _Views:
         views = _Views(image, self.params.colour.merge_factor > 0)
-        shape = (views.grey.height_px, views.grey.width_px)
-        if self._started and shape != self._frame_shape:
-            raise ValueError(
-                f"frame size changed from {self._frame_shape[1]}x{self._frame_shape[0]} "
-                f"to {shape[1]}x{shape[0]}; init the tracker again"
-            )
+        if self._started:
+            check_frame_size(views.grey, self._frame_shape)
         return views
 
     def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:

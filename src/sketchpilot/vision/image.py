@@ -8,8 +8,6 @@ and (H, W, 4) BGRA frames (the alpha channel is ignored). Anything else is a
 
 from __future__ import annotations
 
-import math
-
 import cv2
 import numpy as np
 import numpy.typing as npt
@@ -175,9 +173,10 @@ class FramePyramid:
         return np.asarray(window, np.uint8)
 
 
-def check_finite_positive(name: str, value: float) -> None:
-    """Raise ValueError unless `value` is a finite number above zero."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+def check_frame_size(pyramid: FramePyramid, expected_hw: tuple[int, int]) -> None:
+    """Raise ValueError unless the frame is (height, width) = expected_hw, as at init."""
+    if (pyramid.height_px, pyramid.width_px) != expected_hw:
+        raise ValueError(
+            f"frame size changed from {expected_hw[1]}x{expected_hw[0]} to "
+            f"{pyramid.width_px}x{pyramid.height_px}; init the tracker again"
+        )

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.image import FramePyramid, box_in_frame, to_grey
+from sketchpilot.vision.image import FramePyramid, box_in_frame, check_frame_size, to_grey
 from sketchpilot.vision.tracker import TrackResult
 
 FloatArray = npt.NDArray[np.float32]
@@ -334,13 +334,10 @@ class MosseTracker:
         return preprocess(patch, self._window)[None, :, :]
 
     def _pyramid(self, image: npt.NDArray[np.uint8]) -> FramePyramid:
-        grey = to_grey(image)
-        if self._box is not None and grey.shape != self._frame_shape:
-            raise ValueError(
-                f"frame size changed from {self._frame_shape[1]}x{self._frame_shape[0]} "
-                f"to {grey.shape[1]}x{grey.shape[0]}; init the tracker again"
-            )
-        return FramePyramid(grey)
+        pyramid = FramePyramid(to_grey(image))
+        if self._box is not None:
+            check_frame_size(pyramid, self._frame_shape)
+        return pyramid
 
     def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:
         """Learn the first filter from the box on this frame.
