@@ -14,6 +14,12 @@ video_port=11111, local_host="0.0.0.0", clock, config=None)`: the drone's addres
 command port, and the local ports its state and video arrive on (0 picks free ones and
 tells the drone with the SDK 2.0 ``port`` command). `TelloConfig` sets the stick range
 (`max_rc_pct`), the video, and the command channel's timing (`TelloSessionConfig`).
+`TelloDrone(TelloAddress(...), clock=...)` is the same drone not yet connected (what
+`sketchpilot serve --drone tello` builds; it calls `connect()` itself).
+
+Beyond the `Drone` interface: `TelloDrone.request(command)` sends any SDK command with
+a reply and returns it (``battery?``, ``sdk?``...), `phase` is the flight phase as the
+driver knows it, and `last_error` the last failure of a take-off or landing.
 
 The modules, one concern each: `commands` (command strings and replies), `state` (the
 state string), `session` (the command channel's rules, sans I/O), `video` (datagrams to
