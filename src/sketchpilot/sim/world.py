@@ -80,6 +80,18 @@ class Part:
         if len(self.pos_m) != 3 or not all(math.isfinite(v) for v in self.pos_m):
             raise ValueError(f"part position must be 3 finite values, got {self.pos_m}")
 
+    def extent_m(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The part's axis-aligned bounding box in the world frame: (min (3,), max (3,))."""
+        pos = np.array(self.pos_m)
+        if self.shape is Shape.SPHERE:
+            r = self.size_m[0]
+            return pos - r, pos + r
+        if self.shape is Shape.CYLINDER:  # upright: its axis is z
+            half = np.array([self.size_m[0], self.size_m[0], self.size_m[1]])
+            return pos - half, pos + half
+        corners = self.sample_points_m()
+        return corners.min(axis=0), corners.max(axis=0)
+
     def sample_points_m(self) -> npt.NDArray[np.float64]:
         """Points on the part's surface hull, world frame, shape (N, 3), for projection."""
         if self.shape is Shape.SPHERE:
@@ -120,9 +132,9 @@ class WorldObject:
 
     @property
     def center_m(self) -> tuple[float, float, float]:
-        """Centre of the object's bounding box, world frame."""
-        pts = self.sample_points_m()
-        mid = (pts.min(axis=0) + pts.max(axis=0)) / 2
+        """Centre of the object's axis-aligned bounding box, world frame."""
+        lows, highs = zip(*(p.extent_m() for p in self.parts), strict=True)
+        mid = (np.min(lows, axis=0) + np.max(highs, axis=0)) / 2
         return (float(mid[0]), float(mid[1]), float(mid[2]))
 
     def sample_points_m(self) -> npt.NDArray[np.float64]:
@@ -231,7 +243,7 @@ def default_world() -> World:
             "fire alarm",
             (
                 _box((3.94, -1.2, 2.2), (0.06, 0.09, 0.12), Material.RED_PLASTIC),
-                Part(Shape.CYLINDER, (0.035, 0.015), (3.865, -1.2, 2.25), Material.WHITE_PLASTIC),
+                _box((3.875, -1.2, 2.26), (0.006, 0.05, 0.035), Material.WHITE_PLASTIC),
             ),
         ),
         WorldObject(
