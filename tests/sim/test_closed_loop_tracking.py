@@ -92,16 +92,21 @@ def test_pushing_forward_towards_the_ball_stops_short_of_it_and_warns() -> None:
             await sim.wait(1.0)
             start_s = sim.now_s()
             sim.hold(Pad.TRANSLATE, Command(pitch=0.6))  # the pilot keeps pushing
-            await sim.wait(14.0)
+            seen = []  # what the page would show while the guard holds the drone back
+            for _ in range(90):
+                await sim.wait(0.1)
+                decision = sim.flight.last_decision
+                if decision is not None and decision.too_close:
+                    seen.append((sim.flight.status().warnings, sim.flight.pilot_axes()))
             points = since(sim, start_s)
             distances = [p.target_distance_m for p in points if p.target_distance_m]
             assert min(distances) > 0.6
             # It did get close: the guard stopped it, it did not simply fly slowly.
             assert min(distances) < 1.6
-            assert any(p.too_close for p in points)
-            assert TOO_CLOSE_WARNING in sim.flight.status().warnings
+            assert seen
+            assert all(TOO_CLOSE_WARNING in warnings for warnings, _ in seen)
+            assert all("pitch" not in axes for _, axes in seen)
             assert any(e.code == "too_close" for e in sim.flight.events)
-            assert "pitch" not in sim.flight.pilot_axes()
             assert sim.crashes == 0
 
     asyncio.run(scenario())

@@ -16,7 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from sketchpilot.control.autopilot import OrbitDirection
-from sketchpilot.control.headless import CollectPlan, CollectReport, SimFlight, collect
+from sketchpilot.control.headless import (
+    TRUTH_TRACKER,
+    CollectPlan,
+    CollectReport,
+    SimFlight,
+    collect,
+)
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.vision.factory import TRACKER_KINDS
@@ -96,7 +102,18 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="images kept per second, 0.2-10 (default 1, the paper's)",
     )
     parser.add_argument(
-        "--tracker", choices=TRACKER_KINDS, default="default", help="the tracker to use"
+        "--tracker",
+        choices=(*TRACKER_KINDS, TRUTH_TRACKER),
+        default="default",
+        help="the tracker: default, paper (MOSSE as published), or truth (the "
+        "simulator's ground-truth box, to judge the flight apart from tracking errors)",
+    )
+    parser.add_argument(
+        "--angle",
+        type=float,
+        metavar="DEG",
+        help="with --orbit: stop after going this far round the object (default: circle "
+        "until the time is up)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed for the tracker (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -126,6 +143,7 @@ def _plan(args: argparse.Namespace, label: str) -> CollectPlan:
             speed_deg_s=args.speed,
             direction=OrbitDirection(args.direction),
             radius_m=args.distance,
+            angle_deg=args.angle,
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None

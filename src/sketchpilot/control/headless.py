@@ -21,6 +21,7 @@ from pathlib import Path
 from types import TracebackType
 
 import numpy as np
+import numpy.typing as npt
 
 from sketchpilot.clock import SimClock
 from sketchpilot.command import Command
@@ -40,8 +41,10 @@ from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.sketch import Pad
 from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.tracker import Tracker, TrackResult
 
 PILOT_ID = "script"
+TRUTH_TRACKER = "truth"
 # Held strokes are refreshed this often: well inside the arbiter's dead-man time.
 _REFRESH_S = 0.1
 
@@ -66,11 +69,44 @@ class TracePoint:
     command: tuple[float, float, float, float]
 
 
+class GroundTruthTracker:
+    """A "tracker" that reads the target's box from the simulator's ground truth.
+
+    For checking the flight itself apart from tracking errors: it is always on target
+    while the object is in view (PSR `psr`), and lost when it is not. It follows the
+    object whose ground-truth box best overlaps the box it was given.
+    """
+
+    def __init__(self, drone: SimDrone, psr: float = 30.0) -> None:
+        self._drone = drone
+        self._psr = psr
+        self._name: str | None = None
+        self._box = BoxPx(0, 0, 1, 1)
+
+    def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:
+        truth = self._drone.last_truth
+        candidates = [] if truth is None else [o for o in truth.objects if o.box_px is not None]
+        if not candidates:
+            raise ValueError("no simulator object is in view")
+        best = max(candidates, key=lambda o: o.box_px.iou(box_px) if o.box_px else 0.0)
+        self._name, self._box = best.name, box_px
+        return TrackResult(box_px, self._psr, True, (box_px.cx, box_px.cy))
+
+    def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
+        truth = self._drone.last_truth
+        obj = None if truth is None or self._name is None else truth.object(self._name)
+        if obj is None or obj.box_px is None or not obj.visible:
+            return TrackResult(self._box, 0.0, False, (self._box.cx, self._box.cy))
+        self._box = obj.box_px
+        return TrackResult(obj.box_px, self._psr, True, (obj.box_px.cx, obj.box_px.cy))
+
+
 class SimFlight:
     """The stepped simulator with the whole control stack (see the module docstring).
 
-    Use it as an async context manager. tracker: "default" or "paper". seed: the
-    tracker's random numbers. data_dir: where collections go (None: no collector).
+    Use it as an async context manager. tracker: "default" or "paper", or "truth" for
+    `GroundTruthTracker`. seed: the tracker's random numbers. data_dir: where
+    collections go (None: no collector).
     """
 
     def __init__(
@@ -83,7 +119,8 @@ class SimFlight:
         data_dir: Path | None = None,
         collector_params: CollectorParams | None = None,
     ) -> None:
-        make_tracker(tracker, np.random.default_rng(seed))  # fail early on a bad name
+        if tracker != TRUTH_TRACKER:
+            make_tracker(tracker, np.random.default_rng(seed))  # fail early on a bad name
         self.clock = SimClock()
         self.drone = SimDrone(config, clock=self.clock, paced=False)
         self.clock.set_advance(self.drone.advance_to)
@@ -91,8 +128,14 @@ class SimFlight:
         self.data_dir = data_dir
         rng = np.random.default_rng(seed)
         collector = None if data_dir is None else DatasetCollector(data_dir, collector_params)
+
+        def new_tracker() -> Tracker:
+            if tracker == TRUTH_TRACKER:
+                return GroundTruthTracker(self.drone)
+            return make_tracker(tracker, rng)
+
         self.flight = Flight(
-            lambda: make_tracker(tracker, rng),
+            new_tracker,
             self.clock,
             flight_params,
             collector=collector,
@@ -301,7 +344,8 @@ class CollectPlan:
     """A scripted collection flight (what `sketchpilot collect` flies).
 
     target: the simulator object's name. seconds: how long to collect, in (0, 3600].
-    orbit: circle the target (else hover and track). speed_deg_s, direction: the orbit.
+    orbit: circle the target (else hover and track). speed_deg_s, direction, angle_deg:
+    the orbit (an orbit that reaches its angle ends the collection; None: circle on).
     radius_m: approach the target to this distance before collecting, in [0.5, 5].
     name, label: the collection's folder name and the target's label.
 
@@ -317,13 +361,14 @@ class CollectPlan:
     speed_deg_s: float = 10.0
     direction: OrbitDirection = OrbitDirection.RIGHT
     radius_m: float = 1.0
+    angle_deg: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.seconds) and 0 < self.seconds <= 3600):
             raise ValueError(f"collect for 1 to 3600 seconds, not {self.seconds:g}")
         if not (math.isfinite(self.radius_m) and 0.5 <= self.radius_m <= 5.0):
             raise ValueError(f"the distance must be 0.5 to 5 m, not {self.radius_m:g}")
-        OrbitPlan(self.speed_deg_s, self.direction, None)
+        OrbitPlan(self.speed_deg_s, self.direction, self.angle_deg)
 
 
 @dataclass(frozen=True, slots=True)
@@ -404,7 +449,8 @@ async def collect(sim: SimFlight, plan: CollectPlan) -> CollectReport:
     sim.flight.start_collection(plan.name, plan.label)
     start_s = sim.now_s()
     if plan.orbit:
-        sim.flight.start_orbit(OrbitPlan(plan.speed_deg_s, plan.direction, None), start_s)
+        orbit = OrbitPlan(plan.speed_deg_s, plan.direction, plan.angle_deg)
+        sim.flight.start_orbit(orbit, start_s)
     lost = 0
     was_lost = False
     while sim.now_s() - start_s < plan.seconds:
@@ -413,6 +459,8 @@ async def collect(sim: SimFlight, plan: CollectPlan) -> CollectReport:
         is_lost = mode is Mode.LOST
         lost += is_lost and not was_lost
         was_lost = is_lost
+        if plan.orbit and mode is Mode.TRACKING:
+            break  # the orbit went all the way round
         if mode is Mode.MANUAL:
             break  # the target was lost for good: nothing more to collect
     flown_s = sim.now_s() - start_s

@@ -1,0 +1,65 @@
+"""ORBIT on the real simulator: once round the ball, collecting as it goes.
+
+The flight is judged twice: with the simulator's ground-truth box as the "tracker"
+(the orbit and the collection alone), and with the real default tracker.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+
+from sketchpilot.control.autopilot import OrbitDirection
+from sketchpilot.control.headless import CollectPlan, CollectReport, SimFlight, collect
+from sketchpilot.dataset.store import read_collection
+
+pytestmark = pytest.mark.slow
+
+
+def orbit_once(tmp_path: Path, tracker: str) -> CollectReport:
+    plan = CollectPlan(
+        target="ball",
+        name="ball",
+        label="soccer ball",
+        seconds=60.0,
+        orbit=True,
+        speed_deg_s=8.0,
+        direction=OrbitDirection.RIGHT,
+        radius_m=1.0,
+        angle_deg=360.0,
+    )
+
+    async def fly() -> CollectReport:
+        async with SimFlight(tracker=tracker, data_dir=tmp_path) as sim:
+            report = await collect(sim, plan)
+            # It went round the ball, not just round itself.
+            assert report.flown_s < 55.0
+            return report
+
+    return asyncio.run(fly())
+
+
+def check(report: CollectReport) -> None:
+    assert report.crashes == 0
+    assert report.images >= 30
+    assert report.coverage >= 0.9
+    collection = read_collection(report.directory)
+    assert len(collection.samples) == report.images
+    assert (report.directory / "annotations.json").is_file()
+
+
+def test_an_orbit_of_360_degrees_collects_30_images_covering_90_percent_of_views(
+    tmp_path: Path,
+) -> None:
+    check(orbit_once(tmp_path, "truth"))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the default tracker drifts off the ball's silhouette as its texture turns "
+    "while the drone circles it (IoU with the true box under 0.3 after about 100 degrees)",
+)
+def test_an_orbit_with_the_default_tracker_also_goes_all_the_way_round(tmp_path: Path) -> None:
+    check(orbit_once(tmp_path, "default"))
