@@ -46,7 +46,7 @@ class PilotError(SketchpilotError):
 class View:
     """What the person sees at one turn: the page's state and the camera.
 
-    state: the newest `state` message (a dict, as the page has it). truth: the
+    state: the page's state (`/api/state`, as a dict). truth: the
     simulator's ground truth of the newest frame (the objects' boxes in the video).
     """
 
@@ -216,15 +216,31 @@ class Cockpit:
         self.hold.set()
         await self._clock.sleep(self.period_s)
         self.hold.clear()
+        await self._read_state()
         return self.view()
 
+    async def _read_state(self) -> None:
+        """The state now, from /api/state (the WebSocket's 10 Hz state messages race
+        with the person's turn; the page's scripts read the same JSON)."""
+        assert self._session is not None
+        try:
+            async with self._session.get(f"{self._origin}/api/state") as response:
+                if response.status != 200:
+                    raise PilotError(f"/api/state answered {response.status}")
+                self._state = await response.json()
+        except aiohttp.ClientError as exc:
+            raise PilotError(f"cannot read the state: {exc}") from None
+
     async def flush(self) -> None:
-        """Send this turn's messages and wait for the server to have handled them."""
+        """Send this turn's messages (held strokes refreshed), then wait for the pong
+        that says the server has handled them and everything it sent has arrived."""
         ws = self._ws
         if ws is None or ws.closed:
             raise PilotError("the WebSocket is closed")
         for pad, end in self._held.items():
-            self._outbox.append(_stroke(pad, "move", end))
+            message = _stroke(pad, "move", end)
+            if message not in self._outbox and _stroke(pad, "start", end) not in self._outbox:
+                self._outbox.append(message)
         self._pings += 1
         t_ms = float(self._pings)
         waiter: asyncio.Future[None] = asyncio.get_running_loop().create_future()

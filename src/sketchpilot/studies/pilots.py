@@ -33,6 +33,8 @@ PILOTS = ("sketch", "joystick")
 # How long a target's conditions must look right to the pilot before it moves on.
 _SETTLE_S = 1.5
 _FLY_ALTITUDE_M = 1.1
+# The smallest box worth drawing (the flight refuses boxes under 8 px a side).
+_MIN_SELECT_PX = 10.0
 
 
 def _wrap(angle_rad: float) -> float:
@@ -86,8 +88,8 @@ class SketchPilot:
     """Strokes, target selection and the assisted modes (see the module docstring)."""
 
     name = "sketch"
-    # Draw the box once the object looks at least this tall, in pixels.
-    select_at_px = 28.0
+    # Draw the box once the object looks at least this tall (a fraction of the image).
+    select_at_frac = 0.08
     orbit_speed_deg_s = 12.0
 
     async def fly(self, study: Study, cockpit: Cockpit, start_xy_m: tuple[float, float]) -> None:
@@ -115,10 +117,11 @@ class SketchPilot:
         while True:
             obj = _target_object(view, name)
             pose = view.pose
-            seen = view.seen(name, self.select_at_px)
+            seen = view.seen(name, _MIN_SELECT_PX)
             if seen is not None and seen.box_px is not None:
                 off_x, _ = view.offset(seen.box_px)
-                if abs(off_x) < 0.3:
+                big = seen.box_px.h >= self.select_at_frac * view.height_px
+                if abs(off_x) < 0.3 and (big or seen.distance_m <= near_m):
                     cockpit.release()
                     cockpit.select(seen.box_px)
                     view = await cockpit.tick()
@@ -192,25 +195,23 @@ class SketchPilot:
         cockpit.release()
 
     async def _collect(self, cockpit: Cockpit, name: str, label: str) -> None:
-        """Select the object, come to about 1 m, start collecting and orbit it."""
+        """Select the object, come to about 1 m, start collecting and orbit it, a
+        quarter turn at a time, correcting the distance in between as a person would."""
+        want = Target(TargetKind.FACE, name, distance_m=1.0)
         await self._select(cockpit, name, 1.8)
-        await self._face(cockpit, Target(TargetKind.FACE, name, distance_m=1.0))
+        await self._face(cockpit, want)
         cockpit.collect("start", label=label)
-        direction = "right"
         while True:
-            cockpit.orbit("start", speed_deg_s=self.orbit_speed_deg_s, direction=direction)
+            cockpit.orbit("start", speed_deg_s=self.orbit_speed_deg_s, angle_deg=90.0)
             view = await cockpit.tick()
             while view.mode == "ORBIT":
+                seen = view.seen(name)
+                if seen is not None and not 0.7 < seen.distance_m < 1.4:
+                    cockpit.orbit("stop")  # drifting: stop and fix the distance
                 view = await cockpit.tick()
             if view.mode != "TRACKING":
-                seen = view.seen(name)
-                if seen is not None and seen.box_px is not None:
-                    cockpit.select(seen.box_px)
-                    await cockpit.tick()
-                    continue
                 await self._select(cockpit, name, 1.8)
-                await self._face(cockpit, Target(TargetKind.FACE, name, distance_m=1.0))
-            direction = "left" if direction == "right" else "right"
+            await self._face(cockpit, want)
 
 
 def _fly_height(obj: ObjectTruth) -> float:

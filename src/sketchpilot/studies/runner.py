@@ -190,6 +190,7 @@ async def run_study(
     cockpit: Cockpit | None = None
     try:
         link = await _started(server, ready)
+        gate.clear()  # time starts with the pilot's first turn: runs repeat for a seed
         ticker = asyncio.create_task(clock.run(), name="simulated time")
         cockpit = Cockpit(link, clock, lambda: drone.last_truth)
         cockpit.hold = gate
