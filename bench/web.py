@@ -11,7 +11,9 @@ of the wall clock). Measured:
 - fan-out: 1, 4 and 10 MJPEG viewers (HTTP clients in this process): frames each one
   receives per second, and the server process's CPU (a share of one core), against the
   same server with no viewer.
-- the 100 Hz control loop's p50/p99 tick lateness in the server during each phase.
+- the 100 Hz control loop's p50/p99 tick lateness in the server during each phase, and
+  with 10 viewers while one more client floods the WebSocket with stroke messages (the
+  rate limit drops them; the loop must keep its timing).
 
 Goals on this machine: median glass-to-glass under 50 ms, 10 viewers at the full frame
 rate, loop p99 lateness under 5 ms. The numbers are noisy on a shared machine; compare
@@ -202,7 +204,25 @@ async def _view(
             tail = data[-(len(marker) - 1) :]
 
 
-async def _phase(conn: Connection, base: str, viewers: int, seconds: float) -> dict[str, Any]:
+async def _flood(session: aiohttp.ClientSession, base: str, stop: asyncio.Event) -> int:
+    """Send stroke messages as fast as the socket takes them; how many were sent."""
+    sent = 0
+    stroke = {"type": "stroke", "pad": "yaw", "phase": "move", "points": [[0.5, 0.5], [0.6, 0.5]]}
+    async with session.ws_connect(f"{base}/ws", headers={"Authorization": f"Bearer {TOKEN}"}) as ws:
+        while not stop.is_set() and not ws.closed:
+            try:
+                await ws.send_json(stroke)
+            except ConnectionError:
+                break
+            sent += 1
+            if sent % 100 == 0:
+                await asyncio.sleep(0)
+    return sent
+
+
+async def _phase(
+    conn: Connection, base: str, viewers: int, seconds: float, flood: bool = False
+) -> dict[str, Any]:
     stop = asyncio.Event()
     counts = [0] * viewers
     async with aiohttp.ClientSession() as session:
@@ -210,6 +230,7 @@ async def _phase(conn: Connection, base: str, viewers: int, seconds: float) -> d
             asyncio.create_task(_view(session, f"{base}/video.mjpg", stop, counts, k))
             for k in range(viewers)
         ]
+        flooder = asyncio.create_task(_flood(session, base, stop)) if flood else None
         await asyncio.sleep(1.0)  # connect, and let the first frames flow
         await asyncio.to_thread(conn.send, "reset")
         await asyncio.to_thread(conn.recv)
@@ -220,6 +241,8 @@ async def _phase(conn: Connection, base: str, viewers: int, seconds: float) -> d
         stats: dict[str, Any] = await asyncio.to_thread(conn.recv)
         stop.set()
         await asyncio.gather(*tasks)
+        if flooder is not None:
+            stats["flood_msgs_per_s"] = await flooder / (elapsed + 1.0)
     stats["fps_per_viewer"] = [(a - b) / elapsed for a, b in zip(after, before, strict=True)]
     return stats
 
@@ -314,6 +337,14 @@ def main() -> None:
                 f"{viewers:>7} {fps_text:>22} {stats['cpu_pct']:>12.1f} {ratio:>10.2f} "
                 f"{stats['loop_p50_ms']:>11.2f} {stats['loop_p99_ms']:>11.2f}"
             )
+        flooded = asyncio.run(_phase(parent, base, 10, args.seconds, flood=True))
+        print(
+            f"10 viewers and a client flooding (sent {flooded['flood_msgs_per_s']:.0f} messages/s "
+            "until the server cut it off): "
+            f"fps/viewer {min(flooded['fps_per_viewer']):.1f}, server CPU "
+            f"{flooded['cpu_pct']:.1f}%, loop p50 {flooded['loop_p50_ms']:.2f} ms, "
+            f"p99 {flooded['loop_p99_ms']:.2f} ms"
+        )
         samples = _glass_to_glass(base, args.seconds, args.chromium)
         if samples:
             print(

@@ -23,7 +23,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from aiohttp import WSMsgType, web
+from aiohttp import WSCloseCode, WSMsgType, web
 
 from sketchpilot.clock import Clock
 from sketchpilot.control.arbiter import Arbiter
@@ -82,7 +82,16 @@ class _Routes:
         try:
             async for msg in ws:
                 if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
-                    await self._hub.handle_text(session, msg.data)
+                    if not await self._hub.handle_text(session, msg.data):
+                        if session.flooding:
+                            log.warning("disconnecting %s: too many messages", session.info.name)
+                            await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=b"flooding")
+                            break
+                        # Over budget: stop reading this client for a moment. Its unread
+                        # frames then fill aiohttp's buffer, which pauses the socket, so
+                        # a flood is held back by TCP instead of costing us CPU. (I/O
+                        # pacing, not control timing: hence asyncio's own sleep.)
+                        await asyncio.sleep(min(1.0 / self._hub.params.rate_per_s, 0.02))
                 elif msg.type == WSMsgType.ERROR:
                     log.info("WebSocket of %s failed: %s", session.info.name, ws.exception())
         finally:

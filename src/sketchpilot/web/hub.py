@@ -61,6 +61,8 @@ from sketchpilot.web.video import MjpegBroadcaster
 log = logging.getLogger(__name__)
 
 MIN_TARGET_PX = 4.0
+# A client with more than `flood_drops` messages dropped within this many seconds floods.
+FLOOD_WINDOW_S = 5.0
 
 
 def collection_name(label: str, when: time.struct_time) -> str:
@@ -75,6 +77,8 @@ class HubParams:
     """state_rate_hz: periodic state messages (at least 10, as issue 4 asks).
     rate_per_s, burst: each client's message budget (a token bucket).
     outbox: messages kept for a client that reads slowly (older ones are dropped).
+    flood_drops: a client with more messages dropped than this within FLOOD_WINDOW_S
+    is flooding and is disconnected (a page never comes near its budget).
     speed_limit: the initial speed limit, a fraction in [0, 1] (issue 4: 0.5).
     """
 
@@ -83,6 +87,7 @@ class HubParams:
     rate_per_s: float = 150.0
     burst: float = 300.0
     outbox: int = 64
+    flood_drops: int = 100
     speed_limit: float = 0.5
 
     def __post_init__(self) -> None:
@@ -90,6 +95,8 @@ class HubParams:
             raise ValueError(f"state_rate_hz must be 1-100, got {self.state_rate_hz}")
         if not (self.rate_per_s > 0 and self.burst >= 1 and self.outbox >= 4):
             raise ValueError("rate_per_s and burst must be positive, outbox at least 4")
+        if self.flood_drops < 1:
+            raise ValueError(f"flood_drops must be at least 1, got {self.flood_drops}")
         check_speed_limit(self.speed_limit)
 
 
@@ -124,6 +131,10 @@ class ClientSession:
     wake: asyncio.Event = field(default_factory=asyncio.Event)
     closed: bool = False
     last_notice_s: dict[str, float] = field(default_factory=dict)
+    # Messages dropped over budget since drops_since_s; flooding: far over it, for long.
+    drops: int = 0
+    drops_since_s: float = -math.inf
+    flooding: bool = False
 
     def send(self, message: ServerMessage) -> None:
         """Queue a message (never blocks; the oldest is dropped if the client lags)."""
@@ -179,6 +190,10 @@ class Hub:
         self.target_box_px: BoxPx | None = None
         self._last_pilot: str | None = None
         self._link_warning: str | None = None
+
+    @property
+    def params(self) -> HubParams:
+        return self._params
 
     @property
     def sessions(self) -> tuple[ClientSession, ...]:
@@ -250,11 +265,21 @@ class Hub:
 
     # --- messages ---------------------------------------------------------------------
 
-    async def handle_text(self, session: ClientSession, text: str | bytes) -> None:
-        """Validate and act on one message from `session`; problems go back as events."""
+    async def handle_text(self, session: ClientSession, text: str | bytes) -> bool:
+        """Validate and act on one message from `session`; problems go back as events.
+
+        Returns False when the message was dropped for being over the client's budget:
+        the caller should then slow down its reading of that client, and disconnect it
+        once `session.flooding` (see app.py).
+        """
         now_s = self._clock.now_s()
         # Over budget: only a small safety button is still looked at.
         if not session.bucket.take(now_s) and (len(text) > 256 or not self._is_safety_button(text)):
+            if now_s - session.drops_since_s > FLOOD_WINDOW_S:
+                session.drops_since_s, session.drops = now_s, 0
+            session.drops += 1
+            if session.drops > self._params.flood_drops:
+                session.flooding = True
             self._notice(
                 session,
                 EventLevel.WARNING,
@@ -262,12 +287,12 @@ class Hub:
                 "Too many messages: some were ignored.",
                 every_s=1.0,
             )
-            return
+            return False
         try:
             message = parse_client_message(text)
         except InvalidMessage as exc:
             self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
-            return
+            return True
         try:
             await self._dispatch(session, message)
         except PilotBusy as exc:
@@ -301,6 +326,7 @@ class Hub:
                 f"sketchpilot failed to handle that {message.TYPE} request; see the server log.",
             )
         self._check_pilot()
+        return True
 
     @staticmethod
     def _is_safety_button(text: str | bytes) -> bool:

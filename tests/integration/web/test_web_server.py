@@ -435,7 +435,7 @@ def test_a_flooding_client_is_rate_limited_but_emergency_still_gets_through() ->
     async def scenario(r: Rig) -> None:
         (ws,) = await r.greeted(1)
         await ws.send_json({"type": "button", "action": "takeoff"})
-        for k in range(200):
+        for k in range(120):
             await ws.send_json({"type": "ping", "t_ms": k})
         await ws.send_json({"type": "button", "action": "emergency"})
         warning = await receive(ws, "event", lambda m: m["code"] == "rate_limited")
@@ -638,3 +638,19 @@ def test_selecting_a_target_or_taking_off_ends_a_stop() -> None:
         await receive(ws, "state", lambda m: not m["stopped"] and m["drone_state"] == "flying")
 
     run(scenario, assist=PickyAssist())
+
+
+def test_a_client_that_keeps_flooding_is_disconnected_and_others_fly_on() -> None:
+    async def scenario(r: Rig) -> None:
+        flooder, other = await r.greeted(2)
+        for k in range(400):
+            await flooder.send_json({"type": "ping", "t_ms": k})
+        while True:
+            msg = await asyncio.wait_for(flooder.receive(), timeout=5)
+            if msg.type in (WSMsgType.CLOSE, WSMsgType.CLOSED, WSMsgType.CLOSING):
+                break
+        assert flooder.close_code == 1008
+        await still_works(other)
+        assert len(r.hub.sessions) == 1
+
+    run(scenario, HubParams(rate_per_s=10.0, burst=50.0, flood_drops=100))
