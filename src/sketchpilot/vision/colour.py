@@ -23,15 +23,16 @@ BoolArray = npt.NDArray[np.bool_]
 
 @dataclass(frozen=True, slots=True)
 class ColourParams:
-    """Colour model settings; defaults from Staple (CVPR 2016).
+    """Colour model settings; defaults from Staple (CVPR 2016) unless said otherwise.
 
-    bins_per_channel: histogram bins per colour channel, a power of 2 (32).
+    bins_per_channel: histogram bins per colour channel, a power of 2 (Staple: 32;
+        16 here tracked as well on the benchmark's real video and costs less).
     learning_rate: the histograms' running update rate (0.04).
     merge_factor: the colour response's weight when merged with the correlation
         filter's (0.3); 0 turns the colour model off.
     """
 
-    bins_per_channel: int = 32
+    bins_per_channel: int = 16
     learning_rate: float = 0.04
     merge_factor: float = 0.3
 

@@ -1,17 +1,24 @@
 """The default tracker: MOSSE with the improvements that measurement on drone video asks for.
 
 Built on the paper's filter (`sketchpilot.vision.mosse`), it changes what decides
-accuracy on real drone video (see the project's tracker notes and `bench/tracker.py`):
+accuracy on real drone video (measured with `bench/tracker.py`):
 
 - a search window larger than the box (`padding` times its size, at least
   `min_window_px` a side), resampled to at most `max_cells` a side so that the cost
   per frame does not grow with the box;
+- grey plus oriented-gradient channels (`sketchpilot.vision.features`), and a colour
+  histogram model merged into the response (`sketchpilot.vision.colour`);
+- a slower learning rate and a sharper desired output than the paper's (see
+  `DEFAULT_MOSSE`);
 - a sub-pixel peak (a parabola through the peak and its neighbours);
 - scale estimation by a small multi-scale search (`sketchpilot.vision.scale`);
 - a failure check that does not trust a high PSR alone: the target's window must also
   still look like the target (normalised correlation with its appearance model);
 - re-acquisition after a loss: while lost it searches rings of windows around the last
-  position, wider frame by frame, until a window passes both checks again.
+  position, wider frame by frame, until a window passes stricter checks.
+
+The PSR it reports is the correlation filter's alone, on the paper's scale (11 x 11
+window excluded), so thresholds written for the paper's tracker read the same here.
 """
 
 from __future__ import annotations
@@ -60,7 +67,8 @@ DEFAULT_MOSSE = MosseParams(learning_rate=0.05, sigma_px=1.0)
 class DefaultParams:
     """The default tracker's settings.
 
-    mosse: the filter's own settings, the paper's values (see `MosseParams`).
+    mosse: the filter's own settings (`DEFAULT_MOSSE`: the paper's, but for the
+        learning rate and the output's sigma).
     padding: window side / box side (2.0, as the tracker notes measured).
     min_window_px: the smallest window side in image pixels (64).
     max_cells: the filter's largest side; larger windows are resampled down to it.
@@ -75,6 +83,10 @@ class DefaultParams:
         over from the nearest ring.
     search_step: the distance between rings, in window sides.
     scale: the scale search's settings.
+    features: which channels the filter correlates (grey, or grey and gradients).
+    n_orientations, pool_px, gradient_weight: the gradient channels: how many
+        orientations, the pooling neighbourhood in cells, their share of the energy.
+    colour: the colour model's settings (merge_factor 0 turns it off).
     """
 
     mosse: MosseParams = field(default_factory=lambda: DEFAULT_MOSSE)
@@ -90,7 +102,7 @@ class DefaultParams:
     search_step: float = 0.5
     scale: ScaleParams = field(default_factory=ScaleParams)
     features: FeatureKind = FeatureKind.GREY_GRADIENT
-    n_orientations: int = 4
+    n_orientations: int = 3
     pool_px: int = 3
     gradient_weight: float = 1.0
     colour: ColourParams = field(default_factory=ColourParams)
