@@ -27,8 +27,9 @@ to the web server), without changes here.
   object; the server has already turned the circle into its enclosing box and checked
   it lies inside the image). The newest selection wins.
 - `stop(now_s)` and `go(now_s)`: the stop and go buttons (stop also comes with land
-  and emergency). The arbiter suspends the autopilot between stop and go by itself;
-  these calls let the assist leave or resume its mode.
+  and emergency). The arbiter suspends the autopilot between stop and go by itself
+  (the web server also ends a stop on a new selection, an orbit or a take-off); these
+  calls let the assist leave or resume its mode.
 - `status()`: an `AssistStatus` for the state message: `mode` (the mode's name:
   "MANUAL", "TRACKING", "ORBIT", "LOST"), `track` (None or the newest `TrackStatus`,
   which also drives the per-frame overlay messages), `warnings` (short texts shown to
@@ -53,6 +54,7 @@ from sketchpilot.command import Command, PartialCommand
 from sketchpilot.control.arbiter import ALL_AXES, Arbiter
 from sketchpilot.control.autopilot import OrbitPlan
 from sketchpilot.drone.api import Drone
+from sketchpilot.errors import SketchpilotError
 from sketchpilot.geometry import BoxPx
 
 log = logging.getLogger(__name__)
@@ -191,6 +193,7 @@ class ControlLoop:
         self.lateness = LatenessStats()
         self.last_command = Command.hover()
         self._assist_failing = False
+        self._send_failing = False
 
     @property
     def period_s(self) -> float:
@@ -223,7 +226,16 @@ class ControlLoop:
             await self._clock.sleep_until(next_s)
             now_s = self._clock.now_s()
             self.lateness.add(max(0.0, now_s - next_s))
-            self.tick(now_s)
+            try:
+                self.tick(now_s)
+            except SketchpilotError as exc:
+                # The drone refused or lost the link: keep ticking (the driver hovers on
+                # its own command timeout) and say so once, not 100 times a second.
+                if not self._send_failing:
+                    log.error("sending the command failed: %s", exc)
+                self._send_failing = True
+            else:
+                self._send_failing = False
             next_s += self._period_s
             if next_s <= now_s:
                 # Late by a period or more: skip to the first grid point after now.

@@ -10,6 +10,7 @@ from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command, PartialCommand
 from sketchpilot.control.arbiter import ALL_AXES, Arbiter
 from sketchpilot.control.loop import AssistStatus, ControlLoop, LatenessStats
+from sketchpilot.errors import LinkLost
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sketch import Pad
 from web_fakes import FakeDrone
@@ -144,3 +145,19 @@ def test_lateness_percentiles_follow_the_samples() -> None:
 
 def test_all_axes_are_the_pilots_without_an_assist() -> None:
     assert frozenset({"roll", "pitch", "vz", "yaw_rate"}) == ALL_AXES
+
+
+class LostDrone(FakeDrone):
+    """A drone whose link has gone: every send raises LinkLost."""
+
+    def send(self, command: Command) -> None:
+        self.commands_sent += 1
+        raise LinkLost("the drone stopped answering")
+
+
+def test_a_drone_that_refuses_commands_does_not_stop_the_loop() -> None:
+    clock = FakeClock()
+    drone = LostDrone(clock)
+    loop = ControlLoop(drone, Arbiter(), clock)
+    asyncio.run(_run_for(clock, loop, 0.1, 0.01))
+    assert drone.commands_sent >= 10
