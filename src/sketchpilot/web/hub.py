@@ -67,7 +67,8 @@ FLOOD_WINDOW_S = 5.0
 
 def collection_name(label: str, when: time.struct_time) -> str:
     """A folder name for a collection of `label` started at `when` (e.g. ball-20260114-093000)."""
-    stem = "".join(c if c.isalnum() else "-" for c in label.strip().lower()).strip("-")
+    # The collection folder takes ASCII letters and digits only (dataset/store.py).
+    stem = "".join(c if c.isascii() and c.isalnum() else "-" for c in label.strip().lower())
     stem = "-".join(part for part in stem.split("-") if part)[:60] or "object"
     return f"{stem}-{time.strftime('%Y%m%d-%H%M%S', when)}"
 
@@ -91,8 +92,8 @@ class HubParams:
     speed_limit: float = 0.5
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.state_rate_hz) and 1.0 <= self.state_rate_hz <= 100.0):
-            raise ValueError(f"state_rate_hz must be 1-100, got {self.state_rate_hz}")
+        if not (math.isfinite(self.state_rate_hz) and 10.0 <= self.state_rate_hz <= 100.0):
+            raise ValueError(f"state_rate_hz must be 10-100, got {self.state_rate_hz}")
         if not (self.rate_per_s > 0 and self.burst >= 1 and self.outbox >= 4):
             raise ValueError("rate_per_s and burst must be positive, outbox at least 4")
         if self.flood_drops < 1:
