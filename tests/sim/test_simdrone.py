@@ -228,3 +228,15 @@ def test_a_paced_drone_streams_frames_in_real_time_and_reports_a_killed_child() 
             await drone.close()
 
     asyncio.run(main())
+
+
+def test_a_simulator_that_does_not_start_in_time_is_link_lost() -> None:
+    async def main() -> None:
+        drone = SimDrone(SimConfig(start_timeout_s=0.01), clock=FakeClock(), paced=False)
+        with pytest.raises(LinkLost, match="did not start within"):
+            await drone.connect()
+        with pytest.raises(LinkLost):
+            await drone.takeoff()
+        await drone.close()
+
+    asyncio.run(main())

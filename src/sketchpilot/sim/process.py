@@ -307,12 +307,14 @@ class SimProcess:
         child_conn.close()  # so that the child's death closes the pipe here
         self._ready = loop.create_future()
         loop.add_reader(parent_conn.fileno(), self._pump)
+        timeout_s = self._config.start_timeout_s
+        timer = loop.call_later(
+            timeout_s, self._lose, f"the simulator did not start within {timeout_s:g} s"
+        )
         try:
-            await asyncio.wait_for(asyncio.shield(self._ready), self._config.start_timeout_s)
-        except TimeoutError:
-            self._lose("the simulator did not start within "
-                       f"{self._config.start_timeout_s:g} s")  # fmt: skip
-            raise self._lost from None  # type: ignore[misc]
+            await self._ready
+        finally:
+            timer.cancel()
 
     def _pump(self) -> None:
         conn = self._conn
@@ -468,11 +470,17 @@ class SimProcess:
         except (OSError, EOFError):
             self._lose("the simulator process ended")
             raise LinkLost(str(self._lost)) from None
+        # Not asyncio.wait_for: before Python 3.12 it can swallow a cancellation that
+        # arrives as the reply does, and a cancelled SimClock driver would run on.
+        timer = self._loop.call_later(timeout_s, self._reply_overdue, timeout_s)
         try:
-            return await asyncio.wait_for(fut, timeout_s)
-        except TimeoutError:
-            self._lose(f"the simulator did not answer within {timeout_s:g} s")
-            raise LinkLost(str(self._lost)) from None
+            return await fut
+        finally:
+            timer.cancel()
+            self._pending.pop(req_id, None)
+
+    def _reply_overdue(self, timeout_s: float) -> None:
+        self._lose(f"the simulator did not answer within {timeout_s:g} s")
 
     async def close(self) -> None:
         """Stop the child and free the shared memory (safe to call twice)."""
