@@ -6,6 +6,7 @@ import asyncio
 import os
 import random
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -92,3 +93,19 @@ def test_the_driver_flies_the_emulator_command_and_loses_the_link_when_it_stops(
             process.stdout.close()
         if process.stderr is not None:
             process.stderr.close()
+
+
+def test_a_taken_port_fails_at_once_with_status_1(capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    blocker.bind(("127.0.0.1", 0))
+    port_base = blocker.getsockname()[1] - 6  # its port is the emulator's AT port
+    try:
+        if not 1 <= port_base <= 65526:
+            pytest.skip("the free port found is too low to be an AT port")
+        started = time.monotonic()
+        assert main(["emulate", "ardrone", "--port-base", str(port_base)]) == 1
+        assert time.monotonic() - started < 5.0  # the simulator was never started
+    finally:
+        blocker.close()
+    err = capsys.readouterr().err
+    assert "cannot listen" in err and str(port_base + 6) in err

@@ -168,6 +168,7 @@ class ArdroneEmulator:
         self._capture_s: OrderedDict[int, tuple[float, float]] = OrderedDict()
         self._frames_seen = 0
         self._control_running = False  # the control loop has started passing commands on
+        self._closed = False
         self.frames_sent = 0
         self.encode_cpu_s = 0.0
         self.frames_encoded = 0
@@ -180,8 +181,10 @@ class ArdroneEmulator:
             raise CommandRejected("the emulator is not started")
         return self._ports
 
-    async def start(self) -> None:
-        """Bind the ports (free ones when port_base is 0) and start serving.
+    async def bind(self) -> None:
+        """Bind the ports (free ones when port_base is 0), before the drone is connected.
+
+        Until `start()`, the drone is not touched: clients already get bootstrap navdata.
 
         Raises:
             SketchpilotError: a port is taken or the address cannot be bound.
@@ -199,6 +202,18 @@ class ArdroneEmulator:
                 except SketchpilotError:
                     if attempt == 49:
                         raise
+
+    async def start(self) -> None:
+        """Bind the ports if not yet done, and serve the (connected) drone.
+
+        Raises:
+            SketchpilotError: a port is taken or the address cannot be bound.
+        """
+        if self._closed:
+            raise CommandRejected("this emulator was closed: make a new one")
+        await self.bind()
+        if self._tasks:
+            return
         loop = asyncio.get_running_loop()
         self._tasks = [
             loop.create_task(self._run_control()),
@@ -211,30 +226,35 @@ class ArdroneEmulator:
         host = self.config.host
         opened: list[asyncio.BaseTransport] = []
         servers: list[asyncio.Server] = []
+        what = ""
         try:
+            what = f"UDP port {ports.at} (AT commands)"
             at, _ = await loop.create_datagram_endpoint(
                 lambda: _Datagrams(self._on_at), local_addr=(host, ports.at)
             )
             opened.append(at)
+            what = f"UDP port {ports.navdata} (navdata)"
             nav, _ = await loop.create_datagram_endpoint(
                 lambda: _Datagrams(self._on_navdata_wake), local_addr=(host, ports.navdata)
             )
             opened.append(nav)
+            what = f"TCP port {ports.video} (video)"
             servers.append(await asyncio.start_server(self._on_viewer, host, ports.video))
+            what = f"TCP port {ports.control} (configuration)"
             servers.append(await asyncio.start_server(self._on_control, host, ports.control))
         except OSError as exc:
             for transport in opened:
                 transport.close()
             for server in servers:
                 server.close()
-            raise SketchpilotError(
-                f"cannot listen on {host} ports {ports.navdata}-{ports.control}: {exc}"
-            ) from exc
+            reason = exc.strerror or str(exc)
+            raise SketchpilotError(f"cannot listen on {host} {what}: {reason}") from exc
         self._navdata_transport = nav
         self._transports, self._servers, self._ports = opened, servers, ports
 
     async def close(self) -> None:
         """Stop serving: close every socket and end the tasks (safe to call twice)."""
+        self._closed = True
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
@@ -497,9 +517,10 @@ async def _serve(config: EmulatorConfig, seed: int) -> int:
 
     clock = WallClock()
     sim = SimDrone(SimConfig(seed=seed), clock=clock, paced=True)
-    await sim.connect()
     emulator = ArdroneEmulator(sim, clock=clock, config=config)
     try:
+        await emulator.bind()  # a taken port fails here, before the simulator starts
+        await sim.connect()
         await emulator.start()
         ports = emulator.ports
         print(
