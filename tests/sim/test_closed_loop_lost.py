@@ -57,7 +57,7 @@ def test_a_target_taken_out_of_view_is_lost_collection_pauses_and_the_browser_is
         flight = Flight(
             lambda: make_tracker("default", rng),
             clock,
-            FlightParams(lost_timeout_s=3.0),
+            FlightParams(lost_timeout_s=3.0, track_in_thread=False),
             collector=collector,
             on_event=relay,
         )

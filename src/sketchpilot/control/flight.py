@@ -49,6 +49,11 @@ class FlightParams:
     command_timeout_s: an autopilot decision older than this flies hover (> 0).
     min_target_px: the smallest selection side accepted, in pixels (>= 1).
     notice_s: how long a one-off notice (orbit done, target given up) stays shown.
+    track_in_thread: run the tracker in a worker thread, so that the 100 Hz loop and
+    the server keep their timing while a frame is tracked (numpy and OpenCV release the
+    GIL), at the price of a thread hop in each frame's latency (`bench/autopilot.py`
+    measures both). Never on simulated time, where a frame must be tracked before time
+    moves on.
     autopilot: the autopilot's tuning.
 
     Raises:
@@ -59,6 +64,7 @@ class FlightParams:
     command_timeout_s: float = 0.5
     min_target_px: float = 8.0
     notice_s: float = 5.0
+    track_in_thread: bool = False
     autopilot: AutopilotParams = field(default_factory=AutopilotParams)
 
     def __post_init__(self) -> None:
@@ -323,7 +329,12 @@ class Flight:
         tracker = self._tracker
         if tracker is None:
             return None
-        result = tracker.update(frame.image)
+        if self._params.track_in_thread:
+            result = await asyncio.to_thread(tracker.update, frame.image)
+            if tracker is not self._tracker:
+                return None  # a new selection (or a release) came in meanwhile
+        else:
+            result = tracker.update(frame.image)
         self._result, self._result_frame_id = result, frame.frame_id
         now_s = self._clock.now_s()
         mode = self._state.mode

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -134,10 +135,12 @@ class SimFlight:
                 return GroundTruthTracker(self.drone)
             return make_tracker(tracker, rng)
 
+        # On simulated time a frame is tracked before time moves on (repeatable runs).
+        params = dataclasses.replace(flight_params or FlightParams(), track_in_thread=False)
         self.flight = Flight(
             new_tracker,
             self.clock,
-            flight_params,
+            params,
             collector=collector,
         )
         self.loop = ControlLoop(self.drone, self.arbiter, self.clock, assist=self.flight)

@@ -221,3 +221,16 @@ def test_bad_flight_params_are_refused() -> None:
         FlightParams(lost_timeout_s=0)
     with pytest.raises(ValueError, match="min_target_px"):
         FlightParams(min_target_px=0)
+
+
+def test_tracking_in_a_worker_thread_gives_the_same_decisions() -> None:
+    clock_a, clock_b = FakeClock(), FakeClock()
+    camera_a, camera_b = Camera(clock_a), Camera(clock_b)
+    inline = flight(clock_a)
+    threaded = flight(clock_b, params=FlightParams(track_in_thread=True))
+    start(inline, camera_a)
+    start(threaded, camera_b)
+    feed(inline, camera_a, 8)
+    feed(threaded, camera_b, 8)
+    assert threaded.mode is Mode.TRACKING
+    assert threaded.last_decision == inline.last_decision
