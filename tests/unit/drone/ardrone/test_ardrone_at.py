@@ -4,7 +4,7 @@ import contextlib
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sketchpilot.drone.ardrone import at
@@ -170,12 +170,14 @@ def test_invalid_command_fields_are_refused_before_sending() -> None:
         encode(Ftrim(), -1)
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.binary(max_size=1100))
 def test_random_bytes_raise_only_at_error(data: bytes) -> None:
     with contextlib.suppress(AtError):
         parse_datagram(data)
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(
     st.lists(
         st.one_of(
@@ -206,6 +208,7 @@ def test_encode_then_parse_gives_the_same_commands(commands: list[at.AtCommand])
     assert [c.seq for c in parsed] == list(range(5, 5 + len(commands)))
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.integers(-(2**31), 2**31 - 1))
 def test_float_bits_round_trip_for_every_finite_float32(bits: int) -> None:
     value = int32_to_float(bits)

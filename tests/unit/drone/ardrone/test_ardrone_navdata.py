@@ -6,7 +6,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sketchpilot.drone.ardrone.navdata import (
@@ -246,6 +246,7 @@ demo_strategy = st.builds(
 )
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(demo_strategy, st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1))
 def test_encode_then_parse_round_trips_the_demo_option(demo: Demo, state: int, seq: int) -> None:
     nav = parse_navdata(encode_navdata(ArdroneState(state), seq, demo=demo))
@@ -263,18 +264,21 @@ def test_encode_then_parse_round_trips_the_demo_option(demo: Demo, state: int, s
         assert getattr(got, name) == pytest.approx(getattr(demo, name), rel=1e-6, abs=1e-6)
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.binary(max_size=5000))
 def test_random_bytes_raise_only_navdata_error(data: bytes) -> None:
     with contextlib.suppress(NavdataError):
         parse_navdata(data)
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.integers(0, 2119))
 def test_every_truncation_of_the_capture_raises_navdata_error(length: int) -> None:
     with pytest.raises(NavdataError):
         parse_navdata(fixture_bytes("navdata.bin")[:length])
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.integers(0, 2119), st.integers(1, 255))
 def test_every_corrupted_byte_of_the_capture_is_detected(index: int, delta: int) -> None:
     data = bytearray(fixture_bytes("navdata.bin"))
@@ -288,6 +292,7 @@ def test_every_corrupted_byte_of_the_capture_is_detected(index: int, delta: int)
     assert index == 0 and nav.sequence == 300711
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.binary(min_size=0, max_size=400), st.integers(0, 40))
 def test_corrupted_options_in_a_valid_frame_raise_only_navdata_error(
     garbage: bytes, tag: int

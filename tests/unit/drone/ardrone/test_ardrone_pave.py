@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sketchpilot.drone.ardrone.pave import (
@@ -117,6 +117,7 @@ def test_a_frame_cut_in_the_middle_of_its_signature_still_parses() -> None:
     assert len(frames) == 1 and parser.bytes_skipped == 4
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.binary(max_size=3000), st.integers(1, 500))
 def test_random_bytes_never_make_the_stream_parser_raise(data: bytes, chunk: int) -> None:
     parser = PaveParser()
@@ -125,12 +126,14 @@ def test_random_bytes_never_make_the_stream_parser_raise(data: bytes, chunk: int
     assert parser.buffered <= len(data)
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.binary(min_size=64, max_size=200))
 def test_random_headers_raise_only_pave_error(data: bytes) -> None:
     with contextlib.suppress(PaveError):
         parse_header(b"PaVE" + data[4:])
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(
     st.integers(0, 2**32 - 1),
     st.integers(0, 2**32 - 1),
@@ -200,6 +203,7 @@ def test_the_decoder_skips_frames_until_a_keyframe_and_survives_garbage() -> Non
     assert len(decoder.decode(frames[0])) <= 1  # type: ignore[arg-type]
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.lists(st.integers(1, 5000), min_size=1, max_size=60))
 def test_any_split_of_the_stream_gives_the_same_frames(cuts: list[int]) -> None:
     data = (FIXTURES / "pave.bin").read_bytes()

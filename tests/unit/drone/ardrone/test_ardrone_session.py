@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sketchpilot.command import Command
@@ -327,6 +327,7 @@ def test_reordered_and_malformed_navdata_are_dropped() -> None:
     assert session.bad_packets == 1
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.lists(st.binary(max_size=300), max_size=20))
 def test_any_bytes_on_the_navdata_port_never_break_the_session(datagrams: list[bytes]) -> None:
     session = ArdroneSession(ArdroneConfig(), 0.0)
@@ -338,6 +339,7 @@ def test_any_bytes_on_the_navdata_port_never_break_the_session(datagrams: list[b
     assert session.phase in (Phase.WAKING, Phase.CLEARING_ACK, Phase.CONFIGURING)
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(st.lists(st.binary(max_size=300), max_size=20))
 def test_any_bytes_on_the_at_port_never_break_the_peer(datagrams: list[bytes]) -> None:
     peer = ArdronePeer(0.0)

@@ -3,7 +3,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sketchpilot.command import Command
@@ -44,6 +44,7 @@ def test_a_pcmd_without_the_progressive_flag_is_hover_whatever_its_axes() -> Non
     assert pcmd_to_command(Pcmd(0, 0.5, 0.5, 0.5, 0.5)) == Command.hover()
 
 
+@settings(deadline=None)  # no time limit: CI machines are shared
 @given(*[st.floats(-1, 1)] * 4)
 def test_command_to_pcmd_and_back_is_the_identity(r: float, p: float, z: float, y: float) -> None:
     command = Command(r, p, z, y)
