@@ -13,6 +13,7 @@ import pytest
 
 from sketchpilot.control.autopilot import OrbitDirection
 from sketchpilot.control.headless import CollectPlan, CollectReport, SimFlight, collect
+from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import read_collection
 
 pytestmark = pytest.mark.slow
@@ -25,17 +26,20 @@ def orbit_once(tmp_path: Path, tracker: str) -> CollectReport:
         label="soccer ball",
         seconds=60.0,
         orbit=True,
-        speed_deg_s=8.0,
+        speed_deg_s=16.0,
         direction=OrbitDirection.RIGHT,
         radius_m=1.0,
         angle_deg=360.0,
     )
 
     async def fly() -> CollectReport:
-        async with SimFlight(tracker=tracker, data_dir=tmp_path) as sim:
+        # Two images a second at 16 degrees a second: one image every 8 degrees, as one a
+        # second at 8 degrees a second would give, in half the time.
+        rate = CollectorParams(rate_hz=2.0)
+        async with SimFlight(tracker=tracker, data_dir=tmp_path, collector_params=rate) as sim:
             report = await collect(sim, plan)
             # It went round the ball, not just round itself.
-            assert report.flown_s < 55.0
+            assert report.flown_s < 30.0
             return report
 
     return asyncio.run(fly())
