@@ -103,15 +103,21 @@ class FramePyramid:
 
     def _level(self, index: int) -> npt.NDArray[np.uint8]:
         while len(self._levels) <= index:
-            self._levels.append(np.asarray(cv2.pyrDown(self._levels[-1]), np.uint8))
+            # Each halving averages 2x2 blocks, so level pixel i spans [2i, 2i + 2) of
+            # the level below (an odd last row or column is dropped). OpenCV's pyrDown
+            # would smooth more, but on BGR frames it costs several times as much.
+            below = self._levels[-1]
+            h, w = below.shape[0] // 2, below.shape[1] // 2
+            half = cv2.resize(below[: 2 * h, : 2 * w], (w, h), interpolation=cv2.INTER_AREA)
+            self._levels.append(np.asarray(half, np.uint8))
         return self._levels[index]
 
     def _level_for(self, px_per_cell: float) -> tuple[npt.NDArray[np.uint8], float]:
         # Bilinear sampling aliases when shrinking by more than 2, so sample from a
-        # halved frame (a 5x5 Gaussian, then decimation) until it no longer is.
+        # halved frame until it no longer is.
         index = 0
         level_scale = 1.0
-        while px_per_cell / level_scale > 2.0 and min(self._level(index).shape) >= 8:
+        while px_per_cell / level_scale > 2.0 and min(self._level(index).shape[:2]) >= 8:
             index += 1
             level_scale *= 2.0
         return self._level(index), level_scale
@@ -135,8 +141,8 @@ class FramePyramid:
         shape = grid_u.shape
         flat_u = grid_u.reshape(-1, shape[-1])
         flat_v = grid_v.reshape(-1, shape[-1])
-        map_x = (flat_u * np.float32(k) + np.float32((cx - 0.5) / level_scale)).astype(np.float32)
-        map_y = (flat_v * np.float32(k) + np.float32((cy - 0.5) / level_scale)).astype(np.float32)
+        map_x = (flat_u * np.float32(k) + np.float32(cx / level_scale - 0.5)).astype(np.float32)
+        map_y = (flat_v * np.float32(k) + np.float32(cy / level_scale - 0.5)).astype(np.float32)
         sampled = cv2.remap(src, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         return grey_float(np.asarray(sampled, np.uint8)).reshape(shape)
 
@@ -159,9 +165,9 @@ class FramePyramid:
         """
         src, level_scale = self._level_for(px_per_cell)
         k = px_per_cell / level_scale
-        # Pixel i of a halved frame is centred on pixel 2i of the frame below it.
-        x0 = (cx - 0.5) / level_scale - k * (out_w // 2)
-        y0 = (cy - 0.5) / level_scale - k * (out_h // 2)
+        # Continuous coordinates halve with each level; OpenCV centres pixel i on i.
+        x0 = cx / level_scale - 0.5 - k * (out_w // 2)
+        y0 = cy / level_scale - 0.5 - k * (out_h // 2)
         matrix = np.array([[k, 0.0, x0], [0.0, k, y0]], dtype=np.float64)
         window = cv2.warpAffine(
             src,

@@ -34,13 +34,19 @@ def test_a_window_is_centred_on_the_given_point_in_continuous_coordinates() -> N
     assert half[2, 4] == pytest.approx(119.0)
 
 
+@pytest.mark.parametrize("channels", [1, 3])
 @pytest.mark.parametrize("px_per_cell", [1.5, 3.0, 5.0])
-def test_a_shrunk_window_samples_the_frame_where_it_should(px_per_cell: float) -> None:
+def test_a_shrunk_window_samples_the_frame_where_it_should(
+    px_per_cell: float, channels: int
+) -> None:
     # A smooth ramp survives the frame halvings, so the samples must fall on the ramp.
-    frame = FramePyramid(ramp(120, 240))
-    window = frame.window(120.5, 60.5, 11, 11, px_per_cell)
-    expected = 120.0 + px_per_cell * (np.arange(11) - 5)
-    assert np.allclose(window[5], expected, atol=0.75)
+    # (A ramp of 2 grey levels a column, so that every halving's average is a whole
+    # number and no rounding hides an offset.)
+    pixels = 2 * ramp(120, 120)
+    frame = FramePyramid(pixels if channels == 1 else np.dstack([pixels] * 3))
+    window = frame.window(60.5, 60.5, 11, 11, px_per_cell)
+    expected = 2 * (60.0 + px_per_cell * (np.arange(11) - 5))
+    assert np.allclose(window[5], expected, atol=0.5)
 
 
 def test_a_window_over_the_edge_repeats_the_edge_pixels() -> None:
