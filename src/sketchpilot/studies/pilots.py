@@ -62,7 +62,11 @@ def make_pilot(name: str, seed: int) -> Pilot:
     if name == "sketch":
         return SketchPilot()
     if name == "joystick":
-        return JoystickPilot(np.random.default_rng(seed))
+        # Each seed is another participant: reaction time and boldness vary, as they
+        # did between the paper's novices and expert gamers.
+        rng = np.random.default_rng(seed)
+        delay_s = float(rng.uniform(0.3, 0.6))
+        return JoystickPilot(rng, delay_s=delay_s, boldness=float(rng.uniform(0.9, 1.25)))
     raise ValueError(f"unknown pilot {name!r}: choose one of {', '.join(PILOTS)}")
 
 
@@ -222,8 +226,13 @@ def _fly_height(obj: ObjectTruth) -> float:
 class JoystickPilot:
     """Continuous sticks on every axis, no assistance (see the module docstring).
 
-    rng: the person's noise. delay_s: reaction time. gain_spread: how much each
-    correction over- or undershoots (a fraction). jitter: noise on each stick.
+    rng: the person's noise. delay_s: reaction time. boldness: how hard the person
+    pushes the sticks for a given error (1: the script's nominal gains). gain_spread:
+    how much each correction over- or undershoots (a fraction). jitter: noise on each
+    stick.
+
+    Raises:
+        ValueError: a parameter out of its range.
     """
 
     name = "joystick"
@@ -232,10 +241,20 @@ class JoystickPilot:
         self,
         rng: np.random.Generator,
         *,
-        delay_s: float = 0.3,
-        gain_spread: float = 0.4,
-        jitter: float = 0.05,
+        delay_s: float = 0.4,
+        boldness: float = 1.0,
+        gain_spread: float = 0.5,
+        jitter: float = 0.08,
     ) -> None:
+        for name, value, low, high in (
+            ("delay_s", delay_s, 0.0, 2.0),
+            ("boldness", boldness, 0.1, 3.0),
+            ("gain_spread", gain_spread, 0.0, 2.0),
+            ("jitter", jitter, 0.0, 0.5),
+        ):
+            if not (math.isfinite(value) and low <= value <= high):
+                raise ValueError(f"joystick {name} must be in [{low:g}, {high:g}], got {value!r}")
+        self._boldness = boldness
         self._rng = rng
         self._delay_s = delay_s
         self._gain_spread = gain_spread
@@ -243,7 +262,7 @@ class JoystickPilot:
         self._seen: deque[View] = deque()
 
     def _noisy(self, value: float, limit: float) -> float:
-        gain = 1.0 + self._gain_spread * float(self._rng.standard_normal())
+        gain = self._boldness * (1.0 + self._gain_spread * float(self._rng.standard_normal()))
         return _clamp(
             value * max(0.2, gain) + self._jitter * float(self._rng.standard_normal()), limit
         )
@@ -290,8 +309,8 @@ class JoystickPilot:
                 continue
             off_x, off_y = view.offset(seen.box_px)
             error_m = seen.distance_m - distance_m
-            forward = 0.5 * error_m if abs(off_x) < 0.2 else 0.0
-            self._sticks(cockpit, forward, 0.0, -2.0 * off_y, 2.0 * off_x)
+            forward = 0.7 * error_m if abs(off_x) < 0.2 else 0.0
+            self._sticks(cockpit, forward, 0.0, -2.2 * off_y, 2.2 * off_x)
             good = abs(error_m) < 0.3 and max(abs(off_x), abs(off_y)) < 0.1
             settled_s = settled_s + cockpit.period_s if good else 0.0
         cockpit.release()
