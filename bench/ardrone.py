@@ -6,9 +6,10 @@ AR.Drone driver connected to the emulator, all on one clock.
 
 - Command to motion: `drone.send(Command(pitch=...))` from hover to the first navdata
   (through the driver's telemetry) whose pitch shows the new tilt (past 0.02 rad, a
-  sixth of the full 0.21 rad). It includes the driver's 30 ms keep-alive period, the
-  emulator's 50 Hz hand-over to the simulator, the simulator's tilt lag (0.15 s time
-  constant) and the 15 Hz navdata period. A baseline with the protocol taken out (the
+  sixth of the full 0.21 rad), and the same from the moment the first AT datagram
+  after send() left the driver. It includes the driver's 30 ms keep-alive period (the
+  first figure only), the simulator's tilt lag (0.15 s time constant) and the 15 Hz
+  navdata period. A baseline with the protocol taken out (the
   same command sent to the simulator directly, its own telemetry watched) runs
   interleaved in the same process.
 - Camera latency: the simulator's capture time of a frame to the moment the driver
@@ -60,15 +61,23 @@ async def hold(drone: ArdroneDrone | SimDrone, command: Command, seconds: float)
         await asyncio.sleep(0.01)
 
 
-async def time_to_tilt(drone: ArdroneDrone | SimDrone, sign: float, timeout_s: float) -> float:
-    """Seconds from send() to telemetry showing the tilt (pitch_rad is nose-down +)."""
+async def time_to_tilt(
+    drone: ArdroneDrone | SimDrone, sign: float, timeout_s: float
+) -> tuple[float, float]:
+    """Seconds from send(), and from the first AT datagram after it (AR.Drone only;
+    else from send()), to telemetry showing the tilt (pitch_rad is nose-down +)."""
     start = time.monotonic()
+    at_s: float | None = None
     command = Command(pitch=sign * 1.0)
     while time.monotonic() - start < timeout_s:
         drone.send(command)
+        sent = getattr(drone, "at_sent_s", start)
+        if at_s is None and sent is not None and sent >= start:
+            at_s = sent
         telemetry = drone.last_telemetry
         if telemetry is not None and telemetry.pitch_rad * sign > TILT_THRESHOLD_RAD:
-            return time.monotonic() - start
+            now = time.monotonic()
+            return now - start, now - (at_s if at_s is not None else start)
         await asyncio.sleep(0.001)
     raise RuntimeError("the drone never tilted")
 
@@ -127,18 +136,22 @@ async def main(trials: int, video_seconds: float) -> int:
                 raise RuntimeError("the drone did not take off")
             await hold(drone, Command.hover(), 0.05)
         via_protocol: list[float] = []
+        from_at: list[float] = []
         direct: list[float] = []
         for i in range(trials):
             sign = 1.0 if i % 2 == 0 else -1.0
             await hold(drone, Command.hover(), 0.8)
-            via_protocol.append(await time_to_tilt(drone, sign, 3.0) * 1000)
+            total_s, at_s = await time_to_tilt(drone, sign, 3.0)
+            via_protocol.append(total_s * 1000)
+            from_at.append(at_s * 1000)
             await hold(drone, Command.hover(), 0.8)
-            direct.append(await time_to_tilt(sim, sign, 3.0) * 1000)
+            direct.append((await time_to_tilt(sim, sign, 3.0))[0] * 1000)
         await hold(drone, Command.hover(), max(0.0, video_seconds - 2 * 1.6 * trials))
         await drone.land()
         print("AR.Drone driver + emulator on loopback (simulator paced, one process)")
         print(f"command to motion (send() to telemetry pitch past {TILT_THRESHOLD_RAD} rad):")
-        p_ar = summary("through AT, emulator, navdata", via_protocol)
+        p_ar = summary("send() -> navdata, via AT and the emulator", via_protocol)
+        summary("AT datagram sent -> navdata", from_at)
         p_sim = summary("baseline: simulator directly", direct)
         print(f"  ratio protocol / direct (p50): {p_ar / p_sim:.2f}")
         print("camera latency (simulator capture -> decoded in the driver):")

@@ -81,6 +81,7 @@ class ArdroneDrone:
         self._telemetry: Latest[Telemetry] = Latest()
         self._lost: LinkLost | None = None
         self._closed = False
+        self.at_sent_s: float | None = None  # when the latest AT datagram went out
 
     # ---- Drone properties ---------------------------------------------------------
 
@@ -230,9 +231,10 @@ class ArdroneDrone:
         if self._navdata is not None:
             for datagram in out.navdata:
                 self._navdata.send(datagram)
-        if self._at is not None:
+        if self._at is not None and out.at:
             for datagram in out.at:
                 self._at.send(datagram)
+            self.at_sent_s = self._clock.now_s()
         for event in session.events():
             self._handle(event)
 
