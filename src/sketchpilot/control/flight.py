@@ -33,7 +33,7 @@ from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import Drone, Frame, Telemetry
-from sketchpilot.errors import CollectionError, CommandRejected, LinkLost
+from sketchpilot.errors import CollectionError, CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import Tracker, TrackResult
@@ -329,12 +329,20 @@ class Flight:
         tracker = self._tracker
         if tracker is None:
             return None
-        if self._params.track_in_thread:
-            result = await asyncio.to_thread(tracker.update, frame.image)
-            if tracker is not self._tracker:
-                return None  # a new selection (or a release) came in meanwhile
-        else:
-            result = tracker.update(frame.image)
+        try:
+            if self._params.track_in_thread:
+                result = await asyncio.to_thread(tracker.update, frame.image)
+            else:
+                result = tracker.update(frame.image)
+        except (ValueError, SketchpilotError) as exc:
+            # For example a camera that changed its image size: the target is gone.
+            log.warning("tracking failed: %s", exc)
+            now_s = self._clock.now_s()
+            self.release(now_s)
+            self._emit(now_s, "tracking_failed", f"Tracking stopped: {exc}")
+            return None
+        if tracker is not self._tracker:
+            return None  # a new selection (or a release) came in meanwhile
         self._result, self._result_frame_id = result, frame.frame_id
         now_s = self._clock.now_s()
         mode = self._state.mode

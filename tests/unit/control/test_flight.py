@@ -234,3 +234,17 @@ def test_tracking_in_a_worker_thread_gives_the_same_decisions() -> None:
     feed(threaded, camera_b, 8)
     assert threaded.mode is Mode.TRACKING
     assert threaded.last_decision == inline.last_decision
+
+
+def test_a_camera_that_changes_its_image_size_ends_tracking_with_a_message() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    events: list[FlightEvent] = []
+    f = flight(clock, on_event=events.append)
+    start(f, camera)
+    feed(f, camera, 2)
+    small = Frame(99, clock.now_s(), np.zeros((120, 160, 3), np.uint8))
+    assert asyncio.run(f.on_frame(small)) is None
+    assert f.mode is Mode.MANUAL
+    assert f.autopilot_command(clock.now_s()) is None
+    assert any(e.code == "tracking_failed" for e in events)
