@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.drone.ardrone.at import (
     CTRL_ACK_CONTROL_MODE,
+    CTRL_CFG_GET_CONTROL_MODE,
     AtError,
     Comwdg,
     Config,
@@ -160,6 +161,7 @@ class ArdronePeer:
         self._landed_by_watchdog = False
         self._navdata_seq = 0
         self._bootstrap = True
+        self._config_requested = False
         self.accepted = 0
         self.ignored = 0
         self.malformed = 0
@@ -238,6 +240,8 @@ class ArdronePeer:
             case Ctrl():
                 if command.mode == CTRL_ACK_CONTROL_MODE:
                     self._ack = False
+                elif command.mode == CTRL_CFG_GET_CONTROL_MODE:
+                    self._config_requested = True
             case Ftrim():
                 self._trims += 1
             case ConfigIds() | Comwdg():
@@ -371,6 +375,11 @@ class ArdronePeer:
             }
             return NavdataOption.from_fields(10, values)
         return _ZERO_OPTIONS[tag]
+
+    def pop_config_request(self) -> bool:
+        """True once after each accepted AT*CTRL=<s>,4,0 (send `config_text()` then)."""
+        requested, self._config_requested = self._config_requested, False
+        return requested
 
     def config_text(self) -> bytes:
         """The configuration as the drone sends it on the control port ("key = value")."""

@@ -43,7 +43,7 @@ import numpy.typing as npt
 from sketchpilot.clock import Clock, WallClock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import Drone, DroneState, Frame
-from sketchpilot.drone.ardrone.at import CTRL_CFG_GET_CONTROL_MODE, Ctrl, Pcmd, parse_datagram
+from sketchpilot.drone.ardrone.at import Pcmd
 from sketchpilot.drone.ardrone.config import DEFAULT_PORT_BASE, ArdronePorts
 from sketchpilot.drone.ardrone.pave import FrameType, PaveHeader, encode_frame
 from sketchpilot.drone.ardrone.peer import ArdronePeer, FlightIntent, Limits
@@ -292,13 +292,9 @@ class ArdroneEmulator:
             # edges (take-off, landing, emergency) wait for the tick.
             with contextlib.suppress(SketchpilotError):
                 self._drone.send(self._command_for(self.peer.pcmd(now_s)))
-        if b"CTRL" in data and self._controls:
-            with contextlib.suppress(SketchpilotError):
-                for sequenced in parse_datagram(data):
-                    command = sequenced.command
-                    if isinstance(command, Ctrl) and command.mode == CTRL_CFG_GET_CONTROL_MODE:
-                        for writer in self._controls:
-                            writer.write(self.peer.config_text())
+        if self.peer.pop_config_request():
+            for writer in self._controls:
+                writer.write(self.peer.config_text())
 
     def _on_navdata_wake(self, data: bytes, addr: tuple[Any, ...]) -> None:
         client = (str(addr[0]), int(addr[1]))

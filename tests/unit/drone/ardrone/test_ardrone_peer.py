@@ -179,3 +179,15 @@ def test_a_client_may_change_the_link_watchdog() -> None:
     peer.receive_at(b'AT*CONFIG=1,"general:com_watchdog","5"\r', 0.0)
     assert peer.link_state(3.0) is LinkState.WATCHDOG
     assert peer.link_state(5.5) is LinkState.LOST
+
+
+def test_ctrl_4_asks_once_for_the_configuration_text() -> None:
+    peer = ArdronePeer(0.0)
+    assert not peer.pop_config_request()
+    peer.receive_at(b"AT*CTRL=1,4,0\r", 0.0)
+    assert peer.pop_config_request()
+    assert not peer.pop_config_request()
+    peer.receive_at(b"AT*CTRL=2,4,0\r", 0.1)
+    assert peer.pop_config_request()
+    peer.receive_at(b"AT*CTRL=2,4,0\r", 0.2)  # a repeated number is not executed
+    assert not peer.pop_config_request()
