@@ -556,7 +556,7 @@ def to_mjcf(
     for obj in world.objects:
         for i, part in enumerate(obj.parts):
             pos = _xyz(part.pos_m)
-            euler = f'euler="0 0 {math.degrees(part.yaw_rad):.3f}"'
+            euler = f'euler="0 0 {part.yaw_rad:.6f}"'  # radians: see <compiler>
             name = f'name="{obj.name}/{i}"'
             mat = part.material.value
             if part.shape is Shape.SPHERE and part.material is Material.BALL:

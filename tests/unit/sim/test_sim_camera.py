@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from sketchpilot.errors import CommandRejected
+from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.engine import SimWorld
 from sketchpilot.sim.gl import mujoco
@@ -44,17 +45,7 @@ def test_the_ball_box_is_where_the_balls_pixels_are(sim: SimWorld) -> None:
     ball = frame.truth.object("ball")
     assert ball.visible and ball.box_px is not None
     # MuJoCo's segmentation render says which geom drew each pixel.
-    r = mujoco.Renderer(sim.model, height=360, width=640)
-    r.enable_segmentation_rendering()
-    r.update_scene(sim.data, camera="front")
-    seg = r.render()
-    r.close()
-    gid = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "ball/0/visual")
-    ys, xs = np.nonzero((seg[..., 0] == gid) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM))
-    assert len(xs) > 500
-    from sketchpilot.geometry import BoxPx
-
-    pixels = BoxPx.from_corners(int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+    pixels = seen_box(sim, "ball/0/visual")
     assert ball.box_px.iou(pixels) > 0.85
     # And the picture itself: the panels inside differ from the wall around the box.
     b = ball.box_px
@@ -160,3 +151,28 @@ def test_the_fire_alarms_box_holds_red_pixels(sim: SimWorld) -> None:
     patch = frame.image[int(b.y) : int(b.y_max), int(b.x) : int(b.x_max)].astype(float)
     blue, green, red = patch[..., 0].mean(), patch[..., 1].mean(), patch[..., 2].mean()
     assert red > 1.8 * green and red > 1.8 * blue
+
+
+def seen_box(sim: SimWorld, geom: str) -> BoxPx:
+    """The box of the pixels MuJoCo's segmentation render gives to `geom`."""
+    r = mujoco.Renderer(sim.model, height=sim.config.camera.height_px,
+                        width=sim.config.camera.width_px)  # fmt: skip
+    r.enable_segmentation_rendering()
+    r.update_scene(sim.data, camera="front")
+    seg = r.render()
+    r.close()
+    gid = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, geom)
+    ys, xs = np.nonzero((seg[..., 0] == gid) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM))
+    assert len(xs) > 100
+    return BoxPx.from_corners(int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+
+
+def test_a_rotated_box_is_drawn_and_boxed_with_the_same_rotation() -> None:
+    crate = WorldObject(
+        "crate", "crate", (Part(Shape.BOX, (0.6, 0.1, 0.3), (1.5, 0.0, 1.0), Material.WOOD, 0.6),)
+    )
+    sim = SimWorld(SimConfig(world=World(objects=(crate,)), start_pose=Pose(-0.5, 0.0, 1.0, 0.0)))
+    truth = sim.render().truth.object("crate")
+    assert truth.box_px is not None
+    assert truth.box_px.iou(seen_box(sim, "crate/0")) > 0.9
+    sim.close()
