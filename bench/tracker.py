@@ -271,11 +271,16 @@ class Timing:
     def p99_ms(self) -> float:
         return float(np.percentile(self.samples, 99)) * 1e3 if self.samples else math.nan
 
+    @property
+    def median_ms(self) -> float:
+        return float(np.median(self.samples)) * 1e3 if self.samples else math.nan
+
 
 def _row(name: str, s: Score, timing: Timing, lost: float) -> str:
     return (
         f"  {name:<10} AUC {s.success_auc:5.3f}  P@20 {s.precision_20px:5.3f}  "
-        f"fps {timing.fps:8.0f}  p99 {timing.p99_ms:6.2f} ms  lost {lost:5.1%}"
+        f"fps {timing.fps:7.0f}  median {timing.median_ms:6.2f} ms  p99 {timing.p99_ms:6.2f} ms  "
+        f"lost {lost:5.1%}"
     )
 
 
@@ -296,6 +301,27 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
         print("  threshold  kept-good  kept-bad  (share of each class at or above it)")
         for thr in (5, 6, 7, 8, 9, 10, 12, 15):
             print(f"  {thr:9d}  {np.mean(good >= thr):9.1%}  {np.mean(bad >= thr):8.1%}")
+
+
+def timing_by_size(seed: int) -> None:
+    """The default tracker's update time on synthetic targets of several sizes."""
+    print("\ndefault tracker update time by box side (640x360, synthetic, 120 frames each):")
+    for side in (16, 32, 64, 100, 150):
+        params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
+        scene = SyntheticScene(params, np.random.default_rng([seed, side]))
+        frames = [scene.frame(k) for k in range(scene.n_frames)]
+        tracker = make_tracker("default", np.random.default_rng(seed))
+        tracker.init(frames[0], scene.box(0))
+        times = []
+        for image in frames[1:]:
+            t0 = time.perf_counter()
+            tracker.update(image)
+            times.append(time.perf_counter() - t0)
+        q = np.percentile(times, [50, 90, 99]) * 1e3
+        print(
+            f"  {side:4d} px: median {q[0]:5.2f} ms  p90 {q[1]:5.2f} ms  p99 {q[2]:5.2f} ms  "
+            f"max {max(times) * 1e3:5.2f} ms"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -365,7 +391,7 @@ def main(argv: list[str] | None = None) -> int:
             s = pooled(scores[(group, name)])
             print(_row(name, s, timings[(group, name)], 1.0 - float(np.mean(lost[(group, name)]))))
     for group in groups:
-        print(f"\nratios, {group} (ours / OpenCV's): success AUC, fps")
+        print(f"\nratios, {group} (ours / OpenCV's): success AUC, fps (and from median times)")
         for ours in OURS:
             a = pooled(scores[(group, ours)]).success_auc
             f = timings[(group, ours)].fps
@@ -373,10 +399,14 @@ def main(argv: list[str] | None = None) -> int:
             for cv in OPENCV:
                 b = pooled(scores[(group, cv)]).success_auc
                 g = timings[(group, cv)].fps
-                cells.append(f"vs {cv}: AUC x{a / b if b else math.inf:5.2f} fps x{f / g:6.1f}")
+                m = timings[(group, cv)].median_ms / timings[(group, ours)].median_ms
+                auc = a / b if b else math.inf
+                cells.append(f"vs {cv}: AUC x{auc:5.2f} fps x{f / g:6.1f} ({m:5.1f})")
             print(f"  {ours:<8} " + "   ".join(cells))
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)
+    if not args.no_synthetic:
+        timing_by_size(args.seed)
     return 0
 
 
