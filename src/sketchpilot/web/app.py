@@ -7,6 +7,7 @@ Routes (all but /healthz need the access token, see `auth.py`):
 - `/ws` one WebSocket per browser (`hub.py`, schema in `messages.py`).
 - `/api/state` the shared state as JSON, for scripts.
 - `/healthz` `ok` while the server runs (no token, no information).
+- `/api/collections...` and `/data/...` the collected photos (`gallery.py`).
 
 `build_app` wires them; the application's startup runs the control loop, the video
 fan-out and the hub's state ticker, and its cleanup stops them.
@@ -31,6 +32,7 @@ from sketchpilot.control.loop import Assist, AssistExtras, ControlLoop
 from sketchpilot.drone.api import Drone
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.web.auth import Auth
+from sketchpilot.web.gallery import Gallery
 from sketchpilot.web.hub import Hub, HubParams
 from sketchpilot.web.messages import MAX_MESSAGE_BYTES
 from sketchpilot.web.session import ClientSession
@@ -128,9 +130,11 @@ def build_app(
     loop: ControlLoop,
     auth: Auth,
     background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+    data_dir: Path | None = None,
 ) -> web.Application:
     """The application; its startup runs `loop`, `video`, `hub` and each `background`
-    (name, coroutine function) pair; its cleanup stops them.
+    (name, coroutine function) pair; its cleanup stops them. With `data_dir`, the
+    collected photos there are served too (`gallery.py`).
     """
     app = web.Application(middlewares=[auth.middleware], client_max_size=MAX_MESSAGE_BYTES)
     app[HUB_KEY] = hub
@@ -141,6 +145,8 @@ def build_app(
     app.router.add_get("/ws", routes.websocket)
     app.router.add_get("/video.mjpg", routes.video)
     app.router.add_static("/static/", static_dir(), append_version=False)
+    if data_dir is not None:
+        Gallery(data_dir).add_routes(app)
     tasks: list[asyncio.Task[None]] = []
 
     async def start(app: web.Application) -> None:
@@ -186,6 +192,7 @@ def compose(
     journal: Callable[[float, str, str], None] | None = None,
     params: HubParams | None = None,
     background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+    data_dir: Path | None = None,
 ) -> Station:
     """Build the arbiter, the 100 Hz loop, the video fan-out, the hub and the application.
 
@@ -206,4 +213,5 @@ def compose(
         journal=journal,
         params=params,
     )
-    return Station(arbiter, loop, video, hub, build_app(hub, video, loop, auth, background))
+    app = build_app(hub, video, loop, auth, background, data_dir)
+    return Station(arbiter, loop, video, hub, app)

@@ -204,6 +204,7 @@ async def serve(
         journal=logger.record_event,
         params=HubParams(speed_limit=options.speed_limit),
         background=background,
+        data_dir=options.data_dir,
     )
     if flight is not None:
         flight.kick = station.loop.tick

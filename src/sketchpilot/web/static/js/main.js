@@ -3,6 +3,7 @@
 import { wireAssist } from "./assist.js";
 import { wireButtons } from "./buttons.js";
 import { CameraView } from "./camera.js";
+import { Gallery } from "./gallery.js";
 import { Notices } from "./notices.js";
 import { SketchPad } from "./pads.js";
 import { Connection, messages } from "./socket.js";
@@ -77,6 +78,7 @@ const camera = new CameraView(
 
 wireButtons(link, notices);
 const renderAssist = wireAssist(link, notices);
+const gallery = new Gallery(document.getElementById("gallery"));
 
 const slider = document.getElementById("speed-limit");
 const sliderValue = document.getElementById("speed-value");
@@ -127,6 +129,7 @@ function handle(msg) {
       page.speedLimit = msg.speed_limit;
       renderStatus(msg, link, page.you);
       renderAssist(msg);
+      gallery.update(msg);
       camera.setTarget(msg.target_box_px);
       if (!before || (before.pilot?.client_id ?? null) !== (msg.pilot?.client_id ?? null)) {
         for (const pad of pads) pad.draw();
