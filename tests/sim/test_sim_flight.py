@@ -191,6 +191,14 @@ def test_the_battery_drains_with_flight_time() -> None:
     assert world.telemetry().battery_pct == world.battery_pct
 
 
+def test_holding_full_climb_slows_under_the_ceiling_and_does_not_crash() -> None:
+    world = physics_world(start_pose=Pose(-2.0, 1.5, 2.0, 0.0))
+    fly(world, Command(vz=1.0), 4.0)
+    assert world.state is DroneState.FLYING
+    ceiling = world.config.world.size_m[2]
+    assert world.pose.z_m + world.config.airframe.half_size_m[2] == pytest.approx(ceiling, abs=0.02)
+
+
 def test_holding_full_descent_slows_near_the_floor_and_does_not_crash() -> None:
     world = physics_world(start_pose=Pose(-2.0, 1.5, 1.5, 0.0))
     poses = fly(world, Command(vz=-1.0), 5.0)

@@ -40,7 +40,8 @@ _STOPPED_M_S = 0.08
 _STOPPED_VZ_M_S = 0.05
 # Take-off ends when the drone is this close to its hover height.
 _TAKEOFF_DONE_M = 0.05
-# Below this height the descent is no faster than the landing speed.
+# Nearer than this to the floor (or a ceiling) the drone descends (or climbs) no faster
+# than the landing speed.
 _GROUND_SLOW_M = 0.4
 # Touch-down: vertical speed above this while touching the ground counts as landed.
 _TOUCHDOWN_VZ_M_S = -0.05
@@ -163,13 +164,15 @@ class FlightModel:
         now_s: float,
         dt_s: float,
         altitude_m: float = math.inf,
+        headroom_m: float = math.inf,
     ) -> Actuation:
         """Advance the controller by `dt_s` from the body's world position and velocity.
 
         touching_ground: the body rests on something below it (for touch-down).
         altitude_m: height above whatever is below (the AR.Drone's ultrasound): near
         the ground the descent is slowed to the landing speed, so that holding "down"
-        never hits the floor hard enough to crash.
+        never hits the floor hard enough to crash. headroom_m: free height above; near
+        a ceiling the climb is slowed the same way.
         """
         p = self._p
         if self.motors_on:
@@ -201,6 +204,8 @@ class FlightModel:
         vz_ref = self._vz_reference(cmd, float(pos_m[2]), float(vel_m_s[2]))
         if altitude_m < _GROUND_SLOW_M:
             vz_ref = max(vz_ref, -p.landing_vz_m_s)
+        if headroom_m < _GROUND_SLOW_M:
+            vz_ref = min(vz_ref, p.landing_vz_m_s)
         self._vz_ref_m_s = vz_ref
         az = (vz_ref - float(vel_m_s[2])) / p.vz_lag_s
 

@@ -285,6 +285,7 @@ class SimWorld:
             now_s=self.time_s,
             dt_s=self._dt_s,
             altitude_m=self.altitude_m if self._flight.motors_on else math.inf,
+            headroom_m=self._headroom_m() if self._flight.motors_on else math.inf,
         )
         if act.motors_on:
             # The flight controller holds the attitude; physics moves the body.
@@ -337,6 +338,15 @@ class SimWorld:
 
     def _touching_ground(self) -> bool:
         return bool(self._contacts) and self.altitude_m < 0.03
+
+    def _headroom_m(self) -> float:
+        """Free height above the hull's top."""
+        pnt = np.array(self._data.qpos[self._qpos : self._qpos + 3], dtype=np.float64)
+        dist = mujoco.mj_ray(
+            self._model, self._data, pnt, np.array([0.0, 0.0, 1.0]), None, 1, self._body_id,
+            self._geomid,
+        )  # fmt: skip
+        return math.inf if dist < 0 else max(0.0, float(dist) - self._half_z_m)
 
     @property
     def altitude_m(self) -> float:
