@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import math
 
-from sketchpilot.command import Command
 from sketchpilot.control.headless import SimFlight, TracePoint
-from sketchpilot.sketch import Pad
 
 W, H = 640, 360
 
@@ -21,17 +19,6 @@ def errors(point: TracePoint) -> tuple[float, float]:
 
 def since(sim: SimFlight, start_s: float) -> list[TracePoint]:
     return [p for p in sim.trace if p.time_s >= start_s]
-
-
-async def approach(sim: SimFlight, name: str, distance_m: float, pitch: float = 0.4) -> None:
-    """Fly forward (a held stroke) until the target is within distance_m, then settle."""
-    sim.hold(Pad.TRANSLATE, Command(pitch=pitch))
-    deadline_s = sim.now_s() + 20.0
-    while sim.object_truth(name).distance_m > distance_m + 0.3 and sim.now_s() < deadline_s:
-        await sim.wait(0.1)
-    sim.release(Pad.TRANSLATE)
-    await sim.wait(2.0)
-    assert sim.object_truth(name).distance_m < distance_m + 0.3
 
 
 def azimuth_travelled_deg(points: list[TracePoint], centre: tuple[float, float]) -> float:

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from sketchpilot.control.autopilot import OrbitDirection
-from sketchpilot.control.headless import CollectPlan, CollectReport, SimFlight, collect
+from sketchpilot.control.collect import CollectPlan, CollectReport, collect
+from sketchpilot.control.headless import SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import read_collection
 

@@ -11,10 +11,11 @@ import itertools
 import math
 
 import pytest
-from closed_loop import approach, azimuth_travelled_deg, errors, since
+from closed_loop import azimuth_travelled_deg, errors, since
 
 from sketchpilot.command import Command
 from sketchpilot.control.autopilot import TOO_CLOSE_WARNING
+from sketchpilot.control.collect import approach
 from sketchpilot.control.headless import SimFlight
 from sketchpilot.control.modes import Mode
 from sketchpilot.sketch import Pad
@@ -62,6 +63,7 @@ def test_strafing_right_while_tracking_keeps_the_ball_centred_and_circles_it() -
             sim.select("ball")
             await sim.wait(1.0)
             await approach(sim, "ball", 2.0)
+            assert sim.object_truth("ball").distance_m < 2.3
             start_s = sim.now_s()
             sim.hold(Pad.TRANSLATE, Command(roll=-0.2))  # strafe right
             await sim.wait(10.0)

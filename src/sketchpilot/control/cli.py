@@ -16,13 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from sketchpilot.control.autopilot import OrbitDirection
-from sketchpilot.control.headless import (
-    TRUTH_TRACKER,
-    CollectPlan,
-    CollectReport,
-    SimFlight,
-    collect,
-)
+from sketchpilot.control.collect import CollectPlan, CollectReport, collect
+from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.vision.factory import TRACKER_KINDS
