@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from sketchpilot.clock import Clock
 from sketchpilot.control.arbiter import Arbiter, PilotBusy
 from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
-from sketchpilot.drone.api import Drone
+from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
@@ -61,6 +61,11 @@ from sketchpilot.web.video import MjpegBroadcaster
 log = logging.getLogger(__name__)
 
 MIN_TARGET_PX = 4.0
+# What the users are told when the drone enters these states.
+_STATE_NOTICES = {
+    DroneState.CRASHED: "The drone crashed. Press Reset to put it back, ready to fly.",
+    DroneState.EMERGENCY: "Emergency: the motors are off. Press Reset, then Take off.",
+}
 # A client with more than `flood_drops` messages dropped within this many seconds floods.
 FLOOD_WINDOW_S = 5.0
 
@@ -80,6 +85,7 @@ class HubParams:
     outbox: messages kept for a client that reads slowly (older ones are dropped).
     flood_drops: a client with more messages dropped than this within FLOOD_WINDOW_S
     is flooding and is disconnected (a page never comes near its budget).
+    low_battery_pct: below this the users are told to land.
     speed_limit: the initial speed limit, a fraction in [0, 1] (issue 4: 0.5).
     """
 
@@ -89,6 +95,7 @@ class HubParams:
     burst: float = 300.0
     outbox: int = 64
     flood_drops: int = 100
+    low_battery_pct: float = 20.0
     speed_limit: float = 0.5
 
     def __post_init__(self) -> None:
@@ -504,11 +511,24 @@ class Hub:
 
     async def _watch_telemetry(self) -> None:
         last_state = None
+        battery_warned = False
         try:
             async for telemetry in self._drone.telemetry():
                 if telemetry.state != last_state:
+                    if telemetry.state in _STATE_NOTICES:
+                        self.announce(
+                            EventLevel.ERROR, telemetry.state.value, _STATE_NOTICES[telemetry.state]
+                        )
                     last_state = telemetry.state
                     self.changed()
+                low = telemetry.battery_pct < self._params.low_battery_pct
+                if low and not battery_warned:
+                    self.announce(
+                        EventLevel.WARNING,
+                        "low_battery",
+                        f"Battery at {telemetry.battery_pct:.0f}%: land soon.",
+                    )
+                battery_warned = low
         except LinkLost as exc:
             self._link_warning = f"Link lost: {exc}"
             self.broadcast(

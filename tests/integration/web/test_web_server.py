@@ -654,3 +654,19 @@ def test_a_client_that_keeps_flooding_is_disconnected_and_others_fly_on() -> Non
         assert len(r.hub.sessions) == 1
 
     run(scenario, HubParams(rate_per_s=10.0, burst=50.0, flood_drops=100))
+
+
+def test_crashes_emergencies_and_a_low_battery_are_announced() -> None:
+    async def scenario(r: Rig) -> None:
+        (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "button", "action": "emergency"})
+        event = await receive(
+            ws, "event", lambda m: m["code"] == "emergency" and m["level"] == "error"
+        )
+        assert "Reset" in event["text"]
+        r.drone.battery_pct = 12.0
+        r.drone.publish()
+        low = await receive(ws, "event", lambda m: m["code"] == "low_battery")
+        assert low["level"] == "warning" and "12%" in low["text"]
+
+    run(scenario)
