@@ -12,10 +12,11 @@ Use::
 drone uses 5550. `ArdroneConfig` holds the flight limits sent to the drone (tilt,
 vertical speed, yaw rate, altitude, indoor/outdoor) and the timing.
 
-Modules, one concern each: `at`, `navdata`, `pave` (pure wire formats), `signs` (the one
-sign mapping between `Command`/`Telemetry` and the wire), `video` (H.264 with PyAV),
-`session` (the driver's sans-I/O protocol state), `peer` (the drone's, for the
-emulator), `transport` (asyncio sockets), `drone` (the `Drone` implementation).
+Modules, one concern each: `at`, `navdata`, `navdata_options`, `pave` (pure wire
+formats), `signs` (the one sign mapping between `Command`/`Telemetry` and the wire),
+`video` (H.264 with PyAV), `config` (limits and timing), `session` (the driver's
+sans-I/O protocol state), `peer` (the drone's, for the emulator), `transport`
+(asyncio sockets), `drone` (the `Drone` implementation).
 """
 
 from sketchpilot.drone.ardrone.config import ArdroneConfig, ArdronePorts
