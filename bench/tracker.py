@@ -285,10 +285,13 @@ def _row(name: str, s: Score, timing: Timing, lost: float) -> str:
 
 
 def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
+    """The PSR on frames tracked well, badly, and with the target hidden (IoU -1)."""
     good = np.array([p for p, iou in pairs if iou >= 0.5 and math.isfinite(p)])
-    bad = np.array([p for p, iou in pairs if iou < 0.5 and math.isfinite(p)])
+    bad = np.array([p for p, iou in pairs if 0 <= iou < 0.5 and math.isfinite(p)])
+    hidden = np.array([p for p, iou in pairs if iou < 0 and math.isfinite(p)])
     print(f"\nPSR of the default tracker, {label} frames (IoU against ground truth):")
-    for what, values in (("IoU >= 0.5", good), ("IoU <  0.5", bad)):
+    classes = (("IoU >= 0.5", good), ("IoU <  0.5", bad), ("hidden    ", hidden))
+    for what, values in classes:
         if values.size == 0:
             print(f"  {what}: no frames")
             continue
@@ -297,10 +300,11 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
             f"  {what}: {values.size:5d} frames  p5 {q[0]:5.1f}  p25 {q[1]:5.1f}  "
             f"median {q[2]:5.1f}  p75 {q[3]:5.1f}  p95 {q[4]:5.1f}"
         )
-    if good.size and bad.size:
-        print("  threshold  kept-good  kept-bad  (share of each class at or above it)")
+    if good.size and (bad.size or hidden.size):
+        print("  threshold  kept-good  kept-bad  kept-hidden  (share of each class at or above it)")
         for thr in (5, 6, 7, 8, 9, 10, 12, 15):
-            print(f"  {thr:9d}  {np.mean(good >= thr):9.1%}  {np.mean(bad >= thr):8.1%}")
+            shares = [f"{np.mean(v >= thr):9.1%}" if v.size else "        -" for _, v in classes]
+            print(f"  {thr:9d}  " + "  ".join(shares))
 
 
 def timing_by_size(seed: int) -> None:
@@ -381,8 +385,8 @@ def main(argv: list[str] | None = None) -> int:
             for box, truth, confidence in zip(
                 default.boxes, seq.truth[1:], default.psr, strict=True
             ):
-                if truth is not None:
-                    pairs.append((confidence, box.iou(truth)))
+                # A frame without a box (the target hidden) counts as IoU -1.
+                pairs.append((confidence, -1.0 if truth is None else box.iou(truth)))
 
     groups = sorted({g for g, _ in scores}, key=["synthetic", "sim", "real", "all"].index)
     for group in groups:
