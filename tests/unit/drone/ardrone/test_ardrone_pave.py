@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from sketchpilot.drone.ardrone.pave import (
     FrameType,
     PaveError,
+    PaveFrame,
     PaveHeader,
     PaveParser,
     encode_frame,
@@ -233,3 +234,12 @@ def test_capture_times_keep_the_cameras_intervals_despite_network_jitter() -> No
         assert t <= base_s + i * 0.033 + delays[i]  # never later than the arrival
     # The drone restarts its clock: the estimate starts afresh instead of going wrong.
     assert clock.capture_time_s(0, 200.0) == 200.0
+
+
+@settings(deadline=None, max_examples=60)  # no time limit: CI machines are shared
+@given(st.binary(max_size=2000), st.sampled_from([FrameType.IDR, FrameType.P]))
+def test_random_h264_payloads_never_make_the_decoder_raise(payload: bytes, kind: int) -> None:
+    decoder = H264Decoder()
+    frame = PaveFrame(PaveHeader(frame_type=kind), b"\0\0\0\x01\x67" + payload)
+    for image in decoder.decode(frame):
+        assert image.ndim == 3 and image.dtype == np.uint8
