@@ -4,11 +4,13 @@ simulator, flown by scripted pilots through the web interface."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
 from sketchpilot.cli import UsageError
+from sketchpilot.sim.config import CameraParams, SimConfig
 
 from .pilots import PILOTS
 from .runner import StudyResult, run_study_sync
@@ -63,6 +65,12 @@ def _common(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="fly with a 320 x 180 camera at 15 fps instead of the drone's 640 x 360 at "
+        "30 fps: several times faster, for rehearsals and many runs",
+    )
+    parser.add_argument(
         "--data",
         type=Path,
         default=Path("data"),
@@ -82,9 +90,16 @@ def _study(args: argparse.Namespace) -> Study:
         raise UsageError(str(exc)) from None
 
 
-def _one(study: Study, pilot: str, seed: int, data: Path) -> StudyResult:
+def quick_config() -> SimConfig:
+    """The simulator with the smaller, slower camera of --quick."""
+    camera = dataclasses.replace(CameraParams.load(), width_px=320, height_px=180, fps=15.0)
+    return SimConfig(camera=camera)
+
+
+def _one(study: Study, pilot: str, seed: int, args: argparse.Namespace) -> StudyResult:
+    config = quick_config() if args.quick else None
     try:
-        return run_study_sync(study, pilot, seed=seed, data_dir=data)
+        return run_study_sync(study, pilot, seed=seed, data_dir=args.data, sim_config=config)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
@@ -93,7 +108,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise UsageError(f"--seed must be 0 or more, got {args.seed}")
     study = _study(args)
-    result = _one(study, args.pilot, args.seed, args.data)
+    result = _one(study, args.pilot, args.seed, args)
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
@@ -114,7 +129,7 @@ def _compare(args: argparse.Namespace) -> int:
     if not 1 <= args.runs <= 100:
         raise UsageError(f"--runs must be 1-100, got {args.runs}")
     study = _study(args)
-    results = {p: [_one(study, p, seed, args.data) for seed in range(args.runs)] for p in PILOTS}
+    results = {p: [_one(study, p, seed, args) for seed in range(args.runs)] for p in PILOTS}
     rows = {p: summarise(study, rs) for p, rs in results.items()}
     if args.json:
         runs = {p: [r.to_json() for r in rs] for p, rs in results.items()}

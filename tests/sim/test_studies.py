@@ -1,0 +1,110 @@
+"""The paper's studies in the simulator, flown by the scripted pilots through the real
+web server (loopback, token, WebSocket), on simulated time.
+
+The runs use --quick (a 320 x 180 camera at 15 fps): the same flights for a fraction
+of the CPU, so that the 180 s of study 3 cost seconds.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sketchpilot.cli import main
+from sketchpilot.dataset.store import read_collection
+from sketchpilot.log.messages import CommandSource, EventKind
+from sketchpilot.log.reader import read_flight_log
+from sketchpilot.log.report import flight_metrics
+from sketchpilot.studies.cli import quick_config
+from sketchpilot.studies.runner import run_study_sync
+from sketchpilot.studies.study import load_study
+
+
+def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
+    assert main(["study", "run", *args, "--json"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    result: dict[str, Any] = json.loads(out[-1])
+    return result
+
+
+@pytest.mark.slow
+def test_study2_with_the_sketch_pilot_reaches_every_target_without_a_crash(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    result = run_cli(capsys, "study2", "--pilot", "sketch", "--quick", "--data", str(tmp_path))
+    assert result["targets_total"] == 3
+    assert result["targets_reached"] == 3, result
+    assert result["crashes"] == 0 and result["completed"] and result["end"] == "done"
+    times = [t["reached_s"] for t in result["targets"]]
+    assert [t["name"] for t in result["targets"]] == ["fire_alarm", "ball", "start"]
+    assert times == sorted(times) and 0 < result["duration_s"] == times[-1] < 180
+    # The run's log is what `sketchpilot report` reads: the same targets, no crash.
+    log = Path(result["log"])
+    assert log.parent == tmp_path / "logs" and log.suffix == ".mcap"
+    record = read_flight_log(log)
+    assert record.complete
+    metrics = flight_metrics(record)
+    assert metrics.targets_reached == 3 and metrics.crashes == 0
+    assert {t.name for t in metrics.targets} == {"fire_alarm", "ball", "start"}
+    assert [m.value.name for m in record.targets] == ["fire_alarm", "ball", "start"]
+    selected = [e for e in record.events if e.value.kind is EventKind.TARGET_SELECTED]
+    assert len(selected) >= 2  # the sketch pilot drew boxes around both objects
+    sources = {c.value.source for c in record.commands}
+    assert {CommandSource.PILOT, CommandSource.AUTOPILOT} <= sources
+    assert result["distance_m"] == pytest.approx(metrics.distance_m)
+    report = Path(result["report"])
+    assert (report / "flight_path.png").stat().st_size > 10_000
+    assert json.loads((report / "metrics.json").read_text())["targets_reached"] == 3
+
+
+@pytest.mark.slow
+def test_study3_with_the_sketch_pilot_collects_60_images_covering_half_the_views(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    result = run_cli(capsys, "study3", "--pilot", "sketch", "--quick", "--data", str(tmp_path))
+    assert result["crashes"] == 0 and result["end"] == "time limit"
+    assert result["duration_s"] == pytest.approx(180.0, abs=0.1)
+    assert result["images"] >= 60, result
+    assert result["coverage"] >= 0.5, result
+    record = read_flight_log(Path(result["log"]))
+    assert len(record.samples) == result["images"]
+    assert any(e.value.kind is EventKind.MODE and e.value.mode == "orbit" for e in record.events)
+    collections = [p.parent for p in tmp_path.glob("*/samples.jsonl")]
+    assert len(collections) == 1
+    samples = read_collection(collections[0]).samples
+    assert len(samples) == result["images"]
+    assert {s.label for s in samples} == {"soccer ball"}
+
+
+@pytest.mark.slow
+def test_a_run_repeats_exactly_for_its_seed_and_the_joystick_flies_without_assistance(
+    tmp_path: Path,
+) -> None:
+    study = load_study("study2")
+    runs = [
+        run_study_sync(
+            study, "joystick", seed=2, data_dir=tmp_path / str(i), sim_config=quick_config(),
+            report=False,
+        )
+        for i in range(2)
+    ]  # fmt: skip
+    first, second = (r.to_json() for r in runs)
+    for result in (first, second):
+        result.pop("log")
+        result.pop("report")
+    assert first == second
+    assert first["pilot"] == "joystick" and first["images"] == 0
+    log = runs[0].log
+    assert log is not None
+    record = read_flight_log(log)
+    kinds = {e.value.kind for e in record.events}
+    assert EventKind.TARGET_SELECTED not in kinds
+    assert {e.value.mode for e in record.events if e.value.kind is EventKind.MODE} == {"manual"}
+    assert CommandSource.AUTOPILOT not in {c.value.source for c in record.commands}
+    # Continuous sticks: three or four axes at once, most of the time the pilot flies.
+    piloted = [c.value.command for c in record.commands if c.value.source is CommandSource.PILOT]
+    busy = [c for c in piloted if sum(v != 0.0 for v in c.as_tuple()) >= 3]
+    assert len(busy) > len(piloted) / 2
