@@ -366,7 +366,9 @@ class DefaultTracker:
             self._lost_frames += 1
             return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))
         self._lost_frames = 0
-        self._cx, self._cy = best.cx, best.cy
+        # The centre stays inside the frame, whatever the filter says.
+        self._cx = min(max(best.cx, 0.0), float(self._frame_shape[1]))
+        self._cy = min(max(best.cy, 0.0), float(self._frame_shape[0]))
         w, h = self._base_w * self._factor, self._base_h * self._factor
         change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
         self._factor = float(np.clip(self._factor * change, p.scale.min_factor, p.scale.max_factor))

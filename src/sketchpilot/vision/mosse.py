@@ -385,7 +385,10 @@ class MosseTracker:
         peak = (box.cx + float(dx), box.cy + float(dy))
         if confidence < p.psr_threshold:
             return TrackResult(box, confidence, False, peak)
-        box = BoxPx(box.x + dx, box.y + dy, box.w, box.h)
+        # The centre stays inside the frame, whatever the filter says.
+        cx = min(max(box.cx + dx, 0.0), float(self._frame_shape[1]))
+        cy = min(max(box.cy + dy, 0.0), float(self._frame_shape[0]))
+        box = BoxPx.from_center(cx, cy, box.w, box.h)
         self._box = box
         self._filter.update(self._features(pyramid, box.cx, box.cy), p.learning_rate)
         return TrackResult(box, confidence, True, peak)

@@ -103,8 +103,13 @@ class ScaleSearch:
         us = (np.arange(self._sample_w) - self._sample_w // 2).astype(np.float32)
         vs = (np.arange(self._sample_h) - self._sample_h // 2).astype(np.float32)
         steps = self._steps.astype(np.float32)[:, None, None]
-        self._grid_u = steps * np.broadcast_to(us[None, None, :], (1, self._sample_h, us.size))
-        self._grid_v = steps * np.broadcast_to(vs[None, :, None], (1, vs.size, self._sample_w))
+        # A thin box's sample is wider than the box in cells (at least 4 a side): stretch
+        # the grid per axis so that the sample still covers the box exactly.
+        stretch = math.sqrt((width_px / height_px) * (self._sample_h / self._sample_w))
+        u_grid = np.broadcast_to(us[None, None, :], (1, self._sample_h, us.size)) * stretch
+        v_grid = np.broadcast_to(vs[None, :, None], (1, vs.size, self._sample_w)) / stretch
+        self._grid_u = (steps * u_grid).astype(np.float32)
+        self._grid_v = (steps * v_grid).astype(np.float32)
 
     def _samples(
         self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float

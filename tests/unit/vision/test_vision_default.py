@@ -13,6 +13,7 @@ from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.colour import ColourParams
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.features import FeatureKind
+from sketchpilot.vision.mosse import MosseParams, MosseTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 BOX = BoxPx(140, 100, 40, 40)
@@ -194,3 +195,12 @@ def test_default_tracker_refuses_update_before_init() -> None:
 def test_default_params_reject_values_outside_their_range(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=field):
         DefaultParams(**{field: value})  # type: ignore[arg-type]
+
+
+def test_the_box_centre_never_leaves_the_frame() -> None:
+    image = textured_frame(np.random.default_rng(33))
+    for tracker in (new_tracker(), MosseTracker(MosseParams(), np.random.default_rng(0))):
+        tracker.init(image, BoxPx(310, 230, 10, 10))
+        for k in range(1, 8):
+            box = tracker.update(shifted(image, 3 * k, 3 * k)).box_px
+            assert 0 <= box.cx <= 320 and 0 <= box.cy <= 240

@@ -192,3 +192,14 @@ def test_score_counts_precision_at_20_px_and_pooled_weights_by_frames() -> None:
     with pytest.raises(ValueError, match="3 predicted"):
         score(predicted[:3], truth)
     assert math.isfinite(score([], []).success_auc)
+
+
+def test_scale_search_on_a_thin_box_sees_no_change_where_there_is_none() -> None:
+    image = textured_frame(np.random.default_rng(5), blur=2.5)
+    frame = FramePyramid(to_grey(image))
+    for w, h in ((2.0, 150.0), (150.0, 3.0)):
+        search = ScaleSearch(ScaleParams(), w, h)
+        search.fit(frame, 160, 120, w, h)
+        assert search.estimate(frame, 160, 120, w, h) == pytest.approx(1.0, abs=0.005)
+        grown = FramePyramid(to_grey(zoomed(image, 1.06, 160, 120)))
+        assert search.estimate(grown, 160, 120, w, h) == pytest.approx(1.06, rel=0.015)
