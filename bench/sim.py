@@ -4,8 +4,8 @@ timing while the simulator streams.
 - Render: frames per second of `SimWorld.render()` at 640x360 (image and ground truth),
   and of the image alone, from the default snapshot pose.
 - Physics: the real-time factor (simulated seconds per wall second) of a hovering and
-  manoeuvring flight with the camera off, and with the camera on at 30 fps (stepped, as
-  tests run it).
+  manoeuvring flight with the camera off, with the camera on at 30 fps (in process),
+  and of a stepped `SimDrone` (child process) on a `SimClock`, as tests run it.
 - Main loop: p50/p99 lateness of a 100 Hz asyncio ticker in this process while a paced
   `SimDrone` streams 30 fps frames into it (each frame is read, as the web page and
   tracker do), against the same ticker with no simulator just before and after, in one
@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import statistics
 import time
 
 import numpy as np
 
-from sketchpilot.clock import WallClock
+from sketchpilot.clock import SimClock, WallClock
 from sketchpilot.command import Command
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.sim.cli import default_snapshot_pose
@@ -73,6 +74,26 @@ def scripted_flight(world: SimWorld, seconds: float) -> float:
         world.send(legs[int(world.time_s / 2.0) % len(legs)])
         world.advance_to(world.time_s + 0.01)
     return seconds / (time.perf_counter() - t)
+
+
+async def stepped_drone_rtf(seconds: float) -> float:
+    """Real-time factor of a stepped SimDrone driven by a SimClock, 100 Hz commands."""
+    clock = SimClock()
+    drone = SimDrone(clock=clock, paced=False)
+    clock.set_advance(drone.advance_to)
+    await drone.connect()
+    driver = asyncio.create_task(clock.run())
+    await drone.takeoff()
+    t = time.perf_counter()
+    while clock.now_s() < seconds:
+        drone.send(Command(yaw_rate=0.3))
+        await clock.sleep(0.01)
+    rtf = seconds / (time.perf_counter() - t)
+    driver.cancel()
+    with contextlib.suppress(asyncio.CancelledError):
+        await driver
+    await drone.close()
+    return rtf
 
 
 async def ticker_lateness(seconds: float, period_s: float = 0.01) -> list[float]:
@@ -137,9 +158,11 @@ def main() -> None:
     camera_world = SimWorld(SimConfig())
     rtf_camera = scripted_flight(camera_world, 10.0)
     camera_world.close()
+    rtf_drone = asyncio.run(stepped_drone_rtf(10.0))
     print(
         f"physics real-time factor: {rtf_physics:7.1f}x camera off, {rtf_camera:5.2f}x with "
-        f"the camera at 30 fps  (goal >= 1)"
+        f"the camera at 30 fps, {rtf_drone:5.2f}x as a stepped SimDrone on a SimClock "
+        "(goal >= 1)"
     )
 
     busy, idle, frames, span = asyncio.run(bench_ticker(args.seconds))

@@ -17,8 +17,14 @@ Two ways to run it:
       ticker = asyncio.create_task(clock.run())
 
 Frame and telemetry times are on the given clock: the clock's time at `connect()` is the
-simulator's time 0. Ground truth (`last_truth`, `truth_for(frame_id)`, `world`) is for
-evaluation and is not part of the `Drone` interface.
+simulator's time 0.
+
+Ground truth (`last_truth`, `truth_for(frame_id)`, `world`) is for evaluation and is not
+part of the `Drone` interface.
+
+The simulator process is started through multiprocessing (a fork server, or 'spawn'),
+which imports the main script again in the child: a script that builds a SimDrone must
+keep its work under `if __name__ == "__main__":`.
 """
 
 from __future__ import annotations

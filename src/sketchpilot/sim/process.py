@@ -14,8 +14,8 @@ Two modes. Paced: the child steps physics to its own wall clock and streams fram
 telemetry by itself. Stepped: simulated time moves only on `advance(t_s)`, which the
 child answers once it has stepped to t_s and sent the frames and telemetry due.
 
-The child is started with the 'spawn' method (the parent runs asyncio and may hold
-threads), and exits when the pipe closes, so a dead parent never leaves it running.
+The child is started by a fork server that has the simulator imported already (see
+`_context`), and exits when the pipe closes, so a dead parent never leaves it running.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import logging
 import math
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.context
 import os
 import time
 from collections.abc import Callable
@@ -231,6 +232,22 @@ class _ChildHost:
 # ---------------------------------------------------------------------------- parent
 
 
+def _context() -> multiprocessing.context.ForkServerContext | multiprocessing.context.SpawnContext:
+    """The start method for simulator processes.
+
+    'forkserver' where there is one (Linux): children fork from a server process that
+    has already imported the simulator (MuJoCo included), so each starts in a fraction of
+    the time a fresh interpreter takes (measured: about 0.3 s against 1.2 s). Elsewhere
+    'spawn'. Never plain 'fork': the parent runs asyncio and may hold threads.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    # Only takes effect when this process starts its fork server; harmless after.
+    ctx.set_forkserver_preload(["sketchpilot.sim.engine"])
+    return ctx
+
+
 FrameHandler = Callable[[int, float, npt.NDArray[np.uint8], GroundTruth], None]
 TelemetryHandler = Callable[[Telemetry], None]
 LostHandler = Callable[[LinkLost], None]
@@ -294,7 +311,7 @@ class SimProcess:
         self._shared.command[:] = 0.0
         for header in self._shared.headers:
             header[:] = -1
-        ctx = multiprocessing.get_context("spawn")
+        ctx = _context()
         parent_conn, child_conn = ctx.Pipe(duplex=True)
         self._conn = parent_conn
         self._proc = ctx.Process(
@@ -324,7 +341,14 @@ class SimProcess:
             while conn.poll():
                 self._dispatch(conn.recv())
         except (EOFError, OSError):
-            self._lose("the simulator process ended")
+            if self._ready is not None and not self._ready.done():
+                self._lose(
+                    "the simulator process ended while starting (see its error above; a "
+                    "script that starts a SimDrone must keep its work under "
+                    "`if __name__ == '__main__':`)"
+                )
+            else:
+                self._lose("the simulator process ended")
 
     def _dispatch(self, msg: _Msg) -> None:
         kind = msg[0]
