@@ -173,7 +173,7 @@ async def _serve(conn: Connection, fps: float) -> None:
                     "loop_p50_ms": 1000.0 * loop.lateness.percentile_s(50),
                     "loop_p99_ms": 1000.0 * loop.lateness.percentile_s(99),
                     "ticks": loop.lateness.ticks,
-                    "encoded": video.frames_encoded - frames0,
+                    "encoded_fps": (video.frames_encoded - frames0) / (time.monotonic() - wall0),
                 }
             )
         elif command == "stop":
@@ -326,15 +326,16 @@ def main() -> None:
             rows.append((viewers, stats))
         baseline_cpu = rows[0][1]["cpu_pct"]
         print(
-            f"{'viewers':>7} {'fps/viewer (min..max)':>22} {'server CPU %':>12} "
-            f"{'x baseline':>10} {'loop p50 ms':>11} {'loop p99 ms':>11}"
+            f"{'viewers':>7} {'encoded fps':>11} {'fps/viewer (min..max)':>22} "
+            f"{'server CPU %':>12} {'x baseline':>10} {'loop p50 ms':>11} {'loop p99 ms':>11}"
         )
         for viewers, stats in rows:
             fps = stats["fps_per_viewer"]
             fps_text = f"{min(fps):.1f}..{max(fps):.1f}" if fps else "-"
             ratio = stats["cpu_pct"] / baseline_cpu if baseline_cpu > 0 else float("nan")
             print(
-                f"{viewers:>7} {fps_text:>22} {stats['cpu_pct']:>12.1f} {ratio:>10.2f} "
+                f"{viewers:>7} {stats['encoded_fps']:>11.1f} {fps_text:>22} "
+                f"{stats['cpu_pct']:>12.1f} {ratio:>10.2f} "
                 f"{stats['loop_p50_ms']:>11.2f} {stats['loop_p99_ms']:>11.2f}"
             )
         flooded = asyncio.run(_phase(parent, base, 10, args.seconds, flood=True))
