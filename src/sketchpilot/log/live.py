@@ -2,9 +2,10 @@
 
 `sketchpilot serve` and `sketchpilot study run` compose it beside the control loop:
 
-- `wrap(drone)` gives the drone the control loop sends through: every command is
-  logged with its source (pilot, autopilot or safety, from the arbiter and the flight's
-  mode), and take-off, landing and emergency requests are logged as events.
+- `wrap(drone)` gives the drone the control loop sends through: commands are logged
+  with their source (pilot, autopilot or safety, from the arbiter and the flight's
+  mode), each change at once and an unchanged one every 0.1 s; take-off, landing and
+  emergency requests are logged as events.
 - `run(drone)` follows the telemetry and the camera: a new MCAP file is opened in
   ``DATA/logs/`` when the drone leaves the ground and closed once it has landed again
   (or been reset after a crash), so each flight gets its own log. Frames give the
@@ -45,6 +46,9 @@ from .messages import CommandSource, EventKind, FlightEvent, TargetMark
 from .recorder import LogRecorder
 
 log = logging.getLogger(__name__)
+
+# An unchanged command is logged again after this long (changes are logged at once).
+COMMAND_REPEAT_S = 0.1
 
 
 class FlightModes(Protocol):
@@ -97,6 +101,7 @@ class FlightLogger:
         self._arbiter: Arbiter | None = None
         self._flight: FlightModes | None = None
         self._flew = False  # the open log's drone has left the ground
+        self._last_command: tuple[float, Command, CommandSource] | None = None
 
     # --- composition ----------------------------------------------------------------
 
@@ -137,6 +142,7 @@ class FlightLogger:
             return
         self._recorder = LogRecorder(flight_log)
         self._flew = False
+        self._last_command = None
         self.paths.append(path)
         for mark in self.marks:
             try:
@@ -208,10 +214,22 @@ class FlightLogger:
             recorder.record_truth(frame.time_s if frame.time_s >= 0 else now_s, truth)
 
     def on_command(self, command: Command) -> None:
+        """Log a command sent to the drone: each change, and a repeat at least every
+        `COMMAND_REPEAT_S` (the loop sends 100 a second; most are the same)."""
         recorder = self._recorder
-        if recorder is not None:
-            now_s = self._clock.now_s()
-            recorder.record_command(now_s, command, self._source(command, now_s))
+        if recorder is None:
+            return
+        now_s = self._clock.now_s()
+        source = self._source(command, now_s)
+        last = self._last_command
+        if (
+            last is not None
+            and last[1:] == (command, source)
+            and now_s - last[0] < COMMAND_REPEAT_S
+        ):
+            return
+        self._last_command = (now_s, command, source)
+        recorder.record_command(now_s, command, source)
 
     def _source(self, command: Command, now_s: float) -> CommandSource:
         arbiter, flight = self._arbiter, self._flight
