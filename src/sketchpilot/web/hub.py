@@ -461,6 +461,10 @@ class Hub:
             drone_state=telemetry.state.value if telemetry is not None else "connecting",
             battery_pct=telemetry.battery_pct if telemetry is not None else None,
             altitude_m=telemetry.altitude_m if telemetry is not None else None,
+            yaw_rad=telemetry.yaw_rad if telemetry is not None else None,
+            velocity_m_s=None
+            if telemetry is None
+            else (telemetry.vx_m_s, telemetry.vy_m_s, telemetry.vz_m_s),
             mode=status.mode,
             pilot=pilot.info if pilot is not None else None,
             clients=tuple(s.info for s in self._sessions.values()),

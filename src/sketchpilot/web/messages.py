@@ -411,7 +411,8 @@ class SimPose:
 class StateMsg(_Message):
     """The shared state every client sees (and `/api/state` returns).
 
-    time_s: server clock. telemetry_age_ms: how old the newest telemetry is (None
+    time_s: server clock. yaw_rad, velocity_m_s: from the telemetry (velocity in the
+    body frame, FLU: forward, left, up). telemetry_age_ms: how old the newest telemetry is (None
     before the first): the drone link's health. command: the command flown now as
     [roll, pitch, vz, yaw_rate]. video_*: the MJPEG stream (fps delivered by the drone,
     capture-to-send latency measured by the server, viewer count). loop_p99_ms: the
@@ -423,6 +424,8 @@ class StateMsg(_Message):
     drone_state: str
     battery_pct: float | None
     altitude_m: float | None
+    yaw_rad: float | None
+    velocity_m_s: tuple[float, float, float] | None
     mode: str
     pilot: ClientInfo | None
     clients: tuple[ClientInfo, ...]

@@ -69,6 +69,8 @@ def test_server_messages_carry_their_type_and_units_in_field_names() -> None:
         drone_state="flying",
         battery_pct=80.0,
         altitude_m=1.2,
+        yaw_rad=0.5,
+        velocity_m_s=(0.3, 0.0, -0.1),
         mode="TRACKING",
         pilot=you,
         clients=(you,),
@@ -93,6 +95,7 @@ def test_server_messages_carry_their_type_and_units_in_field_names() -> None:
     assert obj["collection"]["images_kept"] == 3
     assert obj["sim_pose"] == {"x_m": 1.0, "y_m": 2.0, "z_m": 1.5, "yaw_rad": 0.1}
     assert obj["command"] == [0.0, 0.4, 0.0, 0.0]
+    assert obj["velocity_m_s"] == [0.3, 0.0, -0.1] and obj["yaw_rad"] == 0.5
     hello = json.loads(encode(HelloMsg(you, 640, 360, 30.0, 300.0, 1000.0)))
     assert hello["max_message_bytes"] == MAX_MESSAGE_BYTES and hello["you"]["name"] == "Guest 1"
     overlay = json.loads(encode(OverlayMsg(7, BoxPx(1, 2, 3, 4), 9.0, False)))

@@ -32,6 +32,8 @@ export function renderStatus(state, link, you) {
   const battery = state.battery_pct;
   set("st-battery", battery === null ? "–" : `${Math.round(battery)}%`, battery !== null && battery < 20 ? "battery-low" : "");
   set("st-altitude", state.altitude_m === null ? "–" : `${state.altitude_m.toFixed(2)} m`);
+  const v = state.velocity_m_s;
+  set("st-speed", v === null ? "–" : `${Math.hypot(v[0], v[1]).toFixed(1)} m/s`);
   set("st-mode", state.stopped && state.mode !== "MANUAL" ? `${state.mode} (stopped)` : state.mode);
   let pilot = "nobody";
   if (state.pilot) pilot = you && state.pilot.client_id === you.client_id ? "you" : state.pilot.name;
