@@ -21,6 +21,8 @@ from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 FPS = 30.0
+# A small camera keeps the synthetic frames cheap to draw; the flight is size-agnostic.
+SIZE = (320, 180)
 
 
 class Camera:
@@ -30,10 +32,12 @@ class Camera:
         params = SyntheticParams(
             n_frames=400,
             scale_end=1.0,
-            path_px=(8.0, 4.0),
+            width_px=SIZE[0],
+            height_px=SIZE[1],
+            path_px=(4.0, 2.0),
             pan_px_per_frame=0.0,
             occluded_frames=occluded,
-            radius_px=28.0,
+            radius_px=20.0,
         )
         self.scene = SyntheticScene(params, np.random.default_rng(3))
         self.clock = clock
@@ -61,7 +65,7 @@ def feed(f: Flight, camera: Camera, n: int) -> None:
 
 def start(f: Flight, camera: Camera) -> None:
     feed(f, camera, 1)
-    f.select_target(camera.scene.box(camera.index - 1), (640, 360), camera.clock.now_s())
+    f.select_target(camera.scene.box(camera.index - 1), SIZE, camera.clock.now_s())
 
 
 def test_selecting_a_target_enters_tracking_and_the_autopilot_takes_yaw_and_altitude() -> None:
@@ -83,15 +87,15 @@ def test_selecting_a_target_enters_tracking_and_the_autopilot_takes_yaw_and_alti
 
 def test_a_selection_before_any_frame_is_refused() -> None:
     with pytest.raises(CommandRejected, match="no camera image"):
-        flight(FakeClock()).select_target(BoxPx(10, 10, 40, 40), (640, 360), 0.0)
+        flight(FakeClock()).select_target(BoxPx(10, 10, 40, 40), SIZE, 0.0)
 
 
 @pytest.mark.parametrize(
     ("box", "size", "message"),
     [
-        (BoxPx(600, 10, 80, 40), (640, 360), "not inside"),
-        (BoxPx(-5, 10, 40, 40), (640, 360), "not inside"),
-        (BoxPx(10, 10, 3, 40), (640, 360), "too small"),
+        (BoxPx(300, 10, 40, 40), SIZE, "not inside"),
+        (BoxPx(-5, 10, 40, 40), SIZE, "not inside"),
+        (BoxPx(10, 10, 3, 40), SIZE, "too small"),
         (BoxPx(10, 10, 40, 40), (1280, 720), "1280 x 720"),
     ],
 )
@@ -140,7 +144,7 @@ def test_an_orbit_needs_a_tracked_target_and_owns_every_axis() -> None:
     feed(f, camera, 1)
     with pytest.raises(ModeRefused, match="draw a box"):
         f.start_orbit(OrbitPlan(), clock.now_s())
-    f.select_target(camera.scene.box(0), (640, 360), clock.now_s())
+    f.select_target(camera.scene.box(0), SIZE, clock.now_s())
     f.start_orbit(OrbitPlan(speed_deg_s=10), clock.now_s())
     feed(f, camera, 3)
     assert f.mode is Mode.ORBIT
@@ -160,7 +164,7 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
     collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
     f = flight(
         clock,
-        params=FlightParams(lost_timeout_s=2.0),
+        params=FlightParams(lost_timeout_s=1.0),
         collector=collector,
         on_event=events.append,
     )
@@ -177,7 +181,7 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
     warnings = " ".join(f.status().warnings)
     assert "Target lost" in warnings and "Collection paused" in warnings
     assert any(e.code == "mode" and "lost" in e.text for e in events)
-    feed(f, camera, 60)
+    feed(f, camera, 25)
     assert collector.status().count == kept_before
     assert f.mode is Mode.MANUAL
     assert "back to manual" in " ".join(f.status().warnings)
@@ -193,7 +197,7 @@ def test_a_target_hidden_briefly_is_reacquired_and_tracking_goes_on() -> None:
     f = flight(clock, params=FlightParams(lost_timeout_s=3.0))
     start(f, camera)
     modes = []
-    for _ in range(60):
+    for _ in range(40):
         feed(f, camera, 1)
         modes.append(f.mode)
     assert Mode.LOST in modes
