@@ -349,3 +349,17 @@ def test_page_fits_a_phone_and_a_laptop(browser: Browser, server: Server, tmp_pa
         page.screenshot(path=str(shot), full_page=True)
         assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         page.context.close()
+
+
+def test_the_speed_limit_slider_sets_the_limit_for_everyone(
+    browser: Browser, server: Server
+) -> None:
+    page = open_page(browser, server)
+    other = open_page(browser, server)
+    page.locator("#speed-limit").fill("0.3")
+    server.wait_state(lambda s: s["speed_limit"] == pytest.approx(0.3), 5)
+    other.wait_for_function("document.getElementById('speed-value').textContent === '30%'")
+    page.locator("#speed-limit").fill("0.5")
+    server.wait_state(lambda s: s["speed_limit"] == pytest.approx(0.5), 5)
+    page.context.close()
+    other.context.close()

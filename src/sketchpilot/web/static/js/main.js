@@ -82,11 +82,17 @@ const gallery = new Gallery(document.getElementById("gallery"));
 
 const slider = document.getElementById("speed-limit");
 const sliderValue = document.getElementById("speed-value");
-slider.addEventListener("input", () => {
+// While the slider moves, at most 10 updates a second (the final value always goes).
+let sliderSentMs = 0;
+const sendSpeedLimit = (force) => {
   page.speedLimit = Number(slider.value);
   sliderValue.textContent = `${Math.round(page.speedLimit * 100)}%`;
+  if (!force && performance.now() - sliderSentMs < 100) return;
+  sliderSentMs = performance.now();
   link.send(messages.settings({ speed_limit: page.speedLimit }));
-});
+};
+slider.addEventListener("input", () => sendSpeedLimit(false));
+slider.addEventListener("change", () => sendSpeedLimit(true));
 
 // Your name, as the others see it ("Ada is piloting"); kept for the next visit.
 const NAME_KEY = "sketchpilot-name";
