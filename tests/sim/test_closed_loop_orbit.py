@@ -16,6 +16,8 @@ from sketchpilot.control.collect import CollectPlan, CollectReport, collect
 from sketchpilot.control.headless import SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import read_collection
+from sketchpilot.sim.config import SimConfig
+from sketchpilot.sim.truth import Pose
 
 pytestmark = pytest.mark.slow
 
@@ -37,7 +39,11 @@ def orbit_once(tmp_path: Path, tracker: str) -> CollectReport:
         # Two images a second at 16 degrees a second: one image every 8 degrees, as one a
         # second at 8 degrees a second would give, in half the time.
         rate = CollectorParams(rate_hz=2.0)
-        async with SimFlight(tracker=tracker, data_dir=tmp_path, collector_params=rate) as sim:
+        # Start hovering 1.2 m in front of the ball (west of it, facing it).
+        config = SimConfig(start_pose=Pose(1.3, 0.6, 1.1, 0.0))
+        async with SimFlight(
+            config, tracker=tracker, data_dir=tmp_path, collector_params=rate
+        ) as sim:
             report = await collect(sim, plan)
             # It went round the ball, not just round itself.
             assert report.flown_s < 30.0

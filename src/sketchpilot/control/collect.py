@@ -121,7 +121,9 @@ async def collect(sim: SimFlight, plan: CollectPlan) -> CollectReport:
         CollectionError: the collection could not be written.
     """
     sim.object_truth(plan.target)
-    await sim.takeoff()
+    telemetry = sim.drone.last_telemetry
+    if telemetry is None or not telemetry.state.airborne:
+        await sim.takeoff()
     await find_target(sim, plan.target)
     sim.select(plan.target)
     await sim.wait(1.0)
