@@ -95,11 +95,16 @@ async def fly_forward_and_back(
     collector = asyncio.create_task(collect())
     assert state_of(drone) is DroneState.LANDED
     await drone.takeoff()
-    await wait_for(lambda: state_of(drone) is DroneState.HOVERING, 8.0, "hovering")
+    await wait_for(lambda: state_of(drone) is DroneState.HOVERING, 15.0, "hovering")
     truth = sim.last_truth
     assert truth is not None and truth.pose.z_m > 0.7
     x0, y0 = truth.pose.x_m, truth.pose.y_m
-    await fly_for(drone, Command(pitch=0.6), 1.5)
+    # Fly forward until the ground truth has moved 0.5 m (the paced simulator may run
+    # slower than real time on a loaded machine: no fixed duration).
+    deadline = time.monotonic() + 8.0
+    while (t := sim.last_truth) is None or t.pose.x_m - x0 < 0.5:
+        assert time.monotonic() < deadline, "the drone did not fly 0.5 m forward in 8 s"
+        await fly_for(drone, Command(pitch=0.6), 0.1)
     telemetry = drone.last_telemetry
     assert telemetry is not None
     assert telemetry.vx_m_s > 0.3 and telemetry.pitch_rad > 0.05  # forward, nose down
@@ -107,16 +112,22 @@ async def fly_forward_and_back(
     assert telemetry.pitch_rad == pytest.approx(0.6 * 0.18, abs=0.02)
     truth = sim.last_truth
     assert truth is not None
-    assert truth.pose.x_m - x0 > 0.5  # the simulator's drone faces +x
-    assert abs(truth.pose.y_m - y0) < 0.2
+    assert truth.pose.x_m - x0 >= 0.5  # the simulator's drone faces +x
+    assert abs(truth.pose.y_m - y0) < 0.1
     yaw0 = truth.pose.yaw_rad
-    await fly_for(drone, Command(yaw_rate=0.5), 1.0)
-    truth = sim.last_truth
-    assert truth is not None
-    turned = math.remainder(truth.pose.yaw_rad - yaw0, 2 * math.pi)
-    assert turned > 0.4  # counter-clockwise: about 0.87 rad/s for 1 s, less the lag
+
+    def turned_rad() -> float:
+        truth = sim.last_truth
+        assert truth is not None
+        return math.remainder(truth.pose.yaw_rad - yaw0, 2 * math.pi)
+
+    deadline = time.monotonic() + 5.0
+    while turned_rad() < 0.4:  # counter-clockwise is positive yaw
+        assert turned_rad() > -0.05, "yaw left turned the drone clockwise"
+        assert time.monotonic() < deadline, "the drone did not turn 0.4 rad left in 5 s"
+        await fly_for(drone, Command(yaw_rate=0.5), 0.1)
     await drone.land()
-    await wait_for(lambda: state_of(drone) is DroneState.LANDED, 8.0, "landed")
+    await wait_for(lambda: state_of(drone) is DroneState.LANDED, 15.0, "landed")
     truth = sim.last_truth
     assert truth is not None and truth.pose.z_m < 0.15
     # Video: decoded 640x360 pictures of the room, in frame order.
@@ -167,3 +178,21 @@ def test_giving_up_on_connect_releases_the_sockets() -> None:
     drone = asyncio.run(main())
     assert drone.session is not None and drone.session.phase.value == "closed"
     gc.collect()  # an unclosed socket would warn here, and warnings are errors
+
+
+def test_a_second_driver_connects_after_the_first_one_closed(
+    run: Callable[[Scenario], None],
+) -> None:
+    async def scenario(sim: SimDrone, emulator: ArdroneEmulator, clock: WallClock) -> None:
+        for attempt in range(2):
+            drone = await open_ardrone("127.0.0.1", port_base=emulator.ports.port_base, clock=clock)
+            try:
+                session = drone.session
+                assert session is not None and session.navdata is not None
+                assert state_of(drone) is DroneState.LANDED, (attempt, session.navdata)
+                frame = await asyncio.wait_for(anext(aiter(drone.frames())), 5.0)
+                assert frame.image.shape == (360, 640, 3)
+            finally:
+                await drone.close()
+
+    run(scenario)

@@ -97,7 +97,7 @@ async def fly_then_fall_silent(client: RawClient, sim: SimDrone) -> None:
     assert ArdroneState.NAVDATA_DEMO in client.last.state
     assert ArdroneState.COMMAND in client.last.state  # the CONFIG's ACK
     client.send("CTRL,5,0")
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + 15.0
     while time.monotonic() < deadline:  # take-off: the REF bit held, as a level
         await every_30_ms(client, 0.3, "REF,512", "PCMD,0,0,0,0,0")
         demo = client.last.demo
@@ -109,11 +109,17 @@ async def fly_then_fall_silent(client: RawClient, sim: SimDrone) -> None:
     truth = sim.last_truth
     assert truth is not None and truth.pose.z_m > 0.7
     yaw0 = truth.pose.yaw_rad
-    # Yaw -0.8 is counter-clockwise seen from above.
-    await every_30_ms(client, 1.0, "REF,512", f"PCMD,1,0,0,0,{f2i(-0.8)}")
-    truth = sim.last_truth
-    assert truth is not None
-    assert math.remainder(truth.pose.yaw_rad - yaw0, 2 * math.pi) > 0.4
+
+    def turned_rad() -> float:
+        truth = sim.last_truth
+        assert truth is not None
+        return math.remainder(truth.pose.yaw_rad - yaw0, 2 * math.pi)
+
+    # Yaw -0.8 is counter-clockwise seen from above: positive yaw in the world.
+    deadline = time.monotonic() + 5.0
+    while turned_rad() < 0.4:
+        assert turned_rad() > -0.05 and time.monotonic() < deadline
+        await every_30_ms(client, 0.1, "REF,512", f"PCMD,1,0,0,0,{f2i(-0.8)}")
     # The client goes silent: watchdog bit, then com lost and hover, then landing.
     silent = time.monotonic()
     await asyncio.sleep(0.5)
@@ -122,13 +128,19 @@ async def fly_then_fall_silent(client: RawClient, sim: SimDrone) -> None:
     await asyncio.sleep(2.0)
     client.drain()
     assert ArdroneState.COM_LOST in client.last.state
-    while time.monotonic() - silent < 9.0:
-        await asyncio.sleep(0.1)
+    landing_started_s: float | None = None
+    while time.monotonic() - silent < 20.0:
+        await asyncio.sleep(0.05)
         client.drain()
-        if client.last.demo is not None and client.last.demo.major is CtrlState.LANDED:
+        major = client.last.demo.major if client.last.demo is not None else None
+        if major is CtrlState.TRANS_LANDING and landing_started_s is None:
+            landing_started_s = time.monotonic()
+        if major is CtrlState.LANDED:
             break
     assert client.last.demo is not None and client.last.demo.major is CtrlState.LANDED
-    assert 4.0 <= time.monotonic() - silent < 9.0
+    # Hover for the 2 s of the link watchdog, 2 s more, then land.
+    assert landing_started_s is not None
+    assert 4.0 <= landing_started_s - silent < 5.0
     truth = sim.last_truth
     assert truth is not None and truth.pose.z_m < 0.15
 

@@ -11,7 +11,7 @@ What it does (developer guide and SDK, see the protocol notes):
 2. Clear a stale command ACK (AT*CTRL=5 until state bit 6 is 0), then send each
    configuration key: CONFIG_IDS + CONFIG, wait for the ACK bit, clear it with CTRL=5,
    next key. navdata_demo comes first (it ends bootstrap mode).
-3. Flat trim (AT*FTRIM) on the ground, then `Connected`.
+3. Flat trim (AT*FTRIM) on the ground, then `Connected` at the first demo navdata.
 4. Throughout, every `command_period_s`: REF (take-off bit held while flying is wanted,
    emergency bit while an emergency toggle is pending) and PCMD (the latest command, or
    hover once it is `command_timeout_s` old), plus COMWDG while the drone reports its
@@ -152,6 +152,7 @@ class ArdroneSession:
         self._sent_s = 0.0
         self._retries = 0
         self._trim_pending = False
+        self._awaiting_demo = False  # configured and trimmed; waiting for demo navdata
         # Flight.
         self._command = Command.hover()
         self._command_s = -float("inf")
@@ -382,10 +383,17 @@ class ArdroneSession:
             return []
         if self._trim_pending:
             self._trim_pending = False
-            self._phase = Phase.READY
-            self._events.append(Connected(now_s))
+            self._awaiting_demo = True
             landed = self.navdata is None or ArdroneState.FLY not in self.navdata.state
             return [Ftrim()] if landed else []
+        if self._awaiting_demo:
+            # Ready once the drone reports its state in demo navdata: until then there
+            # is no telemetry to fly on (a drone that never sends it is not connected).
+            if self.navdata is not None and self.navdata.demo is not None:
+                self._awaiting_demo = False
+                self._phase = Phase.READY
+                self._events.append(Connected(now_s))
+            return []
         key, value = self._items[self._item]
         if self._awaiting_ack:
             if now_s - self._sent_s < self.config.ack_timeout_s:

@@ -203,17 +203,25 @@ class ArdroneEmulator:
                     if attempt == 49:
                         raise
 
-    async def start(self) -> None:
-        """Bind the ports if not yet done, and serve the (connected) drone.
+    async def start(self, *, boot_timeout_s: float = 30.0) -> None:
+        """Bind the ports if not yet done, wait for the (connected) drone's first
+        telemetry, and serve it.
 
         Raises:
             SketchpilotError: a port is taken or the address cannot be bound.
+            LinkLost: the drone sent no telemetry within `boot_timeout_s`.
         """
         if self._closed:
             raise CommandRejected("this emulator was closed: make a new one")
         await self.bind()
         if self._tasks:
             return
+        # Like the real drone's boot: demo navdata needs a state to report.
+        if self._drone.last_telemetry is None:
+            try:
+                await asyncio.wait_for(anext(aiter(self._drone.telemetry())), boot_timeout_s)
+            except (TimeoutError, StopAsyncIteration) as exc:
+                raise LinkLost(f"the drone sent no telemetry within {boot_timeout_s:g} s") from exc
         loop = asyncio.get_running_loop()
         self._tasks = [
             loop.create_task(self._run_control()),

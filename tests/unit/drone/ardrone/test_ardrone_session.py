@@ -83,6 +83,7 @@ class Pair:
     now_s: float = 0.0
     woken: bool = False
     navdata_up: bool = True
+    has_state: bool = True  # False: the drone reports no state (no demo option)
     at_up: bool = True
     at_filter: Callable[[bytes], bool] = lambda _d: True
     at_log: list[tuple[float, bytes]] = field(default_factory=list)
@@ -112,7 +113,8 @@ class Pair:
             self.aircraft.apply(self.peer.poll(self.now_s), self.now_s)
             if self.woken and self.now_s >= self._next_navdata_s:
                 self._next_navdata_s = self.now_s + NAVDATA_PERIOD_S
-                packet = self.peer.navdata(self.aircraft.telemetry(self.now_s), self.now_s)
+                telemetry = self.aircraft.telemetry(self.now_s) if self.has_state else None
+                packet = self.peer.navdata(telemetry, self.now_s)
                 if self.navdata_up:
                     self.session.receive_navdata(packet, self.now_s)
                     self._poll_session()
@@ -272,6 +274,18 @@ def test_a_drone_that_never_clears_its_ack_is_link_down_with_navdata_seen() -> N
     down = [e for e in pair.events if isinstance(e, LinkDown)]
     assert len(down) == 1 and down[0].during_connect and down[0].navdata_seen
     assert pair.session.phase is Phase.LOST
+
+
+def test_the_session_is_ready_only_once_demo_navdata_reports_the_state() -> None:
+    pair = make_pair(connect_timeout_s=2.0)
+    pair.has_state = False
+    pair.run(1.5)
+    assert pair.peer.demo_mode  # configured...
+    assert pair.session.phase is Phase.CONFIGURING  # ...but nothing to fly on yet
+    pair.has_state = True
+    pair.run(0.2)
+    assert pair.session.ready
+    assert [e for e in pair.events if isinstance(e, Connected)]
 
 
 def test_take_off_before_the_handshake_is_rejected() -> None:
