@@ -363,3 +363,34 @@ def test_the_speed_limit_slider_sets_the_limit_for_everyone(
     server.wait_state(lambda s: s["speed_limit"] == pytest.approx(0.5), 5)
     page.context.close()
     other.context.close()
+
+
+def test_a_finger_on_a_phone_flies_like_a_mouse(browser: Browser, server: Server) -> None:
+    context = browser.new_context(
+        viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True, bypass_csp=True
+    )
+    page = context.new_page()
+    page.goto(server.link)
+    page.wait_for_function("window.sketchpilot && window.sketchpilot.page.state !== null")
+    pad = page.locator("#pad-altitude")
+    pad.scroll_into_view_if_needed()
+    box = pad.bounding_box()
+    assert box is not None
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    touch = context.new_cdp_session(page)
+
+    def finger(kind: str, dy: float = 0.0) -> None:
+        points = [] if kind == "touchEnd" else [{"x": x, "y": y + dy, "id": 1}]
+        touch.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": points})
+
+    finger("touchStart")
+    for k in range(1, 9):
+        finger("touchMove", -0.05 * k * box["height"])
+    # Up 40% of the strip: climb at 0.4 (under the 0.5 speed limit).
+    held = server.wait_state(lambda s: s["command"][2] > 0.39, 3)
+    assert held["command"][2] == pytest.approx(0.4, abs=0.01)
+    page.wait_for_timeout(500)  # held still: the page's refreshes keep it alive
+    assert server.api_state()["command"][2] == pytest.approx(0.4, abs=0.01)
+    finger("touchEnd")
+    server.wait_state(lambda s: s["command"] == [0.0, 0.0, 0.0, 0.0], 3)
+    context.close()
