@@ -96,6 +96,8 @@ class FlightLogger:
         self._wall_clock = wall_clock
         self.marks: list[TargetMark] = []
         self.paths: list[Path] = []
+        # Called with each log's path once it is closed (complete, or cut by a failure).
+        self.on_close: list[Callable[[Path], None]] = []
         self.failure: str | None = None
         self._recorder: LogRecorder | None = None
         self._arbiter: Arbiter | None = None
@@ -160,6 +162,8 @@ class FlightLogger:
             recorder.close()
             if recorder.failure is not None:
                 self._fail(recorder.failure)
+            for callback in self.on_close:
+                callback(recorder.flight_log.path)
 
     async def run(self, drone: Drone) -> None:
         """Follow the drone's telemetry and camera until its link ends (cancel to stop)."""

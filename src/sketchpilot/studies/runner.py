@@ -26,11 +26,8 @@ from sketchpilot.clock import SimClock
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
-from sketchpilot.errors import FlightLogError, LinkLost, SketchpilotError
+from sketchpilot.errors import SketchpilotError
 from sketchpilot.log.live import FlightLogger
-from sketchpilot.log.messages import TargetMark
-from sketchpilot.log.reader import read_flight_log
-from sketchpilot.log.report import write_report
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import Pose
 from sketchpilot.web.auth import Auth, new_token
@@ -38,7 +35,8 @@ from sketchpilot.web.cli import ServeOptions, serve
 
 from .cockpit import Cockpit, PilotError
 from .pilots import make_pilot
-from .study import Study, StudyJudge, TargetKind
+from .session import StudySession, target_marks
+from .study import Study
 
 log = logging.getLogger(__name__)
 
@@ -109,22 +107,6 @@ def study_config(study: Study, seed: int, base: SimConfig | None = None) -> SimC
     return dataclasses.replace(config, seed=seed, start_pose=start)
 
 
-def target_marks(study: Study, config: SimConfig) -> list[TargetMark]:
-    """Where the study's targets are in the room (for the flight path figure)."""
-    marks = []
-    world = config.world
-    for target in study.targets:
-        if target.kind is TargetKind.RETURN:
-            pad = config.start_pose or world.pad_pose
-            marks.append(TargetMark("start", pad.x_m, pad.y_m, pad.z_m))
-        else:
-            assert target.object is not None
-            obj = world.object(target.object)
-            x, y, z = obj.parts[0].pos_m
-            marks.append(TargetMark(target.name, x, y, z))
-    return marks
-
-
 async def run_study(
     study: Study,
     pilot_name: str,
@@ -170,8 +152,15 @@ async def run_study(
     logger.marks = target_marks(study, config)
     pad = config.start_pose or config.world.pad_pose
     start_xy = (pad.x_m, pad.y_m)
-    judge = StudyJudge(study, start_xy, (config.camera.width_px, config.camera.height_px))
-    watch = _Watch(drone, judge, logger)
+    session = StudySession(
+        study,
+        clock,
+        logger,
+        truth_for=drone.truth_for,
+        start_xy_m=start_xy,
+        image_size_px=(config.camera.width_px, config.camera.height_px),
+        report=report,
+    )
     options = ServeOptions("127.0.0.1", 0, Auth(new_token(), frozenset()), 0.5, data_dir)
     ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(
@@ -182,7 +171,8 @@ async def run_study(
             out=io.StringIO(),
             on_ready=ready.set_result,
             flight_logger=logger,
-            tasks=[("study judge", watch.run)],
+            tasks=[("study", lambda: session.run(drone))],
+            routes=[("/api/study", session.handle)],
         ),
         name="study server",
     )
@@ -195,10 +185,8 @@ async def run_study(
         cockpit = Cockpit(link, clock, lambda: drone.last_truth)
         cockpit.hold = gate
         await cockpit.open()
-        start_s = clock.now_s()
         flying = asyncio.create_task(pilot.fly(study, cockpit, start_xy), name="pilot")
-        end = await _supervise(study, clock, flying, judge, watch, start_s)
-        end_s = clock.now_s()
+        await _supervise(session, clock, flying)
         flying.cancel()
         with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
             await flying
@@ -216,42 +204,7 @@ async def run_study(
             with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
                 await ticker
         await drone.close()
-    return _result(study, pilot_name, seed, judge, watch, logger, start_s, end_s, end, report)
-
-
-class _Watch:
-    """The experimenter: judges every frame and counts crashes."""
-
-    def __init__(self, drone: SimDrone, judge: StudyJudge, logger: FlightLogger) -> None:
-        self._drone = drone
-        self._judge = judge
-        self._logger = logger
-        self.crashes = 0
-        self.crashed = False
-
-    async def run(self) -> None:
-        async with asyncio.TaskGroup() as group:
-            group.create_task(self._frames())
-            group.create_task(self._telemetry())
-
-    async def _frames(self) -> None:
-        with contextlib.suppress(LinkLost):
-            async for frame in self._drone.frames():
-                truth = self._drone.truth_for(frame.frame_id)
-                if truth is None:
-                    continue
-                event = self._judge.update(truth)
-                if event is not None:
-                    self._logger.record_event(truth.time_s, "target_reached", event.name)
-
-    async def _telemetry(self) -> None:
-        last = None
-        with contextlib.suppress(LinkLost):
-            async for telemetry in self._drone.telemetry():
-                if telemetry.state is DroneState.CRASHED and last is not DroneState.CRASHED:
-                    self.crashes += 1
-                    self.crashed = True
-                last = telemetry.state
+    return _result(session, pilot_name, seed)
 
 
 async def _started(server: asyncio.Task[int], ready: asyncio.Future[str]) -> str:
@@ -265,26 +218,16 @@ async def _started(server: asyncio.Task[int], ready: asyncio.Future[str]) -> str
     raise SketchpilotError(f"the simulator and server did not start in {_START_TIMEOUT_S:g} s")
 
 
-async def _supervise(
-    study: Study,
-    clock: SimClock,
-    flying: asyncio.Task[None],
-    judge: StudyJudge,
-    watch: _Watch,
-    start_s: float,
-) -> str:
-    while True:
-        if study.targets and judge.done:
-            return "done"
-        if watch.crashed and study.end_on_crash:
-            return "crash"
-        if clock.now_s() - start_s >= study.time_limit_s:
-            return "time limit"
+async def _supervise(session: StudySession, clock: SimClock, flying: asyncio.Task[None]) -> None:
+    """Wait until the run ends; a pilot that stops flying ends it too."""
+    while session.end is None:
         if flying.done():
             exc = flying.exception() if not flying.cancelled() else None
             if exc is not None and not isinstance(exc, SketchpilotError):
                 raise exc
-            return f"pilot gave up: {exc}" if exc is not None else "pilot finished"
+            session.begin()
+            session.finish(f"pilot gave up: {exc}" if exc is not None else "pilot finished")
+            return
         await clock.sleep(0.05)
 
 
@@ -313,55 +256,34 @@ async def _land(cockpit: Cockpit, drone: SimDrone, clock: SimClock) -> None:
         await clock.sleep(0.1)
 
 
-def _result(
-    study: Study,
-    pilot: str,
-    seed: int,
-    judge: StudyJudge,
-    watch: _Watch,
-    logger: FlightLogger,
-    start_s: float,
-    end_s: float,
-    end: str,
-    report: bool,
-) -> StudyResult:
-    reached = {r.name: r.time_s - start_s for r in judge.reached}
+def _result(session: StudySession, pilot: str, seed: int) -> StudyResult:
+    study = session.study
+    start_s = session.start_s if session.start_s is not None else 0.0
+    reached = {r.name: r.time_s - start_s for r in session.judge.reached}
     targets = tuple(TargetTime(t.name, reached.get(t.name)) for t in study.targets)
-    completed = bool(study.targets) and judge.done
-    duration_s = (
-        (max(reached.values()) if completed else study.time_limit_s)
-        if study.targets
-        else (end_s - start_s)
+    completed = bool(study.targets) and session.judge.done
+    if not study.targets:
+        duration_s = session.elapsed_s()
+    else:
+        duration_s = max(reached.values()) if completed else study.time_limit_s
+    metrics = session.metrics
+    report_written = (
+        session.report_dir is not None and (session.report_dir / "metrics.json").exists()
     )
-    log_path = logger.paths[-1] if logger.paths else None
-    images, coverage, distance_m, report_dir = 0, 0.0, 0.0, None
-    if log_path is not None:
-        try:
-            record = read_flight_log(log_path)
-            if report:
-                report_dir = log_path.parent.parent / REPORTS_DIR / log_path.stem
-                metrics = write_report(record, report_dir)
-            else:
-                from sketchpilot.log.report import flight_metrics
-
-                metrics = flight_metrics(record)
-            images, coverage, distance_m = metrics.images, metrics.coverage, metrics.distance_m
-        except FlightLogError as exc:
-            log.error("the run's flight log cannot be read: %s", exc)
     return StudyResult(
         study=study.name,
         pilot=pilot,
         seed=seed,
         targets=targets,
-        crashes=watch.crashes,
+        crashes=session.crashes,
         duration_s=duration_s,
-        images=images,
-        coverage=coverage,
-        distance_m=distance_m,
+        images=0 if metrics is None else metrics.images,
+        coverage=0.0 if metrics is None else metrics.coverage,
+        distance_m=0.0 if metrics is None else metrics.distance_m,
         completed=completed,
-        end=end,
-        log=log_path,
-        report=report_dir,
+        end=session.end or "not started",
+        log=session.log_path,
+        report=session.report_dir if report_written else None,
     )
 
 

@@ -1,0 +1,297 @@
+"""`StudySession`: a study being flown, judged as it goes (the experimenter's desk).
+
+It runs beside the server (`sketchpilot serve --study NAME`, and every `sketchpilot
+study run`): the study's clock starts at the first take-off; every frame's ground truth
+goes to the `StudyJudge`, and each target reached is logged into the flight log. The
+run ends when every target is reached, at the time limit, or at a crash when the study
+says so. Once the run's flight has landed (its log complete), its report
+(`sketchpilot report`: flight_path.png, timeline.png, metrics.json) and the study's own
+result (study.json) are written into ``DATA/reports/<log name>/``.
+
+`status()` is what the page's study panel shows (`GET /api/study`): the task, the
+clock, the targets reached so far and how the run ended.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+from collections.abc import Awaitable, Callable, Coroutine
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from aiohttp import web
+
+from sketchpilot.clock import Clock
+from sketchpilot.dataset.store import write_atomic
+from sketchpilot.drone.api import Drone, DroneState
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.errors import CollectionError, FlightLogError, LinkLost
+from sketchpilot.log.live import FlightLogger
+from sketchpilot.log.messages import TargetMark
+from sketchpilot.log.reader import read_flight_log
+from sketchpilot.log.report import FlightMetrics, flight_metrics, write_report
+from sketchpilot.sim.config import SimConfig
+from sketchpilot.sim.truth import GroundTruth
+
+from .study import Study, StudyJudge, TargetKind, load_study
+
+log = logging.getLogger(__name__)
+
+REPORTS_DIR = "reports"
+STUDY_JSON = "study.json"
+
+
+def target_marks(study: Study, config: SimConfig) -> list[TargetMark]:
+    """Where the study's targets are in the room (for the flight path figure)."""
+    marks = []
+    world = config.world
+    for target in study.targets:
+        if target.kind is TargetKind.RETURN:
+            pad = config.start_pose or world.pad_pose
+            marks.append(TargetMark("start", pad.x_m, pad.y_m, pad.z_m))
+        else:
+            assert target.object is not None
+            x, y, z = world.object(target.object).parts[0].pos_m
+            marks.append(TargetMark(target.name, x, y, z))
+    return marks
+
+
+class StudySession:
+    """One run of a study on a running drone (see the module docstring).
+
+    truth_for: the simulator's ground truth of a frame id. start_xy_m: where the run
+    starts. image_size_px: the camera's (width, height). report: write the report
+    once the run's flight has landed.
+    """
+
+    def __init__(
+        self,
+        study: Study,
+        clock: Clock,
+        logger: FlightLogger,
+        *,
+        truth_for: Callable[[int], GroundTruth | None],
+        start_xy_m: tuple[float, float],
+        image_size_px: tuple[int, int],
+        report: bool = True,
+    ) -> None:
+        self.study = study
+        self._clock = clock
+        self._logger = logger
+        self._truth_for = truth_for
+        self._report = report
+        self.judge = StudyJudge(study, start_xy_m, image_size_px)
+        self.start_s: float | None = None
+        self.end_s: float | None = None
+        self.end: str | None = None
+        self.crashes = 0
+        self.log_path: Path | None = None
+        self.report_dir: Path | None = None
+        self.metrics: FlightMetrics | None = None
+        self.finished = asyncio.Event()  # the report is written (or there is none)
+        logger.on_close.append(self._on_log_closed)
+
+    # --- the run --------------------------------------------------------------------
+
+    @property
+    def running(self) -> bool:
+        return self.start_s is not None and self.end is None
+
+    def elapsed_s(self) -> float:
+        if self.start_s is None:
+            return 0.0
+        end_s = self.end_s if self.end_s is not None else self._clock.now_s()
+        return end_s - self.start_s
+
+    def begin(self) -> None:
+        """Start the study's clock now (done by itself at the first take-off)."""
+        if self.start_s is None:
+            self.start_s = self._clock.now_s()
+            self.log_path = self._logger.path
+            self._logger.record_event(self.start_s, "study", f"{self.study.name} started")
+
+    def finish(self, why: str) -> None:
+        """End the run now (every target reached, the time limit, a crash, the pilot)."""
+        if self.end is not None:
+            return
+        self.end, self.end_s = why, self._clock.now_s()
+        if self.log_path is None:
+            self.log_path = self._logger.path
+        self._logger.record_event(self.end_s, "study", f"{self.study.name} ended: {why}")
+        if self.log_path is None or self._logger.path != self.log_path:
+            self._write_results()  # that flight's log is closed already
+
+    def _check(self, now_s: float) -> None:
+        if not self.running:
+            return
+        if self.study.targets and self.judge.done:
+            self.finish("done")
+        elif self.start_s is not None and now_s - self.start_s >= self.study.time_limit_s:
+            self.finish("time limit")
+
+    async def run(self, drone: Drone) -> None:
+        """Judge the drone's frames and watch its telemetry (cancel to stop)."""
+        async with asyncio.TaskGroup() as group:
+            group.create_task(self._frames(drone))
+            group.create_task(self._telemetry(drone))
+            group.create_task(self._clock_watch())
+
+    async def _frames(self, drone: Drone) -> None:
+        with contextlib.suppress(LinkLost):
+            async for frame in drone.frames():
+                truth = self._truth_for(frame.frame_id)
+                if truth is None or not self.running:
+                    continue
+                event = self.judge.update(truth)
+                if event is not None:
+                    self._logger.record_event(truth.time_s, "target_reached", event.name)
+                self._check(self._clock.now_s())
+
+    async def _telemetry(self, drone: Drone) -> None:
+        last = None
+        with contextlib.suppress(LinkLost):
+            async for telemetry in drone.telemetry():
+                state = telemetry.state
+                if state.airborne and self.start_s is None:
+                    self.begin()
+                crashed_now = state is DroneState.CRASHED and last is not DroneState.CRASHED
+                if crashed_now and self.running:
+                    self.crashes += 1
+                    if self.study.end_on_crash:
+                        self.finish("crash")
+                last = state
+
+    async def _clock_watch(self) -> None:
+        while True:
+            await self._clock.sleep(0.1)
+            self._check(self._clock.now_s())
+
+    # --- results --------------------------------------------------------------------
+
+    def _on_log_closed(self, path: Path) -> None:
+        if self.end is not None and path == self.log_path:
+            self._write_results()
+
+    def _write_results(self) -> None:
+        if self.finished.is_set():
+            return
+        try:
+            if self.log_path is not None and self.log_path.exists():
+                record = read_flight_log(self.log_path)
+                self.report_dir = self.log_path.parent.parent / REPORTS_DIR / self.log_path.stem
+                if self._report:
+                    self.metrics = write_report(record, self.report_dir)
+                else:
+                    self.metrics = flight_metrics(record)
+                if self._report:
+                    text = json.dumps(self.status(), indent=2) + "\n"
+                    write_atomic(self.report_dir / STUDY_JSON, text.encode())
+        except (FlightLogError, CollectionError, OSError) as exc:
+            log.error("the study's report could not be written: %s", exc)
+        finally:
+            self.finished.set()
+
+    def status(self) -> dict[str, Any]:
+        """The study panel's JSON (see the module docstring)."""
+        reached = {r.name: r.time_s for r in self.judge.reached}
+        start = self.start_s if self.start_s is not None else 0.0
+        current = self.judge.current
+        return {
+            "name": self.study.name,
+            "title": self.study.title,
+            "description": self.study.description,
+            "time_limit_s": self.study.time_limit_s,
+            "started": self.start_s is not None,
+            "running": self.running,
+            "elapsed_s": self.elapsed_s(),
+            "end": self.end,
+            "crashes": self.crashes,
+            "current": None if current is None or not self.study.targets else current.name,
+            "targets": [
+                {
+                    "name": t.name,
+                    "reached_s": None if t.name not in reached else reached[t.name] - start,
+                }
+                for t in self.study.targets
+            ],
+            "collect": None if self.study.collect is None else self.study.collect.label,
+            "log": None if self.log_path is None else self.log_path.name,
+            "report": None
+            if self.report_dir is None or not self.finished.is_set()
+            else str(self.report_dir),
+        }
+
+    async def handle(self, request: web.Request) -> web.StreamResponse:
+        """GET /api/study."""
+        return web.json_response(self.status(), headers={"Cache-Control": "no-store"})
+
+
+Task = tuple[str, Callable[[], Coroutine[Any, Any, None]]]
+Route = tuple[str, Callable[[web.Request], Awaitable[web.StreamResponse]]]
+
+
+@dataclass(frozen=True, slots=True)
+class StudyHookup:
+    """What `sketchpilot serve --study` adds to the server: the flight logger, the
+    session's task and its `/api/study` route."""
+
+    session: StudySession
+    flight_logger: FlightLogger
+    tasks: tuple[Task, ...]
+    routes: tuple[Route, ...]
+
+
+def hook_up_study(
+    name_or_path: str,
+    drone: SimDrone,
+    clock: Clock,
+    data_dir: Path,
+    *,
+    report: bool = True,
+) -> StudyHookup:
+    """A study session for a person in the page, on the simulated drone.
+
+    Raises:
+        StudyError: no such study, or a study file that is not valid.
+        ValueError: the study names an object the room does not have, or sets a start
+            of its own (`sketchpilot study run` flies those).
+    """
+    study = load_study(name_or_path)
+    config = drone.config
+    for obj in [t.object for t in study.targets if t.object] + (
+        [study.collect.object] if study.collect else []
+    ):
+        if obj not in config.world.names:
+            raise ValueError(f"study {study.name!r} names {obj!r}, which the room does not have")
+    if study.start is not None:
+        raise ValueError(
+            f"study {study.name!r} sets its own start: fly it with 'sketchpilot study run'"
+        )
+    logger = FlightLogger(
+        data_dir,
+        clock,
+        name=f"{study.name}-person",
+        metadata={"study": study.name, "pilot": "person", "drone": "sim"},
+        truth_for=drone.truth_for,
+    )
+    logger.marks = target_marks(study, config)
+    pad = config.start_pose or config.world.pad_pose
+    session = StudySession(
+        study,
+        clock,
+        logger,
+        truth_for=drone.truth_for,
+        start_xy_m=(pad.x_m, pad.y_m),
+        image_size_px=(config.camera.width_px, config.camera.height_px),
+        report=report,
+    )
+    return StudyHookup(
+        session,
+        logger,
+        tasks=(("study", lambda: session.run(drone)),),
+        routes=(("/api/study", session.handle),),
+    )
