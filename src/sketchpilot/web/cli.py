@@ -9,7 +9,7 @@ import ipaddress
 import logging
 import os
 import sys
-from collections.abc import Callable, Coroutine, Sequence
+from collections.abc import Awaitable, Callable, Coroutine, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -84,6 +84,14 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         metavar="DIR",
         help="folder for collected datasets and flight logs (default ./data)",
     )
+    web_group.add_argument(
+        "--study",
+        metavar="NAME",
+        default=None,
+        help="do a user study in the page (simulator only): study2, study3 or a study "
+        "file; the page shows the task and the clock, and the run's flight log and "
+        "report go into the data folder",
+    )
     parser.set_defaults(func=run_serve)
 
 
@@ -152,7 +160,30 @@ def run_serve(args: argparse.Namespace) -> int:
         from sketchpilot.cli import UsageError
 
         raise UsageError(str(exc)) from None
-    return asyncio.run(serve(handle, options, clock, out=sys.stdout))
+    if args.study is None:
+        return asyncio.run(serve(handle, options, clock, out=sys.stdout))
+    from sketchpilot.cli import UsageError
+    from sketchpilot.drone.sim import SimDrone
+    from sketchpilot.studies.session import hook_up_study
+
+    if not isinstance(handle.drone, SimDrone):
+        raise UsageError("--study needs the simulator (--drone sim): it judges from ground truth")
+    try:
+        study = hook_up_study(args.study, handle.drone, clock, options.data_dir)
+    except (ValueError, SketchpilotError) as exc:
+        raise UsageError(str(exc)) from None
+    print(f"Study: {study.session.study.title}", file=sys.stdout)
+    return asyncio.run(
+        serve(
+            handle,
+            options,
+            clock,
+            out=sys.stdout,
+            flight_logger=study.flight_logger,
+            tasks=study.tasks,
+            routes=study.routes,
+        )
+    )
 
 
 async def serve(
@@ -165,6 +196,7 @@ async def serve(
     on_ready: Callable[[str], None] | None = None,
     flight_logger: FlightLogger | None = None,
     tasks: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+    routes: Sequence[tuple[str, Callable[[web.Request], Awaitable[web.StreamResponse]]]] = (),
 ) -> int:
     """Connect the drone, serve until cancelled (Ctrl-C), then land and close.
 
@@ -172,6 +204,7 @@ async def serve(
     MANUAL only. on_ready: called with the link (token included) once listening.
     flight_logger: writes each flight's log (default: one into options.data_dir).
     tasks: more (name, coroutine function) pairs to run beside the server.
+    routes: more (path, handler) GET routes (behind the token, like the others).
     """
     drone = handle.drone
     await drone.connect()
@@ -211,6 +244,8 @@ async def serve(
     logger.attach(station.arbiter, flight)
     hubs.append(station.hub)
     app = station.app
+    for path, handler in routes:
+        app.router.add_get(path, handler)
     runner = web.AppRunner(app, access_log=None)
     await runner.setup()
     try:
