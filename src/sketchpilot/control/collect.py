@@ -108,8 +108,8 @@ async def approach(sim: SimFlight, name: str, distance_m: float, timeout_s: floa
         remaining_m = sim.object_truth(name).distance_m - distance_m
         sim.hold(Pad.TRANSLATE, Command(pitch=min(0.4, 0.1 + 0.3 * remaining_m)))
         await sim.wait(0.1)
-    sim.release(Pad.TRANSLATE)
-    await sim.wait(2.0)
+    if sim.release(Pad.TRANSLATE):
+        await sim.wait(2.0)  # let it brake and the tracking settle
 
 
 async def collect(sim: SimFlight, plan: CollectPlan) -> CollectReport:

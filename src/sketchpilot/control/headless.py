@@ -217,9 +217,12 @@ class SimFlight:
         self.arbiter.stroke(PILOT_ID, pad, command, self.now_s(), start=pad not in self._held)
         self._held[pad] = command
 
-    def release(self, pad: Pad) -> None:
-        if self._held.pop(pad, None) is not None:
-            self.arbiter.end_stroke(PILOT_ID, pad, self.now_s())
+    def release(self, pad: Pad) -> bool:
+        """Lift the stroke held on `pad`; False when none was held."""
+        if self._held.pop(pad, None) is None:
+            return False
+        self.arbiter.end_stroke(PILOT_ID, pad, self.now_s())
+        return True
 
     def release_all(self) -> None:
         for pad in list(self._held):
