@@ -25,6 +25,9 @@ from sketchpilot.vision.image import FramePyramid
 
 FloatArray = npt.NDArray[np.float32]
 
+# The narrowest scale sample, in cells.
+_MIN_SAMPLE_SIDE = 4
+
 
 @dataclass(frozen=True, slots=True)
 class ScaleParams:
@@ -94,8 +97,8 @@ class ScaleSearch:
         self.exponents = np.arange(n, dtype=np.float64) - n // 2
         self._steps = params.scale_step**self.exponents
         shrink = min(1.0, math.sqrt(params.max_sample_area_px / (width_px * height_px)))
-        self._sample_w = max(4, round(width_px * shrink))
-        self._sample_h = max(4, round(height_px * shrink))
+        self._sample_w = max(_MIN_SAMPLE_SIDE, round(width_px * shrink))
+        self._sample_h = max(_MIN_SAMPLE_SIDE, round(height_px * shrink))
         self._template: FloatArray | None = None
         self._last: FloatArray | None = None
         self._best = self.params.n_scales // 2
@@ -104,8 +107,11 @@ class ScaleSearch:
         vs = (np.arange(self._sample_h) - self._sample_h // 2).astype(np.float32)
         steps = self._steps.astype(np.float32)[:, None, None]
         # A thin box's sample is wider than the box in cells (at least 4 a side): stretch
-        # the grid per axis so that the sample still covers the box exactly.
-        stretch = math.sqrt((width_px / height_px) * (self._sample_h / self._sample_w))
+        # the grid per axis so that the sample still covers the box. (Other boxes keep
+        # square cells; their samples' shape is the box's to within rounding.)
+        stretch = 1.0
+        if min(self._sample_w, self._sample_h) == _MIN_SAMPLE_SIDE:
+            stretch = math.sqrt((width_px / height_px) * (self._sample_h / self._sample_w))
         u_grid = np.broadcast_to(us[None, None, :], (1, self._sample_h, us.size)) * stretch
         v_grid = np.broadcast_to(vs[None, :, None], (1, vs.size, self._sample_w)) / stretch
         self._grid_u = (steps * u_grid).astype(np.float32)
