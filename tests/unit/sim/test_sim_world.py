@@ -80,3 +80,15 @@ def test_the_mjcf_loads_in_mujoco_with_a_geom_per_object_part() -> None:
             assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{obj.name}/{i}") >= 0
     assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "front") >= 0
     assert model.ntex >= 10  # textured surfaces, built in code
+
+
+def test_every_material_has_a_textured_image() -> None:
+    from sketchpilot.sim.textures import material_textures
+
+    textures = material_textures()
+    for material in Material:
+        image, repeat = textures[material.value]
+        assert image.dtype.name == "uint8" and image.ndim == 3 and image.shape[2] == 3
+        assert image.std() > 3  # texture, not a flat colour
+        assert min(repeat) > 0
+    assert {"floor", "wall", "ceiling"} <= set(textures)
