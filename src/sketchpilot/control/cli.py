@@ -15,8 +15,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.control.autopilot import OrbitDirection
+from sketchpilot.control.autopilot import AutopilotParams, OrbitDirection
 from sketchpilot.control.collect import CollectPlan, CollectReport, collect
+from sketchpilot.control.flight import FlightParams
 from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
@@ -110,6 +111,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="with --orbit: stop after going this far round the object (default: circle "
         "until the time is up)",
     )
+    parser.add_argument(
+        "--paper-gains",
+        action="store_true",
+        help="fly with the paper's PD gains (Kp = Kd = 0.25, no feed-forward) instead of "
+        "the gains tuned for the AR.Drone's response",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed for the tracker (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run_collect)
@@ -169,6 +176,9 @@ def run_collect(args: argparse.Namespace) -> int:
             config,
             tracker=args.tracker,
             seed=args.seed,
+            flight_params=FlightParams(autopilot=AutopilotParams.paper())
+            if args.paper_gains
+            else None,
             data_dir=args.out.parent,
             collector_params=collector,
         ) as sim:
