@@ -264,11 +264,12 @@ class Flight:
         self._autopilot.start_orbit(plan, self._result.box_px)
 
     def stop_orbit(self, now_s: float) -> None:
-        """End an orbit and keep tracking the target."""
+        """End an orbit and keep tracking the target (after a stop: go resumes TRACKING)."""
+        self._autopilot.stop_orbit()
         if self._state.mode is Mode.ORBIT:
-            self._autopilot.stop_orbit()
-            self._state = ModeState(Mode.TRACKING)
-            self._emit(now_s, "mode", "Orbit stopped: tracking the target.")
+            self._transition(ModeEvent.ORBIT_DONE, now_s)
+        elif self._state.resume is Mode.ORBIT:
+            self._state = ModeState(self._state.mode, Mode.TRACKING)
 
     def release(self, now_s: float) -> None:
         """Forget the target (deselect, land, emergency): back to MANUAL."""

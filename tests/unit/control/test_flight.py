@@ -252,3 +252,16 @@ def test_a_camera_that_changes_its_image_size_ends_tracking_with_a_message() -> 
     assert f.mode is Mode.MANUAL
     assert f.autopilot_command(clock.now_s()) is None
     assert any(e.code == "tracking_failed" for e in events)
+
+
+def test_ending_an_orbit_after_a_stop_makes_go_resume_tracking() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    f = flight(clock)
+    start(f, camera)
+    f.start_orbit(OrbitPlan(), clock.now_s())
+    feed(f, camera, 2)
+    f.stop(clock.now_s())
+    f.stop_orbit(clock.now_s())
+    f.go(clock.now_s())
+    assert f.mode is Mode.TRACKING and f.autopilot.orbit is None
