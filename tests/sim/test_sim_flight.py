@@ -101,11 +101,18 @@ def test_a_zero_command_after_motion_holds_position_within_0_2_m_for_5_s() -> No
     assert world.state is DroneState.HOVERING
 
 
-@pytest.mark.parametrize("max_speed_m_s", [2.0, 1.0])
-def test_speed_saturates_below_the_configured_maximum(max_speed_m_s: float) -> None:
+@pytest.mark.parametrize(
+    ("max_speed_m_s", "command"),
+    [(2.0, Command(pitch=1.0)), (1.0, Command(pitch=1.0)), (2.0, Command(pitch=1.0, roll=-1.0))],
+)
+def test_speed_saturates_below_the_configured_maximum(
+    max_speed_m_s: float, command: Command
+) -> None:
     air = dataclasses.replace(SimConfig().airframe, max_speed_m_s=max_speed_m_s)
-    world = physics_world(start_pose=LANE_START, airframe=air)
-    poses = fly(world, Command(pitch=1.0), 4.0)
+    # Facing north-east, forward-right is east, along the lane.
+    start = LANE_START if command.roll == 0 else Pose(-3.4, 1.5, 1.2, math.pi / 4)
+    world = physics_world(start_pose=start, airframe=air)
+    poses = fly(world, command, 4.0)
     speeds = [
         math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) / CONTROL_DT_S
         for a, b in itertools.pairwise(poses)

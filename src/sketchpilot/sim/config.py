@@ -57,7 +57,8 @@ def _read_toml(cls: type[Any], path: Path | None, default_name: str) -> dict[str
 class AirframeParams:
     """How the simulated quadcopter responds (AR.Drone 2.0 defaults, see ardrone2.toml).
 
-    max_tilt_deg, max_vz_m_s, max_yaw_rate_deg_s: what a command of 1.0 asks for.
+    max_tilt_deg, max_vz_m_s, max_yaw_rate_deg_s: what a command of 1.0 asks for (the
+    tilt limit applies to the total tilt: a full diagonal tilts no further).
     max_speed_m_s: horizontal speed at full tilt, where air drag balances thrust.
     *_lag_s: first-order time constants of tilt, vertical speed and yaw rate.
     hold_*: the hover loop that holds position when the command is zero.

@@ -195,6 +195,11 @@ class FlightModel:
             self.state = DroneState.HOVERING if cmd.is_hover else DroneState.FLYING
 
         roll_ref, pitch_ref = self._tilt_reference(cmd, pos_m, vel_m_s)
+        # The limit is on the total tilt, so that a diagonal is no faster than straight
+        # ahead and max_speed_m_s holds in every direction.
+        tilt = math.hypot(roll_ref, pitch_ref)
+        if tilt > self._max_tilt_rad:
+            roll_ref, pitch_ref = (v * self._max_tilt_rad / tilt for v in (roll_ref, pitch_ref))
         self.roll_rad = _lag(self.roll_rad, roll_ref, dt_s, p.tilt_lag_s)
         self.pitch_rad = _lag(self.pitch_rad, pitch_ref, dt_s, p.tilt_lag_s)
         yaw_rate_ref = cmd.yaw_rate * self._max_yaw_rate_rad_s
