@@ -226,7 +226,7 @@ class DefaultTracker:
         k = self._px_per_cell()
         return views.grey.window(cx, cy, self._cells_w, self._cells_h, k)
 
-    def _colour_patch(self, views: _Views, cx: float, cy: float) -> npt.NDArray[np.uint8]:
+    def _pixels(self, views: _Views, cx: float, cy: float) -> npt.NDArray[np.uint8]:
         k = self._px_per_cell()
         return views.colour.window_u8(cx, cy, self._cells_w, self._cells_h, k)
 
@@ -292,7 +292,7 @@ class DefaultTracker:
             self._colour = ColourModel(
                 p.colour, (self._cells_h, self._cells_w), box.w / k, box.h / k
             )
-            self._colour.fit(self._colour_patch(views, self._cx, self._cy))
+            self._colour.fit(self._pixels(views, self._cx, self._cy))
         self._template0 = self._appearance(views, self._cx, self._cy)
         self._template = self._template0.copy()
         self._lost_frames = 0
@@ -372,13 +372,12 @@ class DefaultTracker:
         w, h = self._base_w * self._factor, self._base_h * self._factor
         change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
         self._factor = float(np.clip(self._factor * change, p.scale.min_factor, p.scale.max_factor))
-        w, h = self._base_w * self._factor, self._base_h * self._factor
-        self._filter.update(
-            self._channels(self._patch(views, self._cx, self._cy)), p.mosse.learning_rate
-        )
+        # Learn from a window centred on the target at its new size (one cut for both).
+        pixels = self._pixels(views, self._cx, self._cy)
+        self._filter.update(self._channels(grey_float(pixels)), p.mosse.learning_rate)
         self._scale.learn_estimated()
         if self._colour is not None:
-            self._colour.update(self._colour_patch(views, self._cx, self._cy))
+            self._colour.update(pixels)
         rate = p.appearance_rate
         blended = (1.0 - rate) * self._template + rate * self._appearance(views, self._cx, self._cy)
         self._template = _unit(blended)
