@@ -10,7 +10,12 @@ Signs, defined here once (image frame x right, y down; `Command` is REP-103):
   is right of the image centre. The drone must turn right (clockwise seen from above),
   which is a negative yaw rate: yaw_rate = -PD(error_x).
 - error_y = (y_centroid - y_center) / height; positive when the target is below the
-  centre. The drone must descend: vz = -PD(error_y).
+  centre. The drone must descend: vz = -PD(error_y), with error_y first corrected for
+  the drone's pitch (the camera is fixed to the body), so that it is the target's
+  angle below the horizon that counts.
+- Beyond the paper, TRACKING adds to the yaw rate the measured rate of the target's
+  bearing (heading + its angle in the image), so that a strafing pilot does not leave
+  the target lagging off-centre.
 - distance error = h_ref / h - 1 (h: the box height now, h_ref: at the orbit's start);
   positive when the target looks smaller than it should (too far): pitch = +PD(error),
   forward.
