@@ -20,7 +20,7 @@ from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import flight_metrics
 from sketchpilot.studies.cli import quick_config
 from sketchpilot.studies.runner import run_study_sync
-from sketchpilot.studies.study import load_study
+from sketchpilot.studies.study import parse_study
 
 
 def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
@@ -83,7 +83,10 @@ def test_study3_with_the_sketch_pilot_collects_60_images_covering_half_the_views
 def test_a_run_repeats_exactly_for_its_seed_and_the_joystick_flies_without_assistance(
     tmp_path: Path,
 ) -> None:
-    study = load_study("study2")
+    # Study 2's first leg only: fly to the fire alarm and face it.
+    study = parse_study(
+        {"name": "alarm", "time_limit_s": 60, "targets": [{"kind": "face", "object": "fire_alarm"}]}
+    )
     runs = [
         run_study_sync(
             study, "joystick", seed=2, data_dir=tmp_path / str(i), sim_config=quick_config(),

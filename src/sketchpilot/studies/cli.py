@@ -153,7 +153,7 @@ def summarise(study: Study, results: list[StudyResult]) -> dict[str, Any]:
         if total
         else None,
         "mean_time_s": sum(r.duration_s for r in results) / n,
-        "completed": sum(r.completed for r in results),
+        "completed": sum(r.completed for r in results) if study.targets else None,
         "crashes": sum(r.crashes for r in results),
         "mean_images": sum(r.images for r in results) / n,
         "mean_coverage_pct": 100.0 * sum(r.coverage for r in results) / n,
@@ -170,7 +170,7 @@ def format_table(rows: dict[str, dict[str, Any]]) -> str:
                 pilot,
                 "-" if pct is None else f"{pct:.0f}%",
                 f"{row['mean_time_s']:.1f} s",
-                f"{row['completed']}/{row['runs']}",
+                "-" if row["completed"] is None else f"{row['completed']}/{row['runs']}",
                 str(row["crashes"]),
                 f"{row['mean_images']:.1f}",
                 f"{row['mean_coverage_pct']:.0f}%",

@@ -57,7 +57,8 @@ def test_the_summary_counts_unfinished_runs_at_the_time_limit_as_the_paper_did()
 def test_a_study_without_targets_has_no_target_percentage() -> None:
     row = summarise(load_study("study3"), [result("sketch", [], 0, 80)])
     assert row["targets_reached_pct"] is None and row["mean_images"] == 80
-    assert "-" in format_table({"sketch": row}).splitlines()[1].split()
+    assert row["completed"] is None
+    assert format_table({"sketch": row}).splitlines()[1].split().count("-") == 2
 
 
 @pytest.mark.parametrize(
