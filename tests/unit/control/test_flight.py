@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import resource
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -265,3 +267,33 @@ def test_ending_an_orbit_after_a_stop_makes_go_resume_tracking() -> None:
     f.stop_orbit(clock.now_s())
     f.go(clock.now_s())
     assert f.mode is Mode.TRACKING and f.autopilot.orbit is None
+
+
+def test_a_full_disk_stops_collection_with_a_message_and_tracking_goes_on(
+    tmp_path: Path,
+) -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    events: list[FlightEvent] = []
+    collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
+    f = flight(clock, collector=collector, on_event=events.append)
+    start(f, camera)
+    f.start_collection("full", "soccer ball")
+    feed(f, camera, 4)
+    kept = collector.status().count
+    assert kept >= 1
+    # A real failing write(): this process may not write files over 4 kB for a while.
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (4096, hard))
+    try:
+        feed(f, camera, 6)
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+    assert any(e.code == "collection_failed" for e in events)
+    assert any("Collection stopped" in w for w in f.status().warnings)
+    assert not collector.active and collector.status().count == kept
+    feed(f, camera, 2)
+    assert f.mode is Mode.TRACKING
+    assert f.autopilot_command(clock.now_s()) is not None
