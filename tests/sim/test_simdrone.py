@@ -83,9 +83,14 @@ def test_a_stepped_flight_streams_frames_with_matching_ground_truth_on_the_sim_c
 def test_commands_cross_the_process_boundary_and_move_the_drone() -> None:
     async def body(drone: SimDrone, clock: SimClock) -> None:
         await drone.reset(Pose(-2.0, 1.5, 1.0, 0.0))
+        samples: set[float] = set()
         for _ in range(150):
             drone.send(Command(pitch=0.5))
             await clock.sleep(0.01)
+            if drone.last_telemetry is not None:
+                samples.add(drone.last_telemetry.time_s)
+        # Telemetry at its configured rate (50 Hz) of simulated time.
+        assert 70 <= len(samples) <= 80
         tel = drone.last_telemetry
         truth = drone.last_truth
         assert tel is not None and truth is not None
