@@ -34,6 +34,7 @@ from sketchpilot.drone.api import DroneState, Frame, Telemetry
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CommandRejected, SketchpilotError
 from sketchpilot.geometry import BoxPx
+from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.sketch import Pad
@@ -124,7 +125,18 @@ class SimFlight:
         self.arbiter = Arbiter()
         self.data_dir = data_dir
         rng = np.random.default_rng(seed)
-        collector = None if data_dir is None else DatasetCollector(data_dir, collector_params)
+        # With a data folder, the flight is logged (DATA/logs/) and collects there.
+        self.flight_logger: FlightLogger | None = None
+        collector: DatasetCollector | None = None
+        if data_dir is not None:
+            self.flight_logger = FlightLogger(
+                data_dir,
+                self.clock,
+                name="collect",
+                metadata={"drone": "sim", "tracker": tracker},
+                truth_for=self.drone.truth_for,
+            )
+            collector = self.flight_logger.collector(collector_params)
 
         def new_tracker() -> Tracker:
             if tracker == TRUTH_TRACKER:
@@ -138,9 +150,15 @@ class SimFlight:
             self.clock,
             params,
             collector=collector,
+            recorder=self.flight_logger,
         )
-        self.loop = ControlLoop(self.drone, self.arbiter, self.clock, assist=self.flight)
+        loop_drone = (
+            self.drone if self.flight_logger is None else self.flight_logger.wrap(self.drone)
+        )
+        self.loop = ControlLoop(loop_drone, self.arbiter, self.clock, assist=self.flight)
         self.flight.kick = self.loop.tick
+        if self.flight_logger is not None:
+            self.flight_logger.attach(self.arbiter, self.flight)
         self.trace: list[TracePoint] = []
         self.crashes = 0
         self._tasks: list[asyncio.Task[None]] = []
@@ -155,6 +173,8 @@ class SimFlight:
             asyncio.create_task(self._watch_crashes()),
             asyncio.create_task(self._refresh_strokes()),
         ]
+        if self.flight_logger is not None:
+            self._tasks.append(asyncio.create_task(self.flight_logger.run(self.drone)))
         return self
 
     async def __aexit__(
@@ -170,6 +190,8 @@ class SimFlight:
         for task in self._tasks:
             with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
                 await task
+        if self.flight_logger is not None:
+            self.flight_logger.close()
         await self.drone.close()
 
     # --- time ----------------------------------------------------------------------
