@@ -401,7 +401,12 @@ class Flight:
             return  # the disk is still busy with the last image
         if not result.ok or result.psr < collector.params.psr_threshold:
             self._rejected += 1
-        box = collector.decide(frame.time_s, frame, result)
+        try:
+            box = collector.decide(frame.time_s, frame, result)
+        except ValueError as exc:
+            # A frame time that went backwards (a camera clock reset): skip the frame.
+            log.warning("frame %d not offered for collection: %s", frame.frame_id, exc)
+            return
         if box is None:
             return
         truth = (

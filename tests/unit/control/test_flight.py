@@ -297,3 +297,23 @@ def test_a_full_disk_stops_collection_with_a_message_and_tracking_goes_on(
     feed(f, camera, 2)
     assert f.mode is Mode.TRACKING
     assert f.autopilot_command(clock.now_s()) is not None
+
+
+def test_a_frame_time_that_goes_backwards_is_skipped_by_collection(tmp_path: Path) -> None:
+    clock = FakeClock(10.0)
+    camera = Camera(clock)
+    collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
+    f = flight(clock, collector=collector)
+    start(f, camera)
+    f.start_collection("clock", "ball")
+    feed(f, camera, 4)
+    kept = collector.status().count
+    old = Frame(500, 1.0, camera.scene.frame(5))  # a camera clock that jumped back
+
+    async def late() -> None:
+        await f.on_frame(old)
+        await f.flush()
+
+    asyncio.run(late())
+    assert collector.status().count == kept
+    assert f.mode is Mode.TRACKING and collector.active
