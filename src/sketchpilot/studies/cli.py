@@ -48,8 +48,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     compare = sub.add_parser(
         "compare",
         help="both pilots, several runs each: a table like the paper's",
-        description="Run the study with each pilot RUNS times (seeds 0 to RUNS-1) and print "
-        "targets reached (%%), mean time, crashes, images collected and view coverage.",
+        description="Run the study with each pilot N times (--runs; seeds 0 to N-1) and print "
+        "targets reached (%), mean time, crashes, images collected and view coverage.",
     )
     _common(compare)
     compare.add_argument(
