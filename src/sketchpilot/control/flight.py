@@ -306,9 +306,17 @@ class Flight:
         """
         try:
             async for frame in drone.frames():
-                await self.on_frame(
-                    frame, truth() if truth is not None else None, drone.last_telemetry
-                )
+                try:
+                    await self.on_frame(
+                        frame, truth() if truth is not None else None, drone.last_telemetry
+                    )
+                except (ValueError, CommandRejected, CollectionError) as exc:
+                    # The one place a frame's failure is caught: stop tracking (the
+                    # autopilot's axes hover), say why, and go on with the next frame.
+                    log.exception("frame %d failed", frame.frame_id)
+                    now_s = self._clock.now_s()
+                    self.release(now_s)
+                    self._emit(now_s, "tracking_failed", f"Tracking stopped: {exc}")
         except LinkLost as exc:
             self.release(self._clock.now_s())
             self._emit(self._clock.now_s(), "link_lost", f"Link lost: {exc}")

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import resource
 import signal
+from collections.abc import AsyncIterator
 from pathlib import Path
 
 import numpy as np
@@ -317,3 +319,31 @@ def test_a_frame_time_that_goes_backwards_is_skipped_by_collection(tmp_path: Pat
     asyncio.run(late())
     assert collector.status().count == kept
     assert f.mode is Mode.TRACKING and collector.active
+
+
+class ScriptedDrone:
+    """Just enough of a drone for `Flight.run`: a fixed list of frames, no telemetry."""
+
+    last_telemetry = None
+
+    def __init__(self, frames: list[Frame]) -> None:
+        self._frames = frames
+
+    async def frames(self) -> AsyncIterator[Frame]:
+        for frame in self._frames:
+            yield frame
+
+
+def test_a_frame_that_cannot_be_flown_on_stops_tracking_and_the_flight_goes_on() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    events: list[FlightEvent] = []
+    f = flight(clock, on_event=events.append)
+    start(f, camera)
+    good = [camera.next() for _ in range(3)]
+    broken = Frame(good[-1].frame_id + 1, math.nan, good[-1].image)  # no capture time
+    later = [camera.next() for _ in range(2)]
+    asyncio.run(f.run(ScriptedDrone([*good, broken, *later])))  # type: ignore[arg-type]
+    assert f.mode is Mode.MANUAL
+    assert any(e.code == "tracking_failed" for e in events)
+    assert f.autopilot_command(clock.now_s()) is None
