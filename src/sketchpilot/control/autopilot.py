@@ -97,10 +97,10 @@ class AutopilotParams:
     """Tuning of the autopilot.
 
     yaw, vz: PD gains on error_x and error_y. The paper's K_p = K_d = 0.25 (`paper()`)
-    are slow on an AR.Drone-like response (measured in the simulator: 3.6 s to bring a
-    target from 10 % to 5 % of the image width, 6.9 s from 20 %; altitude 4x slower), so
-    the defaults are tuned for it: yaw K_p 1.0, K_d 0.3 (20 % to 5 % in 1.8 s, no
-    overshoot), vz K_p 2.5, K_d 0.5.
+    are slow on an AR.Drone-like response (in the simulator: 7.9 s to bring the ball from
+    30 % of the image width off-centre to within 5 %; height slower still), so the
+    defaults are tuned for it: yaw K_p 1.0, K_d 0.3, vz K_p 2.5, K_d 0.5 (2.1 s, no
+    overshoot).
     distance: PD gains on the distance error (ORBIT).
     too_close_height_frac: the guard trips when the box is taller than this fraction of
     the image, in (0, 1]; too_close_growth: ... or taller than this many times its
