@@ -87,6 +87,8 @@ class GroundTruthTracker:
         if not candidates:
             raise ValueError("no simulator object is in view")
         best = max(candidates, key=lambda o: o.box_px.iou(box_px) if o.box_px else 0.0)
+        if best.box_px is None or best.box_px.iou(box_px) < 0.1:
+            raise ValueError("no simulator object lies under the selection")
         self._name, self._box = best.name, box_px
         return TrackResult(box_px, self._psr, True, (box_px.cx, box_px.cy))
 
