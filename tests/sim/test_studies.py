@@ -7,7 +7,11 @@ of the CPU, so that the 180 s of study 3 cost seconds.
 
 from __future__ import annotations
 
+import asyncio
 import json
+import multiprocessing
+import os
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -15,12 +19,13 @@ import pytest
 
 from sketchpilot.cli import main
 from sketchpilot.dataset.store import read_collection
+from sketchpilot.errors import SketchpilotError
 from sketchpilot.log.messages import CommandSource, EventKind
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import flight_metrics
 from sketchpilot.studies.cli import quick_config
-from sketchpilot.studies.runner import run_study_sync
-from sketchpilot.studies.study import parse_study
+from sketchpilot.studies.runner import run_study, run_study_sync
+from sketchpilot.studies.study import load_study, parse_study
 
 
 def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
@@ -111,3 +116,22 @@ def test_a_run_repeats_exactly_for_its_seed_and_the_joystick_flies_without_assis
     piloted = [c.value.command for c in record.commands if c.value.source is CommandSource.PILOT]
     busy = [c for c in piloted if sum(v != 0.0 for v in c.as_tuple()) >= 3]
     assert len(busy) > len(piloted) / 2
+
+
+@pytest.mark.slow
+def test_a_simulator_that_dies_mid_run_ends_it_with_a_clear_error(tmp_path: Path) -> None:
+    async def scenario() -> None:
+        run = asyncio.create_task(
+            run_study(load_study("study2"), "sketch", data_dir=tmp_path, sim_config=quick_config())
+        )
+        while not list((tmp_path / "logs").glob("*.mcap")):  # flying: its log is open
+            assert not run.done()
+            await asyncio.sleep(0.05)
+        (child,) = multiprocessing.active_children()
+        os.kill(child.pid or 0, signal.SIGKILL)
+        with pytest.raises(SketchpilotError, match="simulator"):
+            await asyncio.wait_for(run, 60)
+
+    asyncio.run(scenario())
+    (log,) = (tmp_path / "logs").glob("*.mcap")
+    assert read_flight_log(log).telemetry  # what was flown stays readable

@@ -186,7 +186,7 @@ async def run_study(
         cockpit.hold = gate
         await cockpit.open()
         flying = asyncio.create_task(pilot.fly(study, cockpit, start_xy), name="pilot")
-        await _supervise(session, clock, flying)
+        await _supervise(session, clock, flying, (ticker, server))
         flying.cancel()
         with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
             await flying
@@ -218,16 +218,33 @@ async def _started(server: asyncio.Task[int], ready: asyncio.Future[str]) -> str
     raise SketchpilotError(f"the simulator and server did not start in {_START_TIMEOUT_S:g} s")
 
 
-async def _supervise(session: StudySession, clock: SimClock, flying: asyncio.Task[None]) -> None:
-    """Wait until the run ends; a pilot that stops flying ends it too."""
+async def _supervise(
+    session: StudySession,
+    clock: SimClock,
+    flying: asyncio.Task[None],
+    machinery: tuple[asyncio.Task[None], asyncio.Task[int]],
+) -> None:
+    """Wait until the run ends; a pilot that stops flying ends it too, and the
+    simulator or the server stopping ends it with their error."""
+    wake = asyncio.ensure_future(_until_over(clock, session))
+    try:
+        done, _ = await asyncio.wait({wake, flying, *machinery}, return_when="FIRST_COMPLETED")
+    finally:
+        wake.cancel()
+    for task in machinery:
+        if task in done:
+            exc = None if task.cancelled() else task.exception()
+            raise SketchpilotError(f"the study stopped: {exc or 'the simulator stopped'}")
+    if session.end is None and flying.done():
+        exc = flying.exception() if not flying.cancelled() else None
+        if exc is not None and not isinstance(exc, SketchpilotError):
+            raise exc
+        session.begin()
+        session.finish(f"pilot gave up: {exc}" if exc is not None else "pilot finished")
+
+
+async def _until_over(clock: SimClock, session: StudySession) -> None:
     while session.end is None:
-        if flying.done():
-            exc = flying.exception() if not flying.cancelled() else None
-            if exc is not None and not isinstance(exc, SketchpilotError):
-                raise exc
-            session.begin()
-            session.finish(f"pilot gave up: {exc}" if exc is not None else "pilot finished")
-            return
         await clock.sleep(0.05)
 
 
