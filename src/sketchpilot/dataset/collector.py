@@ -39,9 +39,11 @@ class CollectorParams:
     """How the collector keeps images.
 
     rate_hz: images kept per second, 0.2-10 (the paper collects at 1 fps, sec. 3).
-    psr_threshold: the lowest tracker PSR whose frame is kept. PROVISIONAL: 8.0 until
-    the tracker benchmark picks the default (the paper sees 20-60 on good tracking and
-    under 7 when lost, so 8 keeps only frames the tracker is sure of).
+    psr_threshold: the lowest tracker PSR whose frame is kept (with the tracker's `ok`).
+    10 from the tracker benchmark (`bench/tracker.py`): it keeps 94% of the default
+    tracker's well-tracked frames (IoU >= 0.5) on real drone video and all of them on
+    synthetic and simulator sequences, and none of the frames where the target is hidden
+    (their PSR stays under 9); the paper's lost threshold of 7 would keep 60% of those.
     min_inside_fraction: the least part of the target's box that must lie inside the
     image, in (0, 1]: a target half out of frame makes a poor sample.
     jpeg_quality: 1-100 for cv2.imencode.
@@ -51,7 +53,7 @@ class CollectorParams:
     """
 
     rate_hz: float = 1.0
-    psr_threshold: float = 8.0
+    psr_threshold: float = 10.0
     min_inside_fraction: float = 0.5
     jpeg_quality: int = 95
 
