@@ -55,6 +55,14 @@ class View:
     truth: GroundTruth | None
     width_px: int
     height_px: int
+    reached: int | None = None  # targets reached, as the study panel shows (None: no panel)
+
+    def finished(self, index: int | None, settled: bool) -> bool:
+        """Is target `index` done? The study panel says so when there is one; else the
+        person's own judgement (`settled`) decides."""
+        if index is None or self.reached is None:
+            return settled
+        return self.reached > index
 
     @property
     def drone_state(self) -> str:
@@ -135,6 +143,8 @@ class Cockpit:
         self._pings = 0
         self._held: dict[Pad, tuple[float, float]] = {}
         self._outbox: list[dict[str, Any]] = []
+        self._panel = True  # the page's study panel (GET /api/study), until it is missing
+        self._reached: int | None = None
 
     # --- the link -------------------------------------------------------------------
 
@@ -207,6 +217,7 @@ class Cockpit:
             truth=self._eyes(),
             width_px=int(self._hello.get("camera_width_px", 640)),
             height_px=int(self._hello.get("camera_height_px", 360)),
+            reached=self._reached,
         )
 
     async def tick(self) -> View:
@@ -221,13 +232,21 @@ class Cockpit:
 
     async def _read_state(self) -> None:
         """The state now, from /api/state (the WebSocket's 10 Hz state messages race
-        with the person's turn; the page's scripts read the same JSON)."""
+        with the person's turn; the page's scripts read the same JSON), and the study
+        panel's targets reached (/api/study), as a person glances at both."""
         assert self._session is not None
         try:
             async with self._session.get(f"{self._origin}/api/state") as response:
                 if response.status != 200:
                     raise PilotError(f"/api/state answered {response.status}")
                 self._state = await response.json()
+            if self._panel:
+                async with self._session.get(f"{self._origin}/api/study") as response:
+                    if response.status == 404:
+                        self._panel = False  # no study panel on this server
+                    elif response.status == 200:
+                        study = await response.json()
+                        self._reached = sum(t["reached_s"] is not None for t in study["targets"])
         except aiohttp.ClientError as exc:
             raise PilotError(f"cannot read the state: {exc}") from None
 

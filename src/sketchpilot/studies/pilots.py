@@ -98,13 +98,13 @@ class SketchPilot:
 
     async def fly(self, study: Study, cockpit: Cockpit, start_xy_m: tuple[float, float]) -> None:
         await take_off(cockpit)
-        for target in study.targets:
+        for index, target in enumerate(study.targets):
             if target.kind is TargetKind.FACE:
                 assert target.object is not None
                 await self._select(cockpit, target.object, target.distance_m + 0.8)
-                await self._face(cockpit, target)
+                await self._face(cockpit, target, index)
             else:
-                await self._return(cockpit, start_xy_m, target)
+                await self._return(cockpit, start_xy_m, index)
         if study.collect is not None:
             await self._collect(cockpit, study.collect.object, study.collect.label)
 
@@ -142,13 +142,13 @@ class SketchPilot:
                     cockpit.release(Pad.TRANSLATE)
             view = await cockpit.tick()
 
-    async def _face(self, cockpit: Cockpit, target: Target) -> None:
+    async def _face(self, cockpit: Cockpit, target: Target, index: int | None = None) -> None:
         """Tracking holds yaw and altitude; stroke forward or back to the distance."""
         assert target.object is not None
         settled_s = 0.0
         last_m: float | None = None
         view = cockpit.view()
-        while settled_s < _SETTLE_S:
+        while not view.finished(index, settled_s >= _SETTLE_S):
             seen = view.seen(target.object)
             if view.mode in ("MANUAL", "LOST") and seen is not None and seen.box_px is not None:
                 cockpit.select(seen.box_px)  # lost it: draw the box again
@@ -172,12 +172,12 @@ class SketchPilot:
         cockpit.release()
 
     async def _return(
-        self, cockpit: Cockpit, start_xy_m: tuple[float, float], target: Target
+        self, cockpit: Cockpit, start_xy_m: tuple[float, float], index: int | None = None
     ) -> None:
         """Turn towards the start, fly over it, hover there."""
         view = await self._leave_assist(cockpit, cockpit.view())
         settled_s = 0.0
-        while settled_s < _SETTLE_S:
+        while not view.finished(index, settled_s >= _SETTLE_S):
             pose = view.pose
             if pose is None:
                 raise PilotError("the page shows no position to fly back by")
@@ -283,18 +283,18 @@ class JoystickPilot:
 
     async def fly(self, study: Study, cockpit: Cockpit, start_xy_m: tuple[float, float]) -> None:
         await take_off(cockpit)
-        for target in study.targets:
+        for index, target in enumerate(study.targets):
             if target.kind is TargetKind.FACE:
                 assert target.object is not None
-                await self._face(cockpit, target.object, target.distance_m)
+                await self._face(cockpit, target.object, target.distance_m, index)
             else:
-                await self._return(cockpit, start_xy_m)
+                await self._return(cockpit, start_xy_m, index)
         if study.collect is not None:
             await self._circle(cockpit, study.collect.object)
 
-    async def _face(self, cockpit: Cockpit, name: str, distance_m: float) -> None:
+    async def _face(self, cockpit: Cockpit, name: str, distance_m: float, index: int) -> None:
         settled_s = 0.0
-        while settled_s < _SETTLE_S:
+        while not cockpit.view().finished(index, settled_s >= _SETTLE_S):
             view = await self._look(cockpit)
             pose = view.pose
             obj = _target_object(view, name)
@@ -315,9 +315,9 @@ class JoystickPilot:
             settled_s = settled_s + cockpit.period_s if good else 0.0
         cockpit.release()
 
-    async def _return(self, cockpit: Cockpit, start_xy_m: tuple[float, float]) -> None:
+    async def _return(self, cockpit: Cockpit, start_xy_m: tuple[float, float], index: int) -> None:
         settled_s = 0.0
-        while settled_s < _SETTLE_S:
+        while not cockpit.view().finished(index, settled_s >= _SETTLE_S):
             view = await self._look(cockpit)
             pose = view.pose
             if pose is None:
