@@ -6,15 +6,18 @@ import asyncio
 import json
 from pathlib import Path
 
+import pytest
 from aiohttp.test_utils import make_mocked_request
 
+from sketchpilot.cli import main
 from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command
+from sketchpilot.drone.sim import SimDrone
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.messages import EventKind
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.sim.truth import GroundTruth
-from sketchpilot.studies.session import STUDY_JSON, StudySession
+from sketchpilot.studies.session import STUDY_JSON, StudySession, hook_up_study
 from sketchpilot.studies.study import parse_study
 from web_fakes import FakeDrone
 
@@ -115,3 +118,26 @@ def test_the_time_limit_ends_a_run_that_never_gets_there(tmp_path: Path) -> None
     session = asyncio.run(scenario())
     assert session.finished.is_set() and session.metrics is not None
     assert session.status()["targets"] == [{"name": "start", "reached_s": None}]
+
+
+def test_serve_refuses_a_study_it_cannot_run_before_starting_anything(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["serve", "--study", "study9", "--data", str(tmp_path)]) == 2
+    assert "no study 'study9'" in capsys.readouterr().err
+    elsewhere = tmp_path / "piano.toml"
+    elsewhere.write_text(
+        'name = "piano"\ntime_limit_s = 60\n[[targets]]\nkind = "face"\nobject = "piano"\n'
+    )
+    assert main(["serve", "--study", str(elsewhere), "--data", str(tmp_path)]) == 2
+    assert "'piano', which the room does not have" in capsys.readouterr().err
+    own_start = tmp_path / "start.toml"
+    own_start.write_text(
+        'name = "s"\ntime_limit_s = 60\n[start]\nx_m = 0.0\ny_m = 0.0\n'
+        '[[targets]]\nkind = "return"\n'
+    )
+    with pytest.raises(ValueError, match="study run"):
+        hook_up_study(
+            str(own_start), SimDrone(clock=FakeClock(), paced=False), FakeClock(), tmp_path
+        )
+    assert not (tmp_path / "logs").exists()
