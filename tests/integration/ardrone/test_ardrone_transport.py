@@ -78,3 +78,39 @@ def test_a_datagram_link_sends_to_its_port_and_hands_back_replies() -> None:
     got, replies = asyncio.run(scenario())
     assert got == b"\x01\x00\x00\x00"
     assert replies == [b"reply:\x01\x00\x00\x00"]
+
+
+def test_a_silent_video_stream_is_reopened() -> None:
+    data = (FIXTURES / "1-frame.pave").read_bytes()
+
+    async def scenario() -> tuple[int, int]:
+        handlers: list[asyncio.Task[None]] = []
+
+        async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            handlers.append(asyncio.current_task())  # type: ignore[arg-type]
+            try:
+                writer.write(data)  # one frame, then silence with the connection open
+                await writer.drain()
+                await reader.read()  # until the client hangs up
+            finally:
+                writer.close()
+
+        server = await asyncio.start_server(serve, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        frames: list[PaveFrame] = []
+        stream = VideoStream(
+            "127.0.0.1", port, frames.append, clock=WallClock(), retry_s=0.05, stall_s=0.2
+        )
+        stream.start()
+        for _ in range(100):
+            if len(frames) >= 2:
+                break
+            await asyncio.sleep(0.02)
+        await stream.stop()
+        await asyncio.wait_for(asyncio.gather(*handlers), 2.0)
+        server.close()
+        await server.wait_closed()
+        return len(frames), stream.connections
+
+    frames, connections = asyncio.run(scenario())
+    assert frames >= 2 and connections >= 2

@@ -71,7 +71,8 @@ class VideoStream:
     """Reads the PaVE stream from TCP host:port and hands each frame to `on_frame`.
 
     It reconnects (every `retry_s`) while it runs: the drone's video server may start
-    after its navdata, and a broken stream is reopened. `stop()` ends it.
+    after its navdata, and a broken stream, or one silent for `stall_s`, is reopened
+    (node-ar-drone does the same after 1 s). `stop()` ends it.
     """
 
     def __init__(
@@ -82,12 +83,16 @@ class VideoStream:
         *,
         clock: Clock,
         retry_s: float = 0.5,
+        stall_s: float = 2.0,
     ) -> None:
+        if not retry_s > 0 or not stall_s > 0:
+            raise ValueError("retry_s and stall_s must be positive")
         self._host = host
         self._port = port
         self._on_frame = on_frame
         self._clock = clock
         self._retry_s = retry_s
+        self._stall_s = stall_s
         self._task: asyncio.Task[None] | None = None
         self.connections = 0
         self.bytes_skipped = 0
@@ -115,11 +120,19 @@ class VideoStream:
             parser = PaveParser()
             try:
                 while True:
-                    data = await reader.read(_READ_BYTES)
+                    # A transport-level timeout: the socket, not the protocol, is silent.
+                    data = await asyncio.wait_for(reader.read(_READ_BYTES), self._stall_s)
                     if not data:
                         break
                     for frame in parser.feed(data):
                         self._on_frame(frame)
+            except TimeoutError:
+                _log.info(
+                    "video from %s:%d silent for %g s: reconnecting",
+                    self._host,
+                    self._port,
+                    self._stall_s,
+                )
             except OSError as exc:
                 _log.info("video stream from %s:%d broke: %s", self._host, self._port, exc)
             finally:
