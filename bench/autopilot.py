@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import shutil
 import statistics
 import tempfile
 import time
@@ -35,6 +36,7 @@ from collections.abc import AsyncIterator
 from pathlib import Path
 
 import aiohttp
+from aiohttp.test_utils import TestServer
 import numpy as np
 import numpy.typing as npt
 
@@ -180,8 +182,6 @@ async def run(seconds: float, in_thread: bool) -> None:
         background=[("flight", lambda: flight.run(drone, lambda: sim.last_truth))],  # type: ignore[arg-type]
     )
     flight.kick = station.loop.tick
-    from aiohttp.test_utils import TestServer
-
     server = TestServer(station.app, host="127.0.0.1", port=0)
     await server.start_server()
     headers = {"Authorization": f"Bearer {TOKEN}"}
@@ -262,6 +262,7 @@ async def run(seconds: float, in_thread: bool) -> None:
             await flight.aclose()
             await server.close()
             await drone.close()
+            shutil.rmtree(data_dir, ignore_errors=True)
 
 
 def main() -> None:
