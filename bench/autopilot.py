@@ -36,9 +36,9 @@ from collections.abc import AsyncIterator
 from pathlib import Path
 
 import aiohttp
-from aiohttp.test_utils import TestServer
 import numpy as np
 import numpy.typing as npt
+from aiohttp.test_utils import TestServer
 
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
