@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sketchpilot.control.autopilot import (
     TOO_CLOSE_WARNING,
@@ -355,3 +357,37 @@ def test_the_targets_bearing_rate_is_fed_forward_while_the_pilot_strafes(
     assert settled < limit
     if feedforward == 0.0:
         assert settled > 0.05  # the plain PD lags behind the strafing target
+
+
+@given(
+    boxes=st.lists(
+        st.tuples(
+            st.floats(-2000, 2000),
+            st.floats(-2000, 2000),
+            st.floats(0.5, 2000),
+            st.floats(0.5, 2000),
+            st.booleans(),
+        ),
+        min_size=1,
+        max_size=30,
+    ),
+    pitch_rad=st.floats(-0.5, 0.5),
+    yaw_rad=st.floats(-10, 10),
+    orbit=st.booleans(),
+)
+def test_any_tracked_boxes_give_commands_inside_the_command_range(
+    boxes: list[tuple[float, float, float, float, bool]],
+    pitch_rad: float,
+    yaw_rad: float,
+    orbit: bool,
+) -> None:
+    autopilot = selected(BoxPx(100, 100, 40, 40))
+    if orbit:
+        autopilot.start_orbit(OrbitPlan(speed_deg_s=30), BoxPx(100, 100, 40, 40))
+    for i, (x, y, w, h, ok) in enumerate(boxes):
+        tel = Telemetry(
+            i * 0.03, DroneState.FLYING, 50.0, 1.0, pitch_rad=pitch_rad, yaw_rad=yaw_rad
+        )
+        out = autopilot.update(track(BoxPx(x, y, w, h), ok=ok), tel, W, H, i * 0.03)
+        for value in out.command.as_tuple():
+            assert value is None or (math.isfinite(value) and -1.0 <= value <= 1.0)

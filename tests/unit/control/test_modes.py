@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sketchpilot.command import AXES
 from sketchpilot.control.modes import (
@@ -114,3 +116,19 @@ def test_tracking_leaves_translation_to_the_pilot_and_orbit_leaves_nothing() -> 
 def test_a_resume_mode_other_than_tracking_or_orbit_is_refused() -> None:
     with pytest.raises(ValueError):
         ModeState(Mode.MANUAL, Mode.LOST)
+
+
+@given(st.lists(st.sampled_from(list(ModeEvent)), max_size=40))
+def test_any_sequence_of_events_keeps_a_valid_state_and_stop_always_ends_in_manual(
+    events: list[ModeEvent],
+) -> None:
+    state = ModeState()
+    for event in events:
+        try:
+            state = state.on(event)
+        except ModeRefused:
+            assert event in USER_EVENTS
+        assert state.resume in (None, Mode.TRACKING, Mode.ORBIT)
+        if state.mode is Mode.LOST:
+            assert state.resume is not None  # LOST always knows what it lost
+    assert state.on(ModeEvent.STOP).mode is Mode.MANUAL
