@@ -320,7 +320,9 @@ class SimProcess:
             name="sketchpilot-sim",
             daemon=True,
         )
-        self._proc.start()
+        # In a worker thread: the first start also starts the fork server, which imports
+        # MuJoCo before it answers (about a second the event loop need not stall for).
+        await loop.run_in_executor(None, self._proc.start)
         child_conn.close()  # so that the child's death closes the pipe here
         self._ready = loop.create_future()
         loop.add_reader(parent_conn.fileno(), self._pump)
