@@ -24,13 +24,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from sketchpilot.clock import Clock
+from sketchpilot.command import Command
 from sketchpilot.control.arbiter import Arbiter, PilotBusy
 from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
 from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
-from sketchpilot.sketch import SketchParams, check_speed_limit, stroke_command
+from sketchpilot.sketch import Pad, SketchParams, check_speed_limit, stroke_command
 from sketchpilot.web.messages import (
     Action,
     ButtonMsg,
@@ -49,6 +50,7 @@ from sketchpilot.web.messages import (
     SettingsMsg,
     SimPose,
     StateMsg,
+    StickMsg,
     StrokeMsg,
     StrokePhase,
     TargetMsg,
@@ -315,6 +317,8 @@ class Hub:
             self._orbit(session, message)
         elif isinstance(message, CollectMsg):
             self._collect(session, message)
+        elif isinstance(message, StickMsg):
+            self._stick(session, message)
 
     def _stroke(self, session: ClientSession, message: StrokeMsg) -> None:
         now_s = self._clock.now_s()
@@ -339,6 +343,20 @@ class Hub:
                 "The drone is not flying: press Take off first.",
                 every_s=5.0,
             )
+
+    def _stick(self, session: ClientSession, message: StickMsg) -> None:
+        """Sticks hold all three pads at once (zero on a pad lets go of it)."""
+        now_s = self._clock.now_s()
+        client_id = session.info.client_id
+        limit = self.speed_limit
+        axes = {a: limit * getattr(message, a) for a in ("roll", "pitch", "vz", "yaw_rate")}
+        for pad in Pad:
+            values = {a: v for a, v in axes.items() if a in pad.axes}
+            if all(v == 0.0 for v in values.values()):
+                self._arbiter.end_stroke(client_id, pad, now_s)
+            else:
+                # start=False: a stick held through a stop stays dead until it is centred.
+                self._arbiter.stroke(client_id, pad, Command(**values), now_s, start=False)
 
     def _claim_free(self, session: ClientSession) -> None:
         pilot = self._arbiter.pilot(self._clock.now_s())

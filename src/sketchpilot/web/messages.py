@@ -4,8 +4,8 @@ Each message is a frozen dataclass with `to_json()` (a JSON-ready dict, with its
 `type`) and `from_json(obj)` (which validates everything and raises `InvalidMessage`).
 `web/static/js/socket.js` builds and reads the same fields, units included.
 
-Browser to server: `stroke`, `button`, `target`, `settings`, `ping`, and for
-semi-autonomous flight `orbit` and `collect`.
+Browser to server: `stroke`, `button`, `target`, `settings`, `ping`, for
+semi-autonomous flight `orbit` and `collect`, and `stick` (continuous sticks).
 Server to browser: `hello` (once, on connect), `state` (10 Hz and on every change; also
 `/api/state`), `overlay` (per tracked frame), `event` (errors, warnings), `pong`.
 """
@@ -269,6 +269,28 @@ class PingMsg(_Message):
         return cls(t_ms=_number(obj, "t_ms", -1e15, 1e15))
 
 
+@dataclass(frozen=True, slots=True)
+class StickMsg(_Message):
+    """Continuous sticks (a gamepad or a joystick): every axis at once, each a fraction
+    in [-1, 1] with `Command`'s signs (roll + left, pitch + forward, vz + up, yaw_rate +
+    counter-clockwise), scaled by the speed limit. Held like a stroke on all three pads:
+    resent at least 10 times a second or the dead man stops it; all zeros lets go.
+    After a stop the sticks must come back to zero before they fly again.
+    """
+
+    TYPE: ClassVar[str] = "stick"
+    roll: float
+    pitch: float
+    vz: float
+    yaw_rate: float
+
+    @classmethod
+    def from_json(cls, obj: Mapping[str, Any]) -> StickMsg:
+        axes = ("roll", "pitch", "vz", "yaw_rate")
+        _fields(obj, cls.TYPE, set(axes), set())
+        return cls(*(_number(obj, axis, -1.0, 1.0) for axis in axes))
+
+
 class Toggle(enum.Enum):
     START = "start"
     STOP = "stop"
@@ -342,11 +364,22 @@ class CollectMsg(_Message):
         return cls(_enum(Toggle, obj, "action"), obj.get("label"), obj.get("name"))
 
 
-ClientMessage = StrokeMsg | ButtonMsg | TargetMsg | SettingsMsg | PingMsg | OrbitMsg | CollectMsg
+ClientMessage = (
+    StrokeMsg | ButtonMsg | TargetMsg | SettingsMsg | PingMsg | OrbitMsg | CollectMsg | StickMsg
+)
 
 _CLIENT_TYPES: dict[str, Any] = {
     cls.TYPE: cls
-    for cls in (StrokeMsg, ButtonMsg, TargetMsg, SettingsMsg, PingMsg, OrbitMsg, CollectMsg)
+    for cls in (
+        StrokeMsg,
+        ButtonMsg,
+        TargetMsg,
+        SettingsMsg,
+        PingMsg,
+        OrbitMsg,
+        CollectMsg,
+        StickMsg,
+    )
 }
 
 

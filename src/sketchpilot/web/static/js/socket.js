@@ -14,6 +14,8 @@ export const messages = {
   orbit: (action, fields = {}) => ({ type: "orbit", action, ...fields }),
   // action: "start" | "stop"; fields: label (what the object is), name (folder).
   collect: (action, fields = {}) => ({ type: "collect", action, ...fields }),
+  // Continuous sticks, each axis in [-1, 1] with Command's signs; all zeros lets go.
+  stick: (roll, pitch, vz, yaw_rate) => ({ type: "stick", roll, pitch, vz, yaw_rate }),
 };
 
 // Connects to /ws, reconnects after a drop, and calls onMessage(obj) for every message
