@@ -136,10 +136,12 @@ def build_flight(
     data_dir: Path,
     on_event: Callable[[FlightEvent], None],
     flight_logger: FlightLogger | None = None,
+    seed: int | None = None,
 ) -> Flight:
     """Semi-autonomous flight (tracking, orbit, dataset collection) for the drone; with
-    a flight logger, its tracking, events and dataset samples go into the flight logs."""
-    rng = np.random.default_rng()
+    a flight logger, its tracking, events and dataset samples go into the flight logs.
+    seed: for the tracker's random numbers (None: fresh ones)."""
+    rng = np.random.default_rng(seed)
     return Flight(
         lambda: make_tracker("default", rng),
         clock,
@@ -197,6 +199,7 @@ async def serve(
     flight_logger: FlightLogger | None = None,
     tasks: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
     routes: Sequence[tuple[str, Callable[[web.Request], Awaitable[web.StreamResponse]]]] = (),
+    tracker_seed: int | None = None,
 ) -> int:
     """Connect the drone, serve until cancelled (Ctrl-C), then land and close.
 
@@ -205,6 +208,7 @@ async def serve(
     flight_logger: writes each flight's log (default: one into options.data_dir).
     tasks: more (name, coroutine function) pairs to run beside the server.
     routes: more (path, handler) GET routes (behind the token, like the others).
+    tracker_seed: seeds the tracker's random numbers, for repeatable runs.
     """
     drone = handle.drone
     await drone.connect()
@@ -220,7 +224,11 @@ async def serve(
         for hub in hubs:
             hub.announce(EventLevel.INFO, event.code, event.text)
 
-    flight = build_flight(handle, clock, options.data_dir, relay, logger) if assisted else None
+    flight = (
+        build_flight(handle, clock, options.data_dir, relay, logger, tracker_seed)
+        if assisted
+        else None
+    )
     background: list[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = []
     if flight is not None:
         tracked = flight
