@@ -3,9 +3,9 @@
 A study's pilot flies through the real web server exactly as a browser does: it opens
 the link `sketchpilot serve` prints (which sets the token cookie), opens the WebSocket
 `/ws` with the page's `Origin`, and sends the page's JSON messages (`stroke` on the
-three pads, `button`, `target`, `orbit`, `collect`). It reads the `state` messages the
-page reads, and it sees the camera: the simulator's projected object boxes stand in for
-a person looking at the video.
+three pads, `button`, `target`, `orbit`, `collect`, and `stick` for a joystick). It
+reads the state the page reads, and it sees the camera: the simulator's projected
+object boxes stand in for a person looking at the video.
 
 The person acts on simulated time, every `period_s`. While it thinks and types, time
 stands still: `hold` is the gate the study runner puts in front of the simulator's
@@ -40,6 +40,10 @@ _SYNC_TIMEOUT_S = 30.0
 
 class PilotError(SketchpilotError):
     """The scripted pilot could not use the web page (refused, disconnected)."""
+
+
+class RunOver(PilotError):
+    """The study's run has ended: the pilot stops at the start of its next turn."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,6 +137,8 @@ class Cockpit:
         self.period_s = period_s
         self.hold = asyncio.Event()  # set: time may move on
         self.hold.set()
+        # Asked at the start of every turn: has the run ended (the runner sets it)?
+        self.over: Callable[[], bool] = lambda: False
         self._session: aiohttp.ClientSession | None = None
         self._ws: aiohttp.ClientWebSocketResponse | None = None
         self._reader: asyncio.Task[None] | None = None
@@ -142,6 +148,7 @@ class Cockpit:
         self._pongs: dict[float, asyncio.Future[None]] = {}
         self._pings = 0
         self._held: dict[Pad, tuple[float, float]] = {}
+        self._stick: list[float] | None = None
         self._outbox: list[dict[str, Any]] = []
         self._panel = True  # the page's study panel (GET /api/study), until it is missing
         self._reached: int | None = None
@@ -227,6 +234,8 @@ class Cockpit:
         self.hold.set()
         await self._clock.sleep(self.period_s)
         self.hold.clear()
+        if self.over():
+            raise RunOver("the run is over")  # time stays held for the landing
         await self._read_state()
         return self.view()
 
@@ -256,6 +265,8 @@ class Cockpit:
         ws = self._ws
         if ws is None or ws.closed:
             raise PilotError("the WebSocket is closed")
+        if self._stick is not None and not any(m["type"] == "stick" for m in self._outbox):
+            self._outbox.append(_stick_message(self._stick))
         for pad, end in self._held.items():
             message = _stroke(pad, "move", end)
             if message not in self._outbox and _stroke(pad, "start", end) not in self._outbox:
@@ -290,6 +301,13 @@ class Cockpit:
     def collect(self, action: str, **fields: object) -> None:
         self._outbox.append({"type": "collect", "action": action, **fields})
 
+    def sticks(self, roll: float, pitch: float, vz: float, yaw_rate: float) -> None:
+        """Hold the sticks (a `stick` message, resent every turn): each axis in [-1, 1]
+        with `Command`'s signs; all zeros lets go."""
+        axes = [min(1.0, max(-1.0, float(v))) for v in (roll, pitch, vz, yaw_rate)]
+        self._stick = None if all(v == 0.0 for v in axes) else axes
+        self._outbox.append(_stick_message(axes))
+
     def translate(self, forward: float, right: float) -> None:
         """Hold a stroke on the movement pad: its direction (forward = up the pad) and
         length (fraction of the pad; the server snaps it to 8 directions)."""
@@ -304,7 +322,10 @@ class Cockpit:
         self._hold(Pad.ALTITUDE, (_CENTRE[0], _CENTRE[1] - up))
 
     def release(self, *pads: Pad) -> None:
-        """Lift the finger from these pads (all of them when none is named)."""
+        """Lift the finger from these pads (all of them, and the sticks, when none is
+        named)."""
+        if not pads and self._stick is not None:
+            self.sticks(0.0, 0.0, 0.0, 0.0)
         for pad in pads or tuple(self._held):
             if self._held.pop(pad, None) is not None:
                 self._outbox.append(
@@ -329,3 +350,7 @@ def _stroke(pad: Pad, phase: str, end: tuple[float, float]) -> dict[str, Any]:
         "phase": phase,
         "points": [list(_CENTRE), list(end)],
     }
+
+
+def _stick_message(axes: list[float]) -> dict[str, Any]:
+    return {"type": "stick", **dict(zip(("roll", "pitch", "vz", "yaw_rate"), axes, strict=True))}

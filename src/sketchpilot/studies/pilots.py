@@ -6,8 +6,9 @@
   pilot strokes forward; the distance guard keeps it from flying into it; ORBIT circles
   it while the collector keeps images).
 - `JoystickPilot` flies as a joystick user does: continuous stick commands on every axis
-  at once, no selection and no assistance, with a person's reaction delay and noisy,
-  overshooting corrections (its random numbers come from the run's seed).
+  at once (the page's `stick` message), no selection and no assistance, with a
+  person's reaction delay and noisy, overshooting corrections (its random numbers come
+  from the run's seed).
 
 Both see what a person sees (the objects in the camera view, the page's state) and
 know the room as a participant told about it would: where the objects are and where
@@ -62,11 +63,12 @@ def make_pilot(name: str, seed: int) -> Pilot:
     if name == "sketch":
         return SketchPilot()
     if name == "joystick":
-        # Each seed is another participant: reaction time and boldness vary, as they
-        # did between the paper's novices and expert gamers.
+        # Each seed is another participant: reaction time and boldness (how hard the
+        # sticks are pushed, and so how far corrections overshoot) vary, as they did
+        # between the paper's novices and expert gamers.
         rng = np.random.default_rng(seed)
         delay_s = float(rng.uniform(0.3, 0.6))
-        return JoystickPilot(rng, delay_s=delay_s, boldness=float(rng.uniform(0.9, 1.25)))
+        return JoystickPilot(rng, delay_s=delay_s, boldness=float(rng.uniform(1.0, 1.8)))
     raise ValueError(f"unknown pilot {name!r}: choose one of {', '.join(PILOTS)}")
 
 
@@ -277,9 +279,14 @@ class JoystickPilot:
     def _sticks(
         self, cockpit: Cockpit, forward: float, right: float, up: float, turn: float
     ) -> None:
-        cockpit.translate(self._noisy(forward, 0.5), self._noisy(right, 0.5))
-        cockpit.climb(self._noisy(up, 0.5))
-        cockpit.turn(self._noisy(turn, 0.5))
+        # The page's `stick` message: every axis at once, in any direction. The server
+        # scales the sticks by its speed limit (0.5 by default), as it caps strokes.
+        cockpit.sticks(
+            roll=-2.0 * self._noisy(right, 0.5),
+            pitch=2.0 * self._noisy(forward, 0.5),
+            vz=2.0 * self._noisy(up, 0.5),
+            yaw_rate=-2.0 * self._noisy(turn, 0.5),
+        )
 
     async def fly(self, study: Study, cockpit: Cockpit, start_xy_m: tuple[float, float]) -> None:
         await take_off(cockpit)

@@ -173,6 +173,7 @@ async def run_study(
             flight_logger=logger,
             tasks=[("study", lambda: session.run(drone))],
             routes=[("/api/study", session.handle)],
+            tracker_seed=seed,
         ),
         name="study server",
     )
@@ -184,14 +185,11 @@ async def run_study(
         ticker = asyncio.create_task(clock.run(), name="simulated time")
         cockpit = Cockpit(link, clock, lambda: drone.last_truth)
         cockpit.hold = gate
+        cockpit.over = lambda: session.end is not None
         await cockpit.open()
         flying = asyncio.create_task(pilot.fly(study, cockpit, start_xy), name="pilot")
-        await _supervise(session, clock, flying, (ticker, server))
-        flying.cancel()
-        with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
-            await flying
-        gate.set()
-        await _land(cockpit, drone, clock)
+        await _supervise(session, flying, (ticker, server))
+        await _land(cockpit, drone, clock, gate)
     finally:
         gate.set()
         if cockpit is not None:
@@ -220,38 +218,30 @@ async def _started(server: asyncio.Task[int], ready: asyncio.Future[str]) -> str
 
 async def _supervise(
     session: StudySession,
-    clock: SimClock,
     flying: asyncio.Task[None],
     machinery: tuple[asyncio.Task[None], asyncio.Task[int]],
 ) -> None:
-    """Wait until the run ends; a pilot that stops flying ends it too, and the
-    simulator or the server stopping ends it with their error."""
-    wake = asyncio.ensure_future(_until_over(clock, session))
-    try:
-        done, _ = await asyncio.wait({wake, flying, *machinery}, return_when="FIRST_COMPLETED")
-    finally:
-        wake.cancel()
+    """Wait until the pilot stops: at the first turn after the run ended (time held
+    from then on, so runs repeat), or because it finished or gave up, which ends the
+    run too. The simulator or the server stopping ends it with their error."""
+    done, _ = await asyncio.wait({flying, *machinery}, return_when="FIRST_COMPLETED")
     for task in machinery:
         if task in done:
             exc = None if task.cancelled() else task.exception()
             raise SketchpilotError(f"the study stopped: {exc or 'the simulator stopped'}")
-    if session.end is None and flying.done():
-        exc = flying.exception() if not flying.cancelled() else None
-        if exc is not None and not isinstance(exc, SketchpilotError):
-            raise exc
+    exc = flying.exception() if not flying.cancelled() else None
+    if exc is not None and not isinstance(exc, SketchpilotError):
+        raise exc
+    if session.end is None:
         session.begin()
         session.finish(f"pilot gave up: {exc}" if exc is not None else "pilot finished")
 
 
-async def _until_over(clock: SimClock, session: StudySession) -> None:
-    while session.end is None:
-        await clock.sleep(0.05)
-
-
-async def _land(cockpit: Cockpit, drone: SimDrone, clock: SimClock) -> None:
+async def _land(cockpit: Cockpit, drone: SimDrone, clock: SimClock, gate: asyncio.Event) -> None:
     """The pilot lands at the end of the run (a crashed drone stays where it is)."""
     telemetry = drone.last_telemetry
     if telemetry is None or not telemetry.state.airborne:
+        gate.set()
         return
     try:
         cockpit.release()
@@ -261,6 +251,7 @@ async def _land(cockpit: Cockpit, drone: SimDrone, clock: SimClock) -> None:
         log.warning("could not land from the page: %s", exc)
         with contextlib.suppress(SketchpilotError):
             await drone.land()
+    gate.set()
     deadline_s = clock.now_s() + _LAND_TIMEOUT_S
     while clock.now_s() < deadline_s:
         telemetry = drone.last_telemetry
