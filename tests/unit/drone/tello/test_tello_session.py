@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sketchpilot.drone.tello import commands as cmds
@@ -434,6 +434,7 @@ answers = st.lists(st.sampled_from([b"ok", b"error", b"77", None, b"\xff"]), min
 
 @settings(max_examples=100, deadline=None)
 @given(operations, answers)
+@example(ops=[("request", "takeoff"), ("request", "takeoff")], replies=[None])
 def test_every_request_ends_exactly_once_and_no_deadline_is_left_due(
     ops: list[tuple[str, object]], replies: list[bytes | None]
 ) -> None:
@@ -463,7 +464,16 @@ def test_every_request_ends_exactly_once_and_no_deadline_is_left_due(
             pair.run(int(str(arg)) / 100)
         else:
             pair.tello.sending_state = bool(arg)
-    pair.run(25.0, tick_s=0.05)  # longer than any deadline
-    ended = [e.request_id for e in pair.events if isinstance(e, (CommandDone, CommandFailed))]
+
+    # Requests wait their turn, so the last one may start only after every earlier one
+    # has used up its deadline (20 s for a take-off): run past all of them.
+    def ended_ids() -> list[int]:
+        return [e.request_id for e in pair.events if isinstance(e, (CommandDone, CommandFailed))]
+
+    for _ in range(len(requested) + 2):
+        pair.run(25.0, tick_s=0.05)
+        if all(request_id in ended_ids() for request_id in requested):
+            break
+    ended = ended_ids()
     for request_id in requested:
         assert ended.count(request_id) == 1, (request_id, ended)
