@@ -24,7 +24,7 @@ from sketchpilot.log.messages import CommandSource, EventKind
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import flight_metrics
 from sketchpilot.studies.cli import quick_config
-from sketchpilot.studies.runner import run_study, run_study_sync
+from sketchpilot.studies.runner import StudyResult, run_study, run_study_sync
 from sketchpilot.studies.study import load_study, parse_study
 
 
@@ -84,38 +84,48 @@ def test_study3_with_the_sketch_pilot_collects_60_images_covering_half_the_views
     assert {s.label for s in samples} == {"soccer ball"}
 
 
+# Study 2's first leg only: fly to the fire alarm and face it.
+ALARM = {"name": "alarm", "time_limit_s": 60, "targets": [{"kind": "face", "object": "fire_alarm"}]}
+
+
+def fly_alarm(tmp_path: Path, pilot: str, seed: int) -> StudyResult:
+    return run_study_sync(
+        parse_study(ALARM), pilot, seed=seed, data_dir=tmp_path, sim_config=quick_config(),
+        report=False,
+    )  # fmt: skip
+
+
 @pytest.mark.slow
-def test_a_run_repeats_exactly_for_its_seed_and_the_joystick_flies_without_assistance(
-    tmp_path: Path,
-) -> None:
-    # Study 2's first leg only: fly to the fire alarm and face it.
-    study = parse_study(
-        {"name": "alarm", "time_limit_s": 60, "targets": [{"kind": "face", "object": "fire_alarm"}]}
-    )
-    runs = [
-        run_study_sync(
-            study, "joystick", seed=2, data_dir=tmp_path / str(i), sim_config=quick_config(),
-            report=False,
-        )
-        for i in range(2)
-    ]  # fmt: skip
+def test_a_run_and_its_whole_log_repeat_exactly_for_its_seed(tmp_path: Path) -> None:
+    runs = [fly_alarm(tmp_path / str(i), "sketch", seed=3) for i in range(2)]
     first, second = (r.to_json() for r in runs)
     for result in (first, second):
         result.pop("log")
         result.pop("report")
-    assert first == second
-    assert first["pilot"] == "joystick" and first["images"] == 0
-    log = runs[0].log
-    assert log is not None
-    record = read_flight_log(log)
+    assert first == second and first["targets_reached"] == 1
+    logs = [read_flight_log(r.log) for r in runs if r.log is not None]
+    assert len(logs) == 2
+    for channel in ("commands", "telemetry", "tracks"):
+        a, b = (getattr(record, channel) for record in logs)
+        assert len(a) > 100 and a == b, channel
+
+
+@pytest.mark.slow
+def test_the_joystick_pilot_flies_every_axis_at_once_without_assistance(tmp_path: Path) -> None:
+    result = fly_alarm(tmp_path, "joystick", seed=2)
+    assert result.pilot == "joystick" and result.images == 0 and result.log is not None
+    record = read_flight_log(result.log)
     kinds = {e.value.kind for e in record.events}
     assert EventKind.TARGET_SELECTED not in kinds
     assert {e.value.mode for e in record.events if e.value.kind is EventKind.MODE} == {"manual"}
     assert CommandSource.AUTOPILOT not in {c.value.source for c in record.commands}
-    # Continuous sticks: three or four axes at once, most of the time the pilot flies.
+    # Continuous sticks: three or four axes at once, in any direction (not the movement
+    # pad's 8), most of the time the pilot flies.
     piloted = [c.value.command for c in record.commands if c.value.source is CommandSource.PILOT]
     busy = [c for c in piloted if sum(v != 0.0 for v in c.as_tuple()) >= 3]
     assert len(busy) > len(piloted) / 2
+    off_grid = [c for c in piloted if c.roll and c.pitch and abs(abs(c.roll) - abs(c.pitch)) > 0.01]
+    assert len(off_grid) > len(piloted) / 4
 
 
 @pytest.mark.slow
