@@ -82,19 +82,26 @@ async def time_to_tilt(
     raise RuntimeError("the drone never tilted")
 
 
-def bare_codec_cpu_ms(images: list[np.ndarray]) -> tuple[float, float]:
-    """Thread CPU ms per frame of a bare libx264 encode and PyAV decode of `images`."""
-    encoder = H264Encoder(640, 360, keyframe_interval=30)
-    decoder = H264Decoder()
-    encode_s = 0.0
-    for i, image in enumerate(images):
-        start = time.thread_time()
-        units = encoder.encode(image, i / 30)
-        encode_s += time.thread_time() - start
-        for unit in units:
-            kind = FrameType.IDR if unit.keyframe else FrameType.P
-            decoder.decode(PaveFrame(PaveHeader(frame_number=i, frame_type=kind), unit.payload))
-    return encode_s / len(images) * 1000, decoder.decode_cpu_s / max(decoder.decoded, 1) * 1000
+def bare_codec_cpu_ms(blocks: list[list[np.ndarray]]) -> tuple[float, float]:
+    """Thread CPU ms per frame of a bare libx264 encode and PyAV decode of the same
+    pictures: blocks of consecutive frames from across the flight, one GOP each."""
+    encode_s = decode_s = 0.0
+    encoded = decoded = 0
+    for block in blocks:
+        encoder = H264Encoder(640, 360, keyframe_interval=30)
+        decoder = H264Decoder()
+        for i, image in enumerate(block):
+            start = time.thread_time()
+            units = encoder.encode(image, i / 30)
+            encode_s += time.thread_time() - start
+            encoded += 1
+            for unit in units:
+                kind = FrameType.IDR if unit.keyframe else FrameType.P
+                header = PaveHeader(frame_number=i, frame_type=kind)
+                decoder.decode(PaveFrame(header, unit.payload))
+        decode_s += decoder.decode_cpu_s
+        decoded += decoder.decoded
+    return encode_s / max(encoded, 1) * 1000, decode_s / max(decoded, 1) * 1000
 
 
 async def main(trials: int, video_seconds: float) -> int:
@@ -107,7 +114,8 @@ async def main(trials: int, video_seconds: float) -> int:
     camera_ms: list[float] = []
     protocol_ms: list[float] = []
     estimate_ms: list[float] = []
-    images: list[np.ndarray] = []
+    blocks: list[list[np.ndarray]] = []  # 30 consecutive frames out of every 150
+    seen = 0
 
     async def watch_video() -> None:
         async for frame in drone.frames():
@@ -124,8 +132,12 @@ async def main(trials: int, video_seconds: float) -> int:
         camera_ms.append((decoded_s - captured_s) * 1000)
         protocol_ms.append((decoded_s - received_s) * 1000)
         estimate_ms.append((frame.time_s - captured_s) * 1000)
-        if len(images) < 90:
-            images.append(frame.image)
+        nonlocal seen
+        if seen % 150 == 0 and len(blocks) < 5:
+            blocks.append([])
+        if seen % 150 < 30 and blocks and len(blocks[-1]) < 30:
+            blocks[-1].append(frame.image)
+        seen += 1
 
     watcher = asyncio.create_task(watch_video())
     try:
@@ -161,7 +173,7 @@ async def main(trials: int, video_seconds: float) -> int:
         decoder = drone.decoder
         encode_ms = emulator.encode_cpu_s / max(emulator.frames_encoded, 1) * 1000
         decode_ms = decoder.decode_cpu_s / max(decoder.decoded, 1) * 1000
-        bare_encode_ms, bare_decode_ms = bare_codec_cpu_ms(images)
+        bare_encode_ms, bare_decode_ms = bare_codec_cpu_ms(blocks)
         print("CPU per frame (thread CPU time, 640x360):")
         print(
             f"  emulator libx264 encode {encode_ms:6.2f} ms (n={emulator.frames_encoded}); "
