@@ -56,6 +56,9 @@ _OVERLAP_M = 0.01
 _EPS_S = 1e-9
 
 
+NEAR_PLANE_M = 0.01  # the camera sees anything farther than this
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class RenderedFrame:
     """One rendered frame: image (H, W, 3) uint8 BGR and its ground truth."""
@@ -109,6 +112,10 @@ class SimWorld:
             timestep_s=1.0 / cfg.physics_rate_hz,
         )
         self._model = mujoco.MjModel.from_xml_string(xml, assets)
+        # MuJoCo's near plane is a fraction of the model's extent (the room's size), which
+        # would clip the floor in front of a landed drone's camera and leave the bottom of
+        # the image black: set it to an absolute 1 cm instead.
+        self._model.vis.map.znear = NEAR_PLANE_M / max(float(self._model.stat.extent), 1e-6)
         self._data = mujoco.MjData(self._model)
         self._dt_s = 1.0 / cfg.physics_rate_hz
         self._body_id = int(mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_BODY, "drone"))

@@ -39,6 +39,13 @@ def test_a_frame_is_640x360_bgr_uint8_and_not_uniform(sim: SimWorld) -> None:
     assert frame.truth.frame_id == frame.frame_id
 
 
+def test_a_landed_drone_sees_the_floor_down_to_the_bottom_of_the_image(sim: SimWorld) -> None:
+    # The near plane must not clip the floor just in front of a camera a few cm up.
+    sim.place(facing(sim, "ball", -2.0, 0.0, 0.07))
+    bottom_rows = sim.render().image[-40:].astype(np.int32)
+    assert bottom_rows.sum(axis=2).min() > 30
+
+
 def test_the_ball_box_is_where_the_balls_pixels_are(sim: SimWorld) -> None:
     sim.place(facing(sim, "ball", 1.3, 0.3, 1.2))
     frame = sim.render()
