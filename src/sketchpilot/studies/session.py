@@ -31,6 +31,7 @@ from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CollectionError, FlightLogError, LinkLost
 from sketchpilot.log.live import FlightLogger
+from sketchpilot.log.mcap import LOGS_DIR
 from sketchpilot.log.messages import TargetMark
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import FlightMetrics, flight_metrics, write_report
@@ -219,10 +220,11 @@ class StudySession:
                 for t in self.study.targets
             ],
             "collect": None if self.study.collect is None else self.study.collect.label,
-            "log": None if self.log_path is None else self.log_path.name,
+            # Paths inside the data folder: the page is not told where that is.
+            "log": None if self.log_path is None else f"{LOGS_DIR}/{self.log_path.name}",
             "report": None
             if self.report_dir is None or not self.finished.is_set()
-            else str(self.report_dir),
+            else f"{REPORTS_DIR}/{self.report_dir.name}",
         }
 
     async def handle(self, request: web.Request) -> web.StreamResponse:

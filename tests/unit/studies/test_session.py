@@ -81,7 +81,10 @@ def test_a_run_starts_at_take_off_ends_when_done_and_reports_after_landing(
         await settle()
         assert session.finished.is_set()
         response = await session.handle(make_mocked_request("GET", "/api/study"))
-        assert json.loads(response.body)["report"] == str(session.report_dir)  # type: ignore[arg-type]
+        shown = json.loads(response.body)  # type: ignore[arg-type]
+        assert session.report_dir is not None and session.log_path is not None
+        assert shown["report"] == f"reports/{session.report_dir.name}"
+        assert shown["log"] == f"logs/{session.log_path.name}"
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
