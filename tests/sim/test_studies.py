@@ -8,6 +8,7 @@ of the CPU, so that the 180 s of study 3 cost seconds.
 from __future__ import annotations
 
 import asyncio
+import io
 import json
 import multiprocessing
 import os
@@ -18,14 +19,20 @@ from typing import Any
 import pytest
 
 from sketchpilot.cli import main
+from sketchpilot.clock import SimClock
 from sketchpilot.dataset.store import read_collection
+from sketchpilot.drone.factory import DroneHandle
+from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import SketchpilotError
 from sketchpilot.log.messages import CommandSource, EventKind
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import flight_metrics
 from sketchpilot.studies.cli import quick_config
+from sketchpilot.studies.cockpit import Cockpit
 from sketchpilot.studies.runner import StudyResult, run_study, run_study_sync
 from sketchpilot.studies.study import load_study, parse_study
+from sketchpilot.web.auth import Auth
+from sketchpilot.web.cli import ServeOptions, serve
 
 
 def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
@@ -145,3 +152,53 @@ def test_a_simulator_that_dies_mid_run_ends_it_with_a_clear_error(tmp_path: Path
     asyncio.run(scenario())
     (log,) = (tmp_path / "logs").glob("*.mcap")
     assert read_flight_log(log).telemetry  # what was flown stays readable
+
+
+@pytest.mark.slow
+def test_serve_writes_a_log_per_flight_that_the_report_reads(tmp_path: Path) -> None:
+    async def scenario() -> None:
+        clock = SimClock()
+        drone = SimDrone(quick_config(), clock=clock, paced=False)
+        clock.set_advance(drone.advance_to)
+        options = ServeOptions("127.0.0.1", 0, Auth("serve-log-token"), 0.5, tmp_path)
+        ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
+        handle = DroneHandle(drone, lambda: drone.last_truth)
+        server = asyncio.create_task(
+            serve(handle, options, clock, out=io.StringIO(), on_ready=ready.set_result)
+        )
+        link = await asyncio.wait_for(ready, 60)
+        ticker = asyncio.create_task(clock.run())
+        cockpit = Cockpit(link, clock, lambda: drone.last_truth)
+        await cockpit.open()
+        try:
+            for _ in range(2):  # two flights: take off, fly forward, land
+                cockpit.button("takeoff")
+                for _ in range(60):
+                    await cockpit.tick()
+                cockpit.translate(0.3, 0.0)
+                for _ in range(20):
+                    await cockpit.tick()
+                cockpit.release()
+                cockpit.button("land")
+                for _ in range(80):
+                    await cockpit.tick()
+        finally:
+            await cockpit.close()
+            server.cancel()
+            await asyncio.gather(server, return_exceptions=True)
+            ticker.cancel()
+            await asyncio.gather(ticker, return_exceptions=True)
+
+    asyncio.run(scenario())
+    logs = sorted((tmp_path / "logs").glob("*-flight*.mcap"))
+    assert len(logs) == 2
+    for log in logs:
+        record = read_flight_log(log)
+        assert record.complete
+        assert record.telemetry and record.truths and record.thumbnails
+        sources = {c.value.source for c in record.commands}
+        assert CommandSource.PILOT in sources
+        kinds = [e.value.kind for e in record.events]
+        assert EventKind.TAKEOFF in kinds and kinds[-1] is EventKind.LAND
+        metrics = flight_metrics(record)
+        assert metrics.crashes == 0 and metrics.distance_m > 0.5
