@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -63,6 +64,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if func is None:
         parser.print_help()
         return 2
+    # A service manager's SIGTERM stops sketchpilot as Ctrl-C does: the drone is told to
+    # land and the simulator's process and shared memory are released.
+    signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
     try:
         return int(func(args))
     except UsageError as exc:
@@ -73,3 +77,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+
+
+def _stop_like_ctrl_c(signum: int, frame: object) -> None:
+    # Raised inside the event loop, this unwinds asyncio.run, which cancels every task
+    # and lets their cleanup run, as it does for Ctrl-C.
+    raise KeyboardInterrupt
