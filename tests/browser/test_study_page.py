@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from playwright.sync_api import expect, sync_playwright
+from test_web_page import CHROMIUM, CHROMIUM_FLAGS  # the same browser as the page's tests
 
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.factory import DroneHandle
@@ -22,17 +23,6 @@ from sketchpilot.web.cli import ServeOptions, serve
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 TOKEN = "study-page-token-7"
 
 
