@@ -7,10 +7,18 @@ P(fg | colour) = rho_fg / (rho_fg + rho_bg) with rho the histograms normalised b
 pixel counts. The mean likelihood over a target-sized box about each position is a
 response map that complements the correlation filter: it ignores shape, so it holds
 through deformation and is not fooled by a dark shadow that shares the target's edges.
+
+The likelihood map also gives the target's silhouette: where the model separates the
+target from its surroundings well (a high foreground/background contrast, as a
+black-and-white ball has against a wall), the blob of likely pixels under the box says
+where the target's centre is and how large it is, whatever its texture does. A target
+whose colours its surroundings share (a person in a busy street) has a low contrast,
+and the silhouette is then not used.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -30,11 +38,37 @@ class ColourParams:
     learning_rate: the histograms' running update rate (0.04).
     merge_factor: the colour response's weight when merged with the correlation
         filter's (0.3); 0 turns the colour model off.
+
+    The silhouette check (not Staple's; measured with bench/orbit_tracking.py and
+    bench/tracker.py):
+
+    min_contrast, full_contrast: the foreground/background contrast (mean likelihood
+        inside the box's middle minus around it, in [-1, 1]) at which the silhouette
+        starts to count, and at which it counts fully (0.5, 0.7). Measured: a ball on a
+        wall 0.7-0.9, a walking person in a street 0.4 on average.
+    blob_threshold: the likelihood above which a pixel belongs to the silhouette (0.5).
+    centre_extent, size_extent: the silhouette is looked for in the box grown by these
+        factors, for its centre (1.3) and for its size (1.6).
+    centre_pull: the share of the way from the filter's peak to the silhouette's
+        centre the box moves at full contrast (0.5); 0 turns the pull off.
+    size_pull: the share (as an exponent) of the silhouette's change of size the box
+        takes each frame at full contrast (0.2); 0 turns it off.
+    max_scale_change: while the silhouette counts, the largest change of size the scale
+        search may make in one frame (1.02, one scale step): a turning texture
+        otherwise makes it jump by 15 % in a frame.
     """
 
     bins_per_channel: int = 16
     learning_rate: float = 0.04
     merge_factor: float = 0.3
+    min_contrast: float = 0.5
+    full_contrast: float = 0.7
+    blob_threshold: float = 0.5
+    centre_extent: float = 1.3
+    size_extent: float = 1.6
+    centre_pull: float = 0.5
+    size_pull: float = 0.2
+    max_scale_change: float = 1.02
 
     def __post_init__(self) -> None:
         b = self.bins_per_channel
@@ -44,6 +78,41 @@ class ColourParams:
             raise ValueError(f"learning_rate must be in (0, 1], got {self.learning_rate}")
         if not 0.0 <= self.merge_factor < 1.0:
             raise ValueError(f"merge_factor must be in [0, 1), got {self.merge_factor}")
+        if not -1.0 <= self.min_contrast < self.full_contrast <= 1.0:
+            raise ValueError(
+                "need -1 <= min_contrast < full_contrast <= 1, "
+                f"got {self.min_contrast}, {self.full_contrast}"
+            )
+        if not 0.0 < self.blob_threshold < 1.0:
+            raise ValueError(f"blob_threshold must be in (0, 1), got {self.blob_threshold}")
+        for name in ("centre_extent", "size_extent"):
+            value = getattr(self, name)
+            if not 0.5 <= value <= 2.0:
+                raise ValueError(f"{name} must be in [0.5, 2], got {value}")
+        for name in ("centre_pull", "size_pull"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        if not 1.0 <= self.max_scale_change <= 2.0:
+            raise ValueError(f"max_scale_change must be in [1, 2], got {self.max_scale_change}")
+
+
+@dataclass(frozen=True, slots=True)
+class Silhouette:
+    """The target's blob of likely pixels in one window, about a given position.
+
+    contrast: mean likelihood inside the box's middle minus around it, in [-1, 1].
+    weight: how much the silhouette counts, in [0, 1] (0 below min_contrast).
+    offset_cells: from the given position to the blob's centre (dx, dy), in cells;
+        None when the blob is too small to say.
+    size_ratio: the blob's size over the box's, compared with the same at fit; None
+        when unknown.
+    """
+
+    contrast: float
+    weight: float
+    offset_cells: tuple[float, float] | None
+    size_ratio: float | None
 
 
 class ColourModel:
@@ -54,6 +123,7 @@ class ColourModel:
     """
 
     __slots__ = (
+        "_area0",
         "_bg",
         "_bg_mask",
         "_box",
@@ -80,6 +150,7 @@ class ColourModel:
         n_bins = params.bins_per_channel**3
         self._fg = np.zeros(n_bins, np.float32)
         self._bg = np.zeros(n_bins, np.float32)
+        self._area0 = 0.0
 
     def _masks(self, dx: float, dy: float) -> tuple[BoolArray, BoolArray]:
         # Foreground: the box's inner 80 % (its corners are often background);
@@ -108,6 +179,45 @@ class ColourModel:
     def fit(self, window: npt.NDArray[np.uint8]) -> None:
         """Learn both histograms from the first window."""
         self._fg, self._bg = self._histograms(window, self._fg_mask, self._bg_mask)
+        self._area0 = self._blob_area(self.likelihood(window), 0.0, 0.0)
+
+    def _region(self, dx: float, dy: float, extent: float) -> BoolArray:
+        w, h = self._size
+        half_w, half_h = 0.5 * extent * w, 0.5 * extent * h
+        region: BoolArray = (np.abs(self._xs - dx) <= half_w) & (np.abs(self._ys - dy) <= half_h)
+        return region
+
+    def _blob_area(self, likelihood: FloatArray, dx: float, dy: float) -> float:
+        """The share of the box's area (in cells) that the likely pixels about it cover."""
+        p = self.params
+        blob = (likelihood > p.blob_threshold) & self._region(dx, dy, p.size_extent)
+        w, h = self._size
+        return float(np.count_nonzero(blob)) / max(1.0, w * h)
+
+    def silhouette(
+        self, window: npt.NDArray[np.uint8], shift_cells: tuple[float, float]
+    ) -> Silhouette:
+        """The silhouette about the position (dx, dy) cells off the window's middle."""
+        p = self.params
+        likelihood = self.likelihood(window)
+        dx, dy = shift_cells
+        fg_mask, bg_mask = self._masks(dx, dy)
+        if not fg_mask.any() or not bg_mask.any():
+            return Silhouette(0.0, 0.0, None, None)
+        contrast = float(likelihood[fg_mask].mean() - likelihood[bg_mask].mean())
+        span = p.full_contrast - p.min_contrast
+        weight = min(1.0, max(0.0, (contrast - p.min_contrast) / span))
+        blob = (likelihood > p.blob_threshold) & self._region(dx, dy, p.centre_extent)
+        offset = None
+        # Fewer than a handful of cells cannot place a centre.
+        if np.count_nonzero(blob) >= 4:
+            ys, xs = np.nonzero(blob)
+            h, w = likelihood.shape
+            offset = (float(xs.mean()) - w // 2 - dx, float(ys.mean()) - h // 2 - dy)
+        ratio = None
+        if self._area0 > 0:
+            ratio = math.sqrt(max(self._blob_area(likelihood, dx, dy), 1e-6) / self._area0)
+        return Silhouette(contrast, weight, offset, ratio)
 
     def update(
         self, window: npt.NDArray[np.uint8], shift_cells: tuple[float, float] = (0.0, 0.0)

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.colour import ColourModel, ColourParams
+from sketchpilot.vision.colour import ColourModel, ColourParams, Silhouette
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
 from sketchpilot.vision.image import (
     FramePyramid,
@@ -342,6 +342,29 @@ class DefaultTracker:
                 centres.append((cx, cy))
         return centres
 
+    def _silhouette_correction(
+        self, best: _Candidate, silhouette: Silhouette | None
+    ) -> tuple[float, float, float]:
+        """The centre moved toward the colour silhouette's, and the silhouette's size change.
+
+        A correlation filter follows texture: on a ball that turns in view (the drone
+        circling it) the texture slides across the ball and the box slides with it, and
+        the scale search shrinks the box onto the part that still matches. Where the
+        colour model separates the target well, its silhouette holds the box on the
+        object itself (bench/orbit_tracking.py).
+        """
+        if silhouette is None or silhouette.weight <= 0 or silhouette.offset_cells is None:
+            return best.cx, best.cy, 1.0
+        c = self.params.colour
+        k = self._px_per_cell() * c.centre_pull * silhouette.weight
+        dx, dy = silhouette.offset_cells
+        size_change = 1.0
+        if silhouette.size_ratio is not None:
+            # One frame's evidence moves the size by a few percent at most.
+            ratio = min(max(silhouette.size_ratio, 0.8), 1.25)
+            size_change = ratio ** (c.size_pull * silhouette.weight)
+        return best.cx + k * dx, best.cy + k * dy, size_change
+
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
         """Find the target in this frame.
 
@@ -355,9 +378,17 @@ class DefaultTracker:
             raise ValueError("call init(frame, box) before update(frame)")
         p = self.params
         views = self._views(image)
+        silhouette = None
         if self._lost_frames == 0:
             best = self._locate(views, self._cx, self._cy)
-            ok = best.psr >= p.mosse.psr_threshold and best.similarity >= p.min_similarity
+            if self._colour is not None:
+                silhouette = self._colour.silhouette(best.pixels, best.shift_cells)
+            # A texture that turns in view stops looking like the target's first
+            # appearance; a clear colour silhouette under the box still vouches for it.
+            looks_alike = best.similarity >= p.min_similarity or (
+                silhouette is not None and silhouette.contrast >= p.colour.full_contrast
+            )
+            ok = best.psr >= p.mosse.psr_threshold and looks_alike
         else:
             candidates = [self._locate(views, cx, cy) for cx, cy in self._search_centres()]
             best = max(candidates, key=lambda c: c.psr)
@@ -366,12 +397,17 @@ class DefaultTracker:
             self._lost_frames += 1
             return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))
         self._lost_frames = 0
+        cx, cy, size_change = self._silhouette_correction(best, silhouette)
         # The centre stays inside the frame, whatever the filter says.
-        self._cx = min(max(best.cx, 0.0), float(self._frame_shape[1]))
-        self._cy = min(max(best.cy, 0.0), float(self._frame_shape[0]))
+        self._cx = min(max(cx, 0.0), float(self._frame_shape[1]))
+        self._cy = min(max(cy, 0.0), float(self._frame_shape[0]))
         w, h = self._base_w * self._factor, self._base_h * self._factor
         change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
-        self._factor = float(np.clip(self._factor * change, p.scale.min_factor, p.scale.max_factor))
+        if silhouette is not None and silhouette.weight > 0:
+            limit = p.colour.max_scale_change
+            change = min(max(change, 1.0 / limit), limit) * size_change
+        factor = self._factor * change
+        self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
         # Learn from a window centred on the target at its new size (one cut for both).
         pixels = self._pixels(views, self._cx, self._cy)
         self._filter.update(self._channels(grey_float(pixels)), p.mosse.learning_rate)

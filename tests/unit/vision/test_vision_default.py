@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from vision_images import shifted, textured_frame, zoomed
+from vision_images import shifted, textured_frame, turning_ball, zoomed
 
 from sketchpilot.errors import CommandRejected
 from sketchpilot.geometry import BoxPx
@@ -204,3 +204,24 @@ def test_the_box_centre_never_leaves_the_frame() -> None:
         for k in range(1, 8):
             box = tracker.update(shifted(image, 3 * k, 3 * k)).box_px
             assert 0 <= box.cx <= 320 and 0 <= box.cy <= 240
+
+
+def ball_ious(params: DefaultParams, seed: int, speed_px: int) -> list[float]:
+    frames, balls = turning_ball(np.random.default_rng(seed), 120, speed_px)
+    tracker = new_tracker(params=params)
+    cx, cy, r = balls[0]
+    tracker.init(frames[0], BoxPx.from_center(cx, cy, 2 * r, 2 * r))
+    ious = []
+    for image, (cx, cy, r) in zip(frames[1:], balls[1:], strict=True):
+        ious.append(tracker.update(image).box_px.iou(BoxPx.from_center(cx, cy, 2 * r, 2 * r)))
+    return ious
+
+
+def test_default_tracker_holds_a_ball_whose_texture_turns_by_its_colour_silhouette() -> None:
+    speed_px = 1
+    held = [float(np.mean(ball_ious(DefaultParams(), seed, speed_px))) for seed in range(3)]
+    # The same tracker without the silhouette follows the texture off the ball.
+    plain = DefaultParams(colour=ColourParams(centre_pull=0.0, size_pull=0.0, max_scale_change=2.0))
+    slid = [float(np.mean(ball_ious(plain, seed, speed_px))) for seed in range(3)]
+    assert np.mean(held) > 0.5
+    assert np.mean(held) > np.mean(slid) + 0.15

@@ -124,9 +124,66 @@ def test_colour_model_tells_the_targets_colour_from_the_background() -> None:
     assert abs(int(iy) - 16) <= 1 and abs(int(ix) - 16) <= 1
 
 
+def disc_window(
+    cx: float, cy: float, radius: float, background: tuple[int, int, int]
+) -> np.ndarray:
+    """A 64x64 BGR window: a white disc with black spots on a flat background."""
+    window = np.full((64, 64, 3), background, np.uint8)
+    ys, xs = np.mgrid[:64, :64]
+    inside = (xs - cx) ** 2 + (ys - cy) ** 2 <= radius**2
+    spots = inside & ((xs // 4 + ys // 4) % 3 == 0)
+    window[inside] = (235, 235, 235)
+    window[spots] = (15, 15, 15)
+    return window
+
+
+def test_the_silhouette_finds_a_well_separated_targets_centre_and_size() -> None:
+    model = ColourModel(ColourParams(), (64, 64), 20, 20)
+    model.fit(disc_window(32, 32, 10, (150, 110, 90)))
+    # The disc moved 5 cells right and 3 up, and grew by a fifth.
+    silhouette = model.silhouette(disc_window(37, 29, 12, (150, 110, 90)), (0.0, 0.0))
+    assert silhouette.contrast > 0.7
+    assert silhouette.weight == 1.0
+    assert silhouette.offset_cells is not None
+    dx, dy = silhouette.offset_cells
+    assert dx == pytest.approx(5.0, abs=1.0)
+    assert dy == pytest.approx(-3.0, abs=1.0)
+    assert silhouette.size_ratio == pytest.approx(1.2, abs=0.08)
+    # Measured about the disc's own centre, it is where the silhouette says.
+    about = model.silhouette(disc_window(37, 29, 12, (150, 110, 90)), (5.0, -3.0))
+    assert about.offset_cells is not None
+    assert max(abs(v) for v in about.offset_cells) < 0.6
+
+
+def test_the_silhouette_does_not_count_when_the_background_shares_the_targets_colours() -> None:
+    model = ColourModel(ColourParams(), (64, 64), 20, 20)
+    window = disc_window(32, 32, 10, (150, 110, 90))
+    # The same black and white all round the target, as a busy scene would have.
+    window[:, :12] = disc_window(32, 32, 40, (0, 0, 0))[:, :12]
+    window[:, 52:] = disc_window(32, 32, 40, (0, 0, 0))[:, 52:]
+    window[:12] = disc_window(32, 32, 40, (0, 0, 0))[:12]
+    window[52:] = disc_window(32, 32, 40, (0, 0, 0))[52:]
+    model.fit(window)
+    silhouette = model.silhouette(window, (0.0, 0.0))
+    assert silhouette.contrast < ColourParams().min_contrast
+    assert silhouette.weight == 0.0
+
+
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("bins_per_channel", 12), ("learning_rate", 0.0), ("merge_factor", 1.0)],
+    [
+        ("bins_per_channel", 12),
+        ("learning_rate", 0.0),
+        ("merge_factor", 1.0),
+        ("min_contrast", 0.9),
+        ("full_contrast", 1.5),
+        ("blob_threshold", 1.0),
+        ("centre_extent", 3.0),
+        ("size_extent", 0.1),
+        ("centre_pull", -0.1),
+        ("size_pull", 1.5),
+        ("max_scale_change", 0.9),
+    ],
 )
 def test_colour_params_reject_values_outside_their_range(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=field):

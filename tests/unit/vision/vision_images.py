@@ -38,3 +38,28 @@ def zoomed(
         image, matrix, (w, h), flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT
     )
     return np.asarray(out, np.uint8)
+
+
+def turning_ball(
+    rng: np.random.Generator, n_frames: int, texture_px_per_frame: int = 1
+) -> tuple[list[npt.NDArray[np.uint8]], list[tuple[float, float, float]]]:
+    """A black-and-white ball whose texture slides across it, as it does when a drone
+    circles a real ball, on a dull textured wall; and the ball's (cx, cy, radius) a frame.
+
+    (320, 240) BGR frames; the ball itself drifts slowly to the right.
+    """
+    wall = 0.35 * textured_frame(rng, blur=3.0).astype(np.float32)
+    wall += 0.65 * np.array([120.0, 110.0, 100.0], np.float32)
+    ys, xs = np.mgrid[:240, :320]
+    pattern = textured_frame(rng, 240, 640, blur=4.0)[..., 0]
+    spots = np.where(pattern > 128, 235, 20).astype(np.uint8)
+    frames, balls = [], []
+    for k in range(n_frames):
+        cx, cy, radius = 160.0 + 0.3 * k, 120.0, 30.0
+        inside = (xs - cx) ** 2 + (ys - cy) ** 2 <= radius**2
+        texture = np.roll(spots, -texture_px_per_frame * k, axis=1)[:, :320]
+        image = wall.astype(np.uint8)
+        image[inside] = texture[inside][:, None]
+        frames.append(image)
+        balls.append((cx, cy, radius))
+    return frames, balls
