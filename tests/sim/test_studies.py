@@ -135,13 +135,19 @@ def test_the_joystick_pilot_flies_every_axis_at_once_without_assistance(tmp_path
     assert len(off_grid) > len(piloted) / 4
 
 
+def flown(data_dir: Path) -> bool:
+    """The run's log shows some flight (the reader takes a log still being written)."""
+    logs = list((data_dir / "logs").glob("*.mcap"))
+    return bool(logs) and len(read_flight_log(logs[0]).telemetry) >= 20
+
+
 @pytest.mark.slow
 def test_a_simulator_that_dies_mid_run_ends_it_with_a_clear_error(tmp_path: Path) -> None:
     async def scenario() -> None:
         run = asyncio.create_task(
             run_study(load_study("study2"), "sketch", data_dir=tmp_path, sim_config=quick_config())
         )
-        while not list((tmp_path / "logs").glob("*.mcap")):  # flying: its log is open
+        while not flown(tmp_path):
             assert not run.done()
             await asyncio.sleep(0.05)
         (child,) = multiprocessing.active_children()
