@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 from sketchpilot.clock import Clock
 from sketchpilot.drone.api import Drone
-from sketchpilot.errors import SketchpilotError
 from sketchpilot.sim.truth import GroundTruth
 
 DRONE_KINDS = ("sim", "ardrone", "tello")
@@ -38,6 +37,21 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
         default="sim",
         help="which drone to fly: the built-in simulator (default), a Parrot AR.Drone 2.0 "
         "or a DJI/Ryze Tello on this computer's Wi-Fi",
+    )
+    group.add_argument(
+        "--ardrone-host",
+        default="192.168.1.1",
+        metavar="HOST",
+        help="AR.Drone only: its address (default 192.168.1.1, the drone's own Wi-Fi; "
+        "127.0.0.1 for `sketchpilot emulate ardrone`)",
+    )
+    group.add_argument(
+        "--ardrone-port-base",
+        type=int,
+        default=5550,
+        metavar="N",
+        help="AR.Drone only: navdata on N+4, video on N+5, AT commands on N+6 (default "
+        "5550, the drone's 5554, 5555 and 5556; match `emulate ardrone --port-base`)",
     )
     group.add_argument(
         "--tello-host",
@@ -90,19 +104,18 @@ def _build_tello(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     return DroneHandle(TelloDrone(address, clock=clock))
 
 
-def _not_yet(kind: str) -> Callable[[argparse.Namespace, Clock], DroneHandle]:
-    def build(args: argparse.Namespace, clock: Clock) -> DroneHandle:
-        raise SketchpilotError(
-            f"flying a real {kind} is not available in this version yet; "
-            "use --drone sim to fly the simulator"
-        )
+def _build_ardrone(args: argparse.Namespace, clock: Clock) -> DroneHandle:
+    from sketchpilot.drone.ardrone import ArdroneDrone, ArdronePorts
 
-    return build
+    ports = ArdronePorts(int(getattr(args, "ardrone_port_base", 5550)))
+    return DroneHandle(
+        ArdroneDrone(getattr(args, "ardrone_host", "192.168.1.1"), clock=clock, ports=ports)
+    )
 
 
 _BUILDERS: dict[str, Callable[[argparse.Namespace, Clock], DroneHandle]] = {
     "sim": _build_sim,
-    "ardrone": _not_yet("AR.Drone 2.0"),
+    "ardrone": _build_ardrone,
     "tello": _build_tello,
 }
 
@@ -112,7 +125,6 @@ def build_drone(args: argparse.Namespace, clock: Clock) -> DroneHandle:
 
     Raises:
         ValueError: an unknown drone kind or a bad drone option.
-        SketchpilotError: that drone cannot be built here.
     """
     kind = getattr(args, "drone", "sim")
     builder = _BUILDERS.get(kind)
