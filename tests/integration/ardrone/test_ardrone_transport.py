@@ -5,11 +5,17 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+import pytest
+
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.ardrone.pave import PaveFrame
 from sketchpilot.drone.ardrone.transport import DatagramLink, VideoStream
 
-FIXTURES = Path(__file__).resolve().parents[2] / "fixtures" / "ardrone"
+# Real AR.Drone captures (provenance and expected values in their SOURCE.md) are read
+# from the shared folder beside the project, not copied into it.
+FIXTURES = Path(__file__).resolve().parents[3].parent / "shared" / "fixtures" / "ardrone"
+if not FIXTURES.is_dir():
+    pytest.skip(f"the AR.Drone captures are not at {FIXTURES}", allow_module_level=True)
 
 
 def test_the_video_stream_reads_frames_across_reads_and_reconnects_after_a_drop() -> None:

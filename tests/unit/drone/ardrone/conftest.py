@@ -4,7 +4,11 @@ from pathlib import Path
 
 import pytest
 
-FIXTURES = Path(__file__).resolve().parents[3] / "fixtures" / "ardrone"
+# Real AR.Drone captures (provenance and expected values in their SOURCE.md) are read
+# from the shared folder beside the project, not copied into it.
+FIXTURES = Path(__file__).resolve().parents[4].parent / "shared" / "fixtures" / "ardrone"
+if not FIXTURES.is_dir():
+    pytest.skip(f"the AR.Drone captures are not at {FIXTURES}", allow_module_level=True)
 
 
 @pytest.fixture
