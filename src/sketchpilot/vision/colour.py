@@ -39,36 +39,47 @@ class ColourParams:
     merge_factor: the colour response's weight when merged with the correlation
         filter's (0.3); 0 turns the colour model off.
 
+    first_share: each update pulls the target's histogram back toward the first
+        frame's by this share (0.02, not Staple's; with learning_rate 0.04 about a third
+        of the model stays the first frame's): measured on orbits in the simulator and
+        on the real sequences, it keeps a box that slid part-way off the target from
+        teaching the model the wall's colours.
+
     The silhouette check (not Staple's; measured with bench/orbit_tracking.py and
     bench/tracker.py):
 
     min_contrast, full_contrast: the foreground/background contrast (mean likelihood
         inside the box's middle minus around it, in [-1, 1]) at which the silhouette
-        starts to count, and at which it counts fully (0.5, 0.7). Measured: a ball on a
-        wall 0.7-0.9, a walking person in a street 0.4 on average.
+        starts to count, and at which it counts fully (0.55, 0.7). Measured: a ball on a
+        wall 0.7-0.9, a walking person in a street 0.4 on average (at most 0.54).
     blob_threshold: the likelihood above which a pixel belongs to the silhouette (0.5).
     centre_extent, size_extent: the silhouette is looked for in the box grown by these
         factors, for its centre (1.3) and for its size (1.6).
     centre_pull: the share of the way from the filter's peak to the silhouette's
         centre the box moves at full contrast (0.5); 0 turns the pull off.
     size_pull: the share (as an exponent) of the silhouette's change of size the box
-        takes each frame at full contrast (0.2); 0 turns it off.
+        takes each frame at full contrast (0.4); 0 turns it off.
     max_scale_change: while the silhouette counts, the largest change of size the scale
         search may make in one frame (1.02, one scale step): a turning texture
         otherwise makes it jump by 15 % in a frame.
+    connected: the silhouette is the connected blob that covers most of the box's
+        middle, not every likely pixel about it (True): a bookshelf's white books
+        beside the ball otherwise drag the box onto them.
     """
 
     bins_per_channel: int = 16
     learning_rate: float = 0.04
     merge_factor: float = 0.3
-    min_contrast: float = 0.5
+    first_share: float = 0.02
+    min_contrast: float = 0.55
     full_contrast: float = 0.7
     blob_threshold: float = 0.5
     centre_extent: float = 1.3
     size_extent: float = 1.6
     centre_pull: float = 0.5
-    size_pull: float = 0.2
+    size_pull: float = 0.4
     max_scale_change: float = 1.02
+    connected: bool = True
 
     def __post_init__(self) -> None:
         b = self.bins_per_channel
@@ -78,6 +89,8 @@ class ColourParams:
             raise ValueError(f"learning_rate must be in (0, 1], got {self.learning_rate}")
         if not 0.0 <= self.merge_factor < 1.0:
             raise ValueError(f"merge_factor must be in [0, 1), got {self.merge_factor}")
+        if not 0.0 <= self.first_share <= 1.0:
+            raise ValueError(f"first_share must be in [0, 1], got {self.first_share}")
         if not -1.0 <= self.min_contrast < self.full_contrast <= 1.0:
             raise ValueError(
                 "need -1 <= min_contrast < full_contrast <= 1, "
@@ -128,6 +141,7 @@ class ColourModel:
         "_bg_mask",
         "_box",
         "_fg",
+        "_fg0",
         "_fg_mask",
         "_shift",
         "_size",
@@ -149,6 +163,7 @@ class ColourModel:
         self._box = (max(1, round(target_w)), max(1, round(target_h)))
         n_bins = params.bins_per_channel**3
         self._fg = np.zeros(n_bins, np.float32)
+        self._fg0 = self._fg
         self._bg = np.zeros(n_bins, np.float32)
         self._area0 = 0.0
 
@@ -179,6 +194,7 @@ class ColourModel:
     def fit(self, window: npt.NDArray[np.uint8]) -> None:
         """Learn both histograms from the first window."""
         self._fg, self._bg = self._histograms(window, self._fg_mask, self._bg_mask)
+        self._fg0 = self._fg
         self._area0 = self._blob_area(self.likelihood(window), 0.0, 0.0)
 
     def _region(self, dx: float, dy: float, extent: float) -> BoolArray:
@@ -188,11 +204,29 @@ class ColourModel:
         return region
 
     def _blob_area(self, likelihood: FloatArray, dx: float, dy: float) -> float:
-        """The share of the box's area (in cells) that the likely pixels about it cover."""
-        p = self.params
-        blob = (likelihood > p.blob_threshold) & self._region(dx, dy, p.size_extent)
+        """The share of the box's area (in cells) that the target's blob about it covers."""
+        fg_mask, _ = self._masks(dx, dy)
+        blob = self._target_blob(likelihood, fg_mask, dx, dy)
         w, h = self._size
         return float(np.count_nonzero(blob)) / max(1.0, w * h)
+
+    def _target_blob(
+        self, likelihood: FloatArray, fg_mask: BoolArray, dx: float, dy: float
+    ) -> BoolArray:
+        """The likely cells about (dx, dy); with `connected`, only the connected blob
+        that covers most of the box's middle (a likely-coloured object beside the
+        target is not part of it)."""
+        p = self.params
+        likely: BoolArray = (likelihood > p.blob_threshold) & self._region(dx, dy, p.size_extent)
+        if not p.connected:
+            return likely
+        count, labels = cv2.connectedComponents(likely.astype(np.uint8), connectivity=8)
+        if count <= 2:
+            return likely
+        inside = np.bincount(labels[fg_mask & likely], minlength=count)
+        inside[0] = 0
+        blob: BoolArray = labels == int(np.argmax(inside))
+        return blob
 
     def silhouette(
         self, window: npt.NDArray[np.uint8], shift_cells: tuple[float, float]
@@ -207,7 +241,8 @@ class ColourModel:
         contrast = float(likelihood[fg_mask].mean() - likelihood[bg_mask].mean())
         span = p.full_contrast - p.min_contrast
         weight = min(1.0, max(0.0, (contrast - p.min_contrast) / span))
-        blob = (likelihood > p.blob_threshold) & self._region(dx, dy, p.centre_extent)
+        likely = self._target_blob(likelihood, fg_mask, dx, dy)
+        blob = likely & self._region(dx, dy, p.centre_extent)
         offset = None
         # Fewer than a handful of cells cannot place a centre.
         if np.count_nonzero(blob) >= 4:
@@ -216,7 +251,9 @@ class ColourModel:
             offset = (float(xs.mean()) - w // 2 - dx, float(ys.mean()) - h // 2 - dy)
         ratio = None
         if self._area0 > 0:
-            ratio = math.sqrt(max(self._blob_area(likelihood, dx, dy), 1e-6) / self._area0)
+            w_cells, h_cells = self._size
+            area = float(np.count_nonzero(likely)) / max(1.0, w_cells * h_cells)
+            ratio = math.sqrt(max(area, 1e-6) / self._area0)
         return Silhouette(contrast, weight, offset, ratio)
 
     def update(
@@ -227,7 +264,11 @@ class ColourModel:
         fg_mask, bg_mask = masks or (self._fg_mask, self._bg_mask)
         fg, bg = self._histograms(window, fg_mask, bg_mask)
         rate = self.params.learning_rate
-        self._fg = (1.0 - rate) * self._fg + rate * fg
+        # The target's colours keep a share of the first frame's: a box that has slid
+        # part-way off the target would otherwise teach the model its surroundings' colours.
+        keep = self.params.first_share
+        running = (1.0 - rate) * self._fg + rate * fg
+        self._fg = keep * self._fg0 + (1.0 - keep) * running
         self._bg = (1.0 - rate) * self._bg + rate * bg
 
     def likelihood(self, window: npt.NDArray[np.uint8]) -> FloatArray:

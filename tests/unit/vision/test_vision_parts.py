@@ -155,6 +155,23 @@ def test_the_silhouette_finds_a_well_separated_targets_centre_and_size() -> None
     assert max(abs(v) for v in about.offset_cells) < 0.6
 
 
+def test_the_silhouette_leaves_out_a_likely_coloured_object_beside_the_target() -> None:
+    model = ColourModel(ColourParams(), (64, 64), 20, 20)
+    model.fit(disc_window(32, 32, 10, (150, 110, 90)))
+    window = disc_window(32, 32, 10, (150, 110, 90))
+    window[16:48, 44:48] = (235, 235, 235)  # a white post just right of the target
+    silhouette = model.silhouette(window, (0.0, 0.0))
+    assert silhouette.offset_cells is not None
+    assert max(abs(v) for v in silhouette.offset_cells) < 0.6
+    assert silhouette.size_ratio == pytest.approx(1.0, abs=0.05)
+    # Every likely pixel counted, the post pulls the centre toward it and swells the size.
+    loose = ColourModel(ColourParams(connected=False), (64, 64), 20, 20)
+    loose.fit(disc_window(32, 32, 10, (150, 110, 90)))
+    pulled = loose.silhouette(window, (0.0, 0.0))
+    assert pulled.offset_cells is not None and pulled.offset_cells[0] > 1.0
+    assert pulled.size_ratio is not None and pulled.size_ratio > 1.1
+
+
 def test_the_silhouette_does_not_count_when_the_background_shares_the_targets_colours() -> None:
     model = ColourModel(ColourParams(), (64, 64), 20, 20)
     window = disc_window(32, 32, 10, (150, 110, 90))
