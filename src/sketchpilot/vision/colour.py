@@ -268,7 +268,7 @@ class ColourModel:
         # part-way off the target would otherwise teach the model its surroundings' colours.
         keep = self.params.first_share
         running = (1.0 - rate) * self._fg + rate * fg
-        self._fg = keep * self._fg0 + (1.0 - keep) * running
+        self._fg = (keep * self._fg0 + (1.0 - keep) * running).astype(np.float32)
         self._bg = (1.0 - rate) * self._bg + rate * bg
 
     def likelihood(self, window: npt.NDArray[np.uint8]) -> FloatArray:
