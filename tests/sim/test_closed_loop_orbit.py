@@ -67,11 +67,5 @@ def test_an_orbit_of_360_degrees_collects_30_images_covering_90_percent_of_views
     check(orbit_once(tmp_path, "truth"))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the default tracker drifts off the ball's silhouette as its texture turns "
-    "while the drone circles it (IoU with the true box under 0.3 after 70-100 degrees; "
-    "bench/orbit_tracking.py measures it)",
-)
 def test_an_orbit_with_the_default_tracker_also_goes_all_the_way_round(tmp_path: Path) -> None:
     check(orbit_once(tmp_path, "default"))
