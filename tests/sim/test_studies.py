@@ -73,6 +73,7 @@ def test_study2_with_the_sketch_pilot_reaches_every_target_without_a_crash(
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(360)  # 180 simulated seconds: about 30 s on a quiet 2-core machine
 def test_study3_with_the_sketch_pilot_collects_60_images_covering_half_the_views(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
