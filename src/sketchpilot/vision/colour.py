@@ -229,11 +229,18 @@ class ColourModel:
         return blob
 
     def silhouette(
-        self, window: npt.NDArray[np.uint8], shift_cells: tuple[float, float]
+        self,
+        window: npt.NDArray[np.uint8],
+        shift_cells: tuple[float, float],
+        likelihood: FloatArray | None = None,
     ) -> Silhouette:
-        """The silhouette about the position (dx, dy) cells off the window's middle."""
+        """The silhouette about the position (dx, dy) cells off the window's middle.
+
+        likelihood: the window's `likelihood`, when the caller has it already.
+        """
         p = self.params
-        likelihood = self.likelihood(window)
+        if likelihood is None:
+            likelihood = self.likelihood(window)
         dx, dy = shift_cells
         fg_mask, bg_mask = self._masks(dx, dy)
         if not fg_mask.any() or not bg_mask.any():
@@ -280,8 +287,12 @@ class ColourModel:
 
     def respond(self, window: npt.NDArray[np.uint8]) -> FloatArray:
         """The mean likelihood in a target-sized box about each cell, (h, w) float32."""
+        return self.respond_to(self.likelihood(window))
+
+    def respond_to(self, likelihood: FloatArray) -> FloatArray:
+        """`respond` from a window's `likelihood` already computed."""
         box: FloatArray = np.asarray(
-            cv2.boxFilter(self.likelihood(window), -1, self._box, borderType=cv2.BORDER_CONSTANT),
+            cv2.boxFilter(likelihood, -1, self._box, borderType=cv2.BORDER_CONSTANT),
             np.float32,
         )
         return box

@@ -157,6 +157,7 @@ class _Candidate:
     features: FloatArray
     pixels: npt.NDArray[np.uint8]
     shift_cells: tuple[float, float]
+    likelihood: FloatArray | None = None
 
 
 class _Views:
@@ -311,9 +312,11 @@ class DefaultTracker:
         response = self._filter.respond(features)
         # The PSR is the correlation filter's alone, on the paper's scale.
         confidence = psr(response, self.params.mosse.psr_exclude_px)
+        likelihood = None
         if self._colour is not None:
             alpha = self.params.colour.merge_factor
-            colour = self._colour.respond(pixels)
+            likelihood = self._colour.likelihood(pixels)
+            colour = self._colour.respond_to(likelihood)
             response = (1.0 - alpha) * response + alpha * colour
         h, w = response.shape
         iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
@@ -323,7 +326,7 @@ class DefaultTracker:
         sx, sy = int(ix) - w // 2 + ox, int(iy) - h // 2 + oy
         px, py = cx + sx * k, cy + sy * k
         similarity = self._similarity(views, px, py)
-        return _Candidate(px, py, confidence, similarity, features, pixels, (sx, sy))
+        return _Candidate(px, py, confidence, similarity, features, pixels, (sx, sy), likelihood)
 
     def _search_centres(self) -> list[tuple[float, float]]:
         """Where to look while lost: the last position and one ring around it."""
@@ -382,7 +385,7 @@ class DefaultTracker:
         if self._lost_frames == 0:
             best = self._locate(views, self._cx, self._cy)
             if self._colour is not None:
-                silhouette = self._colour.silhouette(best.pixels, best.shift_cells)
+                silhouette = self._colour.silhouette(best.pixels, best.shift_cells, best.likelihood)
             # A texture that turns in view stops looking like the target's first
             # appearance; a clear colour silhouette under the box still vouches for it.
             looks_alike = best.similarity >= p.min_similarity or (
