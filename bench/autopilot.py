@@ -44,7 +44,7 @@ from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
 from sketchpilot.control.flight import Flight, FlightParams
 from sketchpilot.dataset.collector import DatasetCollector
-from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
+from sketchpilot.drone.api import DroneState, DroneWrapper, Frame
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.factory import make_tracker
@@ -72,42 +72,17 @@ class TimedTracker:
         return result
 
 
-class TimedDrone:
+class TimedDrone(DroneWrapper):
     """The simulated drone, timing each frame's arrival and each command sent."""
 
     def __init__(self, drone: SimDrone) -> None:
-        self.inner = drone
+        super().__init__(drone)
+        self.sim = drone
         self.arrival_s: dict[int, float] = {}
         self.flight: Flight | None = None
         self.latencies_ms: list[float] = []
         self.capture_latencies_ms: list[float] = []
         self._last_decision: object = None
-
-    @property
-    def camera(self) -> CameraInfo:
-        return self.inner.camera
-
-    @property
-    def last_telemetry(self) -> Telemetry | None:
-        return self.inner.last_telemetry
-
-    async def connect(self) -> None:
-        await self.inner.connect()
-
-    async def close(self) -> None:
-        await self.inner.close()
-
-    async def takeoff(self) -> None:
-        await self.inner.takeoff()
-
-    async def land(self) -> None:
-        await self.inner.land()
-
-    async def emergency(self) -> None:
-        await self.inner.emergency()
-
-    async def reset(self) -> None:
-        await self.inner.reset()
 
     def send(self, command: Command) -> None:
         flight = self.flight
@@ -121,7 +96,7 @@ class TimedDrone:
                 arrived = self.arrival_s.get(track.frame_id)
                 if arrived is not None:
                     self.latencies_ms.append(1000 * (now - arrived))
-                frame = self.inner.last_frame
+                frame = self.sim.last_frame
                 if frame is not None and frame.frame_id == track.frame_id:
                     self.capture_latencies_ms.append(1000 * (now - frame.time_s))
         self.inner.send(command)
@@ -133,9 +108,6 @@ class TimedDrone:
             if len(self.arrival_s) > 1000:
                 del self.arrival_s[min(self.arrival_s)]
             yield frame
-
-    def telemetry(self) -> AsyncIterator[Telemetry]:
-        return self.inner.telemetry()
 
 
 def pct(values: list[float], q: float) -> float:

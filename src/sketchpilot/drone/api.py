@@ -165,3 +165,46 @@ class Drone(Protocol):
     def frames(self) -> AsyncIterator[Frame]: ...
 
     def telemetry(self) -> AsyncIterator[Telemetry]: ...
+
+
+class DroneWrapper:
+    """A `Drone` that passes everything to `inner`: subclass it to watch or add to a
+    drone's traffic (logging, timing) by overriding only the methods concerned."""
+
+    def __init__(self, inner: Drone) -> None:
+        self.inner = inner
+
+    @property
+    def camera(self) -> CameraInfo:
+        return self.inner.camera
+
+    @property
+    def last_telemetry(self) -> Telemetry | None:
+        return self.inner.last_telemetry
+
+    async def connect(self) -> None:
+        await self.inner.connect()
+
+    async def close(self) -> None:
+        await self.inner.close()
+
+    async def takeoff(self) -> None:
+        await self.inner.takeoff()
+
+    async def land(self) -> None:
+        await self.inner.land()
+
+    async def emergency(self) -> None:
+        await self.inner.emergency()
+
+    async def reset(self) -> None:
+        await self.inner.reset()
+
+    def send(self, command: Command) -> None:
+        self.inner.send(command)
+
+    def frames(self) -> AsyncIterator[Frame]:
+        return self.inner.frames()
+
+    def telemetry(self) -> AsyncIterator[Telemetry]:
+        return self.inner.telemetry()

@@ -35,7 +35,7 @@ from sketchpilot.control.arbiter import ALL_AXES, Arbiter
 from sketchpilot.control.modes import Mode
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector, SampleContext
 from sketchpilot.dataset.sample import DatasetSample
-from sketchpilot.drone.api import CameraInfo, Drone, DroneState, Frame, Telemetry
+from sketchpilot.drone.api import Drone, DroneState, DroneWrapper, Frame, Telemetry
 from sketchpilot.errors import FlightLogError, LinkLost
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
@@ -273,26 +273,12 @@ class FlightLogger:
             log.error("%s", text)
 
 
-class LoggedDrone:
+class LoggedDrone(DroneWrapper):
     """A drone whose commands and requests are logged by a `FlightLogger`."""
 
     def __init__(self, drone: Drone, logger: FlightLogger) -> None:
-        self.inner = drone
+        super().__init__(drone)
         self._logger = logger
-
-    @property
-    def camera(self) -> CameraInfo:
-        return self.inner.camera
-
-    @property
-    def last_telemetry(self) -> Telemetry | None:
-        return self.inner.last_telemetry
-
-    async def connect(self) -> None:
-        await self.inner.connect()
-
-    async def close(self) -> None:
-        await self.inner.close()
 
     async def takeoff(self) -> None:
         await self.inner.takeoff()
@@ -307,18 +293,9 @@ class LoggedDrone:
         await self.inner.emergency()
         self._logger.record(FlightEvent(EventKind.WARNING, "emergency: motors cut"))
 
-    async def reset(self) -> None:
-        await self.inner.reset()
-
     def send(self, command: Command) -> None:
         self.inner.send(command)
         self._logger.on_command(command)
-
-    def frames(self) -> AsyncIterator[Frame]:
-        return self.inner.frames()
-
-    def telemetry(self) -> AsyncIterator[Telemetry]:
-        return self.inner.telemetry()
 
 
 class LoggedCollector(DatasetCollector):
