@@ -18,10 +18,12 @@ from typing import Any
 from urllib.parse import urlsplit
 from urllib.request import Request, urlopen
 
+import numpy as np
 import pytest
 from playwright.sync_api import Browser, Page, sync_playwright
 
 from sketchpilot.clock import WallClock
+from sketchpilot.dataset.store import CollectionWriter
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.geometry import BoxPx
@@ -90,6 +92,10 @@ class Server:
         if self._task is not None:
             self._loop.call_soon_threadsafe(self._task.cancel)
         self._thread.join(30)
+
+    @property
+    def data_dir(self) -> Path:
+        return self._data_dir
 
     @property
     def base(self) -> str:
@@ -252,6 +258,41 @@ def test_video_shows_frames_not_a_broken_image(browser: Browser, server: Server)
     size = page.evaluate(f"[{video}.naturalWidth, {video}.naturalHeight]")
     camera = SimConfig().camera
     assert size == [camera.width_px, camera.height_px]
+    page.context.close()
+
+
+def test_the_gallery_draws_each_photos_box_and_offers_the_zip(
+    browser: Browser, server: Server
+) -> None:
+    with CollectionWriter(server.data_dir, "gallery-test", jpeg_quality=80) as writer:
+        for k in range(2):
+            writer.add(
+                np.full((360, 640, 3), 90, np.uint8),
+                box_px=BoxPx(160, 90, 320, 90),  # a quarter in, half wide, a quarter high
+                psr=30.0,
+                capture_time_s=float(k),
+                frame_id=k,
+                label="test object",
+            )
+    page = open_page(browser, server)
+    page.evaluate(
+        """async () => {
+            const { Gallery } = await import('/static/js/gallery.js');
+            await new Gallery(document.getElementById('gallery')).load('gallery-test', 'k');
+        }"""
+    )
+    boxes = page.locator("#gallery-grid .gallery-box")
+    assert boxes.count() == 2
+    style = boxes.first.evaluate("b => [b.style.left, b.style.top, b.style.width, b.style.height]")
+    assert style == ["25%", "25%", "50%", "25%"]
+    href = page.get_attribute("#gallery-zip", "href")
+    assert href == "/api/collections/gallery-test/zip"
+    download = page.evaluate(
+        "async (url) => { const r = await fetch(url); "
+        "return [r.status, r.headers.get('content-type'), (await r.arrayBuffer()).byteLength]; }",
+        href,
+    )
+    assert download[0] == 200 and download[1] == "application/zip" and download[2] > 1000
     page.context.close()
 
 

@@ -8,6 +8,8 @@ Routes (behind the access token like every other):
   `limit`, default 60): `{"name", "images", "samples": [{"index", "image", "box_px",
   "psr", "label", "width_px", "height_px"}]}`; `image` is the URL of the JPEG.
 - `GET /data/{name}/images/{file}`: one JPEG of a collection.
+- `GET /api/collections/{name}/zip`: the whole collection as a zip download (its
+  images, samples.jsonl and COCO annotations; `sketchpilot dataset zip` writes the same).
 
 Names are checked against the dataset store's own rules before any path is built, so a
 request can never reach outside the data folder.
@@ -16,11 +18,14 @@ request can never reach outside the data folder.
 from __future__ import annotations
 
 import asyncio
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from aiohttp import web
 
+from sketchpilot.dataset.archive import write_zip
 from sketchpilot.dataset.sample import index_of_image_file
 from sketchpilot.dataset.store import (
     IMAGES_DIR,
@@ -31,6 +36,7 @@ from sketchpilot.dataset.store import (
 from sketchpilot.errors import CollectionError
 
 MAX_LIMIT = 500
+ZIP_CHUNK_BYTES = 256 * 1024
 
 
 class Gallery:
@@ -42,6 +48,7 @@ class Gallery:
     def add_routes(self, app: web.Application) -> None:
         app.router.add_get("/api/collections", self.list_collections)
         app.router.add_get("/api/collections/{name}", self.collection)
+        app.router.add_get("/api/collections/{name}/zip", self.archive)
         app.router.add_get("/data/{name}/images/{file}", self.image)
 
     def _directory(self, name: str) -> Path:
@@ -119,3 +126,32 @@ class Gallery:
             raise web.HTTPNotFound(text="no such image\n")
         # Written once and never changed (dataset/store.py): cacheable for good.
         return web.FileResponse(path, headers={"Cache-Control": "private, max-age=31536000"})
+
+    async def archive(self, request: web.Request) -> web.StreamResponse:
+        name = request.match_info["name"]
+        directory = self._directory(name)
+        # Built in a temporary file off the event loop (a collection can be large), sent,
+        # then removed; a collection being written is zipped as far as it is listed.
+        fd, tmp = tempfile.mkstemp(prefix="sketchpilot-", suffix=".zip")
+        os.close(fd)
+        try:
+            try:
+                await asyncio.to_thread(write_zip, directory, Path(tmp))
+            except CollectionError as exc:
+                raise web.HTTPConflict(text=f"{exc}\n") from None
+            response = web.StreamResponse(
+                headers={
+                    "Content-Type": "application/zip",
+                    "Content-Disposition": f'attachment; filename="{name}.zip"',
+                    "Cache-Control": "no-store",
+                }
+            )
+            response.content_length = os.path.getsize(tmp)
+            await response.prepare(request)
+            with open(tmp, "rb") as archive:
+                while chunk := await asyncio.to_thread(archive.read, ZIP_CHUNK_BYTES):
+                    await response.write(chunk)
+            await response.write_eof()
+            return response
+        finally:
+            os.unlink(tmp)

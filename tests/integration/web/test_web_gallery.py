@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import io
 import json
+import zipfile
 from pathlib import Path
 
 import cv2
@@ -105,3 +107,27 @@ def test_photos_need_the_token(data_dir: Path) -> None:
         s for s, _ in _get_all(data_dir, ["/api/collections", "/data/ball-1/images/000001.jpg"], {})
     ]
     assert statuses == [401, 401]
+
+
+def test_a_collection_downloads_as_a_zip_with_its_images_and_annotations(data_dir: Path) -> None:
+    (zipped, missing, bad, no_token) = _get_all(
+        data_dir,
+        [
+            "/api/collections/ball-1/zip",
+            "/api/collections/nothing/zip",
+            "/api/collections/..%2Fx/zip",
+        ],
+        AUTH,
+    ) + _get_all(data_dir, ["/api/collections/ball-1/zip"], {})
+    assert zipped[0] == 200
+    with zipfile.ZipFile(io.BytesIO(zipped[1])) as archive:
+        assert archive.testzip() is None
+        names = set(archive.namelist())
+        assert {f"ball-1/images/00000{k}.jpg" for k in (1, 2, 3)} <= names
+        coco = json.loads(archive.read("ball-1/annotations.json"))
+        assert len(coco["images"]) == 3 and len(coco["annotations"]) == 3
+        lines = archive.read("ball-1/samples.jsonl").decode().splitlines()
+        assert len(lines) == 3
+    assert missing[0] == 404
+    assert bad[0] in (400, 404)
+    assert no_token[0] == 401

@@ -8,6 +8,7 @@ export class Gallery {
     this.section = section;
     this.grid = section.querySelector("#gallery-grid");
     this.title = section.querySelector("#gallery-name");
+    this.zip = section.querySelector("#gallery-zip");
     this.shownKey = null;
     this.lastFetchMs = 0;
     this.pending = null;
@@ -39,6 +40,10 @@ export class Gallery {
     }
     this.shownKey = key;
     this.title.textContent = `${data.name} · ${data.images} kept`;
+    if (this.zip) {
+      this.zip.href = `/api/collections/${encodeURIComponent(data.name)}/zip`;
+      this.zip.hidden = false;
+    }
     this.grid.replaceChildren(
       ...data.samples.map((sample) => {
         const link = document.createElement("a");
@@ -50,9 +55,18 @@ export class Gallery {
         img.src = sample.image;
         img.alt = `${sample.label}, photo ${sample.index}`;
         img.loading = "lazy";
+        // The photo at its own aspect ratio, with its box drawn over it in percentages.
+        link.style.aspectRatio = `${sample.width_px} / ${sample.height_px}`;
+        const [x, y, w, h] = sample.box_px;
+        const box = document.createElement("i");
+        box.className = "gallery-box";
+        box.style.left = `${(100 * x) / sample.width_px}%`;
+        box.style.top = `${(100 * y) / sample.height_px}%`;
+        box.style.width = `${(100 * w) / sample.width_px}%`;
+        box.style.height = `${(100 * h) / sample.height_px}%`;
         const badge = document.createElement("span");
         badge.textContent = `#${sample.index}`;
-        link.append(img, badge);
+        link.append(img, box, badge);
         return link;
       }),
     );
