@@ -40,10 +40,11 @@ class CollectorParams:
 
     rate_hz: images kept per second, 0.2-10 (the paper collects at 1 fps, sec. 3).
     psr_threshold: the lowest tracker PSR whose frame is kept (with the tracker's `ok`).
-    10 from the tracker benchmark (`bench/tracker.py`): it keeps 94% of the default
+    10 from the tracker benchmark (`bench/tracker.py`): it keeps 95% of the default
     tracker's well-tracked frames (IoU >= 0.5) on real drone video and all of them on
-    synthetic and simulator sequences, and none of the frames where the target is hidden
-    (their PSR stays under 9); the paper's lost threshold of 7 would keep 60% of those.
+    synthetic and simulator sequences. It does not reject a fully hidden target on its
+    own (those frames score PSR 7-17 with the default tracker; 15 would keep a quarter
+    of them but drop a fifth of the good real frames): the tracker's `ok` has to.
     min_inside_fraction: the least part of the target's box that must lie inside the
     image, in (0, 1]: a target half out of frame makes a poor sample.
     jpeg_quality: 1-100 for cv2.imencode.
