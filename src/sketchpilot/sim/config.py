@@ -15,6 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sketchpilot.checks import check_positive
 from sketchpilot.drone.api import CameraInfo
 from sketchpilot.sim.truth import Pose
 from sketchpilot.sim.world import World, default_world
@@ -24,11 +25,7 @@ GRAVITY_M_S2 = 9.81
 
 def _check_positive(obj: object, *names: str) -> None:
     for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a number, got {value!r}")
-        if not math.isfinite(value) or value <= 0:
-            raise ValueError(f"{type(obj).__name__}.{name} must be positive, got {value!r}")
+        check_positive(f"{type(obj).__name__}.{name}", getattr(obj, name))
 
 
 def _read_toml(cls: type[Any], path: Path | None, default_name: str) -> dict[str, Any]:

@@ -6,8 +6,9 @@ guide recommends (a command every 30 ms; the drone's link watchdog is 2 s).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from sketchpilot.checks import check_positive
 
 # video:video_codec values (SDK VLIB/video_codec.h).
 H264_360P_CODEC = 0x81
@@ -52,13 +53,6 @@ class ArdronePorts:
     @property
     def control(self) -> int:
         return self.port_base + CONTROL_PORT_OFFSET
-
-
-def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,7 +103,7 @@ class ArdroneConfig:
             "wake_period_s",
             "ack_timeout_s",
         ):
-            _positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         if self.euler_angle_max_rad > 0.52:
             raise ValueError(
                 f"euler_angle_max_rad must be at most 0.52 rad (30 deg), "

@@ -34,6 +34,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from sketchpilot.checks import check_positive
 from sketchpilot.drone.tello import commands as cmds
 from sketchpilot.drone.tello.commands import Reply, TelloCommand, TelloReplyError, Verb
 from sketchpilot.drone.tello.state import TelloState, TelloStateError, parse_state
@@ -46,13 +47,6 @@ _TIME_EPSILON_S = 1e-6
 def _due(deadline_s: float, now_s: float) -> bool:
     """True when `deadline_s` has come; the same test `next_deadline_s` callers use."""
     return now_s >= deadline_s - _TIME_EPSILON_S
-
-
-def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,7 +79,7 @@ class TelloSessionConfig:
             "link_timeout_s",
             "emergency_quiet_s",
         ):
-            _positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name), "seconds")
         if isinstance(self.attempts, bool) or not isinstance(self.attempts, int):
             raise ValueError(f"attempts must be an integer, got {self.attempts!r}")
         if self.attempts < 1:
