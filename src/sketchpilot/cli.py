@@ -17,7 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from sketchpilot import __version__
-from sketchpilot.errors import SketchpilotError
+from sketchpilot.errors import SketchpilotError, UsageError
 
 # Modules with a `register(subparsers)` function, in the order --help lists them.
 _COMMAND_MODULES: tuple[str, ...] = (
@@ -31,9 +31,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "sketchpilot.studies.cli",
 )
 
-
-class UsageError(SketchpilotError):
-    """Bad command-line input: printed as one line, exit status 2."""
+__all__ = ["UsageError", "build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:

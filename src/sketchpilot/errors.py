@@ -43,3 +43,7 @@ class CollectionError(SketchpilotError):
 
 class FlightLogError(SketchpilotError):
     """A flight log cannot be written or read (not an MCAP file, unknown channel data)."""
+
+
+class UsageError(SketchpilotError):
+    """Bad command-line input: printed as one line, exit status 2."""

@@ -21,6 +21,7 @@ from sketchpilot.control.flight import FlightParams
 from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
+from sketchpilot.errors import UsageError
 from sketchpilot.vision.factory import TRACKER_KINDS
 
 
@@ -123,8 +124,6 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
 
 
 def _plan(args: argparse.Namespace, label: str) -> CollectPlan:
-    from sketchpilot.cli import UsageError
-
     out: Path = args.out
     try:
         check_collection_name(out.name)
@@ -152,7 +151,6 @@ def _plan(args: argparse.Namespace, label: str) -> CollectPlan:
 
 
 def run_collect(args: argparse.Namespace) -> int:
-    from sketchpilot.cli import UsageError
     from sketchpilot.sim.config import SimConfig
 
     config = SimConfig()

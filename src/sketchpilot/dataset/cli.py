@@ -7,8 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.cli import UsageError
-from sketchpilot.errors import CollectionError
+from sketchpilot.errors import CollectionError, UsageError
 
 from .archive import write_zip
 from .coco import write_coco

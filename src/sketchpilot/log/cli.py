@@ -7,8 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.cli import UsageError
-from sketchpilot.errors import FlightLogError
+from sketchpilot.errors import FlightLogError, UsageError
 
 from .reader import read_flight_log, repair_flight_log
 from .report import FLIGHT_PATH_PNG, METRICS_JSON, TIMELINE_PNG, write_report

@@ -14,6 +14,7 @@ from typing import Any, TextIO
 from sketchpilot.clock import Clock, SimClock, WallClock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
+from sketchpilot.errors import UsageError
 from sketchpilot.geometry import wrap_angle_rad
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth, Pose
@@ -81,8 +82,6 @@ def _room_extent() -> str:
 
 
 def _usage(message: str) -> Exception:
-    from sketchpilot.cli import UsageError
-
     return UsageError(message)
 
 

@@ -9,11 +9,16 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.cli import UsageError
+from sketchpilot.clock import Clock
+from sketchpilot.drone.factory import DroneHandle
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.sim.config import CameraParams, SimConfig
+from sketchpilot.web.cli import STUDY_ADD_ON, ServeAddOn
 
 from .pilots import PILOTS
 from .runner import StudyResult, run_study_sync
+from .session import hook_up_study
 from .study import BUILTIN_STUDIES, Study, StudyError, load_study
 
 
@@ -57,6 +62,26 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     compare.set_defaults(func=_compare)
     parser.set_defaults(func=_no_subcommand)
+    # `serve --study NAME`: a person does the study in the page.
+    subparsers.choices["serve"].set_defaults(**{STUDY_ADD_ON: study_in_the_page})
+
+
+def study_in_the_page(name: str, handle: DroneHandle, clock: Clock, data_dir: Path) -> ServeAddOn:
+    """What `serve --study NAME` adds to the server: the study's session, its flight
+    log, its task and its `/api/study` route.
+
+    Raises:
+        UsageError: not the simulator, no such study, or a study that cannot be flown here.
+    """
+    if not isinstance(handle.drone, SimDrone):
+        raise UsageError("--study needs the simulator (--drone sim): it judges from ground truth")
+    try:
+        study = hook_up_study(name, handle.drone, clock, data_dir)
+    except (ValueError, SketchpilotError) as exc:
+        raise UsageError(str(exc)) from None
+    return ServeAddOn(
+        study.session.study.title, study.flight_logger, tasks=study.tasks, routes=study.routes
+    )
 
 
 def _common(parser: argparse.ArgumentParser) -> None:

@@ -15,8 +15,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from sketchpilot.cli import UsageError
-from sketchpilot.errors import CommandRejected
+from sketchpilot.errors import CommandRejected, UsageError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.factory import TRACKER_KINDS, make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult

@@ -21,7 +21,7 @@ from sketchpilot.clock import Clock, WallClock
 from sketchpilot.control.flight import Flight, FlightEvent
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
-from sketchpilot.errors import SketchpilotError
+from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import check_speed_limit
@@ -34,6 +34,8 @@ from sketchpilot.web.messages import EventLevel
 log = logging.getLogger(__name__)
 
 TOKEN_ENV = "SKETCHPILOT_TOKEN"
+Task = tuple[str, Callable[[], Coroutine[Any, Any, None]]]
+Route = tuple[str, Callable[[web.Request], Awaitable[web.StreamResponse]]]
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -105,8 +107,6 @@ class ServeOptions:
 
 
 def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
-    from sketchpilot.cli import UsageError
-
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be 0-65535, got {args.port}")
     token = args.token or environ.get(TOKEN_ENV) or new_token()
@@ -153,28 +153,38 @@ def build_flight(
     )
 
 
+@dataclass(frozen=True, slots=True)
+class ServeAddOn:
+    """What a front end over `serve` adds to the server (a study in the page): the
+    flight logger, tasks to run beside it and GET routes (behind the token)."""
+
+    title: str
+    flight_logger: FlightLogger
+    tasks: tuple[Task, ...] = ()
+    routes: tuple[Route, ...] = ()
+
+
+# Builds the add-on for `serve --study NAME`: (name, drone, clock, data folder).
+# `sketchpilot.studies` registers it on the serve command (the web package does not
+# import the studies, which are a front end over it).
+StudyAddOn = Callable[[str, DroneHandle, Clock, Path], ServeAddOn]
+STUDY_ADD_ON = "study_add_on"
+
+
 def run_serve(args: argparse.Namespace) -> int:
     options = _options(args, dict(os.environ))
     clock = WallClock()
     try:
         handle = build_drone(args, clock)
     except ValueError as exc:
-        from sketchpilot.cli import UsageError
-
         raise UsageError(str(exc)) from None
     if args.study is None:
         return asyncio.run(serve(handle, options, clock, out=sys.stdout))
-    from sketchpilot.cli import UsageError
-    from sketchpilot.drone.sim import SimDrone
-    from sketchpilot.studies.session import hook_up_study
-
-    if not isinstance(handle.drone, SimDrone):
-        raise UsageError("--study needs the simulator (--drone sim): it judges from ground truth")
-    try:
-        study = hook_up_study(args.study, handle.drone, clock, options.data_dir)
-    except (ValueError, SketchpilotError) as exc:
-        raise UsageError(str(exc)) from None
-    print(f"Study: {study.session.study.title}", file=sys.stdout)
+    add_on: StudyAddOn | None = getattr(args, STUDY_ADD_ON, None)
+    if add_on is None:
+        raise UsageError("--study is not available: sketchpilot's studies are not installed")
+    study = add_on(args.study, handle, clock, options.data_dir)
+    print(f"Study: {study.title}", file=sys.stdout)
     return asyncio.run(
         serve(
             handle,
@@ -197,8 +207,8 @@ async def serve(
     assisted: bool = True,
     on_ready: Callable[[str], None] | None = None,
     flight_logger: FlightLogger | None = None,
-    tasks: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
-    routes: Sequence[tuple[str, Callable[[web.Request], Awaitable[web.StreamResponse]]]] = (),
+    tasks: Sequence[Task] = (),
+    routes: Sequence[Route] = (),
     tracker_seed: int | None = None,
 ) -> int:
     """Connect the drone, serve until cancelled (Ctrl-C), then land and close.

@@ -49,7 +49,7 @@ from sketchpilot.drone.ardrone.pave import FrameType, PaveHeader, encode_frame
 from sketchpilot.drone.ardrone.peer import ArdronePeer, FlightIntent, Limits
 from sketchpilot.drone.ardrone.signs import pcmd_to_command
 from sketchpilot.drone.ardrone.video import H264Encoder
-from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
+from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError, UsageError
 
 _log = logging.getLogger(__name__)
 
@@ -504,8 +504,6 @@ def register_emulator(subparsers: argparse._SubParsersAction[Any]) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sketchpilot.cli import UsageError
-
     try:
         config = EmulatorConfig(host=args.host, port_base=args.port_base)
     except ValueError as exc:

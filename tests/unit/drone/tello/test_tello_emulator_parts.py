@@ -7,8 +7,8 @@ import argparse
 import numpy as np
 import pytest
 
-from sketchpilot.cli import UsageError
 from sketchpilot.drone.tello.video import NAL_PPS, NAL_SPS, H264Encoder, nal_type, nal_units
+from sketchpilot.errors import UsageError
 from sketchpilot.sim.emulate import tello as emulate_tello
 from sketchpilot.sim.emulate.tello import TelloEmulatorConfig, split_parameter_sets
 

@@ -12,6 +12,7 @@ from typing import Any
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.tello.commands import CONTROL_UDP_PORT
 from sketchpilot.drone.tello.drone import TELLO_FPS, TELLO_HFOV_DEG
+from sketchpilot.errors import UsageError
 from sketchpilot.sim.config import CameraParams, SimConfig
 from sketchpilot.sim.emulate.tello.config import TelloEmulatorConfig
 from sketchpilot.sim.emulate.tello.emulator import TelloEmulator
@@ -71,8 +72,6 @@ def register_emulator(subparsers: argparse._SubParsersAction[Any]) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sketchpilot.cli import UsageError
-
     try:
         config = TelloEmulatorConfig.from_port_base(
             args.port_base, host=args.host, auto_land_s=args.auto_land
