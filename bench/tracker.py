@@ -1,23 +1,30 @@
 """Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
 
-Runs, in one process and on the same frames, `paper` and `default` (sketchpilot) and
-OpenCV's legacy MOSSE, KCF and CSRT, on:
+Runs, in one process and on the same frames, `paper` and `default` (sketchpilot),
+OpenCV's legacy MOSSE, KCF and CSRT, and NanoTrack v2 (a small learned Siamese tracker,
+`cv2.TrackerNano` on the model files sketchpilot ships), every OpenCV tracker on one
+thread, on:
 
 (a) synthetic sequences rendered by `sketchpilot.vision.synthetic`;
 (b) sequences rendered by the simulator (`sketchpilot.sim.engine.SimWorld`) as the
     drone flies scripted paths around the ball, with the simulator's ground truth;
-(c) real sequences when --seq-root is given, laid out as <seq>/img/*.jpg and
-    <seq>/groundtruth_rect.txt (x,y,w,h a line; NaN lines are left unscored).
+(c) real sequences when --seq-root is given (more than once for several folders),
+    laid out as <seq>/img/*.jpg and <seq>/groundtruth_rect.txt (x,y,w,h a line; NaN
+    lines mark the target absent and are left unscored, as OTB and UAV123 do).
 
 The trackers take turns on each frame, so that they share the machine's load alike.
 It prints per sequence and frame-weighted per group: success AUC (21 IoU thresholds),
 precision at 20 px, fps of `update` alone and its p99 time, the share of frames
-reported lost; then our trackers' ratios against each OpenCV tracker, and the default
-tracker's PSR on frames with IoU >= 0.5 against frames below.
+reported lost; success AUC and fps by box-size class (longer side under 16 px, 16-48,
+over 48); the default tracker against the better of CSRT and NanoTrack (the goals:
+AUC ratio, fps ratio against CSRT, p99, no size class below CSRT); the default
+tracker's PSR on frames with IoU >= 0.5 against frames below; its update time by box
+size.
 OTB conventions: the first frame is not scored; a tracker that reports lost keeps its
 last box.
 
-    python bench/tracker.py [--seq-root DIR] [--scale S] [--seed N] [--only NAME]
+    python bench/tracker.py [--seq-root DIR ...] [--scale S] [--seed N] [--only NAME]
+                            [--trackers default,cv-csrt,nano]
 """
 
 from __future__ import annotations
@@ -36,13 +43,16 @@ import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.factory import make_tracker
-from sketchpilot.vision.score import Score, pooled, score
+from sketchpilot.vision.redetect import create_nano
+from sketchpilot.vision.score import Score, pooled, score, success_auc
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 from sketchpilot.vision.tracker import Tracker
 
 Image = npt.NDArray[np.uint8]
-OURS = ("paper", "default")
-OPENCV = ("cv-mosse", "cv-kcf", "cv-csrt")
+ALL_TRACKERS = ("paper", "default", "cv-mosse", "cv-kcf", "cv-csrt", "nano")
+# The goals compare the default tracker with the better of these two.
+RIVALS = ("cv-csrt", "nano")
+SIZE_CLASSES = ("<16", "16-48", ">48")
 
 
 @dataclass
@@ -99,14 +109,17 @@ class OurTracker:
         return result.box_px, result.ok, result.psr
 
 
-def build_trackers(seed: int) -> dict[str, OurTracker | OpenCvTracker]:
-    return {
-        "paper": OurTracker("paper", seed),
-        "default": OurTracker("default", seed),
-        "cv-mosse": OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
-        "cv-kcf": OpenCvTracker(cv2.TrackerKCF_create),
-        "cv-csrt": OpenCvTracker(cv2.TrackerCSRT_create),
+def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCvTracker]:
+    makers: dict[str, Callable[[], OurTracker | OpenCvTracker]] = {
+        "paper": lambda: OurTracker("paper", seed),
+        "default": lambda: OurTracker("default", seed),
+        "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
+        "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
+        "cv-csrt": lambda: OpenCvTracker(cv2.TrackerCSRT_create),
+        # NanoTrack v2 on the model files the default tracker ships for re-detection.
+        "nano": lambda: OpenCvTracker(create_nano),
     }
+    return {name: makers[name]() for name in names}
 
 
 # -- sequences -----------------------------------------------------------------
@@ -225,8 +238,8 @@ def real_sequences(root: Path, scale: float) -> Iterator[Sequence]:
 # -- running and reporting -----------------------------------------------------
 
 
-def run_sequence(seq: Sequence, seed: int) -> dict[str, Run]:
-    trackers = build_trackers(seed)
+def run_sequence(seq: Sequence, seed: int, names: list[str]) -> dict[str, Run]:
+    trackers = build_trackers(seed, names)
     runs = {name: Run() for name in trackers}
     first = seq.truth[0]
     assert first is not None
@@ -310,7 +323,7 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
 def timing_by_size(seed: int) -> None:
     """The default tracker's update time on synthetic targets of several sizes."""
     print("\ndefault tracker update time by box side (640x360, synthetic, 120 frames each):")
-    for side in (16, 32, 64, 100, 150):
+    for side in (8, 12, 16, 32, 64, 100, 150):
         params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
         scene = SyntheticScene(params, np.random.default_rng([seed, side]))
         frames = [scene.frame(k) for k in range(scene.n_frames)]
@@ -328,9 +341,85 @@ def timing_by_size(seed: int) -> None:
         )
 
 
+def size_class(box: BoxPx) -> str:
+    """The box-size class of a ground-truth box, by its longer side in pixels."""
+    side = max(box.w, box.h)
+    return SIZE_CLASSES[0] if side < 16 else SIZE_CLASSES[1] if side <= 48 else SIZE_CLASSES[2]
+
+
+@dataclass
+class Tally:
+    """Every scored frame of one tracker in one group: IoU, size class, update time."""
+
+    ious: list[float] = field(default_factory=list)
+    classes: list[str] = field(default_factory=list)
+    update_s: list[float] = field(default_factory=list)
+
+    def add(self, seq: Sequence, run: Run) -> None:
+        for box, truth, elapsed in zip(run.boxes, seq.truth[1:], run.update_s, strict=True):
+            if truth is not None:
+                self.ious.append(box.iou(truth))
+                self.classes.append(size_class(truth))
+                self.update_s.append(elapsed)
+
+    def by_class(self, cls: str) -> tuple[int, float, float]:
+        """(frames, success AUC, fps) over the frames of one size class."""
+        ious = [i for i, c in zip(self.ious, self.classes, strict=True) if c == cls]
+        times = [t for t, c in zip(self.update_s, self.classes, strict=True) if c == cls]
+        fps = len(times) / sum(times) if times and sum(times) > 0 else math.nan
+        return len(ious), success_auc(ious), fps
+
+
+def report_classes(group: str, names: list[str], tallies: dict[tuple[str, str], Tally]) -> None:
+    print(f"\nsuccess AUC and fps by box size (longer side, px), {group}:")
+    for cls in SIZE_CLASSES:
+        cells = []
+        for name in names:
+            n, auc, fps = tallies[(group, name)].by_class(cls)
+            if n:
+                cells.append(f"{name} {auc:5.3f} @{fps:5.0f}")
+        if cells:
+            n = tallies[(group, names[0])].by_class(cls)[0]
+            print(f"  {cls:>5} ({n:4d} frames): " + "  ".join(cells))
+
+
+def report_goals(
+    group: str,
+    names: list[str],
+    scores: dict[tuple[str, str], list[Score]],
+    timings: dict[tuple[str, str], Timing],
+    tallies: dict[tuple[str, str], Tally],
+) -> None:
+    """The default tracker against the better of CSRT and NanoTrack, as the goals read."""
+    rivals = [r for r in RIVALS if r in names]
+    if "default" not in names or not rivals:
+        return
+    auc = {n: pooled(scores[(group, n)]).success_auc for n in names}
+    best = max(rivals, key=lambda r: auc[r])
+    print(f"\ngoals, {group}: default against the better of {' and '.join(rivals)} ({best})")
+    ratio = auc["default"] / auc[best] if auc[best] else math.inf
+    print(f"  success AUC x{ratio:5.3f} vs {best} (goal >= 1.05)")
+    if "cv-csrt" in names:
+        fps = timings[(group, "default")].fps / timings[(group, "cv-csrt")].fps
+        print(f"  fps x{fps:5.1f} vs cv-csrt, by total update time (goal >= 10)")
+    print(f"  update p99 {timings[(group, 'default')].p99_ms:5.2f} ms over all frames")
+    for cls in SIZE_CLASSES:
+        n, ours, _ = tallies[(group, "default")].by_class(cls)
+        if n and "cv-csrt" in names:
+            theirs = tallies[(group, "cv-csrt")].by_class(cls)[1]
+            mark = "ok" if ours >= theirs else "BELOW"
+            print(f"  {cls:>5}: AUC {ours:5.3f} vs cv-csrt {theirs:5.3f} ({mark})")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seq-root", type=Path, help="folder of real sequences (UAV123 layout)")
+    parser.add_argument(
+        "--seq-root",
+        type=Path,
+        action="append",
+        default=[],
+        help="folder of real sequences (UAV123 layout); may be given more than once",
+    )
     parser.add_argument(
         "--scale", type=float, default=0.5, help="resize real frames by S (0.5: 720p -> 360p)"
     )
@@ -338,37 +427,49 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--only", action="append", default=[], help="run only sequences whose name has this"
     )
+    parser.add_argument(
+        "--trackers",
+        default=",".join(ALL_TRACKERS),
+        help=f"comma-separated trackers to run (default: all of {', '.join(ALL_TRACKERS)})",
+    )
     parser.add_argument("--no-synthetic", action="store_true", help="skip the synthetic set")
     parser.add_argument("--no-sim", action="store_true", help="skip the simulator's sequences")
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
         parser.error("--scale must be in [0.05, 4]")
-    if args.seq_root is not None and not args.seq_root.is_dir():
-        parser.error(f"--seq-root {args.seq_root} is not a folder")
+    for root in args.seq_root:
+        if not root.is_dir():
+            parser.error(f"--seq-root {root} is not a folder")
+    names = [n.strip() for n in args.trackers.split(",") if n.strip()]
+    unknown = sorted(set(names) - set(ALL_TRACKERS))
+    if unknown or not names:
+        parser.error(f"unknown trackers {unknown}; choose from {', '.join(ALL_TRACKERS)}")
+    # One thread for every OpenCV tracker (NanoTrack's network included), as ours use one.
+    cv2.setNumThreads(1)
 
     sources: list[Iterator[Sequence]] = []
     if not args.no_synthetic:
         sources.append(synthetic_sequences(args.seed))
     if not args.no_sim:
         sources.append(sim_sequences())
-    if args.seq_root is not None:
-        sources.append(real_sequences(args.seq_root, args.scale))
+    for root in args.seq_root:
+        sources.append(real_sequences(root, args.scale))
 
-    names = list(build_trackers(args.seed))
     scores: dict[tuple[str, str], list[Score]] = {}
     timings: dict[tuple[str, str], Timing] = {}
+    tallies: dict[tuple[str, str], Tally] = {}
     lost: dict[tuple[str, str], list[bool]] = {}
     psr_pairs: dict[str, list[tuple[float, float]]] = {}
     for source in sources:
         for seq in source:
             if args.only and not any(o in seq.name for o in args.only):
                 continue
-            runs = run_sequence(seq, args.seed)
+            runs = run_sequence(seq, args.seed, names)
             h, w = seq.frames[0].shape[:2]
             sides = [max(t.w, t.h) for t in seq.truth if t is not None]
             print(
                 f"\n{seq.name} ({seq.group}, {len(seq.frames)} frames, {w}x{h}, "
-                f"box side up to {max(sides):.0f} px)"
+                f"box side {min(sides):.0f}-{max(sides):.0f} px)"
             )
             for name in names:
                 run = runs[name]
@@ -379,14 +480,16 @@ def main(argv: list[str] | None = None) -> int:
                 for group in (seq.group, "all"):
                     scores.setdefault((group, name), []).append(s)
                     timings.setdefault((group, name), Timing()).add(run)
+                    tallies.setdefault((group, name), Tally()).add(seq, run)
                     lost.setdefault((group, name), []).extend(run.ok)
-            default = runs["default"]
-            pairs = psr_pairs.setdefault(seq.group, [])
-            for box, truth, confidence in zip(
-                default.boxes, seq.truth[1:], default.psr, strict=True
-            ):
-                # A frame without a box (the target hidden) counts as IoU -1.
-                pairs.append((confidence, -1.0 if truth is None else box.iou(truth)))
+            if "default" in runs:
+                default = runs["default"]
+                pairs = psr_pairs.setdefault(seq.group, [])
+                for box, truth, confidence in zip(
+                    default.boxes, seq.truth[1:], default.psr, strict=True
+                ):
+                    # A frame without a box (the target hidden) counts as IoU -1.
+                    pairs.append((confidence, -1.0 if truth is None else box.iou(truth)))
 
     groups = sorted({g for g, _ in scores}, key=["synthetic", "sim", "real", "all"].index)
     for group in groups:
@@ -394,22 +497,12 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             s = pooled(scores[(group, name)])
             print(_row(name, s, timings[(group, name)], 1.0 - float(np.mean(lost[(group, name)]))))
+        report_classes(group, names, tallies)
     for group in groups:
-        print(f"\nratios, {group} (ours / OpenCV's): success AUC, fps (and from median times)")
-        for ours in OURS:
-            a = pooled(scores[(group, ours)]).success_auc
-            f = timings[(group, ours)].fps
-            cells = []
-            for cv in OPENCV:
-                b = pooled(scores[(group, cv)]).success_auc
-                g = timings[(group, cv)].fps
-                m = timings[(group, cv)].median_ms / timings[(group, ours)].median_ms
-                auc = a / b if b else math.inf
-                cells.append(f"vs {cv}: AUC x{auc:5.2f} fps x{f / g:6.1f} ({m:5.1f})")
-            print(f"  {ours:<8} " + "   ".join(cells))
+        report_goals(group, names, scores, timings, tallies)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)
-    if not args.no_synthetic:
+    if not args.no_synthetic and "default" in names:
         timing_by_size(args.seed)
     return 0
 

@@ -49,6 +49,7 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
+from sketchpilot.vision.redetect import NanoRedetector
 from sketchpilot.vision.scale import ScaleParams, ScaleSearch, parabola_offset
 from sketchpilot.vision.tracker import TrackResult
 
@@ -106,6 +107,11 @@ class DefaultParams:
     pool_px: int = 3
     gradient_weight: float = 1.0
     colour: ColourParams = field(default_factory=ColourParams)
+    redetect: bool = False
+    redetect_after: int = 1
+    redetect_every: int = 2
+    redetect_score: float = 0.5
+    handover_similarity: float = 0.3
 
     def __post_init__(self) -> None:
         if not isinstance(self.mosse, MosseParams):
@@ -144,6 +150,17 @@ class DefaultParams:
             raise ValueError(f"gradient_weight must be > 0, got {self.gradient_weight}")
         if not 0.0 < self.search_step <= 2.0:
             raise ValueError(f"search_step must be in (0, 2], got {self.search_step}")
+        if self.redetect_after < 1 or self.redetect_every < 1:
+            raise ValueError(
+                "redetect_after and redetect_every must be >= 1, "
+                f"got {self.redetect_after}, {self.redetect_every}"
+            )
+        if not 0.0 <= self.redetect_score <= 1.0:
+            raise ValueError(f"redetect_score must be in [0, 1], got {self.redetect_score}")
+        if not -1.0 <= self.handover_similarity < 1.0:
+            raise ValueError(
+                f"handover_similarity must be in [-1, 1), got {self.handover_similarity}"
+            )
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -163,12 +180,18 @@ class _Candidate:
 class _Views:
     """One frame as the tracker reads it: one pyramid, BGR when the colour model is on."""
 
-    __slots__ = ("colour", "grey")
+    __slots__ = ("colour", "grey", "image")
 
     def __init__(self, image: npt.NDArray[np.uint8], colour: bool) -> None:
         # Grey windows are cut from the BGR pyramid and converted one by one.
         self.grey = FramePyramid(to_bgr(image) if colour else to_grey(image))
         self.colour = self.grey
+        self.image = image
+
+    @property
+    def colour_image(self) -> npt.NDArray[np.uint8]:
+        """The frame as BGR, for the re-detector."""
+        return to_bgr(self.image)
 
 
 def _unit(x: FloatArray) -> FloatArray:
@@ -209,6 +232,8 @@ class DefaultTracker:
         self._window = np.ones((1, 1), np.float32)
         self._template0 = np.zeros(1, np.float32)
         self._template = np.zeros(1, np.float32)
+        self._redetector: NanoRedetector | None = None
+        self._seated = False
 
     # -- geometry ---------------------------------------------------------------
 
@@ -297,6 +322,8 @@ class DefaultTracker:
         self._template0 = self._appearance(views, self._cx, self._cy)
         self._template = self._template0.copy()
         self._lost_frames = 0
+        self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
+        self._seated = False
         self._frame_shape = (views.grey.height_px, views.grey.width_px)
         self._started = True
         response = self._filter.respond(self._channels(raw))
@@ -368,6 +395,38 @@ class DefaultTracker:
             size_change = ratio ** (c.size_pull * silhouette.weight)
         return best.cx + k * dx, best.cy + k * dy, size_change
 
+    def _redetect(self, views: _Views) -> _Candidate | None:
+        """The learned re-detector's find, if it is due, sure, and looks like the target.
+
+        On the first try after a loss it is seated on the last good box; later tries
+        follow what it finds. A find it is sure of hands the target back to the filter
+        when the appearance there matches the target's; the box takes its size.
+        """
+        p = self.params
+        assert self._redetector is not None
+        lost = self._lost_frames
+        if lost < p.redetect_after or (lost - p.redetect_after) % p.redetect_every:
+            return None
+        if not self._seated:
+            self._redetector.seat(self.box_px)
+            self._seated = True
+        detection = self._redetector.search(views.colour_image)
+        if detection is None or detection.score < p.redetect_score:
+            return None
+        box = detection.box_px
+        factor = math.sqrt(box.w * box.h / (self._base_w * self._base_h))
+        factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
+        previous = self._factor
+        self._factor = factor
+        similarity = self._similarity(views, box.cx, box.cy)
+        if similarity < p.handover_similarity:
+            self._factor = previous
+            return None
+        candidate = self._locate(views, box.cx, box.cy)
+        return _Candidate(
+            box.cx, box.cy, candidate.psr, similarity, candidate.features, candidate.pixels, (0, 0)
+        )
+
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
         """Find the target in this frame.
 
@@ -396,10 +455,15 @@ class DefaultTracker:
             candidates = [self._locate(views, cx, cy) for cx, cy in self._search_centres()]
             best = max(candidates, key=lambda c: c.psr)
             ok = best.psr >= p.reacquire_psr and best.similarity >= p.reacquire_similarity
+            if not ok and self._redetector is not None:
+                found = self._redetect(views)
+                if found is not None:
+                    best, ok = found, True
         if not ok:
             self._lost_frames += 1
             return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))
         self._lost_frames = 0
+        self._seated = False
         cx, cy, size_change = self._silhouette_correction(best, silhouette)
         # The centre stays inside the frame, whatever the filter says.
         self._cx = min(max(cx, 0.0), float(self._frame_shape[1]))
