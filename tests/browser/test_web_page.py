@@ -337,6 +337,10 @@ def test_take_off_sketch_forward_move_forward_release_and_hover(
     assert stopped["command"] == [0.0, 0.0, 0.0, 0.0]
     pilot.wait_for_timeout(300)
     assert server.api_state()["command"] == [0.0, 0.0, 0.0, 0.0]
+    # The pilot's page ended its held stroke at the stop: the finger must start anew.
+    pilot.wait_for_function(
+        "() => !document.getElementById('pad-translate').classList.contains('active')"
+    )
     pilot.mouse.up()
 
     pilot.click("#btn-land")

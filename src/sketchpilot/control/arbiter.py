@@ -4,11 +4,19 @@ Priority, highest first:
 
 1. emergency, land and stop (from any client, always): every held stroke is dropped at
    once and the autopilot is suspended; the drone hovers (or lands, or cuts its motors:
-   those are the drone's own requests, sent by the caller). A stroke that was held
-   through a stop stays dead until its finger lifts: a new stroke is needed to fly on.
+   those are the drone's own requests, sent by the caller). Only `go` (the caller also
+   calls it for a new take-off) lifts the suspension: nothing else resumes automatic
+   flight, whoever sends it.
 2. pilot strokes, on the axes the current mode leaves to the pilot.
 3. the autopilot, on the axes it commands (after `go`, or while never stopped).
 4. hover, on every axis nobody commands.
+
+Strokes: only a start opens a stroke on a pad; moves (and refreshes) keep an open
+stroke alive and steer it. A move for a pad with no open stroke - none was started, it
+was ended, a stop cancelled it, or the dead man expired it - is refused with
+`StrokeClosed` and flies nothing: a dead stroke stays dead until a new one starts.
+Sticks (`stick`) have no start: a stick opens its pad by itself, but once a stop or
+the dead man cancelled it, it stays dead until it is centred (`end_stroke`).
 
 The pilot lease: one client at a time pilots. A client that strokes while nobody
 pilots becomes the pilot; the lease ends `lease_s` after the pilot's last stroke
@@ -31,6 +39,14 @@ from sketchpilot.errors import CommandRejected
 from sketchpilot.sketch import Pad
 
 ALL_AXES: frozenset[str] = frozenset(AXES)
+
+
+class StrokeClosed(CommandRejected):
+    """A move for a pad whose stroke is not open (never started, ended, stopped, expired)."""
+
+    def __init__(self, pad: Pad, text: str) -> None:
+        super().__init__(text)
+        self.pad = pad
 
 
 class PilotBusy(CommandRejected):
@@ -71,8 +87,10 @@ class Arbiter:
         self._pilot_id: str | None = None
         self._lease_until_s = -math.inf
         self._strokes: dict[Pad, _HeldStroke] = {}
-        # Pads whose stroke was cancelled by a stop while the finger was still down.
-        self._dead_pads: set[Pad] = set()
+        # (client, pad) whose stroke or stick a stop or the dead man cancelled while it
+        # was held: a stick there stays dead until it is centred, even after the lease
+        # ran out (its refused messages do not renew the lease).
+        self._dead: set[tuple[str, Pad]] = set()
         self._stopped = False
 
     @property
@@ -87,33 +105,68 @@ class Arbiter:
     def pilot(self, now_s: float) -> str | None:
         """The client holding the pilot lease at `now_s`, or None."""
         if self._pilot_id is not None and now_s >= self._lease_until_s:
+            self._dead.update((self._pilot_id, pad) for pad in self._strokes)
             self._pilot_id = None
             self._strokes.clear()
-            self._dead_pads.clear()
         return self._pilot_id
 
-    def _claim(self, client_id: str, now_s: float) -> None:
+    def _check_free(self, client_id: str, now_s: float) -> None:
         pilot = self.pilot(now_s)
         if pilot is not None and pilot != client_id:
             raise PilotBusy(pilot)
+
+    def _claim(self, client_id: str, now_s: float) -> None:
+        self._check_free(client_id, now_s)
         self._pilot_id = client_id
         self._lease_until_s = now_s + self._params.lease_s
+
+    def _expire(self, now_s: float) -> None:
+        """The dead man: strokes not refreshed for `dead_man_s` close, and stay closed."""
+        for pad, held in list(self._strokes.items()):
+            if now_s - held.refreshed_s > self._params.dead_man_s:
+                del self._strokes[pad]
+                if self._pilot_id is not None:
+                    self._dead.add((self._pilot_id, pad))
 
     def stroke(
         self, client_id: str, pad: Pad, command: Command, now_s: float, *, start: bool
     ) -> None:
-        """A stroke start (start=True), move or refresh on `pad` from `client_id`.
+        """A stroke start (start=True), or a move or refresh of the open stroke on `pad`.
 
         Only the pad's own axes of `command` are used.
 
         Raises:
             PilotBusy: another client holds the pilot lease (nothing changes).
+            StrokeClosed: a move (start=False) for a pad with no open stroke, or one the
+                dead man expired (nothing changes; the lease is not taken).
         """
+        self._check_free(client_id, now_s)
+        self._expire(now_s)
+        if not start and pad not in self._strokes:
+            raise StrokeClosed(
+                pad,
+                f"the {pad.value} pad has no open stroke (only a start opens one; a stop, a "
+                f"lifted finger or {self._params.dead_man_s:g} s without a refresh ends it): "
+                "start a new stroke",
+            )
         self._claim(client_id, now_s)
-        if start:
-            self._dead_pads.discard(pad)
-        elif pad in self._dead_pads:
-            return
+        self._dead.discard((client_id, pad))
+        self._strokes[pad] = _HeldStroke(command, now_s)
+
+    def stick(self, client_id: str, pad: Pad, command: Command, now_s: float) -> None:
+        """A stick held off centre on `pad`: opens or refreshes that pad's stroke.
+
+        Raises:
+            PilotBusy: another client holds the pilot lease (nothing changes).
+            StrokeClosed: a stop or the dead man cancelled this stick: centre it first.
+        """
+        self._check_free(client_id, now_s)
+        self._expire(now_s)
+        if (client_id, pad) in self._dead:
+            raise StrokeClosed(
+                pad, f"the {pad.value} stick was stopped: centre it to fly with it again"
+            )
+        self._claim(client_id, now_s)
         self._strokes[pad] = _HeldStroke(command, now_s)
 
     def end_stroke(self, client_id: str, pad: Pad, now_s: float) -> None:
@@ -124,19 +177,20 @@ class Arbiter:
         """
         self._claim(client_id, now_s)
         self._strokes.pop(pad, None)
-        self._dead_pads.discard(pad)
+        self._dead.discard((client_id, pad))
 
     def drop_client(self, client_id: str) -> None:
         """A client went away: if it was the pilot, its strokes end and the lease with them."""
+        self._dead = {(owner, pad) for owner, pad in self._dead if owner != client_id}
         if self._pilot_id == client_id:
             self._pilot_id = None
             self._lease_until_s = -math.inf
             self._strokes.clear()
-            self._dead_pads.clear()
 
     def stop(self) -> None:
         """Hover now: drop every held stroke and suspend the autopilot until `go`."""
-        self._dead_pads.update(self._strokes)
+        if self._pilot_id is not None:
+            self._dead.update((self._pilot_id, pad) for pad in self._strokes)
         self._strokes.clear()
         self._stopped = True
 
@@ -147,12 +201,9 @@ class Arbiter:
     def pilot_command(self, now_s: float) -> PartialCommand:
         """The pilot's live (not expired) strokes merged by pad axes; None where no stroke."""
         self.pilot(now_s)
+        self._expire(now_s)
         values: dict[str, float] = {}
-        for pad, held in list(self._strokes.items()):
-            if now_s - held.refreshed_s > self._params.dead_man_s:
-                # The dead man: the stroke stays dead until a new one starts.
-                del self._strokes[pad]
-                continue
+        for pad, held in self._strokes.items():
             for axis in pad.axes:
                 values[axis] = getattr(held.command, axis)
         return PartialCommand(**values)

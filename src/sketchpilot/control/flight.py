@@ -14,7 +14,12 @@ called right after a new command is decided (the composition root passes the loo
 
 Safety: a decision older than `command_timeout_s` (frames stopped coming) flies hover on
 the autopilot's axes; LOST hovers and falls back to MANUAL after `lost_timeout_s`; stop
-leaves any autonomous mode at once.
+leaves any autonomous mode at once, and only `go` resumes it: a target selected while
+stopped is tracked (and shown) but flown on only after `go`. While the telemetry says the
+drone is on the ground, tracking decides nothing and commands hover: it starts with the
+take-off. The autopilot never descends below its `min_altitude_m`; the distance guard
+backs off for at most `max_backoff_s` at a time, then hovers (a target that does not
+shrink while the drone backs away is not where the tracker says).
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ class FlightParams:
     command_timeout_s: an autopilot decision older than this flies hover (> 0).
     min_target_px: the smallest selection side accepted, in pixels (>= 1).
     notice_s: how long a one-off notice (orbit done, target given up) stays shown.
+    max_backoff_s: the distance guard backs off for at most this long at a time (> 0);
+    after that it holds the drone (hover on pitch) until the target looks far enough.
     track_in_thread: run the tracker in a worker thread, so that the 100 Hz loop and
     the server keep their timing while a frame is tracked (numpy and OpenCV release the
     GIL), at the price of a thread hop in each frame's latency (`bench/autopilot.py`
@@ -64,11 +71,12 @@ class FlightParams:
     command_timeout_s: float = 0.5
     min_target_px: float = 8.0
     notice_s: float = 5.0
+    max_backoff_s: float = 2.0
     track_in_thread: bool = False
     autopilot: AutopilotParams = field(default_factory=AutopilotParams)
 
     def __post_init__(self) -> None:
-        for name in ("lost_timeout_s", "command_timeout_s", "notice_s"):
+        for name in ("lost_timeout_s", "command_timeout_s", "notice_s", "max_backoff_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
@@ -136,6 +144,12 @@ class Flight:
         self._target_name: str | None = None
         self._notice: tuple[str, float] | None = None
         self._rejected = 0
+        # The stop latch, as the buttons set it: a selection while stopped waits for go.
+        self._stopped = False
+        # From the newest frame's telemetry: False on the ground, None when unknown.
+        self._airborne: bool | None = None
+        # Since when the distance guard has been backing off (None: it is not).
+        self._backing_off_since_s: float | None = None
         self._saving: asyncio.Task[None] | None = None
         self.events: list[FlightEvent] = []
 
@@ -173,8 +187,14 @@ class Flight:
             return _HOVER
         decision = self._decision
         if decision is None or now_s - self._decision_s > self._params.command_timeout_s:
-            # No fresh frame: the command expires and the drone hovers.
+            # No fresh frame (or on the ground): the command expires and the drone hovers.
             return _HOVER
+        if self._backed_off_too_long(now_s):
+            # Still "too close" after backing off that long: the box is wrong, not the
+            # distance. Hold position rather than reverse into whatever is behind.
+            return PartialCommand(
+                decision.command.roll, 0.0, decision.command.vz, decision.command.yaw_rate
+            )
         return decision.command
 
     def pilot_axes(self) -> frozenset[str]:
@@ -236,17 +256,27 @@ class Flight:
         self._result, self._result_frame_id = result, frame.frame_id
         self._autopilot.select(box_px)
         self._decision, self._decision_s = None, -math.inf
+        self._backing_off_since_s = None
         self._target_name = _matching_object(self._truth, frame.frame_id, box_px)
         self._lost_since_s = None
+        if self._stopped:
+            # Stop wins: remember the target, track it for the overlay, fly on it at go.
+            self._autopilot.stop_orbit()
+            self._state = ModeState(Mode.MANUAL, Mode.TRACKING)
+            self._emit(now_s, "selected", "Target selected: press Go to track it.")
+            return
         self._transition(ModeEvent.SELECT, now_s)
 
     def stop(self, now_s: float) -> None:
-        """Leave any autonomous mode at once (hover); `go` resumes it."""
+        """Leave any autonomous mode at once (hover); only `go` resumes it."""
+        self._stopped = True
         self._transition(ModeEvent.STOP, now_s)
 
     def go(self, now_s: float) -> None:
         """Resume the mode that stop left (nothing to resume: nothing happens)."""
+        self._stopped = False
         self._decision, self._decision_s = None, -math.inf
+        self._backing_off_since_s = None
         self._transition(ModeEvent.GO, now_s)
         if self._state.mode is Mode.LOST and self._lost_since_s is None:
             self._lost_since_s = now_s
@@ -335,6 +365,8 @@ class Flight:
         self._frame = frame
         if truth is not None and truth.frame_id == frame.frame_id:
             self._truth = truth
+        if telemetry is not None:
+            self._airborne = telemetry.state.airborne
         tracker = self._tracker
         if tracker is None:
             return None
@@ -365,7 +397,11 @@ class Flight:
         self._check_lost_timeout(now_s)
         if self._recorder is not None:
             self._recorder.record_track(frame, result, self._state.mode)
-        if self._state.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
+        if self._airborne is False:
+            # On the ground: no decision (the autopilot's memory stays fresh for the
+            # take-off), and the old one, if any, is dropped so that nothing is flown.
+            self._decision = None
+        elif self._state.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
             self._decide(frame, result, telemetry, now_s)
         if self._state.mode.collecting:
             self._offer(frame, result, telemetry)
@@ -392,6 +428,10 @@ class Flight:
             result, telemetry, frame.width_px, frame.height_px, frame.time_s
         )
         self._decision, self._decision_s = decision, now_s
+        if not decision.too_close:
+            self._backing_off_since_s = None
+        elif self._backing_off_since_s is None:
+            self._backing_off_since_s = now_s
         if decision.too_close and not was_close and decision.warning is not None:
             self._emit(now_s, "too_close", decision.warning)
         if decision.orbit_done:
@@ -453,6 +493,10 @@ class Flight:
     def _too_close(self) -> bool:
         return self._decision is not None and self._decision.too_close
 
+    def _backed_off_too_long(self, now_s: float) -> bool:
+        since = self._backing_off_since_s
+        return since is not None and now_s - since > self._params.max_backoff_s
+
     def _check_lost_timeout(self, now_s: float) -> None:
         since = self._lost_since_s
         if self._state.mode is not Mode.LOST or since is None:
@@ -493,12 +537,18 @@ class Flight:
                 f"({self._params.lost_timeout_s:g} s before manual flight)."
             )
         decision = self._decision
-        if (
-            decision is not None
-            and decision.warning is not None
-            and self._state.mode in (Mode.TRACKING, Mode.ORBIT)
-        ):
+        autonomous = self._state.mode in (Mode.TRACKING, Mode.ORBIT)
+        if decision is not None and decision.warning is not None and autonomous:
             warnings.append(decision.warning)
+        if autonomous and self._backed_off_too_long(self._clock.now_s()):
+            warnings.append(
+                f"Backed off for {self._params.max_backoff_s:g} s and the target still "
+                "looks too close: holding position. Press Stop and select it again."
+            )
+        if self._airborne is False and (autonomous or self._state.mode is Mode.LOST):
+            warnings.append("Tracking waits for the take-off: nothing is flown on the ground.")
+        if self._stopped and self._state.resume is not None:
+            warnings.append("Stopped: press Go to track the target again.")
         collector = self.collector
         if collector is not None:
             failure = collector.status().failure

@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 from sketchpilot.clock import Clock
 from sketchpilot.command import Command
-from sketchpilot.control.arbiter import Arbiter, PilotBusy
+from sketchpilot.control.arbiter import Arbiter, PilotBusy, StrokeClosed
 from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
+from sketchpilot.control.selection import check_selection
 from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
@@ -62,7 +63,6 @@ from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
 
-MIN_TARGET_PX = 4.0
 # What the users are told when the drone enters these states.
 _STATE_NOTICES = {
     DroneState.CRASHED: "The drone crashed. Press Reset to put it back, ready to fly.",
@@ -260,6 +260,16 @@ class Hub:
                 every_s=1.0,
                 key=f"pilot_busy:{type(message).__name__}",
             )
+        except StrokeClosed as exc:
+            # The page resends a held stroke 10 times a second: say it once a second.
+            self._notice(
+                session,
+                EventLevel.ERROR,
+                "stroke_closed",
+                str(exc),
+                every_s=1.0,
+                key=f"stroke_closed:{exc.pad.value}",
+            )
         except CommandRejected as exc:
             self._notice(session, EventLevel.ERROR, "rejected", str(exc))
         except InvalidMessage as exc:
@@ -355,8 +365,8 @@ class Hub:
             if all(v == 0.0 for v in values.values()):
                 self._arbiter.end_stroke(client_id, pad, now_s)
             else:
-                # start=False: a stick held through a stop stays dead until it is centred.
-                self._arbiter.stroke(client_id, pad, Command(**values), now_s, start=False)
+                # A stick held through a stop stays dead until it is centred.
+                self._arbiter.stick(client_id, pad, Command(**values), now_s)
 
     def _claim_free(self, session: ClientSession) -> None:
         pilot = self._arbiter.pilot(self._clock.now_s())
@@ -390,8 +400,11 @@ class Hub:
         self._claim_free(session)
         if action is Action.TAKEOFF:
             await self._drone.takeoff()
-            # A new flight starts with no stop latched (nothing autonomous resumes).
+            # A new flight ends a stop as Go does: a target selected on the ground (or
+            # before the landing) is tracked from now on.
             self._arbiter.go()
+            if assist is not None:
+                assist.go(now_s)
         elif action is Action.RESET:
             await self._drone.reset()
         elif action is Action.GO:
@@ -402,19 +415,21 @@ class Hub:
 
     def _target(self, session: ClientSession, message: TargetMsg) -> None:
         camera = self._drone.camera
-        box = message.enclosing_box().clipped(camera.width_px, camera.height_px)
-        if box is None or box.w < MIN_TARGET_PX or box.h < MIN_TARGET_PX:
-            raise InvalidMessage(
-                f"the selection must cover at least {MIN_TARGET_PX:g} x {MIN_TARGET_PX:g} px "
-                f"of the {camera.width_px} x {camera.height_px} camera image"
-            )
+        # May refuse (CommandRejected): then nothing changes.
+        box = check_selection(message.enclosing_box(), camera.width_px, camera.height_px)
         if self._loop.assist is not None:
-            # May refuse (CommandRejected): then nothing changes.
+            # While stopped the assist remembers the target and waits for Go: a
+            # selection never ends a stop, whoever makes it.
             self._loop.assist.select_target(
                 box, (camera.width_px, camera.height_px), self._clock.now_s()
             )
-        # Selecting is asking for tracking: it ends a stop as `go` would.
-        self._arbiter.go()
+        if self._arbiter.stopped:
+            self._notice(
+                session,
+                EventLevel.INFO,
+                "selected_while_stopped",
+                "Target selected. The drone stays stopped: press Go to track it.",
+            )
         self.target_box_px = box
         corners = f"[{box.x:.0f}, {box.y:.0f}, {box.w:.0f}, {box.h:.0f}] px"
         self._record("select", f"{session.info.name} selected {corners}")
@@ -432,8 +447,9 @@ class Hub:
             extras.stop_orbit(now_s)
         else:
             self._claim_free(session)
+            if self._arbiter.stopped:
+                raise CommandRejected("the drone is stopped: press Go, then start the orbit")
             extras.start_orbit(message.plan(), now_s)
-            self._arbiter.go()
         self.changed()
 
     def _collect(self, session: ClientSession, message: CollectMsg) -> None:

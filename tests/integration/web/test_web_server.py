@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 from aiohttp import WSMsgType, web
 from aiohttp.test_utils import TestClient, TestServer
+from stop_rig import receive
 
 from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command, PartialCommand
@@ -102,18 +103,6 @@ def run(
             await asyncio.wait_for(scenario(r), timeout=20)
 
     asyncio.run(main())
-
-
-async def receive(
-    ws: Any, kind: str, where: Callable[[dict[str, Any]], bool] = lambda m: True
-) -> dict[str, Any]:
-    """The next message of type `kind` that satisfies `where` (others are skipped)."""
-    while True:
-        msg = await asyncio.wait_for(ws.receive(), timeout=5)
-        assert msg.type == WSMsgType.TEXT, msg
-        obj: dict[str, Any] = json.loads(msg.data)
-        if obj["type"] == kind and where(obj):
-            return obj
 
 
 async def hello(ws: Any) -> dict[str, Any]:
@@ -625,12 +614,17 @@ def test_a_failure_below_the_hub_is_reported_and_the_connection_survives() -> No
     run(scenario, assist=BrokenAssist())
 
 
-def test_selecting_a_target_or_taking_off_ends_a_stop() -> None:
+def test_a_selection_waits_for_go_and_a_take_off_ends_a_stop() -> None:
     async def scenario(r: Rig) -> None:
         (ws,) = await r.greeted(1)
         await ws.send_json({"type": "button", "action": "stop"})
         await receive(ws, "state", lambda m: m["stopped"])
         await ws.send_json({"type": "target", "box_px": [10, 10, 60, 60]})
+        event = await receive(ws, "event", lambda m: m["code"] == "selected_while_stopped")
+        assert "press Go" in event["text"]
+        shown = await receive(ws, "state", lambda m: m["target_box_px"] is not None)
+        assert shown["stopped"]
+        await ws.send_json({"type": "button", "action": "go"})
         await receive(ws, "state", lambda m: not m["stopped"])
         await ws.send_json({"type": "button", "action": "land"})
         await receive(ws, "state", lambda m: m["stopped"])

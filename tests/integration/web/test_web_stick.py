@@ -1,5 +1,6 @@
 """The `stick` message (continuous sticks, as a joystick pilot sends) through the real
-server on loopback: every axis at once, the speed limit, the dead man and the stop."""
+server on loopback: every axis at once, the speed limit, the dead man and the stop (after
+either, the stick must be centred before it flies again)."""
 
 from __future__ import annotations
 
@@ -59,6 +60,8 @@ def test_sticks_fly_every_axis_scaled_by_the_speed_limit_and_stop_like_strokes()
             flown.append(await send(stick(0.2, -0.6, 0.4, 1.0)))
             clock.advance(0.5)  # not resent: the dead man lets go
             flown.append(station.loop.tick(clock.now_s()))
+            flown.append(await send(stick(0.2, -0.6, 0.4, 1.0)))  # expired: stays dead
+            flown.append(await send(stick(0.0, 0.0, 0.0, 0.0)))  # centred
             flown.append(await send(stick(0.2, -0.6, 0.4, 1.0)))
             flown.append(await send('{"type": "button", "action": "stop"}'))
             flown.append(await send(stick(0.2, -0.6, 0.4, 1.0)))  # held through the stop
@@ -73,6 +76,7 @@ def test_sticks_fly_every_axis_scaled_by_the_speed_limit_and_stop_like_strokes()
     flown = asyncio.run(scenario())
     assert flown[0] == Command(roll=0.1, pitch=-0.3, vz=0.2, yaw_rate=0.5)  # limit 0.5
     assert flown[1].is_hover
-    assert flown[2] == flown[0]
-    assert flown[3].is_hover and flown[4].is_hover and flown[5].is_hover
-    assert flown[6] == Command(pitch=0.5)
+    assert flown[2].is_hover and flown[3].is_hover
+    assert flown[4] == flown[0]
+    assert flown[5].is_hover and flown[6].is_hover and flown[7].is_hover
+    assert flown[8] == Command(pitch=0.5)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from sketchpilot.command import Command, PartialCommand
-from sketchpilot.control.arbiter import Arbiter, ArbiterParams, PilotBusy
+from sketchpilot.control.arbiter import Arbiter, ArbiterParams, PilotBusy, StrokeClosed
 from sketchpilot.sketch import Pad
 
 FORWARD = Command(pitch=0.4)
@@ -97,14 +97,57 @@ def test_stop_wins_over_held_strokes_and_the_autopilot_until_go() -> None:
     arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.0, start=True)
     arbiter.stop()
     assert arbiter.command(0.05, auto).is_hover
-    # The finger that was down through the stop stays dead until it lifts.
-    arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.1, start=False)
+    # The finger that was down through the stop stays dead: its moves are refused.
+    with pytest.raises(StrokeClosed, match="start a new stroke"):
+        arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.1, start=False)
     assert arbiter.command(0.1, auto).is_hover
     # A new stroke flies; the autopilot waits for go.
     arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.2, start=True)
     assert arbiter.command(0.2, auto) == FORWARD
     arbiter.go()
     assert arbiter.command(0.25, auto) == Command(pitch=0.4, yaw_rate=0.3)
+
+
+def test_only_a_start_opens_a_stroke() -> None:
+    arbiter = Arbiter()
+    with pytest.raises(StrokeClosed, match="only a start opens one"):
+        arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.0, start=False)
+    # A refused move takes no lease and flies nothing.
+    assert arbiter.pilot(0.0) is None and arbiter.command(0.0).is_hover
+    arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.1, start=True)
+    arbiter.end_stroke("a", Pad.TRANSLATE, 0.2)
+    with pytest.raises(StrokeClosed, match="start a new stroke"):
+        arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.25, start=False)
+    assert arbiter.command(0.25).is_hover
+
+
+def test_an_expired_stroke_stays_dead_when_its_moves_come_back() -> None:
+    arbiter = Arbiter()
+    arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 0.0, start=True)
+    # A frozen page: no refresh for 2 s, then its moves resume (no tick in between).
+    for t in (0.31, 2.0, 2.1):
+        with pytest.raises(StrokeClosed):
+            arbiter.stroke("a", Pad.TRANSLATE, FORWARD, t, start=False)
+        assert arbiter.command(t).is_hover
+    arbiter.stroke("a", Pad.TRANSLATE, FORWARD, 2.2, start=True)
+    assert arbiter.command(2.2) == FORWARD
+
+
+def test_a_stick_stopped_or_expired_stays_dead_until_centred_even_after_the_lease() -> None:
+    arbiter = Arbiter()
+    arbiter.stick("a", Pad.TRANSLATE, FORWARD, 0.0)
+    assert arbiter.command(0.0) == FORWARD
+    arbiter.stop()
+    for t in (0.1, 1.5, 3.0):  # the lease ran out meanwhile
+        with pytest.raises(StrokeClosed, match="centre it"):
+            arbiter.stick("a", Pad.TRANSLATE, FORWARD, t)
+        assert arbiter.command(t).is_hover
+    arbiter.end_stroke("a", Pad.TRANSLATE, 3.1)
+    arbiter.stick("a", Pad.TRANSLATE, FORWARD, 3.2)
+    assert arbiter.command(3.2) == FORWARD
+    assert arbiter.command(3.6).is_hover  # the dead man
+    with pytest.raises(StrokeClosed):
+        arbiter.stick("a", Pad.TRANSLATE, FORWARD, 3.7)
 
 
 def test_bad_timing_parameters_are_refused() -> None:

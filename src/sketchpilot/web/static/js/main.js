@@ -111,6 +111,8 @@ document.addEventListener("visibilitychange", () => {
 });
 window.addEventListener("blur", () => { for (const pad of pads) pad.finish(); });
 
+const STROKE_ENDERS = new Set(["stop", "land", "emergency", "stroke_closed"]);
+
 function handle(msg) {
   switch (msg.type) {
     case "hello": {
@@ -147,6 +149,9 @@ function handle(msg) {
       camera.setTrack(msg);
       break;
     case "event":
+      // A stop (from anyone) ends every held stroke for good, and so does the server
+      // refusing a move (the dead man expired it): the finger must lift and start again.
+      if (STROKE_ENDERS.has(msg.code)) for (const pad of pads) pad.finish();
       notices.show(msg.level, msg.text, { key: msg.code === "pilot_busy" ? "busy" : msg.text });
       break;
     default:

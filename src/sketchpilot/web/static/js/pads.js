@@ -4,6 +4,8 @@
 // point to the latest, on every move (at most ~30 a second) and at least 10 times a
 // second while held still: the server's dead man hovers the drone when a held stroke
 // stops being refreshed for 300 ms. Lifting the finger sends "end": the drone hovers.
+// Only "start" opens a stroke on the server: once a stop or the dead man ended it, its
+// moves are refused, so the page ends the stroke (finish) and waits for a new touch.
 
 import { arrow, fitCanvas, pointerPosition } from "./canvas.js";
 import { DEFAULT_DEAD_ZONE, DIRECTIONS, strokeCommand } from "./sketch.js";
