@@ -14,12 +14,9 @@ called right after a new command is decided (the composition root passes the loo
 
 Safety: a decision older than `command_timeout_s` (frames stopped coming) flies hover on
 the autopilot's axes; LOST hovers and falls back to MANUAL after `lost_timeout_s`; stop
-leaves any autonomous mode at once, and only `go` resumes it: a target selected while
-stopped is tracked (and shown) but flown on only after `go`. While the telemetry says the
-drone is on the ground, tracking decides nothing and commands hover: it starts with the
-take-off. The autopilot never descends below its `min_altitude_m`; the distance guard
-backs off for at most `max_backoff_s` at a time, then hovers (a target that does not
-shrink while the drone backs away is not where the tracker says).
+leaves any autonomous mode at once and only `go` resumes it; nothing is flown on the
+ground; the guard backs off for a limited time (`holds.py`). The autopilot never
+descends below its `min_altitude_m`.
 """
 
 from __future__ import annotations
@@ -34,8 +31,10 @@ from typing import Protocol
 from sketchpilot.clock import Clock
 from sketchpilot.command import PartialCommand
 from sketchpilot.control.autopilot import Autopilot, AutopilotOutput, AutopilotParams, OrbitPlan
+from sketchpilot.control.holds import Holds
 from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
+from sketchpilot.control.selection import box_text, matching_object
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import Drone, Frame, Telemetry
 from sketchpilot.errors import CollectionError, CommandRejected, LinkLost, SketchpilotError
@@ -54,8 +53,7 @@ class FlightParams:
     command_timeout_s: an autopilot decision older than this flies hover (> 0).
     min_target_px: the smallest selection side accepted, in pixels (>= 1).
     notice_s: how long a one-off notice (orbit done, target given up) stays shown.
-    max_backoff_s: the distance guard backs off for at most this long at a time (> 0);
-    after that it holds the drone (hover on pitch) until the target looks far enough.
+    max_backoff_s: the distance guard backs off for at most this long at a time (> 0).
     track_in_thread: run the tracker in a worker thread, so that the 100 Hz loop and
     the server keep their timing while a frame is tracked (numpy and OpenCV release the
     GIL), at the price of a thread hop in each frame's latency (`bench/autopilot.py`
@@ -144,12 +142,7 @@ class Flight:
         self._target_name: str | None = None
         self._notice: tuple[str, float] | None = None
         self._rejected = 0
-        # The stop latch, as the buttons set it: a selection while stopped waits for go.
-        self._stopped = False
-        # From the newest frame's telemetry: False on the ground, None when unknown.
-        self._airborne: bool | None = None
-        # Since when the distance guard has been backing off (None: it is not).
-        self._backing_off_since_s: float | None = None
+        self._holds = Holds(self._params.max_backoff_s)
         self._saving: asyncio.Task[None] | None = None
         self.events: list[FlightEvent] = []
 
@@ -189,13 +182,7 @@ class Flight:
         if decision is None or now_s - self._decision_s > self._params.command_timeout_s:
             # No fresh frame (or on the ground): the command expires and the drone hovers.
             return _HOVER
-        if self._backed_off_too_long(now_s):
-            # Still "too close" after backing off that long: the box is wrong, not the
-            # distance. Hold position rather than reverse into whatever is behind.
-            return PartialCommand(
-                decision.command.roll, 0.0, decision.command.vz, decision.command.yaw_rate
-            )
-        return decision.command
+        return self._holds.held(decision.command, now_s)
 
     def pilot_axes(self) -> frozenset[str]:
         """The axes left to the pilot; the distance guard takes pitch while too close."""
@@ -238,13 +225,13 @@ class Flight:
             )
         if not box_px.inside(width_px, height_px):
             raise CommandRejected(
-                f"the selection box {_box_text(box_px)} is not inside the "
+                f"the selection box {box_text(box_px)} is not inside the "
                 f"{width_px} x {height_px} camera image"
             )
         side = self._params.min_target_px
         if box_px.w < side or box_px.h < side:
             raise CommandRejected(
-                f"the selection box {_box_text(box_px)} is too small: draw at least "
+                f"the selection box {box_text(box_px)} is too small: draw at least "
                 f"{side:g} x {side:g} px around the object"
             )
         tracker = self._tracker_factory()
@@ -256,10 +243,10 @@ class Flight:
         self._result, self._result_frame_id = result, frame.frame_id
         self._autopilot.select(box_px)
         self._decision, self._decision_s = None, -math.inf
-        self._backing_off_since_s = None
-        self._target_name = _matching_object(self._truth, frame.frame_id, box_px)
+        self._holds.backing_off_since_s = None
+        self._target_name = matching_object(self._truth, frame.frame_id, box_px)
         self._lost_since_s = None
-        if self._stopped:
+        if self._holds.stopped:
             # Stop wins: remember the target, track it for the overlay, fly on it at go.
             self._autopilot.stop_orbit()
             self._state = ModeState(Mode.MANUAL, Mode.TRACKING)
@@ -269,14 +256,13 @@ class Flight:
 
     def stop(self, now_s: float) -> None:
         """Leave any autonomous mode at once (hover); only `go` resumes it."""
-        self._stopped = True
+        self._holds.stopped = True
         self._transition(ModeEvent.STOP, now_s)
 
     def go(self, now_s: float) -> None:
         """Resume the mode that stop left (nothing to resume: nothing happens)."""
-        self._stopped = False
+        self._holds.stopped = False
         self._decision, self._decision_s = None, -math.inf
-        self._backing_off_since_s = None
         self._transition(ModeEvent.GO, now_s)
         if self._state.mode is Mode.LOST and self._lost_since_s is None:
             self._lost_since_s = now_s
@@ -366,7 +352,7 @@ class Flight:
         if truth is not None and truth.frame_id == frame.frame_id:
             self._truth = truth
         if telemetry is not None:
-            self._airborne = telemetry.state.airborne
+            self._holds.airborne = telemetry.state.airborne
         tracker = self._tracker
         if tracker is None:
             return None
@@ -397,10 +383,8 @@ class Flight:
         self._check_lost_timeout(now_s)
         if self._recorder is not None:
             self._recorder.record_track(frame, result, self._state.mode)
-        if self._airborne is False:
-            # On the ground: no decision (the autopilot's memory stays fresh for the
-            # take-off), and the old one, if any, is dropped so that nothing is flown.
-            self._decision = None
+        if self._holds.grounded:
+            self._decision = None  # nothing is flown on the ground, not even the last one
         elif self._state.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
             self._decide(frame, result, telemetry, now_s)
         if self._state.mode.collecting:
@@ -428,10 +412,7 @@ class Flight:
             result, telemetry, frame.width_px, frame.height_px, frame.time_s
         )
         self._decision, self._decision_s = decision, now_s
-        if not decision.too_close:
-            self._backing_off_since_s = None
-        elif self._backing_off_since_s is None:
-            self._backing_off_since_s = now_s
+        self._holds.on_decision(decision.too_close, now_s)
         if decision.too_close and not was_close and decision.warning is not None:
             self._emit(now_s, "too_close", decision.warning)
         if decision.orbit_done:
@@ -493,10 +474,6 @@ class Flight:
     def _too_close(self) -> bool:
         return self._decision is not None and self._decision.too_close
 
-    def _backed_off_too_long(self, now_s: float) -> bool:
-        since = self._backing_off_since_s
-        return since is not None and now_s - since > self._params.max_backoff_s
-
     def _check_lost_timeout(self, now_s: float) -> None:
         since = self._lost_since_s
         if self._state.mode is not Mode.LOST or since is None:
@@ -540,15 +517,8 @@ class Flight:
         autonomous = self._state.mode in (Mode.TRACKING, Mode.ORBIT)
         if decision is not None and decision.warning is not None and autonomous:
             warnings.append(decision.warning)
-        if autonomous and self._backed_off_too_long(self._clock.now_s()):
-            warnings.append(
-                f"Backed off for {self._params.max_backoff_s:g} s and the target still "
-                "looks too close: holding position. Press Stop and select it again."
-            )
-        if self._airborne is False and (autonomous or self._state.mode is Mode.LOST):
-            warnings.append("Tracking waits for the take-off: nothing is flown on the ground.")
-        if self._stopped and self._state.resume is not None:
-            warnings.append("Stopped: press Go to track the target again.")
+        now_s, waiting = self._clock.now_s(), self._state.resume is not None
+        warnings += self._holds.warnings(self._state.mode.autonomous, waiting, now_s)
         collector = self.collector
         if collector is not None:
             failure = collector.status().failure
@@ -583,20 +553,3 @@ _MODE_TEXT = {
     Mode.ORBIT: "Orbiting the target.",
     Mode.LOST: "Target lost: hovering and searching for it.",
 }
-
-
-def _box_text(box: BoxPx) -> str:
-    return f"({box.x:.0f}, {box.y:.0f}, {box.w:.0f} x {box.h:.0f} px)"
-
-
-def _matching_object(truth: GroundTruth | None, frame_id: int, box_px: BoxPx) -> str | None:
-    """The simulator object whose true box best overlaps the selection (IoU >= 0.3)."""
-    if truth is None or truth.frame_id != frame_id:
-        return None
-    best, best_iou = None, 0.3
-    for obj in truth.objects:
-        if obj.box_px is not None and obj.visible:
-            iou = obj.box_px.iou(box_px)
-            if iou >= best_iou:
-                best, best_iou = obj.name, iou
-    return best

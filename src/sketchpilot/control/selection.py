@@ -10,7 +10,8 @@ the autopilot see it, the box must be something the autopilot can safely fly on:
   so a bigger selection would have the drone back away from nothing;
 - each side is at least `min_side_px` pixels (a tracker needs some texture).
 
-Pure: no clock, no I/O.
+Also here: how a selection is written in messages (`box_text`), and which simulator
+object it matches (`matching_object`). Pure: no clock, no I/O.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 
 from sketchpilot.errors import CommandRejected
 from sketchpilot.geometry import BoxPx
+from sketchpilot.sim.truth import GroundTruth
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,3 +79,21 @@ def check_selection(
             f"the selection must cover at least {side:g} x {side:g} px of {image}"
         )
     return inside
+
+
+def box_text(box: BoxPx) -> str:
+    """A box for people: (x, y, w x h px)."""
+    return f"({box.x:.0f}, {box.y:.0f}, {box.w:.0f} x {box.h:.0f} px)"
+
+
+def matching_object(truth: GroundTruth | None, frame_id: int, box_px: BoxPx) -> str | None:
+    """The simulator object whose true box best overlaps the selection (IoU >= 0.3)."""
+    if truth is None or truth.frame_id != frame_id:
+        return None
+    best, best_iou = None, 0.3
+    for obj in truth.objects:
+        if obj.box_px is not None and obj.visible:
+            iou = obj.box_px.iou(box_px)
+            if iou >= best_iou:
+                best, best_iou = obj.name, iou
+    return best

@@ -33,9 +33,9 @@ from sketchpilot.drone.api import Drone
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.gallery import Gallery
-from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.hub import Hub
 from sketchpilot.web.messages import MAX_MESSAGE_BYTES
-from sketchpilot.web.session import ClientSession
+from sketchpilot.web.session import ClientSession, HubParams
 from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)

@@ -28,8 +28,9 @@ from sketchpilot.sketch import check_speed_limit
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
-from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.hub import Hub
 from sketchpilot.web.messages import EventLevel
+from sketchpilot.web.session import HubParams
 
 log = logging.getLogger(__name__)
 

@@ -21,7 +21,6 @@ import secrets
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from sketchpilot.clock import Clock
 from sketchpilot.command import Command
@@ -32,7 +31,7 @@ from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
-from sketchpilot.sketch import Pad, SketchParams, check_speed_limit, stroke_command
+from sketchpilot.sketch import Pad, SketchParams, stroke_command
 from sketchpilot.web.messages import (
     Action,
     ButtonMsg,
@@ -58,7 +57,7 @@ from sketchpilot.web.messages import (
     Toggle,
     parse_client_message,
 )
-from sketchpilot.web.session import ClientSession, TokenBucket
+from sketchpilot.web.session import FLOOD_WINDOW_S, ClientSession, HubParams, TokenBucket
 from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
@@ -68,8 +67,6 @@ _STATE_NOTICES = {
     DroneState.CRASHED: "The drone crashed. Press Reset to put it back, ready to fly.",
     DroneState.EMERGENCY: "Emergency: the motors are off. Press Reset, then Take off.",
 }
-# A client with more than `flood_drops` messages dropped within this many seconds floods.
-FLOOD_WINDOW_S = 5.0
 
 
 def collection_name(label: str, when: time.struct_time) -> str:
@@ -78,36 +75,6 @@ def collection_name(label: str, when: time.struct_time) -> str:
     stem = "".join(c if c.isascii() and c.isalnum() else "-" for c in label.strip().lower())
     stem = "-".join(part for part in stem.split("-") if part)[:60] or "object"
     return f"{stem}-{time.strftime('%Y%m%d-%H%M%S', when)}"
-
-
-@dataclass(frozen=True, slots=True)
-class HubParams:
-    """state_rate_hz: periodic state messages (at least 10, as issue 4 asks).
-    rate_per_s, burst: each client's message budget (a token bucket).
-    outbox: messages kept for a client that reads slowly (older ones are dropped).
-    flood_drops: a client with more messages dropped than this within FLOOD_WINDOW_S
-    is flooding and is disconnected (a page never comes near its budget).
-    low_battery_pct: below this the users are told to land.
-    speed_limit: the initial speed limit, a fraction in [0, 1] (issue 4: 0.5).
-    """
-
-    state_rate_hz: float = 10.0
-    # A page holding all three pads sends about 3 x 30 stroke messages a second.
-    rate_per_s: float = 150.0
-    burst: float = 300.0
-    outbox: int = 64
-    flood_drops: int = 100
-    low_battery_pct: float = 20.0
-    speed_limit: float = 0.5
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.state_rate_hz) and 10.0 <= self.state_rate_hz <= 100.0):
-            raise ValueError(f"state_rate_hz must be 10-100, got {self.state_rate_hz}")
-        if not (self.rate_per_s > 0 and self.burst >= 1 and self.outbox >= 4):
-            raise ValueError("rate_per_s and burst must be positive, outbox at least 4")
-        if self.flood_drops < 1:
-            raise ValueError(f"flood_drops must be at least 1, got {self.flood_drops}")
-        check_speed_limit(self.speed_limit)
 
 
 class Hub:

@@ -1,4 +1,5 @@
-"""One connected browser: its identity, its message budget and its outbox."""
+"""One connected browser: its identity, its message budget and its outbox; and the
+hub's parameters, most of which are such budgets."""
 
 from __future__ import annotations
 
@@ -7,7 +8,41 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from sketchpilot.sketch import check_speed_limit
 from sketchpilot.web.messages import ClientInfo, ServerMessage, encode
+
+# A client with more than `flood_drops` messages dropped within this many seconds floods.
+FLOOD_WINDOW_S = 5.0
+
+
+@dataclass(frozen=True, slots=True)
+class HubParams:
+    """state_rate_hz: periodic state messages, 10-100 a second.
+    rate_per_s, burst: each client's message budget (a token bucket).
+    outbox: messages kept for a client that reads slowly (older ones are dropped).
+    flood_drops: a client with more messages dropped than this within FLOOD_WINDOW_S
+    is flooding and is disconnected (a page never comes near its budget).
+    low_battery_pct: below this the users are told to land.
+    speed_limit: the initial speed limit, a fraction in [0, 1].
+    """
+
+    state_rate_hz: float = 10.0
+    # A page holding all three pads sends about 3 x 30 stroke messages a second.
+    rate_per_s: float = 150.0
+    burst: float = 300.0
+    outbox: int = 64
+    flood_drops: int = 100
+    low_battery_pct: float = 20.0
+    speed_limit: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.state_rate_hz) and 10.0 <= self.state_rate_hz <= 100.0):
+            raise ValueError(f"state_rate_hz must be 10-100, got {self.state_rate_hz}")
+        if not (self.rate_per_s > 0 and self.burst >= 1 and self.outbox >= 4):
+            raise ValueError("rate_per_s and burst must be positive, outbox at least 4")
+        if self.flood_drops < 1:
+            raise ValueError(f"flood_drops must be at least 1, got {self.flood_drops}")
+        check_speed_limit(self.speed_limit)
 
 
 @dataclass(slots=True)

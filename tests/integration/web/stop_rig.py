@@ -25,7 +25,8 @@ from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.tracker import TrackResult
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
-from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.hub import Hub
+from sketchpilot.web.session import HubParams
 from web_fakes import FakeDrone
 
 TOKEN = "stop-rig-token-0123456789"

@@ -24,7 +24,8 @@ from sketchpilot.errors import CollectionError, CommandRejected
 from sketchpilot.geometry import BoxPx
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import COOKIE_NAME, Auth
-from sketchpilot.web.hub import Hub, HubParams
+from sketchpilot.web.hub import Hub
+from sketchpilot.web.session import HubParams
 from sketchpilot.web.video import BOUNDARY
 from web_fakes import FakeDrone
 

@@ -7,8 +7,8 @@ import time
 import pytest
 
 from sketchpilot.dataset.store import check_collection_name
-from sketchpilot.web.hub import HubParams, collection_name
-from sketchpilot.web.session import TokenBucket
+from sketchpilot.web.hub import collection_name
+from sketchpilot.web.session import HubParams, TokenBucket
 
 
 def test_bucket_spends_its_burst_then_refills_at_its_rate() -> None:
