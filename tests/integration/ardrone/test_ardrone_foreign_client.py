@@ -140,7 +140,8 @@ async def fly_then_fall_silent(client: RawClient, sim: SimDrone) -> None:
     assert client.last.demo is not None and client.last.demo.major is CtrlState.LANDED
     # Hover for the 2 s of the link watchdog, 2 s more, then land.
     assert landing_started_s is not None
-    assert 4.0 <= landing_started_s - silent < 5.0
+    # (timed from just after the last command, sent up to one 30 ms period before.)
+    assert 3.9 <= landing_started_s - silent < 5.0
     truth = sim.last_truth
     assert truth is not None and truth.pose.z_m < 0.15
 

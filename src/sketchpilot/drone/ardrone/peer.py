@@ -7,8 +7,10 @@ client can fly it, not only sketchpilot's driver:
 
 - Sequence numbers: a command runs only if its number is greater than the last one
   accepted; number 1 resets the counter.
-- AT*REF: bit 9 rising = take off, falling = land (the bit is held while flying);
-  bit 8 rising = emergency toggle (cut the motors, or leave the emergency state).
+- AT*REF: bit 9 = 1 take off (held while flying), 0 = land; bit 8 rising = emergency
+  toggle (cut the motors, or leave the emergency state). Within one client's session
+  bit 9 acts on its edges; the first REF of a session acts on its level (see
+  `_apply`, and the notes on the take-off bit there).
 - AT*PCMD / PCMD_MAG: flag bit 0 set = fly the four axes, clear = hover. A PCMD is
   held until the next one, or for `pcmd_hold_s` at most.
 - AT*CONFIG (after CONFIG_IDS): stored, and answered with the ACK state bit (6) until
@@ -150,8 +152,11 @@ class ArdronePeer:
         self._last_command_s: float | None = None
         self._started_s = now_s
         self._ack = False
-        self._takeoff_bit = False
+        # The start (take-off) bit as the current client last sent it; None before its
+        # first REF, so that this REF acts on its level (see `_apply`).
+        self._takeoff_bit: bool | None = None
         self._emergency_bit = False
+        self.sessions = 0  # client sessions begun (a command numbered 1 begins one)
         self._takeoffs = 0
         self._landings = 0
         self._toggles = 0
@@ -207,7 +212,12 @@ class ArdronePeer:
                 _log.debug("AT command ignored: %s", exc)
                 continue
             if sequenced.seq == 1:
+                # A client numbers its first command 1 when it (re)connects (developer
+                # guide; the SDK, pyardrone; node-ar-drone sends 0 first, which the
+                # drone drops, then 1): a new session, whose first REF acts on its level.
                 self._last_seq = 0
+                self._takeoff_bit = None
+                self.sessions += 1
             if sequenced.seq <= self._last_seq:
                 self.ignored += 1
                 continue
@@ -220,9 +230,29 @@ class ArdronePeer:
     def _apply(self, command: object, now_s: float) -> None:
         match command:
             case Ref():
-                if command.takeoff and not self._takeoff_bit:
+                # What the real drone does with bit 9 (the "start" input):
+                # - The guide (A5 in the protocol notes): send 1 to take off and repeat it
+                #   until navdata shows flying; send 0 to land. Parrot's SDK testing tool
+                #   sets start = 1 at its initialisation, so a client may hold the bit from
+                #   its very first REF, and a landed drone takes off for it. node-ar-drone
+                #   holds it from its first REF once take-off is asked for. So the first
+                #   REF of a session acts on its level: 1 takes off a landed drone, 0
+                #   lands a flying one (node-ar-drone connecting to a flying drone lands
+                #   it).
+                # - Within a session the bit acts on its edges: after the drone landed on
+                #   its own (the com watchdog, a low battery) a client still holding 1
+                #   does not send it straight back up; it must release the bit and set it
+                #   anew, or begin a new session. The firmware is closed: whether a real
+                #   drone re-takes off for a held bit after a watchdog landing is
+                #   [UNVERIFIED], so the emulator takes the cautious side, and the driver
+                #   never relies on it (it drops the bit itself when the drone lands on
+                #   its own, see session.py).
+                # - Parrot's own control engine toggles the bit against the navdata
+                #   USER_FEEDBACK_START bit (5), which the drone sets while it holds a
+                #   start input: reported in `state_bits`.
+                if command.takeoff and self._takeoff_bit is not True:
                     self._takeoffs += 1
-                elif not command.takeoff and self._takeoff_bit:
+                elif not command.takeoff and self._takeoff_bit is not False:
                     self._landings += 1
                 if command.emergency and not self._emergency_bit:
                     self._toggles += 1
@@ -271,9 +301,13 @@ class ArdronePeer:
 
     def link_state(self, now_s: float) -> LinkState:
         last = self._last_command_s
-        silence = now_s - (last if last is not None else self._started_s)
-        if last is None and silence < self.link_timeout_s:
-            return LinkState.OK  # nobody has connected yet: nothing to fail safe from
+        if last is None:
+            # Nobody has connected yet: nothing to fail safe from, and no landing to
+            # remember. The watchdog bit is set, as in a real drone's bootstrap packet
+            # (protocol notes A8.1: bit 30 in a capture taken before any command).
+            waited_s = now_s - self._started_s
+            return LinkState.WATCHDOG if waited_s >= _COM_WATCHDOG_S else LinkState.OK
+        silence = now_s - last
         if silence >= self.link_timeout_s + self.land_after_s:
             return LinkState.LANDING
         if silence >= self.link_timeout_s:
@@ -295,10 +329,9 @@ class ArdronePeer:
         if link is LinkState.LANDING and not self._landed_by_watchdog:
             land_now = True
             self._landed_by_watchdog = True
-            # The drone lands on its own. A client that comes back still holding the
-            # take-off bit must not send it straight up again: a take-off then needs
-            # the bit released and set anew (so it counts as held from here).
-            self._takeoff_bit = True
+            # The drone lands on its own. A client that comes back in the same session
+            # still holding the take-off bit sends no new edge, so it does not go back
+            # up (see `_apply`); a new session's first REF acts on its level.
         intent = FlightIntent(
             takeoffs=self._takeoffs,
             landings=self._landings,
@@ -324,7 +357,7 @@ class ArdronePeer:
             bits |= ArdroneState.COM_WATCHDOG
         if link in (LinkState.LOST, LinkState.LANDING):
             bits |= ArdroneState.COM_LOST
-        if self._takeoff_bit:
+        if self._takeoff_bit is True:
             bits |= ArdroneState.USER_FEEDBACK_START
         if telemetry is not None:
             if telemetry.state.airborne or telemetry.state is DroneState.LANDING:

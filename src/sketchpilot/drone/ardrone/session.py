@@ -195,6 +195,7 @@ class ArdroneSession:
         self._events.append(NavdataReceived(nav, now_s))
         new_state = drone_state(nav.state, nav.demo)
         if new_state != self.state:
+            self._adopt(self.state, new_state, nav.state)
             self._events.append(StateChanged(self.state, new_state, now_s))
             self.state = new_state
         self._on_state_bits(nav.state, now_s)
@@ -292,7 +293,8 @@ class ArdroneSession:
         """When `poll` has something to do next (inf once lost or closed)."""
         if self._phase in (Phase.LOST, Phase.CLOSED):
             return float("inf")
-        return min(self._next_command_s, self._link_deadline_s(), self._wake_due_s())
+        command_s = float("inf") if self._phase is Phase.WAKING else self._next_command_s
+        return min(command_s, self._link_deadline_s(), self._wake_due_s())
 
     def poll(self, now_s: float) -> Outgoing:
         """Advance to `now_s`: check the link, and return what is due to be sent."""
@@ -307,7 +309,11 @@ class ArdroneSession:
             self._last_seq = None  # the drone may restart its counter for a new client
             navdata = (NAVDATA_WAKE,)
         at: tuple[bytes, ...] = ()
-        if now_s >= self._next_command_s:
+        if self._phase is Phase.WAKING:
+            # Nothing on the AT port before the drone is heard: its state decides the
+            # first REF (`_adopt`).
+            pass
+        elif now_s >= self._next_command_s:
             at = tuple(self._seq.pack(self._commands(now_s)))
             period = self.config.command_period_s
             self._next_command_s = max(self._next_command_s + period, now_s + period / 2)
@@ -346,6 +352,21 @@ class ArdroneSession:
             )
         )
         self._phase = Phase.LOST
+
+    def _adopt(self, old: DroneState | None, new: DroneState, bits: ArdroneState) -> None:
+        # The take-off bit follows the drone as it is found, never a stale wish. The
+        # drone treats the first REF of a new session (numbered from 1) as a level (see
+        # peer.py), so a driver that (re)connects to a drone must not hold the bit the
+        # drone has not got: nothing is sent before the first navdata (`poll`), and then
+        # a drone found flying is held flying, hovering, until land() (a new `serve`
+        # after a crash, or the link back after a blackout), and a landed one stays
+        # landed. And a drone that lands on its own (its com watchdog, a low battery, an
+        # emergency) loses the bit: otherwise a drone that acts on the level would go
+        # back up by itself when the link returns.
+        if old is None:
+            self._want_flying = ArdroneState.FLY in bits and new.airborne
+        elif new in (DroneState.LANDED, DroneState.EMERGENCY, DroneState.CRASHED):
+            self._want_flying = False
 
     def _on_state_bits(self, bits: ArdroneState, now_s: float) -> None:
         ack = ArdroneState.COMMAND in bits

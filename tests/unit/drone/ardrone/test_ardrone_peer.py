@@ -23,7 +23,8 @@ def test_node_ar_drone_style_traffic_takes_off_and_lands() -> None:
     peer.receive_at(b"AT*REF=3,512\rAT*PCMD=4,0,0,0,0,0\r", 0.06)
     peer.receive_at(b"AT*REF=5,512\rAT*PCMD=6,1,0,-1085485875,0,0\r", 0.09)
     intent = peer.poll(0.1)
-    assert intent.takeoffs == 1 and intent.landings == 0
+    # The session's first REF (0) asks a landed drone to stay landed; then 512 rises.
+    assert intent.takeoffs == 1
     assert intent.pcmd.progressive
     assert intent.pcmd.pitch == pytest.approx(-0.8)
     assert (intent.pcmd.roll, intent.pcmd.gaz, intent.pcmd.yaw) == (0.0, 0.0, 0.0)
@@ -191,3 +192,50 @@ def test_ctrl_4_asks_once_for_the_configuration_text() -> None:
     assert peer.pop_config_request()
     peer.receive_at(b"AT*CTRL=2,4,0\r", 0.2)  # a repeated number is not executed
     assert not peer.pop_config_request()
+
+
+def poll_for(peer: ArdronePeer, start_s: float, end_s: float) -> int:
+    """Poll at the emulator's 50 Hz from start_s to end_s; the take-offs asked for."""
+    takeoffs, t = 0, start_s
+    while t < end_s:
+        takeoffs += peer.poll(t).takeoffs
+        t += 0.02
+    return takeoffs
+
+
+def test_a_client_holding_the_take_off_bit_from_its_first_ref_takes_off_an_idle_drone() -> None:
+    peer = ArdronePeer(0.0, link_timeout_s=2.0, land_after_s=2.0)
+    # Nobody connects for 10 s: longer than the watchdog's hover and landing times.
+    assert poll_for(peer, 0.0, 10.0) == 0
+    assert peer.link_state(10.0) is LinkState.WATCHDOG  # as in a real bootstrap packet
+    peer.receive_at(b"AT*REF=0,512\rAT*PCMD=1,0,0,0,0,0\r", 10.0)  # node-ar-drone numbering
+    peer.receive_at(b"AT*REF=2,512\rAT*PCMD=3,0,0,0,0,0\r", 10.03)
+    assert poll_for(peer, 10.04, 10.2) == 1
+    nav = parse_navdata(peer.navdata(flying(10.2), 10.2))
+    assert ArdroneState.USER_FEEDBACK_START in nav.state
+
+
+def test_a_client_already_sending_when_the_drone_boots_takes_off() -> None:
+    peer = ArdronePeer(0.0)
+    for i in range(20):  # the client was there first: its counter is far along
+        peer.receive_at(f"AT*REF={500 + i},290718208\r".encode(), i * 0.03)
+    assert poll_for(peer, 0.6, 0.7) == 1
+
+
+def test_a_new_session_holding_the_bit_takes_off_after_a_watchdog_landing() -> None:
+    peer = ArdronePeer(0.0, link_timeout_s=1.0, land_after_s=1.0)
+    peer.receive_at(b"AT*REF=1,290718208\r", 0.0)
+    assert peer.poll(0.1).takeoffs == 1
+    assert peer.poll(2.1).land_now  # the client died; the watchdog lands the drone
+    # A second client starts (its first command is numbered 1) and holds the bit.
+    peer.receive_at(b"AT*REF=1,290718208\rAT*PCMD=2,0,0,0,0,0\r", 5.0)
+    assert peer.poll(5.1).takeoffs == 1
+    assert peer.sessions == 2
+
+
+def test_a_new_session_that_sends_land_first_lands_a_flying_drone() -> None:
+    peer = ArdronePeer(0.0)
+    peer.receive_at(b"AT*REF=1,290718208\r", 0.0)
+    assert peer.poll(0.1).takeoffs == 1
+    peer.receive_at(b"AT*REF=1,290717696\r", 0.5)  # a new client, bit 9 clear
+    assert peer.poll(0.6).landings == 1

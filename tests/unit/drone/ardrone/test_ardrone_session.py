@@ -380,3 +380,56 @@ def test_flat_trim_on_the_ground_and_compass_calibration_in_flight() -> None:
     pair.session.calibrate_magnetometer(pair.now_s)
     pair.run(0.05)
     assert Calib(0) in pair.commands_between(t1, pair.now_s)
+
+
+def refs_between(pair: Pair, start_s: float, end_s: float) -> list[Ref]:
+    return [c for c in pair.commands_between(start_s, end_s) if isinstance(c, Ref)]
+
+
+def test_a_new_session_keeps_a_drone_it_finds_flying_in_the_air_until_told_to_land() -> None:
+    pair = make_pair()
+    pair.connect()
+    pair.session.takeoff(pair.now_s)
+    pair.run(1.0)
+    pair.session.set_command(Command(pitch=0.5), pair.now_s)
+    pair.run(0.1)
+    # The driver's process dies; a new one connects to the drone while it still flies.
+    pair.session.close()
+    pair.session = ArdroneSession(ArdroneConfig(), pair.now_s)
+    t0 = pair.now_s
+    pair.connect()
+    refs = refs_between(pair, t0, pair.now_s)
+    assert refs and all(r.takeoff for r in refs)  # nothing sent before the drone was heard
+    assert pair.aircraft.state is DroneState.HOVERING
+    assert pair.aircraft.commands[-1] == Pcmd.hover()  # the old command is not flown
+    pair.session.land(pair.now_s)
+    pair.run(1.0)
+    assert pair.aircraft.state is DroneState.LANDED
+
+
+def test_a_new_session_leaves_a_landed_drone_on_the_ground() -> None:
+    pair = make_pair()
+    pair.connect()
+    pair.session.close()
+    pair.session = ArdroneSession(ArdroneConfig(), pair.now_s)
+    t0 = pair.now_s
+    pair.connect()
+    assert not any(r.takeoff for r in refs_between(pair, t0, pair.now_s))
+    assert pair.aircraft.state is DroneState.LANDED
+
+
+def test_a_drone_that_lands_on_its_own_is_not_sent_back_up_when_the_link_returns() -> None:
+    pair = make_pair()
+    pair.connect()
+    pair.session.takeoff(pair.now_s)
+    pair.run(1.0)
+    pair.at_up = False  # the drone hears nothing: it hovers 2 s, then lands
+    pair.run(5.0)
+    assert pair.aircraft.state is DroneState.LANDED
+    assert pair.session.state is DroneState.LANDED
+    pair.at_up = True
+    t0 = pair.now_s
+    pair.run(1.0)
+    refs = refs_between(pair, t0, pair.now_s)
+    assert refs and not any(r.takeoff for r in refs)
+    assert pair.aircraft.state is DroneState.LANDED
