@@ -26,7 +26,7 @@ OVERSIZED = {
     "sim/emulate/ardrone.py": 540,
     "sim/emulate/tello/emulator.py": 470,
     "drone/ardrone/at.py": 460,
-    "drone/ardrone/session.py": 435,
+    "drone/ardrone/session.py": 405,
     "drone/tello/session.py": 430,
     "drone/tello/drone.py": 460,
     "vision/default.py": 425,

@@ -7,10 +7,20 @@ client can fly it, not only sketchpilot's driver:
 
 - Sequence numbers: a command runs only if its number is greater than the last one
   accepted; number 1 resets the counter.
-- AT*REF: bit 9 = 1 take off (held while flying), 0 = land; bit 8 rising = emergency
-  toggle (cut the motors, or leave the emergency state). Within one client's session
-  bit 9 acts on its edges; the first REF of a session acts on its level (see
-  `_apply`, and the notes on the take-off bit there).
+- AT*REF bit 8 rising = emergency toggle (cut the motors, or leave emergency).
+- AT*REF bit 9, the start input: 1 = take off (held while flying), 0 = land. The guide
+  says to repeat 1 until navdata shows flying, and 0 to land (notes A5); Parrot's SDK
+  testing tool sets start = 1 at its initialisation and node-ar-drone holds it from
+  its first REF once take-off is asked for, and a landed drone takes off for them. So
+  the first REF of a client session (a command numbered 1 begins one) acts on its
+  level: 1 takes off a landed drone, 0 lands a flying one. Within a session the bit
+  acts on its edges: after the drone landed on its own (com watchdog, low battery) a
+  client still holding 1 must release it and set it anew, or begin a new session.
+  Whether a real drone re-takes off for a held bit after a watchdog landing is
+  [UNVERIFIED] (closed firmware): the emulator takes the cautious side and the driver
+  never relies on it (session.py drops the bit when the drone lands by itself). The
+  drone reports its start input in navdata state bit 5 (USER_FEEDBACK_START), which
+  Parrot's control engine reads to toggle take-off and landing.
 - AT*PCMD / PCMD_MAG: flag bit 0 set = fly the four axes, clear = hover. A PCMD is
   held until the next one, or for `pcmd_hold_s` at most.
 - AT*CONFIG (after CONFIG_IDS): stored, and answered with the ACK state bit (6) until
@@ -46,12 +56,9 @@ from sketchpilot.drone.ardrone.at import (
 )
 from sketchpilot.drone.ardrone.navdata import (
     ArdroneState,
-    Demo,
-    FieldValue,
-    NavdataOption,
     encode_navdata,
 )
-from sketchpilot.drone.ardrone.signs import demo_from_telemetry
+from sketchpilot.drone.ardrone.signs import demo_from_telemetry, sim_option
 
 _log = logging.getLogger(__name__)
 
@@ -70,7 +77,6 @@ _HEALTHY = (
 # and vision_detect options unless general:navdata_options asks for others.
 _FULL_TAGS = tuple(range(28))
 _DEMO_MASK = (1 << 0) | (1 << 16)
-_ZERO_OPTIONS = {tag: NavdataOption.from_fields(tag) for tag in _FULL_TAGS}
 _COM_WATCHDOG_S = 0.05
 _HOVERING_LOST_COM = 8  # minor state of HOVERING (control_states.h)
 _LOW_BATTERY_PCT = 20.0
@@ -152,8 +158,7 @@ class ArdronePeer:
         self._last_command_s: float | None = None
         self._started_s = now_s
         self._ack = False
-        # The start (take-off) bit as the current client last sent it; None before its
-        # first REF, so that this REF acts on its level (see `_apply`).
+        # Bit 9 as this session's client last sent it (None: its first REF is a level).
         self._takeoff_bit: bool | None = None
         self._emergency_bit = False
         self.sessions = 0  # client sessions begun (a command numbered 1 begins one)
@@ -212,9 +217,8 @@ class ArdronePeer:
                 _log.debug("AT command ignored: %s", exc)
                 continue
             if sequenced.seq == 1:
-                # A client numbers its first command 1 when it (re)connects (developer
-                # guide; the SDK, pyardrone; node-ar-drone sends 0 first, which the
-                # drone drops, then 1): a new session, whose first REF acts on its level.
+                # A client numbers its first command 1 when it (re)connects (guide, SDK,
+                # pyardrone; node-ar-drone's 0 comes first and is dropped): a new session.
                 self._last_seq = 0
                 self._takeoff_bit = None
                 self.sessions += 1
@@ -230,26 +234,7 @@ class ArdronePeer:
     def _apply(self, command: object, now_s: float) -> None:
         match command:
             case Ref():
-                # What the real drone does with bit 9 (the "start" input):
-                # - The guide (A5 in the protocol notes): send 1 to take off and repeat it
-                #   until navdata shows flying; send 0 to land. Parrot's SDK testing tool
-                #   sets start = 1 at its initialisation, so a client may hold the bit from
-                #   its very first REF, and a landed drone takes off for it. node-ar-drone
-                #   holds it from its first REF once take-off is asked for. So the first
-                #   REF of a session acts on its level: 1 takes off a landed drone, 0
-                #   lands a flying one (node-ar-drone connecting to a flying drone lands
-                #   it).
-                # - Within a session the bit acts on its edges: after the drone landed on
-                #   its own (the com watchdog, a low battery) a client still holding 1
-                #   does not send it straight back up; it must release the bit and set it
-                #   anew, or begin a new session. The firmware is closed: whether a real
-                #   drone re-takes off for a held bit after a watchdog landing is
-                #   [UNVERIFIED], so the emulator takes the cautious side, and the driver
-                #   never relies on it (it drops the bit itself when the drone lands on
-                #   its own, see session.py).
-                # - Parrot's own control engine toggles the bit against the navdata
-                #   USER_FEEDBACK_START bit (5), which the drone sets while it holds a
-                #   start input: reported in `state_bits`.
+                # Bit 9 as the real drone treats it: see the module docstring.
                 if command.takeoff and self._takeoff_bit is not True:
                     self._takeoffs += 1
                 elif not command.takeoff and self._takeoff_bit is not False:
@@ -327,11 +312,8 @@ class ArdronePeer:
         link = self.link_state(now_s)
         land_now = False
         if link is LinkState.LANDING and not self._landed_by_watchdog:
-            land_now = True
+            land_now = True  # a client back in this session still holding bit 9: no edge
             self._landed_by_watchdog = True
-            # The drone lands on its own. A client that comes back in the same session
-            # still holding the take-off bit sends no new edge, so it does not go back
-            # up (see `_apply`); a new session's first REF acts on its level.
         intent = FlightIntent(
             takeoffs=self._takeoffs,
             landings=self._landings,
@@ -380,34 +362,11 @@ class ArdronePeer:
         demo = demo_from_telemetry(telemetry, num_frames=num_frames)
         if self.link_state(now_s) is LinkState.LOST and telemetry.state.airborne:
             demo = replace(demo, ctrl_minor=_HOVERING_LOST_COM)
-        options = [self._option(tag, demo, telemetry, now_s) for tag in tags if tag != 0]
+        elapsed_s = max(0.0, now_s - self._started_s)
+        options = [sim_option(tag, demo, telemetry, elapsed_s) for tag in tags if tag != 0]
         return encode_navdata(
             bits, self._navdata_seq, demo=demo if 0 in tags else None, options=options
         )
-
-    def _option(self, tag: int, demo: Demo, telemetry: Telemetry, now_s: float) -> NavdataOption:
-        # The options the simulator can fill from its telemetry; the rest are zeros.
-        elapsed_s = max(0.0, now_s - self._started_s)
-        if tag == 1:
-            seconds = int(elapsed_s) & 0x7FF
-            micros = int((elapsed_s % 1.0) * 1e6) & 0x1FFFFF
-            return NavdataOption.from_fields(1, {"time": (seconds << 21) | micros})
-        if tag == 2:
-            # A 3-cell battery: about 12.5 V full, 10.5 V empty.
-            vbat_mv = round(10500 + 20 * max(0.0, min(100.0, telemetry.battery_pct)))
-            return NavdataOption.from_fields(2, {"vbat_raw": vbat_mv})
-        if tag == 5:
-            theta, phi = math.degrees(demo.theta_rad), math.degrees(demo.phi_rad)
-            return NavdataOption.from_fields(5, {"theta_a": theta * 1000, "phi_a": phi * 1000})
-        if tag == 10:
-            altitude_mm = round(demo.altitude_m * 1000)
-            values: dict[str, FieldValue] = {
-                "altitude_vision": altitude_mm,
-                "altitude_raw": altitude_mm,
-                "altitude_vz": -demo.vz_m_s * 1000,
-            }
-            return NavdataOption.from_fields(10, values)
-        return _ZERO_OPTIONS[tag]
 
     def pop_config_request(self) -> bool:
         """True once after each accepted AT*CTRL=<s>,4,0 (send `config_text()` then)."""

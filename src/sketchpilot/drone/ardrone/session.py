@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import enum
 import struct
-from dataclasses import dataclass
 
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState
@@ -41,9 +40,33 @@ from sketchpilot.drone.ardrone.at import (
     Ref,
 )
 from sketchpilot.drone.ardrone.config import ArdroneConfig
+from sketchpilot.drone.ardrone.events import (
+    BadNavdata,
+    ConfigFailed,
+    Connected,
+    Event,
+    LinkDown,
+    NavdataReceived,
+    Outgoing,
+    StateChanged,
+)
 from sketchpilot.drone.ardrone.navdata import ArdroneState, Navdata, NavdataError, parse_navdata
 from sketchpilot.drone.ardrone.signs import command_to_pcmd, drone_state
 from sketchpilot.errors import CommandRejected
+
+__all__ = [
+    "NAVDATA_WAKE",
+    "ArdroneSession",
+    "BadNavdata",
+    "ConfigFailed",
+    "Connected",
+    "Event",
+    "LinkDown",
+    "NavdataReceived",
+    "Outgoing",
+    "Phase",
+    "StateChanged",
+]
 
 NAVDATA_WAKE = struct.pack("<I", 1)
 # CTRL=5 is repeated this often while the ACK bit stays set (node-ar-drone: 50 ms).
@@ -59,68 +82,6 @@ class Phase(enum.Enum):
     READY = "ready"
     LOST = "lost"
     CLOSED = "closed"
-
-
-# ---- events -------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Connected:
-    """The handshake is done: configured, trimmed, ready to take off."""
-
-    time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class NavdataReceived:
-    """A navdata datagram was accepted (checked, in sequence)."""
-
-    navdata: Navdata
-    time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class StateChanged:
-    old: DroneState | None
-    new: DroneState
-    time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class ConfigFailed:
-    """The drone never acknowledged a configuration key; the session went on without it."""
-
-    key: str
-    value: str
-
-
-@dataclass(frozen=True, slots=True)
-class BadNavdata:
-    """A datagram on the navdata port was dropped as malformed."""
-
-    reason: str
-
-
-@dataclass(frozen=True, slots=True)
-class LinkDown:
-    """The link is lost: no navdata for `silence_s` seconds, or (during_connect) the
-    handshake did not finish within the connect timeout; navdata_seen says whether any
-    navdata came at all."""
-
-    silence_s: float
-    during_connect: bool
-    navdata_seen: bool = False
-
-
-Event = Connected | NavdataReceived | StateChanged | ConfigFailed | BadNavdata | LinkDown
-
-
-@dataclass(frozen=True, slots=True)
-class Outgoing:
-    """Datagrams to send now: to the AT port and to the navdata port."""
-
-    at: tuple[bytes, ...] = ()
-    navdata: tuple[bytes, ...] = ()
 
 
 class _Emergency(enum.Enum):
@@ -309,11 +270,9 @@ class ArdroneSession:
             self._last_seq = None  # the drone may restart its counter for a new client
             navdata = (NAVDATA_WAKE,)
         at: tuple[bytes, ...] = ()
-        if self._phase is Phase.WAKING:
-            # Nothing on the AT port before the drone is heard: its state decides the
-            # first REF (`_adopt`).
-            pass
-        elif now_s >= self._next_command_s:
+        # Nothing on the AT port before the drone is heard: its state decides the first
+        # REF (`_adopt`).
+        if self._phase is not Phase.WAKING and now_s >= self._next_command_s:
             at = tuple(self._seq.pack(self._commands(now_s)))
             period = self.config.command_period_s
             self._next_command_s = max(self._next_command_s + period, now_s + period / 2)
@@ -354,15 +313,10 @@ class ArdroneSession:
         self._phase = Phase.LOST
 
     def _adopt(self, old: DroneState | None, new: DroneState, bits: ArdroneState) -> None:
-        # The take-off bit follows the drone as it is found, never a stale wish. The
-        # drone treats the first REF of a new session (numbered from 1) as a level (see
-        # peer.py), so a driver that (re)connects to a drone must not hold the bit the
-        # drone has not got: nothing is sent before the first navdata (`poll`), and then
-        # a drone found flying is held flying, hovering, until land() (a new `serve`
-        # after a crash, or the link back after a blackout), and a landed one stays
-        # landed. And a drone that lands on its own (its com watchdog, a low battery, an
-        # emergency) loses the bit: otherwise a drone that acts on the level would go
-        # back up by itself when the link returns.
+        # The take-off bit follows the drone as found, never a stale wish (peer.py: a
+        # new session's first REF is a level). Nothing goes out before the first
+        # navdata; a drone found flying is held flying, hovering, until land(); one that
+        # lands on its own (watchdog, battery, emergency) loses the bit.
         if old is None:
             self._want_flying = ArdroneState.FLY in bits and new.airborne
         elif new in (DroneState.LANDED, DroneState.EMERGENCY, DroneState.CRASHED):

@@ -26,10 +26,18 @@ with its bottom camera) instead of merely levelling.
 
 from __future__ import annotations
 
+import math
+
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.drone.ardrone.at import PCMD_PROGRESSIVE, Pcmd
-from sketchpilot.drone.ardrone.navdata import ArdroneState, CtrlState, Demo
+from sketchpilot.drone.ardrone.navdata import (
+    ArdroneState,
+    CtrlState,
+    Demo,
+    FieldValue,
+    NavdataOption,
+)
 
 
 def _neg(value: float) -> float:
@@ -131,3 +139,32 @@ def demo_from_telemetry(telemetry: Telemetry, *, num_frames: int = 0) -> Demo:
         vz_m_s=_neg(telemetry.vz_m_s),
         num_frames=num_frames & 0xFFFFFFFF,
     )
+
+
+_ZERO_OPTIONS = {tag: NavdataOption.from_fields(tag) for tag in range(28)}
+
+
+def sim_option(tag: int, demo: Demo, telemetry: Telemetry, elapsed_s: float) -> NavdataOption:
+    """Navdata option `tag` (0-27, not 0) as an emulated drone fills it from telemetry and
+    `demo` (time since boot, battery voltage, Euler angles, altitude); zeros for the
+    options the simulator has no data for."""
+    if tag == 1:
+        seconds = int(elapsed_s) & 0x7FF
+        micros = int((elapsed_s % 1.0) * 1e6) & 0x1FFFFF
+        return NavdataOption.from_fields(1, {"time": (seconds << 21) | micros})
+    if tag == 2:
+        # A 3-cell battery: about 12.5 V full, 10.5 V empty.
+        vbat_mv = round(10500 + 20 * max(0.0, min(100.0, telemetry.battery_pct)))
+        return NavdataOption.from_fields(2, {"vbat_raw": vbat_mv})
+    if tag == 5:
+        theta, phi = math.degrees(demo.theta_rad), math.degrees(demo.phi_rad)
+        return NavdataOption.from_fields(5, {"theta_a": theta * 1000, "phi_a": phi * 1000})
+    if tag == 10:
+        altitude_mm = round(demo.altitude_m * 1000)
+        values: dict[str, FieldValue] = {
+            "altitude_vision": altitude_mm,
+            "altitude_raw": altitude_mm,
+            "altitude_vz": -demo.vz_m_s * 1000,
+        }
+        return NavdataOption.from_fields(10, values)
+    return _ZERO_OPTIONS[tag]
