@@ -17,7 +17,7 @@ from sketchpilot.clock import Clock
 from sketchpilot.drone.api import Drone
 from sketchpilot.sim.truth import GroundTruth
 
-DRONE_KINDS = ("sim", "ardrone", "tello")
+DRONE_KINDS = ("sim", "ardrone", "tello", "mavlink")
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +36,7 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
         choices=DRONE_KINDS,
         default="sim",
         help="which drone to fly: the built-in simulator (default), a Parrot AR.Drone 2.0 "
-        "or a DJI/Ryze Tello on this computer's Wi-Fi",
+        "or a DJI/Ryze Tello on this computer's Wi-Fi, or a PX4 or ArduPilot vehicle over MAVLink",
     )
     group.add_argument(
         "--ardrone-host",
@@ -67,6 +67,13 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="Tello only: its command port N; state arrives on N+1 and video on N+2222 "
         "(default 8889, the Tello's 8889, 8890 and 11111)",
+    )
+    group.add_argument(
+        "--mavlink",
+        default="udpin://0.0.0.0:14540",
+        metavar="URL",
+        help="MAVLink only: udpin://HOST:PORT to listen where the vehicle sends (default "
+        "udpin://0.0.0.0:14540, PX4's offboard link), or udpout://HOST:PORT to send to it",
     )
     group.add_argument(
         "--sim-seed",
@@ -113,10 +120,17 @@ def _build_ardrone(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     )
 
 
+def _build_mavlink(args: argparse.Namespace, clock: Clock) -> DroneHandle:
+    from sketchpilot.drone.mavlink import MavlinkConfig, MavlinkDrone
+
+    return DroneHandle(MavlinkDrone(MavlinkConfig(url=args.mavlink), clock=clock))
+
+
 _BUILDERS: dict[str, Callable[[argparse.Namespace, Clock], DroneHandle]] = {
     "sim": _build_sim,
     "ardrone": _build_ardrone,
     "tello": _build_tello,
+    "mavlink": _build_mavlink,
 }
 
 

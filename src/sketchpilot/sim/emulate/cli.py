@@ -1,7 +1,7 @@
 """`sketchpilot emulate DRONE`: run the simulator behind a real drone's protocol.
 
 Each emulator module listed in `_EMULATOR_MODULES` has a `register_emulator(subparsers)`
-function that adds its own subcommand (`ardrone`, `tello`).
+function that adds its own subcommands (`ardrone`, `tello`, `px4`, `ardupilot`).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from typing import Any
 _EMULATOR_MODULES: tuple[str, ...] = (
     "sketchpilot.sim.emulate.ardrone",
     "sketchpilot.sim.emulate.tello",
+    "sketchpilot.sim.emulate.mavlink",
 )
 
 
