@@ -28,19 +28,18 @@ from sketchpilot.clock import Clock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.drone.mavlink import wire
-from sketchpilot.drone.mavlink.link import DatagramEndpoint, LinkUrl, parse_url
-from sketchpilot.drone.mavlink.mapping import VelocityLimits, command_to_body_velocity
-from sketchpilot.drone.mavlink.session import (
+from sketchpilot.drone.mavlink.events import (
     CommandAnswered,
     Event,
     LinkDown,
-    MavlinkSession,
-    SessionConfig,
     StatusText,
     TelemetryUpdated,
     VehicleFound,
     VideoAdvertised,
 )
+from sketchpilot.drone.mavlink.link import DatagramEndpoint, LinkUrl, parse_url
+from sketchpilot.drone.mavlink.mapping import VelocityLimits, command_to_body_velocity
+from sketchpilot.drone.mavlink.session import MavlinkSession, SessionConfig
 from sketchpilot.drone.mavlink.video import RtpVideoDecoder, RtpVideoReceiver
 from sketchpilot.drone.mavlink.wire import Flavour
 from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost

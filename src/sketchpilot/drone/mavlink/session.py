@@ -23,14 +23,23 @@ send; it never touches a socket or a clock (`drone.py` does). It:
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from sketchpilot.checks import check_positive
-from sketchpilot.drone.api import DroneState, Telemetry
+from sketchpilot.drone.api import Telemetry
 from sketchpilot.drone.mavlink import wire
-from sketchpilot.drone.mavlink.mapping import BodyVelocity, ned_to_body_flu, yaw_from_heading
+from sketchpilot.drone.mavlink.events import (
+    CommandAnswered,
+    Event,
+    LinkDown,
+    StatusText,
+    TelemetryUpdated,
+    VehicleFound,
+    VideoAdvertised,
+)
+from sketchpilot.drone.mavlink.mapping import BodyVelocity
+from sketchpilot.drone.mavlink.report import VehicleReport
 from sketchpilot.drone.mavlink.wire import MAV, Flavour
 
 _STATUSTEXT_REASON_S = 2.0  # STATUSTEXT this recent explains a refusal
@@ -65,96 +74,12 @@ class SessionConfig:
             raise ValueError(f"retries must be in 0..10, got {self.retries}")
 
 
-# ---- events ------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleFound:
-    """The session locked onto a vehicle."""
-
-    system_id: int
-    flavour: Flavour
-
-
-@dataclass(frozen=True, slots=True)
-class CommandAnswered:
-    """A COMMAND_ACK (or its absence) for a command we sent.
-
-    result: MAV_RESULT, or None when no ACK came after every retry. reason: the
-    vehicle's recent STATUSTEXT lines, joined, when the command was not accepted.
-    """
-
-    command: int
-    result: int | None
-    reason: str = ""
-
-    @property
-    def accepted(self) -> bool:
-        return self.result == wire.MAV_RESULT_ACCEPTED
-
-    def describe(self) -> str:
-        name = wire.COMMAND_NAMES.get(self.command, f"command {self.command}")
-        if self.result is None:
-            return f"the vehicle did not answer the {name} command"
-        text = f"the vehicle {wire.RESULT_NAMES.get(self.result, 'refused')} the {name} command"
-        return f"{text}: {self.reason}" if self.reason else text
-
-
-@dataclass(frozen=True, slots=True)
-class StatusText:
-    """A STATUSTEXT line from the vehicle (severity: MAV_SEVERITY, 0 = emergency)."""
-
-    severity: int
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class VideoAdvertised:
-    """The camera's stream: RTP/H.264 to this UDP port."""
-
-    port: int
-    uri: str
-
-
-@dataclass(frozen=True, slots=True)
-class LinkDown:
-    """No autopilot HEARTBEAT for `silent_s` seconds."""
-
-    silent_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class TelemetryUpdated:
-    telemetry: Telemetry
-
-
-Event = VehicleFound | CommandAnswered | StatusText | VideoAdvertised | LinkDown | TelemetryUpdated
-
-
 @dataclass(slots=True)
 class _Pending:
     component: int
     params: tuple[float, ...]
     sent_s: float
     tries: int = 1
-
-
-@dataclass(slots=True)
-class _Vehicle:
-    """What the vehicle last said about itself (SI units, NED)."""
-
-    armed: bool = False
-    custom_mode: int = 0
-    landed_state: int = wire.LANDED_UNDEFINED
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    heading_rad: float = 0.0
-    vn_m_s: float = 0.0
-    ve_m_s: float = 0.0
-    vd_m_s: float = 0.0
-    altitude_m: float = 0.0
-    battery_pct: float = 100.0
-    statustext: deque[tuple[float, str]] = field(default_factory=lambda: deque(maxlen=8))
 
 
 class MavlinkSession:
@@ -169,7 +94,7 @@ class MavlinkSession:
         self.camera_seen = False
         self._last_heartbeat_s: float | None = None
         self._link_down = False
-        self._vehicle = _Vehicle()
+        self._vehicle = VehicleReport()
         self._pending: dict[int, _Pending] = {}
         self._velocity = BodyVelocity()
         self._velocity_s = -math.inf
@@ -213,32 +138,7 @@ class MavlinkSession:
 
     def telemetry(self, now_s: float) -> Telemetry:
         """The vehicle's state now, as sketchpilot's `Telemetry` (FLU body velocity)."""
-        v = self._vehicle
-        forward, left, up = ned_to_body_flu(v.vn_m_s, v.ve_m_s, v.vd_m_s, v.heading_rad)
-        return Telemetry(
-            time_s=now_s,
-            state=self._drone_state(math.hypot(forward, left, up)),
-            battery_pct=min(100.0, max(0.0, v.battery_pct)),
-            altitude_m=max(0.0, v.altitude_m),
-            roll_rad=v.roll_rad,
-            pitch_rad=-v.pitch_rad,  # MAVLink: nose up positive; sketchpilot: nose down
-            yaw_rad=yaw_from_heading(v.heading_rad),
-            vx_m_s=forward,
-            vy_m_s=left,
-            vz_m_s=up,
-        )
-
-    def _drone_state(self, speed_m_s: float) -> DroneState:
-        landed = self._vehicle.landed_state
-        if self.killed:
-            return DroneState.EMERGENCY
-        if landed == wire.LANDED_TAKEOFF:
-            return DroneState.TAKING_OFF
-        if landed == wire.LANDED_LANDING:
-            return DroneState.LANDING
-        if landed == wire.LANDED_IN_AIR:
-            return DroneState.FLYING if speed_m_s > 0.1 else DroneState.HOVERING
-        return DroneState.LANDED
+        return self._vehicle.telemetry(now_s, killed=self.killed)
 
     # ---- sending -------------------------------------------------------------------
 
@@ -388,6 +288,8 @@ class MavlinkSession:
         if target not in (0, wire.GCS_SYSTEM_ID):
             self.foreign_messages += 1  # for another ground station
             return events
+        if self._vehicle.update(msg):
+            events.append(TelemetryUpdated(self.telemetry(now_s)))
         handler = _HANDLERS.get(kind)
         if handler is not None:
             events += handler(self, msg, component, now_s)
@@ -433,43 +335,10 @@ class MavlinkSession:
         self._vehicle.statustext.append((now_s, text))
         return [StatusText(int(msg.severity), text)]
 
-    def _on_attitude(self, msg: Any, component: int, now_s: float) -> list[Event]:
-        v = self._vehicle
-        v.roll_rad, v.pitch_rad, v.heading_rad = _finite(msg.roll, msg.pitch, msg.yaw)
-        return [TelemetryUpdated(self.telemetry(now_s))]
-
-    def _on_local_position(self, msg: Any, component: int, now_s: float) -> list[Event]:
-        v = self._vehicle
-        v.vn_m_s, v.ve_m_s, v.vd_m_s = _finite(msg.vx, msg.vy, msg.vz)
-        return []
-
-    def _on_global_position(self, msg: Any, component: int, now_s: float) -> list[Event]:
-        self._vehicle.altitude_m = msg.relative_alt / 1000.0
-        return []
-
-    def _on_sys_status(self, msg: Any, component: int, now_s: float) -> list[Event]:
-        if msg.battery_remaining >= 0:  # -1: not known
-            self._vehicle.battery_pct = float(msg.battery_remaining)
-        return []
-
-    def _on_battery(self, msg: Any, component: int, now_s: float) -> list[Event]:
-        if msg.battery_remaining >= 0:
-            self._vehicle.battery_pct = float(msg.battery_remaining)
-        return []
-
-    def _on_extended_state(self, msg: Any, component: int, now_s: float) -> list[Event]:
-        if msg.landed_state != wire.LANDED_UNDEFINED:  # UNDEFINED keeps the last one
-            self._vehicle.landed_state = int(msg.landed_state)
-        return []
-
     def _on_video(self, msg: Any, component: int, now_s: float) -> list[Event]:
         uri = wire.text_of(msg.uri)
         port = _udp_port(uri)
         return [] if port is None else [VideoAdvertised(port, uri)]
-
-
-def _finite(*values: float) -> tuple[float, ...]:
-    return tuple(float(x) if math.isfinite(x) else 0.0 for x in values)
 
 
 def _udp_port(uri: str) -> int | None:
@@ -485,11 +354,5 @@ _HANDLERS: dict[str, Any] = {
     "HEARTBEAT": MavlinkSession._on_heartbeat,
     "COMMAND_ACK": MavlinkSession._on_ack,
     "STATUSTEXT": MavlinkSession._on_statustext,
-    "ATTITUDE": MavlinkSession._on_attitude,
-    "LOCAL_POSITION_NED": MavlinkSession._on_local_position,
-    "GLOBAL_POSITION_INT": MavlinkSession._on_global_position,
-    "SYS_STATUS": MavlinkSession._on_sys_status,
-    "BATTERY_STATUS": MavlinkSession._on_battery,
-    "EXTENDED_SYS_STATE": MavlinkSession._on_extended_state,
     "VIDEO_STREAM_INFORMATION": MavlinkSession._on_video,
 }

@@ -7,18 +7,19 @@ import math
 
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.mavlink import wire
-from sketchpilot.drone.mavlink.mapping import BodyVelocity
-from sketchpilot.drone.mavlink.session import (
+from sketchpilot.drone.mavlink.events import (
     CommandAnswered,
     Event,
     LinkDown,
-    MavlinkSession,
     VehicleFound,
     VideoAdvertised,
 )
+from sketchpilot.drone.mavlink.mapping import BodyVelocity
+from sketchpilot.drone.mavlink.session import MavlinkSession
 from sketchpilot.drone.mavlink.wire import MAV, Flavour
+from sketchpilot.sim.emulate.mavlink.intent import Action, Intent, VehicleConfig
 from sketchpilot.sim.emulate.mavlink.streams import Physical
-from sketchpilot.sim.emulate.mavlink.vehicle import Action, Intent, MavlinkVehicle, VehicleConfig
+from sketchpilot.sim.emulate.mavlink.vehicle import MavlinkVehicle
 
 NAN = math.nan
 
@@ -207,7 +208,8 @@ def test_unsupported_commands_get_an_unsupported_ack_from_the_right_component() 
     answer = pair.command(wire.CMD_REQUEST_MESSAGE, 270, component=camera)
     assert answer.result == wire.MAV_RESULT_UNSUPPORTED
     assert pair.command(wire.CMD_REQUEST_MESSAGE, 269, component=camera).accepted
-    assert pair.vehicle.counters.unsupported_commands == 2
+    assert pair.vehicle.counters.unsupported_commands == 1
+    assert pair.vehicle.camera.unsupported == 1
 
 
 def test_traffic_from_other_systems_and_broken_frames_is_counted_and_ignored() -> None:

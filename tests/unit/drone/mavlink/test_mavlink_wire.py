@@ -23,7 +23,8 @@ from sketchpilot.drone.mavlink.mapping import (
 from sketchpilot.drone.mavlink.rtp import RtpDepacketizer, RtpPacketizer
 from sketchpilot.drone.mavlink.session import MavlinkSession
 from sketchpilot.drone.mavlink.wire import MAV, Flavour
-from sketchpilot.sim.emulate.mavlink.vehicle import MavlinkVehicle, VehicleConfig
+from sketchpilot.sim.emulate.mavlink.intent import VehicleConfig
+from sketchpilot.sim.emulate.mavlink.vehicle import MavlinkVehicle
 
 fraction = st.floats(-1.0, 1.0, allow_nan=False)
 

@@ -8,7 +8,8 @@ ArduPilot Copter presents itself to ground stations and SDKs.
 
 from sketchpilot.sim.emulate.mavlink.cli import register_emulator
 from sketchpilot.sim.emulate.mavlink.emulator import EmulatorConfig, MavlinkEmulator
-from sketchpilot.sim.emulate.mavlink.vehicle import MavlinkVehicle, VehicleConfig
+from sketchpilot.sim.emulate.mavlink.intent import VehicleConfig
+from sketchpilot.sim.emulate.mavlink.vehicle import MavlinkVehicle
 
 __all__ = [
     "EmulatorConfig",

@@ -68,9 +68,9 @@ def register_emulator(subparsers: argparse._SubParsersAction[Any]) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from sketchpilot.cli import UsageError
+    from sketchpilot.errors import UsageError
     from sketchpilot.sim.emulate.mavlink.emulator import EmulatorConfig
-    from sketchpilot.sim.emulate.mavlink.vehicle import VehicleConfig
+    from sketchpilot.sim.emulate.mavlink.intent import VehicleConfig
 
     try:
         config = EmulatorConfig(

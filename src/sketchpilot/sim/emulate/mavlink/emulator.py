@@ -30,8 +30,9 @@ from sketchpilot.drone.ardrone.video import H264Encoder
 from sketchpilot.drone.mavlink.mapping import BodyVelocity, body_to_ned, heading_from_yaw
 from sketchpilot.drone.mavlink.rtp import RtpPacketizer
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
+from sketchpilot.sim.emulate.mavlink.intent import Action, Intent, VehicleConfig
 from sketchpilot.sim.emulate.mavlink.streams import Physical
-from sketchpilot.sim.emulate.mavlink.vehicle import Action, Intent, MavlinkVehicle, VehicleConfig
+from sketchpilot.sim.emulate.mavlink.vehicle import MavlinkVehicle
 
 _log = logging.getLogger(__name__)
 

@@ -1,5 +1,6 @@
-"""The few parameters an emulated vehicle has: the ones ground stations and SDKs ask
-for around take-off, speed and offboard control, as REAL32 values.
+"""The few parameters an emulated vehicle has, and its empty mission list: the ones
+ground stations and SDKs ask for around take-off, speed and offboard control, as
+REAL32 values.
 
 PX4: MIS_TAKEOFF_ALT (m), RTL_RETURN_ALT (m), MPC_XY_CRUISE (m/s), COM_OF_LOSS_T (s).
 ArduPilot Copter: PILOT_TKOFF_ALT (cm), RTL_ALT (cm), WPNAV_SPEED (cm/s),
@@ -10,7 +11,9 @@ Defaults fit the simulator's room (3 m high).
 from __future__ import annotations
 
 import math
+from typing import Any
 
+from sketchpilot.drone.mavlink import wire
 from sketchpilot.drone.mavlink.wire import MAV, Flavour
 
 MAV_PARAM_TYPE_REAL32 = 9
@@ -79,3 +82,22 @@ class ParamTable:
         if math.isfinite(value) and value > 0:
             self._values[name] = float(value)
         return [self._message(name)]
+
+    def answer(self, msg: Any) -> list[object]:
+        """The replies to PARAM_REQUEST_READ, PARAM_REQUEST_LIST, PARAM_SET and
+        MISSION_REQUEST_LIST (no mission: MISSION_COUNT 0)."""
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_READ":
+            return self.read(wire.text_of(msg.param_id), msg.param_index)
+        if kind == "PARAM_REQUEST_LIST":
+            return self.all()
+        if kind == "PARAM_SET":
+            return self.set(wire.text_of(msg.param_id), msg.param_value)
+        if kind == "MISSION_REQUEST_LIST":
+            mission_type = getattr(msg, "mission_type", 0)
+            return [
+                MAV.MAVLink_mission_count_message(
+                    msg.get_srcSystem(), msg.get_srcComponent(), 0, mission_type
+                )
+            ]
+        return []

@@ -23,17 +23,17 @@ The rules, as each autopilot has them (specs cited in the project's MAVLink note
 
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from sketchpilot.checks import check_positive
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.mavlink import wire
 from sketchpilot.drone.mavlink.mapping import BodyVelocity, ned_to_body_flu
 from sketchpilot.drone.mavlink.wire import MAV, CopterMode, Flavour, Px4Main
 from sketchpilot.sim.emulate.mavlink import streams
+from sketchpilot.sim.emulate.mavlink.camera import CameraComponent, Schedule
+from sketchpilot.sim.emulate.mavlink.intent import Action, Counters, Intent, VehicleConfig
 from sketchpilot.sim.emulate.mavlink.params import ParamTable
 from sketchpilot.sim.emulate.mavlink.streams import Physical
 
@@ -46,64 +46,11 @@ _CLIMB_M_S = 0.5
 _LOW_BATTERY_PCT = 15.0
 
 
-class Action(enum.Enum):
-    """A one-off request to the simulator."""
-
-    TAKEOFF = "takeoff"
-    LAND = "land"
-    KILL = "kill"
-
-
-@dataclass(frozen=True, slots=True)
-class Intent:
-    """What the simulator should do now: `actions` once, then fly `velocity` (body
-    FRD, m/s and rad/s clockwise), or hold position when it is None."""
-
-    actions: tuple[Action, ...] = ()
-    velocity: BodyVelocity | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleConfig:
-    """The emulated autopilot. video_port: where the camera says its RTP stream goes.
-    telemetry_rate_hz: ATTITUDE and position messages per second. arm_denied_reason:
-    refuse every arming with this STATUSTEXT (a failing pre-flight check)."""
-
-    flavour: Flavour = Flavour.PX4
-    system_id: int = wire.VEHICLE_SYSTEM_ID
-    video_port: int = 5600
-    telemetry_rate_hz: float = 20.0
-    takeoff_altitude_m: float = 1.5
-    arm_denied_reason: str | None = None
-    camera_size_px: tuple[int, int] = (640, 360)
-    camera_fps: float = 30.0
-    camera_hfov_deg: float = 80.0
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.system_id <= 254:
-            raise ValueError(f"system_id must be in 1..254, got {self.system_id}")
-        if not 1 <= self.video_port <= 65535:
-            raise ValueError(f"video_port must be in 1..65535, got {self.video_port}")
-        check_positive("telemetry_rate_hz", self.telemetry_rate_hz, "Hz")
-        check_positive("takeoff_altitude_m", self.takeoff_altitude_m, "metres")
-
-
 @dataclass(slots=True)
 class _Setpoint:
     velocity: BodyVelocity
     frame: int
     time_s: float
-
-
-@dataclass(slots=True)
-class Counters:
-    """What the vehicle could not or would not use."""
-
-    malformed_frames: int = 0
-    foreign_messages: int = 0
-    unsupported_commands: int = 0
-    setpoints: int = 0
-    by_type: dict[str, int] = field(default_factory=dict)
 
 
 class MavlinkVehicle:
@@ -125,7 +72,14 @@ class MavlinkVehicle:
         self._landing = False
         self._physical = Physical()
         self._outbox: list[bytes] = []
-        self._due: dict[str, float] = {}
+        self._schedule = Schedule()
+        self.camera = CameraComponent(
+            self._codec,
+            video_port=config.video_port,
+            size_px=config.camera_size_px,
+            fps=config.camera_fps,
+            hfov_deg=config.camera_hfov_deg,
+        )
 
     # ---- state ---------------------------------------------------------------------
 
@@ -183,7 +137,7 @@ class MavlinkVehicle:
         params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6]
         params.append(msg.param7 if msg.get_type() == "COMMAND_LONG" else msg.z)
         if component == wire.CAMERA_COMPONENT_ID:
-            return self._on_camera_command(msg, params, now_s)
+            return self.camera.command(msg, params[0], self._time_boot_ms(now_s))
         if component not in (0, wire.AUTOPILOT_COMPONENT_ID):
             self.counters.foreign_messages += 1
             return []
@@ -216,28 +170,6 @@ class MavlinkVehicle:
             if wanted == wire.MSG_HOME_POSITION:
                 return wire.MAV_RESULT_ACCEPTED, [encode(streams.home_position())]
         return wire.MAV_RESULT_UNSUPPORTED, []
-
-    def _on_camera_command(self, msg: Any, p: list[float], now_s: float) -> list[bytes]:
-        cam = wire.CAMERA_COMPONENT_ID
-        wanted = int(p[0]) if math.isfinite(p[0]) else -1
-        if msg.command == wire.CMD_REQUEST_MESSAGE and wanted == wire.MSG_CAMERA_INFORMATION:
-            width, height = self.config.camera_size_px
-            info = streams.camera_information(width, height, self._time_boot_ms(now_s))
-            return [self._ack(msg, 0, cam), self._codec.encode(info, component_id=cam)]
-        if msg.command == wire.CMD_REQUEST_MESSAGE and wanted == wire.MSG_VIDEO_STREAM_INFORMATION:
-            return [
-                self._ack(msg, 0, cam),
-                self._codec.encode(self._video_info(), component_id=cam),
-            ]
-        self.counters.unsupported_commands += 1
-        return [self._ack(msg, wire.MAV_RESULT_UNSUPPORTED, cam)]
-
-    def _video_info(self) -> object:
-        width, height = self.config.camera_size_px
-        return streams.video_stream_information(
-            self.config.video_port, width, height, self.config.camera_fps,
-            self.config.camera_hfov_deg,
-        )  # fmt: skip
 
     def _arm_disarm(self, arm: bool, kill: bool, now_s: float) -> int:
         if kill:
@@ -349,26 +281,8 @@ class MavlinkVehicle:
         self.counters.setpoints += 1
         return []
 
-    def _on_param_read(self, msg: Any, now_s: float) -> list[bytes]:
-        return [
-            self._codec.encode(m)
-            for m in self.params.read(wire.text_of(msg.param_id), msg.param_index)
-        ]
-
-    def _on_param_list(self, msg: Any, now_s: float) -> list[bytes]:
-        return [self._codec.encode(m) for m in self.params.all()]
-
-    def _on_param_set(self, msg: Any, now_s: float) -> list[bytes]:
-        return [
-            self._codec.encode(m)
-            for m in self.params.set(wire.text_of(msg.param_id), msg.param_value)
-        ]
-
-    def _on_mission_list(self, msg: Any, now_s: float) -> list[bytes]:
-        count = MAV.MAVLink_mission_count_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), 0, getattr(msg, "mission_type", 0)
-        )
-        return [self._codec.encode(count)]
+    def _on_ground_station(self, msg: Any, now_s: float) -> list[bytes]:
+        return [self._codec.encode(m) for m in self.params.answer(msg)]
 
     # ---- the autopilot's loop ------------------------------------------------------
 
@@ -441,28 +355,24 @@ class MavlinkVehicle:
     def _streams_due(self, now_s: float, p: Physical) -> list[bytes]:
         fast = 1.0 / self.config.telemetry_rate_hz
         boot_ms = self._time_boot_ms(now_s)
-        cam = wire.CAMERA_COMPONENT_ID
-        table: list[tuple[str, float, Any, int | None]] = [
+        table: list[tuple[str, float, Any]] = [
             ("heartbeat", 1.0, lambda: streams.heartbeat(
-                self.flavour, self.armed, self.custom_mode, not self._on_ground()), None),
-            ("camera", 1.0, streams.camera_heartbeat, cam),
-            ("video", 1.0, self._video_info, cam),
-            ("sys_status", 0.5, lambda: streams.sys_status(p, self._armable()), None),
-            ("extended", 0.5, lambda: streams.extended_sys_state(self.landed_state), None),
-            ("battery", 1.0, lambda: streams.battery_status(p), None),
-            ("gps", 1.0, lambda: streams.gps_raw(p, boot_ms * 1000), None),
-            ("home", 2.0, streams.home_position, None),
-            ("attitude", fast, lambda: streams.attitude(p, boot_ms), None),
-            ("local", fast, lambda: streams.local_position(p, boot_ms), None),
-            ("global", fast, lambda: streams.global_position(p, boot_ms), None),
+                self.flavour, self.armed, self.custom_mode, not self._on_ground())),
+            ("sys_status", 0.5, lambda: streams.sys_status(p, self._armable())),
+            ("extended", 0.5, lambda: streams.extended_sys_state(self.landed_state)),
+            ("battery", 1.0, lambda: streams.battery_status(p)),
+            ("gps", 1.0, lambda: streams.gps_raw(p, boot_ms * 1000)),
+            ("home", 2.0, streams.home_position),
+            ("attitude", fast, lambda: streams.attitude(p, boot_ms)),
+            ("local", fast, lambda: streams.local_position(p, boot_ms)),
+            ("global", fast, lambda: streams.global_position(p, boot_ms)),
         ]  # fmt: skip
-        out = []
-        for name, period_s, build, component in table:
-            due = self._due.get(name, now_s)
-            if now_s >= due:
-                self._due[name] = max(due + period_s, now_s)
-                out.append(self._codec.encode(build(), component_id=component))
-        return out
+        out = [
+            self._codec.encode(build())
+            for name, period_s, build in table
+            if self._schedule.due(name, period_s, now_s)
+        ]
+        return out + self.camera.poll(now_s)
 
     def _on_ground(self) -> bool:
         return self.landed_state == wire.LANDED_ON_GROUND
@@ -477,8 +387,8 @@ _HANDLERS: dict[str, Any] = {
     "COMMAND_LONG": MavlinkVehicle._on_command,
     "COMMAND_INT": MavlinkVehicle._on_command,
     "SET_POSITION_TARGET_LOCAL_NED": MavlinkVehicle._on_setpoint,
-    "PARAM_REQUEST_READ": MavlinkVehicle._on_param_read,
-    "PARAM_REQUEST_LIST": MavlinkVehicle._on_param_list,
-    "PARAM_SET": MavlinkVehicle._on_param_set,
-    "MISSION_REQUEST_LIST": MavlinkVehicle._on_mission_list,
+    "PARAM_REQUEST_READ": MavlinkVehicle._on_ground_station,
+    "PARAM_REQUEST_LIST": MavlinkVehicle._on_ground_station,
+    "PARAM_SET": MavlinkVehicle._on_ground_station,
+    "MISSION_REQUEST_LIST": MavlinkVehicle._on_ground_station,
 }
