@@ -7,6 +7,9 @@ Routes (all but /healthz need the access token, see `auth.py`):
 - `/ws` one WebSocket per browser (`hub.py`, schema in `messages.py`).
 - `/api/state` the shared state as JSON, for scripts.
 - `/healthz` `ok` while the server runs (no token, no information).
+
+Every GET route answers HEAD with its headers only (aiohttp would run a streaming
+handler in full: the video and the zip download check for HEAD themselves).
 - `/api/collections...` and `/data/...` the collected photos (`gallery.py`).
 
 `build_app` wires them; the application's startup runs the control loop, the video
@@ -36,11 +39,12 @@ from sketchpilot.web.gallery import Gallery
 from sketchpilot.web.hub import Hub
 from sketchpilot.web.messages import MAX_MESSAGE_BYTES
 from sketchpilot.web.session import ClientSession, HubParams
-from sketchpilot.web.video import MjpegBroadcaster
+from sketchpilot.web.video import BOUNDARY, MjpegBroadcaster
 
 log = logging.getLogger(__name__)
 
 HUB_KEY = web.AppKey("hub", Hub)
+MJPEG_TYPE = f"multipart/x-mixed-replace; boundary={BOUNDARY}"
 # Frames above this are refused by aiohttp itself (the connection closes); between
 # MAX_MESSAGE_BYTES and this, the hub answers with an error event and goes on.
 WS_HARD_LIMIT_BYTES = 1024 * 1024
@@ -80,7 +84,7 @@ class _Routes:
     async def websocket(self, request: web.Request) -> web.StreamResponse:
         ws = web.WebSocketResponse(max_msg_size=WS_HARD_LIMIT_BYTES, heartbeat=10.0)
         await ws.prepare(request)
-        session = self._hub.connect()
+        session = self._hub.connect(request.remote or "")
         writer = asyncio.create_task(self._pump(session, ws))
         try:
             async for msg in ws:
@@ -116,6 +120,13 @@ class _Routes:
                     return
 
     async def video(self, request: web.Request) -> web.StreamResponse:
+        if request.method == "HEAD":
+            # The stream's headers and nothing else: aiohttp would send a streamed body.
+            head = web.StreamResponse(
+                headers={"Content-Type": MJPEG_TYPE, "Cache-Control": "no-store"}
+            )
+            await head.prepare(request)
+            return head
         return await self._video.stream(request)
 
 

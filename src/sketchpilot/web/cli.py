@@ -8,6 +8,7 @@ import contextlib
 import ipaddress
 import logging
 import os
+import socket
 import sys
 from collections.abc import Awaitable, Callable, Coroutine, Sequence
 from dataclasses import dataclass
@@ -71,7 +72,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         action="append",
         default=[],
         metavar="ORIGIN",
-        help="another web origin (scheme://host:port) allowed to open the control connection",
+        help="another web origin (scheme://host:port) allowed to open the control connection; "
+        "its host name is then accepted too (for a proxy or a name in your network)",
     )
     web_group.add_argument(
         "--speed-limit",
@@ -112,7 +114,8 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
         raise UsageError(f"--port must be 0-65535, got {args.port}")
     token = args.token or environ.get(TOKEN_ENV) or new_token()
     try:
-        auth = Auth(token, frozenset(args.allow_origin))
+        names = frozenset({socket.gethostname()})
+        auth = Auth(token, frozenset(args.allow_origin), args.host, names)
         speed_limit = check_speed_limit(args.speed_limit)
     except ValueError as exc:
         raise UsageError(str(exc)) from None

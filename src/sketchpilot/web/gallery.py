@@ -18,6 +18,7 @@ request can never reach outside the data folder.
 from __future__ import annotations
 
 import asyncio
+import logging
 import os
 import tempfile
 from pathlib import Path
@@ -34,6 +35,8 @@ from sketchpilot.dataset.store import (
     read_collection,
 )
 from sketchpilot.errors import CollectionError
+
+log = logging.getLogger(__name__)
 
 MAX_LIMIT = 500
 ZIP_CHUNK_BYTES = 256 * 1024
@@ -148,10 +151,16 @@ class Gallery:
             )
             response.content_length = os.path.getsize(tmp)
             await response.prepare(request)
-            with open(tmp, "rb") as archive:
-                while chunk := await asyncio.to_thread(archive.read, ZIP_CHUNK_BYTES):
-                    await response.write(chunk)
-            await response.write_eof()
+            if request.method == "HEAD":
+                return response  # the headers (and the size) only
+            try:
+                with open(tmp, "rb") as archive:
+                    while chunk := await asyncio.to_thread(archive.read, ZIP_CHUNK_BYTES):
+                        await response.write(chunk)
+                await response.write_eof()
+            except ConnectionError:  # aiohttp raises it as "Connection lost", or a reset
+                # The user cancelled the download or closed the page: not an error.
+                log.info("the download of %s.zip was cancelled by the client", name)
             return response
         finally:
             os.unlink(tmp)

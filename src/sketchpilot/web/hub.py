@@ -55,9 +55,10 @@ from sketchpilot.web.messages import (
     StrokePhase,
     TargetMsg,
     Toggle,
+    encode,
     parse_client_message,
 )
-from sketchpilot.web.session import FLOOD_WINDOW_S, ClientSession, HubParams, TokenBucket
+from sketchpilot.web.session import FLOOD_WINDOW_S, ClientSession, HubParams, QuietLog, TokenBucket
 from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
@@ -111,6 +112,8 @@ class Hub:
         self.target_box_px: BoxPx | None = None
         self._last_pilot: str | None = None
         self._link_warning: str | None = None
+        # Invalid messages are logged once a minute per client address, at most.
+        self._invalid_log = QuietLog(60.0)
 
     @property
     def params(self) -> HubParams:
@@ -122,13 +125,14 @@ class Hub:
 
     # --- clients ----------------------------------------------------------------------
 
-    def connect(self) -> ClientSession:
-        """Register a new browser; it is sent `hello` and the state."""
+    def connect(self, peer: str = "") -> ClientSession:
+        """Register a new browser (from address `peer`); it is sent `hello` and the state."""
         client_id = secrets.token_hex(4)
         session = ClientSession(
             info=ClientInfo(client_id, f"Guest {next(self._guest_numbers)}"),
             bucket=TokenBucket(self._params.rate_per_s, self._params.burst),
             outbox=deque(maxlen=self._params.outbox),
+            peer=peer,
         )
         self._sessions[client_id] = session
         camera = self._drone.camera
@@ -164,8 +168,9 @@ class Hub:
         self.changed()
 
     def broadcast(self, message: ServerMessage) -> None:
+        text = encode(message)  # once, not once per client
         for session in self._sessions.values():
-            session.send(message)
+            session.send_text(text)
 
     def _notice(
         self,
@@ -212,7 +217,7 @@ class Hub:
         try:
             message = parse_client_message(text)
         except InvalidMessage as exc:
-            self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
+            self._invalid(session, exc)
             return True
         try:
             await self._dispatch(session, message)
@@ -227,20 +232,13 @@ class Hub:
                 every_s=1.0,
                 key=f"pilot_busy:{type(message).__name__}",
             )
-        except StrokeClosed as exc:
-            # The page resends a held stroke 10 times a second: say it once a second.
-            self._notice(
-                session,
-                EventLevel.ERROR,
-                "stroke_closed",
-                str(exc),
-                every_s=1.0,
-                key=f"stroke_closed:{exc.pad.value}",
-            )
+        except StrokeClosed as exc:  # a held stroke is resent 10 times a second: say it once
+            key = f"stroke_closed:{exc.pad.value}"
+            self._notice(session, EventLevel.ERROR, "stroke_closed", str(exc), 1.0, key)
         except CommandRejected as exc:
             self._notice(session, EventLevel.ERROR, "rejected", str(exc))
         except InvalidMessage as exc:
-            self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
+            self._invalid(session, exc)
         except LinkLost as exc:
             self._notice(
                 session, EventLevel.ERROR, "link_lost", f"The drone is not answering: {exc}"
@@ -258,6 +256,20 @@ class Hub:
             )
         self._check_pilot()
         return True
+
+    def _invalid(self, session: ClientSession, exc: InvalidMessage) -> None:
+        """Tell the client; log one line per client address a minute, whatever it sends."""
+        self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
+        peer = session.peer or session.info.client_id
+        if not self._invalid_log.allows(peer, self._clock.now_s()):
+            return
+        log.warning(
+            "ignored an invalid message from %s at %s (not logged again for %g s): %.200s",
+            session.info.name,
+            peer or "?",
+            self._invalid_log.every_s,
+            exc,
+        )
 
     @staticmethod
     def _is_safety_button(text: str | bytes) -> bool:
@@ -351,8 +363,10 @@ class Hub:
             self._arbiter.stop()
             if assist is not None:
                 assist.stop(now_s)
-            # Hover from this very moment, without waiting for the next tick.
+            # Hover from this very moment, without waiting for the next tick, and show
+            # the one who pressed it first (everyone else gets it with the broadcast).
             self._loop.tick(now_s)
+            session.send(self.state())
             self.changed()
             if action is Action.EMERGENCY:
                 await self._drone.emergency()
@@ -468,7 +482,7 @@ class Hub:
             else (telemetry.vx_m_s, telemetry.vy_m_s, telemetry.vz_m_s),
             mode=status.mode,
             pilot=pilot.info if pilot is not None else None,
-            clients=tuple(s.info for s in self._sessions.values()),
+            client_count=len(self._sessions),
             track=status.track,
             target_box_px=self.target_box_px,
             stopped=self._arbiter.stopped,

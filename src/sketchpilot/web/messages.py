@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import enum
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, ClassVar
@@ -103,8 +102,10 @@ def _number(obj: Mapping[str, Any], key: str, lo: float, hi: float) -> float:
     value = obj[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InvalidMessage(f"{key} must be a number, got {type(value).__name__}")
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise InvalidMessage(f"{key} must be between {lo:g} and {hi:g}, got {value!r}")
+    # Compared as they are: a JSON integer may have hundreds of digits, past any float.
+    if not (lo <= value <= hi):  # NaN compares false too
+        shown = repr(value) if isinstance(value, float) or abs(value) < 1e15 else "far more"
+        raise InvalidMessage(f"{key} must be between {lo:g} and {hi:g}, got {shown}")
     return float(value)
 
 
@@ -444,7 +445,9 @@ class SimPose:
 class StateMsg(_Message):
     """The shared state every client sees (and `/api/state` returns).
 
-    time_s: server clock. yaw_rad, velocity_m_s: from the telemetry (velocity in the
+    time_s: server clock. pilot: who holds the pads (None: nobody); client_count: how
+    many browsers are connected (a count, so the message does not grow with them).
+    yaw_rad, velocity_m_s: from the telemetry (velocity in the
     body frame, FLU: forward, left, up). telemetry_age_ms: how old the newest telemetry is (None
     before the first): the drone link's health. command: the command flown now as
     [roll, pitch, vz, yaw_rate]. video_*: the MJPEG stream (fps delivered by the drone,
@@ -461,7 +464,7 @@ class StateMsg(_Message):
     velocity_m_s: tuple[float, float, float] | None
     mode: str
     pilot: ClientInfo | None
-    clients: tuple[ClientInfo, ...]
+    client_count: int
     track: TrackStatus | None
     target_box_px: BoxPx | None
     stopped: bool

@@ -46,6 +46,24 @@ class HubParams:
 
 
 @dataclass(slots=True)
+class QuietLog:
+    """At most one log line per key (a client's address) every `every_s` seconds, so
+    that a client sending garbage (or reconnecting to send more) cannot fill the log."""
+
+    every_s: float
+    until_s: dict[str, float] = field(default_factory=dict)
+
+    def allows(self, key: str, now_s: float) -> bool:
+        """True (and the key goes quiet for `every_s`) when `key` may log a line now."""
+        if now_s < self.until_s.get(key, -math.inf):
+            return False
+        if len(self.until_s) > 1000:  # forget the quiet periods that are over
+            self.until_s = {k: t for k, t in self.until_s.items() if t > now_s}
+        self.until_s[key] = now_s + self.every_s
+        return True
+
+
+@dataclass(slots=True)
 class TokenBucket:
     """`rate_per_s` tokens a second up to `burst`; `take(now_s)` spends one if it can."""
 
@@ -80,11 +98,17 @@ class ClientSession:
     drops: int = 0
     drops_since_s: float = -math.inf
     flooding: bool = False
+    # The client's network address (for the log), "" when unknown.
+    peer: str = ""
 
     def send(self, message: ServerMessage) -> None:
         """Queue a message (never blocks; the oldest is dropped if the client lags)."""
+        self.send_text(encode(message))
+
+    def send_text(self, text: str) -> None:
+        """Queue an encoded message (for a broadcast, encoded once for everyone)."""
         if not self.closed:
-            self.outbox.append(encode(message))
+            self.outbox.append(text)
             self.wake.set()
 
     async def next_batch(self) -> list[str]:

@@ -11,6 +11,7 @@ import contextlib
 import json
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -87,7 +88,9 @@ class StopRig:
 
 
 @contextlib.asynccontextmanager
-async def stop_rig(params: HubParams | None = None) -> AsyncIterator[StopRig]:
+async def stop_rig(
+    params: HubParams | None = None, auth: Auth | None = None, data_dir: Path | None = None
+) -> AsyncIterator[StopRig]:
     clock = FakeClock(50.0)
     drone = FakeDrone(clock)
     await drone.connect()
@@ -96,12 +99,13 @@ async def stop_rig(params: HubParams | None = None) -> AsyncIterator[StopRig]:
     station = compose(
         drone,
         clock,
-        Auth(TOKEN),
+        auth or Auth(TOKEN),
         truth=lambda: drone.last_truth,
         assist=flight,
         extras=flight,
         params=params,
         background=[("flight", lambda: flight.run(drone, lambda: drone.last_truth))],
+        data_dir=data_dir,
     )
     client = TestClient(TestServer(station.app, host="127.0.0.1", port=0))
     await client.start_server()
@@ -114,9 +118,14 @@ async def stop_rig(params: HubParams | None = None) -> AsyncIterator[StopRig]:
         await drone.close()
 
 
-def run(scenario: Callable[[StopRig], Any], params: HubParams | None = None) -> None:
+def run(
+    scenario: Callable[[StopRig], Any],
+    params: HubParams | None = None,
+    auth: Auth | None = None,
+    data_dir: Path | None = None,
+) -> None:
     async def main() -> None:
-        async with stop_rig(params) as rig:
+        async with stop_rig(params, auth, data_dir) as rig:
             await asyncio.wait_for(scenario(rig), timeout=30)
 
     asyncio.run(main())

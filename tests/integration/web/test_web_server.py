@@ -182,12 +182,12 @@ def test_api_state_has_the_fields_scripts_rely_on() -> None:
             "battery_pct",
             "altitude_m",
             "pilot",
-            "clients",
+            "client_count",
             "track",
         ):
             assert key in state, key
         assert state["drone_state"] == "landed" and state["mode"] == "MANUAL"
-        assert state["track"] is None and state["pilot"] is None and state["clients"] == []
+        assert state["track"] is None and state["pilot"] is None and state["client_count"] == 0
         assert state["sim_pose"] == {"x_m": 0.0, "y_m": 0.0, "z_m": 0.0, "yaw_rad": 0.0}
 
     run(scenario)
@@ -199,7 +199,7 @@ def test_connecting_sends_hello_then_state_and_state_repeats_at_10_hz() -> None:
         first = await hello(ws)
         assert first["camera_width_px"] == 320 and first["dead_man_ms"] == 300.0
         state = await receive(ws, "state")
-        assert state["clients"][0]["client_id"] == first["you"]["client_id"]
+        assert state["client_count"] == 1 and "clients" not in state
         # 10 Hz on the server's clock: advancing it 0.1 s brings a fresh state.
         await r.tick(0.1)
         later = await receive(ws, "state", lambda m: m["time_s"] >= state["time_s"] + 0.1 - 1e-9)
@@ -222,7 +222,7 @@ def test_takeoff_and_a_forward_stroke_fly_the_drone_forward() -> None:
         # default speed limit 0.5 caps the 0.4-long stroke at 0.4
         await r.tick(0.02)
         assert r.drone.command == Command(pitch=0.4)
-        assert state["pilot"]["client_id"] == state["clients"][0]["client_id"]
+        assert state["pilot"]["name"].startswith("Guest") and state["client_count"] == 1
         await ws.send_json({"type": "stroke", "pad": "translate", "phase": "end", "points": []})
         await still_works(ws)
         await r.tick(0.02)
@@ -256,11 +256,12 @@ def test_speed_limit_setting_applies_to_strokes_and_names_can_be_set() -> None:
     async def scenario(r: Rig) -> None:
         (ws,) = await r.greeted(1)
         await ws.send_json({"type": "settings", "speed_limit": 0.2, "name": "Ada"})
-        state = await receive(ws, "state", lambda m: m["speed_limit"] == 0.2)
-        assert state["clients"][0]["name"] == "Ada"
+        await receive(ws, "state", lambda m: m["speed_limit"] == 0.2)
         await ws.send_json(
             {"type": "stroke", "pad": "yaw", "phase": "start", "points": [[0.5, 0.5], [0.9, 0.5]]}
         )
+        state = await receive(ws, "state", lambda m: m["pilot"] is not None)
+        assert state["pilot"]["name"] == "Ada"
         await still_works(ws)
         await r.tick(0.02)
         assert r.drone.command == Command(yaw_rate=-0.2)
@@ -376,8 +377,7 @@ def test_pilot_lease_passes_one_second_after_the_last_stroke() -> None:
         await r.tick(0.2)
         await b.send_json({**stroke, "phase": "start"})
         state = await receive(a, "state", lambda m: m["pilot"] is not None)
-        other = [c for c in state["clients"] if c["client_id"] == state["pilot"]["client_id"]]
-        assert other and other[0]["name"] == state["pilot"]["name"]
+        assert state["pilot"]["name"].startswith("Guest") and state["client_count"] == 2
         assert (await receive(b, "state", lambda m: m["pilot"] is not None))["pilot"] == state[
             "pilot"
         ]

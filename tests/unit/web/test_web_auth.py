@@ -66,3 +66,20 @@ def test_websocket_upgrades_from_other_origins_are_refused() -> None:
     assert _check(auth, "/ws", {**upgrade, "Origin": "null"})[0] == 403
     assert _check(auth, "/ws", {**upgrade, "Origin": "https://pilot.example"})[0] == 200
     assert _check(auth, "/ws", upgrade)[0] == 200
+
+
+def test_host_names_are_checked_against_the_listening_address_and_the_extra_origins() -> None:
+    loopback = Auth("abcdefgh-1234", frozenset({"https://pilot.example"}))
+    for host in ("127.0.0.1:8080", "localhost:8080", "[::1]:8080", "127.0.0.2", None):
+        assert loopback.host_allowed(host), host
+    for host in ("evil.com:8111", "192.168.1.5:8080", "127.0.0.1.evil.com", "", ":80", "[::1"):
+        assert not loopback.host_allowed(host), host
+    assert loopback.host_allowed("pilot.example") and loopback.host_allowed("PILOT.example:443")
+    every = Auth("abcdefgh-1234", listen_host="0.0.0.0", machine_names=frozenset({"dronebox"}))
+    for host in ("192.168.1.5:8080", "[fe80::1]:8080", "dronebox:8080", "localhost"):
+        assert every.host_allowed(host), host
+    # A name can be re-pointed at this computer by whoever runs its DNS: not an address.
+    assert not every.host_allowed("evil.com:8080")
+    one = Auth("abcdefgh-1234", listen_host="192.168.1.5")
+    assert one.host_allowed("192.168.1.5:8080")
+    assert not one.host_allowed("localhost:8080") and not one.host_allowed("10.0.0.1:8080")

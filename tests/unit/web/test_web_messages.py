@@ -73,7 +73,7 @@ def test_server_messages_carry_their_type_and_units_in_field_names() -> None:
         velocity_m_s=(0.3, 0.0, -0.1),
         mode="TRACKING",
         pilot=you,
-        clients=(you,),
+        client_count=3,
         track=track,
         target_box_px=BoxPx(1, 2, 3, 4),
         stopped=False,
@@ -90,7 +90,7 @@ def test_server_messages_carry_their_type_and_units_in_field_names() -> None:
     )
     obj = json.loads(encode(state))
     assert obj["type"] == "state"
-    assert obj["pilot"] == {"client_id": "ab12", "name": "Guest 1"}
+    assert obj["pilot"] == {"client_id": "ab12", "name": "Guest 1"} and obj["client_count"] == 3
     assert obj["track"] == {"frame_id": 7, "box_px": [1.0, 2.0, 3.0, 4.0], "psr": 21.5, "ok": True}
     assert obj["collection"]["images_kept"] == 3
     assert obj["sim_pose"] == {"x_m": 1.0, "y_m": 2.0, "z_m": 1.5, "yaw_rad": 0.1}

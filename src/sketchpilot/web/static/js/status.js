@@ -37,7 +37,7 @@ export function renderStatus(state, link, you) {
   set("st-mode", state.stopped && state.mode !== "MANUAL" ? `${state.mode} (stopped)` : state.mode);
   let pilot = "nobody";
   if (state.pilot) pilot = you && state.pilot.client_id === you.client_id ? "you" : state.pilot.name;
-  set("st-pilot", `${pilot} · ${state.clients.length} online`);
+  set("st-pilot", `${pilot} · ${state.client_count} online`);
   const quality = linkQuality(link.open, link.rttMs, state.telemetry_age_ms);
   set("st-link", quality.label, `quality ${quality.level}`);
   let video = "no video";
