@@ -41,6 +41,12 @@ class CollectionError(SketchpilotError):
     a collection, or one that another process is writing."""
 
 
+class ReconstructionError(SketchpilotError):
+    """A collection cannot be turned into a 3D model: too few photos, a collection still
+    being written, or photos that share too little to match (the collection is left as
+    it was)."""
+
+
 class FlightLogError(SketchpilotError):
     """A flight log cannot be written or read (not an MCAP file, unknown channel data)."""
 

@@ -36,7 +36,7 @@ from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
 from sketchpilot.control.selection import box_text, matching_object
 from sketchpilot.dataset.collector import DatasetCollector
-from sketchpilot.drone.api import Drone, Frame, Telemetry
+from sketchpilot.drone.api import CameraInfo, Drone, Frame, Telemetry
 from sketchpilot.errors import CollectionError, CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
@@ -126,6 +126,8 @@ class Flight:
         self._tracker_factory = tracker_factory
         self._clock = clock
         self.collector = collector
+        # The flown drone's camera (known once `run` starts), saved with each collection.
+        self._camera: CameraInfo | None = None
         self._recorder = recorder
         self._on_event = on_event
         self.kick = kick
@@ -303,7 +305,7 @@ class Flight:
         """
         if self.collector is None:
             raise CollectionError("dataset collection is not set up for this flight")
-        self.collector.start(name, label)
+        self.collector.start(name, label, self._camera)
         self._rejected = 0
 
     def stop_collection(self) -> None:
@@ -320,6 +322,7 @@ class Flight:
 
         truth: the simulator's newest ground truth, used when its frame_id matches.
         """
+        self._camera = drone.camera
         try:
             async for frame in drone.frames():
                 try:

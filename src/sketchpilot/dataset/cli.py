@@ -1,4 +1,4 @@
-"""`sketchpilot dataset export|stats|zip`: work with a collected dataset folder."""
+"""`sketchpilot dataset export|stats|reconstruct|zip`: work with a collected dataset folder."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from sketchpilot.errors import CollectionError, UsageError
 
 from .archive import write_zip
 from .coco import write_coco
+from .reconstruct_cli import add_reconstruct_parser
 from .stats import COVERAGE_BINS, collection_stats
 from .store import Collection, read_collection
 from .yolo import write_yolo
@@ -19,7 +20,7 @@ from .yolo import write_yolo
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser = subparsers.add_parser(
         "dataset",
-        help="export a collected dataset (COCO, YOLO, zip) or print its statistics",
+        help="export a collected dataset (COCO, YOLO, zip, 3D model) or print its statistics",
         description=(
             "Work with a dataset collected while tracking: a folder with images/ and "
             "samples.jsonl, as written under the data folder during a flight."
@@ -51,6 +52,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     stats.add_argument("directory", metavar="DIR", type=Path, help="the collection folder")
     stats.add_argument("--json", action="store_true", help="print one JSON object")
     stats.set_defaults(func=_stats)
+
+    add_reconstruct_parser(actions)
 
     archive = actions.add_parser("zip", help="write the collection as one zip file")
     archive.add_argument("directory", metavar="DIR", type=Path, help="the collection folder")

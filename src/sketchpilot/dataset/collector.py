@@ -18,12 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypedDict, Unpack
 
-from sketchpilot.drone.api import Frame, Telemetry
+from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.errors import CollectionError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import TrackResult
 
+from .camera import write_camera
 from .coco import write_coco
 from .sample import DatasetSample
 from .store import CollectionWriter, check_collection_name, read_collection
@@ -174,8 +175,11 @@ class DatasetCollector:
     def status(self) -> CollectionStatus:
         return CollectionStatus(self.active, self._name, self._label, self._count, self._failure)
 
-    def start(self, name: str, label: str) -> None:
+    def start(self, name: str, label: str, camera: CameraInfo | None = None) -> None:
         """Start (or resume) collection `name` of the target called `label`.
+
+        camera: the drone's camera, saved with the collection (camera.json) for 3D
+        reconstruction; None leaves the collection without one.
 
         Raises:
             ValueError: a bad name or an empty label.
@@ -186,7 +190,14 @@ class DatasetCollector:
             raise ValueError("give the target a label (one line, 1-100 characters)")
         if self._writer is not None:
             raise CollectionError(f"already collecting {self._name!r}: stop it first")
-        self._writer = CollectionWriter(self.data_dir, name, jpeg_quality=self.params.jpeg_quality)
+        writer = CollectionWriter(self.data_dir, name, jpeg_quality=self.params.jpeg_quality)
+        if camera is not None:
+            try:
+                write_camera(writer.directory, camera)
+            except CollectionError:
+                writer.close()
+                raise
+        self._writer = writer
         self._name, self._label = name, label.strip()
         self._count = self._writer.count
         self._failure = None

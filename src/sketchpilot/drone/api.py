@@ -105,12 +105,18 @@ class Frame:
 
 @dataclass(frozen=True, slots=True)
 class CameraInfo:
-    """The front camera: image size in pixels, horizontal field of view, frame rate."""
+    """The front camera: image size in pixels, horizontal field of view, frame rate.
+
+    mount_m: the camera's optical centre relative to the drone's centre, body FLU frame,
+    in metres, where it is known ((0, 0, 0): taken to be at the centre). Reconstruction
+    uses it to turn the drone's positions into the camera's.
+    """
 
     width_px: int
     height_px: int
     hfov_deg: float
     fps: float
+    mount_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def vfov_deg(self) -> float:

@@ -80,7 +80,7 @@ class SimDrone:
 
     @property
     def camera(self) -> CameraInfo:
-        return self.config.camera.info
+        return self.config.camera_info
 
     @property
     def world(self) -> World:

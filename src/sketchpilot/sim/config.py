@@ -193,6 +193,14 @@ class SimConfig:
     render: bool = True
     start_timeout_s: float = 30.0
 
+    @property
+    def camera_info(self) -> CameraInfo:
+        """The camera as the Drone interface describes it, with its mount: at the front
+        of the hull (half its length forward of the centre) plus the configured offsets."""
+        cam = self.camera
+        mount_m = (self.airframe.half_size_m[0] + cam.forward_offset_m, 0.0, cam.up_offset_m)
+        return CameraInfo(cam.width_px, cam.height_px, cam.hfov_deg, cam.fps, mount_m)
+
     def __post_init__(self) -> None:
         if not isinstance(self.airframe, AirframeParams):
             raise ValueError(f"SimConfig.airframe must be AirframeParams, got {self.airframe!r}")

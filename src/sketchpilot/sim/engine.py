@@ -106,7 +106,7 @@ class SimWorld:
             drone_half_size_m=half,
             drone_mass_kg=cfg.airframe.mass_kg,
             camera_fovy_deg=cam.info.vfov_deg,
-            camera_pos_m=(half[0] + cam.forward_offset_m, 0.0, cam.up_offset_m),
+            camera_pos_m=cfg.camera_info.mount_m,
             width_px=cam.width_px,
             height_px=cam.height_px,
             timestep_s=1.0 / cfg.physics_rate_hz,
@@ -160,7 +160,7 @@ class SimWorld:
 
     @property
     def camera_info(self) -> CameraInfo:
-        return self.config.camera.info
+        return self.config.camera_info
 
     @property
     def pose(self) -> Pose:
