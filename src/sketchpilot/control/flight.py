@@ -322,7 +322,8 @@ class Flight:
 
         truth: the simulator's newest ground truth, used when its frame_id matches.
         """
-        self._camera = drone.camera
+        # Frame-only sources (scripted test drones) have no camera to save.
+        self._camera = getattr(drone, "camera", None)
         try:
             async for frame in drone.frames():
                 try:
