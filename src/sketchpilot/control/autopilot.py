@@ -32,11 +32,20 @@ the distance from the box's scale, vz the altitude.
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
+from sketchpilot.checks import check_range
 from sketchpilot.command import PartialCommand
+from sketchpilot.control.orbit import OrbitController, OrbitParams, OrbitPhase, OrbitStatus
+
+# The plan lives with the orbit; it is imported from here too (the page's messages,
+# the command line).
+from sketchpilot.control.orbit_plan import DEFAULT_ORBIT_SPEED_DEG_S as DEFAULT_ORBIT_SPEED_DEG_S
+from sketchpilot.control.orbit_plan import OrbitDirection as OrbitDirection
+from sketchpilot.control.orbit_plan import OrbitPlan as OrbitPlan
+from sketchpilot.control.orbit_range import RangeEstimator, toward_speed_m_s
+from sketchpilot.control.orbit_search import LastSeen
 from sketchpilot.control.pd import PdController, PdGains
 from sketchpilot.drone.api import Telemetry
 from sketchpilot.geometry import BoxPx, wrap_angle_rad
@@ -49,49 +58,6 @@ def _clamp(value: float, limit: float) -> float:
     return -limit if value < -limit else limit if value > limit else value
 
 
-def _check_range(name: str, value: float, low: float, high: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    if not low <= value <= high:
-        raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value:g}")
-
-
-class OrbitDirection(enum.Enum):
-    """Which way the drone slides in its own camera view while it circles the target."""
-
-    RIGHT = "right"  # counter-clockwise seen from above
-    LEFT = "left"  # clockwise seen from above
-
-    @property
-    def sign(self) -> int:
-        """+1 when the heading turns counter-clockwise (positive yaw)."""
-        return 1 if self is OrbitDirection.RIGHT else -1
-
-
-@dataclass(frozen=True, slots=True)
-class OrbitPlan:
-    """An orbit around the tracked target at the current distance.
-
-    speed_deg_s: angular speed around the target, in (0, 45].
-    direction: see `OrbitDirection`.
-    angle_deg: how far to go around, in (0, 3600]; None circles until stopped.
-
-    Raises:
-        ValueError: a value is out of its range.
-    """
-
-    speed_deg_s: float = 10.0
-    direction: OrbitDirection = OrbitDirection.RIGHT
-    angle_deg: float | None = 360.0
-
-    def __post_init__(self) -> None:
-        _check_range("orbit speed_deg_s", self.speed_deg_s, 1e-6, 45.0)
-        if not isinstance(self.direction, OrbitDirection):
-            raise ValueError(f"orbit direction must be left or right, got {self.direction!r}")
-        if self.angle_deg is not None:
-            _check_range("orbit angle_deg", self.angle_deg, 1e-6, 3600.0)
-
-
 @dataclass(frozen=True, slots=True)
 class AutopilotParams:
     """Tuning of the autopilot.
@@ -101,7 +67,7 @@ class AutopilotParams:
     30 % of the image width off-centre to within 5 %; height slower still), so the
     defaults are tuned for it: yaw K_p 1.0, K_d 0.3, vz K_p 2.5, K_d 0.5 (2.1 s, no
     overshoot).
-    distance: PD gains on the distance error (ORBIT).
+    orbit: how an orbit frames, circles and searches (`OrbitParams`).
     too_close_height_frac: the guard trips when the box is taller than this fraction of
     the image, in (0, 1]; too_close_growth: ... or taller than this many times its
     height at selection (or at the start of an orbit), >= 1; guard_release: it releases
@@ -131,7 +97,7 @@ class AutopilotParams:
 
     yaw: PdGains = field(default_factory=lambda: PdGains(kp=1.0, kd=0.3))
     vz: PdGains = field(default_factory=lambda: PdGains(kp=2.5, kd=0.5))
-    distance: PdGains = field(default_factory=lambda: PdGains(kp=0.6, kd=0.6))
+    orbit: OrbitParams = field(default_factory=OrbitParams)
     too_close_height_frac: float = 0.55
     too_close_growth: float = 4.0
     guard_release: float = 0.9
@@ -157,24 +123,24 @@ class AutopilotParams:
         return cls(yaw=PdGains(), vz=PdGains(), yaw_feedforward=0.0)
 
     def __post_init__(self) -> None:
-        _check_range("too_close_height_frac", self.too_close_height_frac, 1e-6, 1.0)
-        _check_range("too_close_growth", self.too_close_growth, 1.0, 1e6)
-        _check_range("guard_release", self.guard_release, 1e-6, 1.0)
-        _check_range("backoff_pitch", self.backoff_pitch, 0.0, 1.0)
-        _check_range("brake_per_m_s", self.brake_per_m_s, 0.0, 100.0)
-        _check_range("guard_lookahead_s", self.guard_lookahead_s, 0.0, 10.0)
-        _check_range("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 1e-6, 100.0)
-        _check_range("yaw_feedforward", self.yaw_feedforward, 0.0, 2.0)
-        _check_range("bearing_rate_cutoff_hz", self.bearing_rate_cutoff_hz, 1e-3, 100.0)
-        _check_range("camera_hfov_deg", self.camera_hfov_deg, 1.0, 179.0)
-        _check_range("orbit_max_roll", self.orbit_max_roll, 0.0, 1.0)
-        _check_range("orbit_max_pitch", self.orbit_max_pitch, 0.0, 1.0)
-        _check_range("orbit_roll_gain", self.orbit_roll_gain, 0.0, 1e6)
-        _check_range("orbit_roll_kp", self.orbit_roll_kp, 0.0, 1e6)
-        _check_range("orbit_start_roll", self.orbit_start_roll, 0.0, self.orbit_max_roll)
-        _check_range("orbit_ramp_s", self.orbit_ramp_s, 0.0, 60.0)
-        _check_range("min_altitude_m", self.min_altitude_m, 0.0, 1e3)
-        _check_range("max_altitude_m", self.max_altitude_m, self.min_altitude_m, 1e3)
+        check_range("too_close_height_frac", self.too_close_height_frac, 1e-6, 1.0)
+        check_range("too_close_growth", self.too_close_growth, 1.0, 1e6)
+        check_range("guard_release", self.guard_release, 1e-6, 1.0)
+        check_range("backoff_pitch", self.backoff_pitch, 0.0, 1.0)
+        check_range("brake_per_m_s", self.brake_per_m_s, 0.0, 100.0)
+        check_range("guard_lookahead_s", self.guard_lookahead_s, 0.0, 10.0)
+        check_range("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 1e-6, 100.0)
+        check_range("yaw_feedforward", self.yaw_feedforward, 0.0, 2.0)
+        check_range("bearing_rate_cutoff_hz", self.bearing_rate_cutoff_hz, 1e-3, 100.0)
+        check_range("camera_hfov_deg", self.camera_hfov_deg, 1.0, 179.0)
+        check_range("orbit_max_roll", self.orbit_max_roll, 0.0, 1.0)
+        check_range("orbit_max_pitch", self.orbit_max_pitch, 0.0, 1.0)
+        check_range("orbit_roll_gain", self.orbit_roll_gain, 0.0, 1e6)
+        check_range("orbit_roll_kp", self.orbit_roll_kp, 0.0, 1e6)
+        check_range("orbit_start_roll", self.orbit_start_roll, 0.0, self.orbit_max_roll)
+        check_range("orbit_ramp_s", self.orbit_ramp_s, 0.0, 60.0)
+        check_range("min_altitude_m", self.min_altitude_m, 0.0, 1e3)
+        check_range("max_altitude_m", self.max_altitude_m, self.min_altitude_m, 1e3)
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,7 +151,9 @@ class AutopilotOutput:
     error_x, error_y: the normalised centroid errors (see the module docstring).
     too_close: the distance guard holds the pitch axis (backing off). warning: text for
     the pilot, or None. orbit_turned_deg: how far the current orbit has gone around (0
-    outside ORBIT). orbit_done: the orbit reached its angle.
+    outside ORBIT). orbit_done: the orbit reached its angle. orbit_framed: the orbit
+    framed the target on this frame and starts circling. orbit_failed: why the orbit
+    cannot go on (None while it can).
     """
 
     command: PartialCommand
@@ -195,6 +163,8 @@ class AutopilotOutput:
     warning: str | None = None
     orbit_turned_deg: float = 0.0
     orbit_done: bool = False
+    orbit_framed: bool = False
+    orbit_failed: str | None = None
 
 
 class _Rate:
@@ -241,16 +211,14 @@ class Autopilot:
         p = self._params
         self._yaw = PdController(p.yaw)
         self._vz = PdController(p.vz)
-        self._distance = PdController(p.distance)
         self._selected_height_px: float | None = None
         self._last_time_s: float | None = None
         self._too_close = False
         self._orbit: OrbitPlan | None = None
-        self._orbit_ref_height_px = 0.0
-        self._orbit_strafe = 0.0
-        self._orbit_turned_rad = 0.0
-        self._orbit_elapsed_s = 0.0
-        self._last_yaw_rad: float | None = None
+        self._orbit_ctl: OrbitController | None = None
+        self._ranges = RangeEstimator()
+        self._last_seen: LastSeen | None = None
+        self._last_height_px = 0.0
         self._last_output: AutopilotOutput | None = None
         self._bearing = _Rate(wrap=True)
         self._growth = _Rate(wrap=False)
@@ -263,6 +231,26 @@ class Autopilot:
     def orbit(self) -> OrbitPlan | None:
         return self._orbit
 
+    @property
+    def orbit_phase(self) -> OrbitPhase | None:
+        return None if self._orbit_ctl is None else self._orbit_ctl.phase
+
+    @property
+    def last_seen(self) -> LastSeen | None:
+        """Where the target was on the last tracked frame (for a search after a loss)."""
+        return self._last_seen
+
+    @property
+    def ranges(self) -> RangeEstimator:
+        """The target's distance, as measured from the box's growth and the telemetry."""
+        return self._ranges
+
+    def orbit_status(self, search_left_s: float | None = None) -> OrbitStatus | None:
+        """The orbit's progress (None outside an orbit)."""
+        if self._orbit_ctl is None:
+            return None
+        return self._orbit_ctl.status(self._last_height_px, search_left_s)
+
     def select(self, box_px: BoxPx) -> None:
         """A new target, selected with this box: forget everything about the last."""
         self._yaw.reset()
@@ -273,34 +261,71 @@ class Autopilot:
         self._too_close = False
         self._bearing = _Rate(wrap=True)
         self._growth = _Rate(wrap=False)
+        self._ranges.reset()
+        self._last_seen = None
+        self._last_height_px = box_px.h
         self.stop_orbit()
 
-    def start_orbit(self, plan: OrbitPlan, box_px: BoxPx) -> None:
-        """Circle the target, holding the distance at which it looks like `box_px`.
+    def start_orbit(self, plan: OrbitPlan, box_px: BoxPx, image_height_px: int) -> None:
+        """Frame the target (unless `plan.frame` is False), then circle it.
+
+        box_px: the target's box now, in an image image_height_px tall.
 
         Raises:
-            ValueError: no target is selected.
+            ValueError: no target is selected, or a bad image height.
+            CommandRejected: plan.radius_m is over the orbit's radius limit.
         """
         if self._selected_height_px is None:
             raise ValueError("select a target before starting an orbit")
-        self._orbit = plan
-        self._orbit_ref_height_px = box_px.h
-        # The orbit holds this distance, so it is the guard's new reference: the target
-        # may grow past the ratio from here, not from a selection made far away.
-        self._selected_height_px = box_px.h
+        if image_height_px <= 0:
+            raise ValueError(f"image height must be positive, got {image_height_px}")
+        p = self._params
+        controller = OrbitController(
+            p.orbit,
+            speed_deg_s=plan.speed_deg_s,
+            sign=plan.direction.sign,
+            angle_deg=plan.angle_deg,
+            framing_frac=plan.framing_frac if plan.frame else box_px.h / image_height_px,
+            radius_m=plan.radius_m,
+            image_height_px=image_height_px,
+            start_height_px=box_px.h,
+            ranges=self._ranges,
+            max_yaw_rate_rad_s=p.max_yaw_rate_rad_s,
+            start_roll=p.orbit_start_roll,
+            max_roll=p.orbit_max_roll,
+            max_pitch=p.orbit_max_pitch,
+            roll_gain=p.orbit_roll_gain,
+            roll_kp=p.orbit_roll_kp,
+            ramp_s=p.orbit_ramp_s,
+        )
+        if not plan.frame:
+            controller.phase = OrbitPhase.CIRCLING
+            controller.resume()
+        self._orbit, self._orbit_ctl = plan, controller
+        # The guard's growth rule is measured from the height the orbit will hold (the
+        # framing's, or the present one): a deliberate approach to the framing is not
+        # "too close", while growing far past it still is.
+        self._selected_height_px = max(box_px.h, controller.goal_height_px())
         self._too_close = False
-        self._orbit_strafe = self._params.orbit_start_roll
-        self._orbit_turned_rad = 0.0
-        self._orbit_elapsed_s = 0.0
-        self._last_yaw_rad = None
         self._last_output = None
-        self._distance.reset()
+
+    def pause_orbit(self) -> None:
+        """The target is lost: the orbit waits (searching) where it stopped."""
+        if self._orbit_ctl is not None:
+            self._orbit_ctl.pause()
+            self._last_output = None
+
+    def resume_orbit(self) -> None:
+        """Go on with the orbit from where it stopped (after a search, or a stop)."""
+        if self._orbit_ctl is not None:
+            self._orbit_ctl.resume()
+            self._last_output = None
+            self._last_time_s = None
 
     def stop_orbit(self) -> None:
         self._orbit = None
+        self._orbit_ctl = None
         self._last_output = None
-        self._orbit_turned_rad = 0.0
-        self._last_yaw_rad = None
 
     def update(
         self,
@@ -364,8 +389,18 @@ class Autopilot:
         if telemetry is not None:
             # The camera is fixed to the body: pitching (to fly forward or to brake)
             # moves the target up or down the image. Climb on its angle from the horizon.
-            angle_rad = math.atan(error_y * height_px / focal_px) + telemetry.pitch_rad
+            below_axis_rad = math.atan(error_y * height_px / focal_px)
+            angle_rad = below_axis_rad + telemetry.pitch_rad
             level_error_y = math.tan(_clamp(angle_rad, 1.2)) * focal_px / height_px
+            self._observe(
+                result.box_px.h,
+                telemetry,
+                time_s,
+                error_x * width_px / focal_px,
+                below_axis_rad,
+                angle_rad,
+            )
+        self._last_height_px = result.box_px.h
         vz = -self._vz.update(level_error_y, pd_dt_s)
         if telemetry is not None and (
             (vz < 0 and telemetry.altitude_m <= p.min_altitude_m)
@@ -383,36 +418,51 @@ class Autopilot:
                 PartialCommand(None, pitch, vz, yaw_rate), error_x, error_y, too_close, warning
             )
 
-        plan = self._orbit
-        sign = plan.direction.sign
-        turned_rad = self._count_turn(telemetry, sign)
-        # Feed the orbit's turn forward; if the strafe is too slow for it, the target
-        # drifts the way the drone turns away from (error_x of the orbit's sign), so the
-        # strafe grows until the target sits centred.
-        # The turn ramps up over orbit_ramp_s so that the strafe can grow with it.
-        self._orbit_elapsed_s += dt_s
-        ramp = min(1.0, self._orbit_elapsed_s / p.orbit_ramp_s) if p.orbit_ramp_s > 0 else 1.0
-        feed = ramp * sign * math.radians(plan.speed_deg_s) / p.max_yaw_rate_rad_s
-        yaw_rate = _clamp(yaw_rate + feed, 1.0)
-        step_s = min(dt_s, p.yaw.max_gap_s)  # a long gap in tracking is not a long error
-        self._orbit_strafe += p.orbit_roll_gain * sign * error_x * step_s
-        self._orbit_strafe = min(max(self._orbit_strafe, 0.0), p.orbit_max_roll)
-        strafe = self._orbit_strafe + p.orbit_roll_kp * sign * error_x
-        roll = -sign * min(max(strafe, 0.0), p.orbit_max_roll)
-        distance_error = self._orbit_ref_height_px / result.box_px.h - 1.0
-        pitch = _clamp(self._distance.update(distance_error, pd_dt_s), p.orbit_max_pitch)
-        if too_close:
-            pitch = backoff
-        turned_deg = math.degrees(turned_rad)
-        done = plan.angle_deg is not None and turned_deg >= plan.angle_deg
+        controller = self._orbit_ctl
+        assert controller is not None
+        orbit = controller.decide(
+            dt_s=dt_s,
+            box_height_px=result.box_px.h,
+            error_x=error_x,
+            yaw_rate=yaw_rate,
+            yaw_rad=None if telemetry is None else telemetry.yaw_rad,
+            lateral_m_s=None if telemetry is None else telemetry.vy_m_s,
+        )
+        # The guard's growth reference follows the orbit's goal (tightened to fit the
+        # radius limit once the distance is known).
+        self._selected_height_px = max(self._selected_height_px or 0.0, controller.goal_height_px())
+        pitch = backoff if too_close else orbit.pitch
         return AutopilotOutput(
-            PartialCommand(roll, pitch, vz, yaw_rate),
+            PartialCommand(orbit.roll, pitch, vz, orbit.yaw_rate),
             error_x,
             error_y,
             too_close,
             warning,
-            orbit_turned_deg=turned_deg,
-            orbit_done=done,
+            orbit_turned_deg=orbit.turned_deg,
+            orbit_done=controller.done,
+            orbit_framed=orbit.framed_now,
+            orbit_failed=orbit.failed,
+        )
+
+    def _observe(
+        self,
+        box_height_px: float,
+        telemetry: Telemetry,
+        time_s: float,
+        right_tan: float,
+        below_axis_rad: float,
+        below_horizon_rad: float,
+    ) -> None:
+        """Feed the range estimate and remember where the target is (for a search)."""
+        azimuth_rad = -math.atan(right_tan)
+        toward = toward_speed_m_s(telemetry, azimuth_rad, -below_axis_rad)
+        self._ranges.observe_motion(time_s, box_height_px, toward)
+        self._last_seen = LastSeen(
+            time_s=time_s,
+            heading_rad=telemetry.yaw_rad,
+            elevation_rad=-below_horizon_rad,
+            altitude_m=telemetry.altitude_m,
+            range_m=self._ranges.range_m(box_height_px),
         )
 
     def _dt_s(self, time_s: float) -> float:
@@ -436,15 +486,3 @@ class Autopilot:
         ahead = worst(box_height_px + p.guard_lookahead_s * growth_px_s)
         self._too_close = ahead >= (p.guard_release if self._too_close else 1.0)
         return self._too_close
-
-    def _count_turn(self, telemetry: Telemetry | None, sign: int) -> float:
-        """The orbit's progress: the heading's turn in the orbit's direction, radians.
-
-        With the target centred, the heading turns exactly as the drone goes round it.
-        """
-        if telemetry is not None:
-            if self._last_yaw_rad is not None:
-                step = wrap_angle_rad(telemetry.yaw_rad - self._last_yaw_rad)
-                self._orbit_turned_rad += sign * step
-            self._last_yaw_rad = telemetry.yaw_rad
-        return self._orbit_turned_rad

@@ -34,6 +34,7 @@ from sketchpilot.control.autopilot import Autopilot, AutopilotOutput, AutopilotP
 from sketchpilot.control.holds import Holds
 from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
+from sketchpilot.control.orbit_watch import OrbitWatch
 from sketchpilot.control.selection import box_text, matching_object
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import CameraInfo, Drone, Frame, Telemetry
@@ -45,6 +46,9 @@ from sketchpilot.vision.tracker import Tracker, TrackResult
 log = logging.getLogger(__name__)
 
 _HOVER = PartialCommand(0.0, 0.0, 0.0, 0.0)
+# How far an orbit may go on past its angle while the photos miss some sides (the
+# first sides, flown while the strafe found its speed, are the likely gaps).
+ORBIT_EXTRA_DEG = 45.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +150,8 @@ class Flight:
         self._rejected = 0
         self._holds = Holds(self._params.max_backoff_s)
         self._saving: asyncio.Task[None] | None = None
+        self._telemetry: Telemetry | None = None
+        self._watch = OrbitWatch()
         self.events: list[FlightEvent] = []
 
     # --- what the loop and the server read ------------------------------------------
@@ -179,7 +185,8 @@ class Flight:
         if mode is Mode.MANUAL:
             return None
         if mode is Mode.LOST:
-            return _HOVER
+            # During an orbit the search flies; otherwise hover.
+            return self._watch.command(self._telemetry) or _HOVER
         decision = self._decision
         if decision is None or now_s - self._decision_s > self._params.command_timeout_s:
             # No fresh frame (or on the ground): the command expires and the drone hovers.
@@ -203,6 +210,7 @@ class Flight:
             track=track,
             warnings=self._warnings(),
             collection=self._collection_status(),
+            orbit=self._autopilot.orbit_status(self._watch.search_left_s(self._clock.now_s())),
         )
 
     # --- what the users ask for ------------------------------------------------------
@@ -268,18 +276,35 @@ class Flight:
         self._transition(ModeEvent.GO, now_s)
         if self._state.mode is Mode.LOST and self._lost_since_s is None:
             self._lost_since_s = now_s
+        if self._state.mode is Mode.ORBIT:
+            self._autopilot.resume_orbit()
 
     def start_orbit(self, plan: OrbitPlan, now_s: float) -> None:
-        """Circle the tracked target at its current distance.
+        """Frame the tracked target, then circle it (`sketchpilot.control.orbit`).
 
         Raises:
             ModeRefused: no target is tracked (not in TRACKING or ORBIT).
+            CommandRejected: the plan's radius is over the orbit's radius limit.
         """
-        if self._state.mode not in (Mode.TRACKING, Mode.ORBIT) or self._result is None:
+        frame = self._frame
+        if (
+            self._state.mode not in (Mode.TRACKING, Mode.ORBIT)
+            or self._result is None
+            or frame is None
+        ):
             self._transition(ModeEvent.ORBIT, now_s)  # raises ModeRefused with the reason
             return
+        self._autopilot.start_orbit(plan, self._result.box_px, frame.height_px)
+        self._watch.search = None
         self._transition(ModeEvent.ORBIT, now_s)
-        self._autopilot.start_orbit(plan, self._result.box_px)
+        status = self._autopilot.orbit_status()
+        if plan.frame and status is not None:
+            self._emit(
+                now_s,
+                "orbit_framing",
+                f"Framing the target first (its box {status.framing_frac:.0%} of the image "
+                f"height, within {status.max_radius_m:g} m), then circling it.",
+            )
 
     def stop_orbit(self, now_s: float) -> None:
         """End an orbit and keep tracking the target (after a stop: go resumes TRACKING)."""
@@ -307,6 +332,7 @@ class Flight:
             raise CollectionError("dataset collection is not set up for this flight")
         self.collector.start(name, label, self._camera)
         self._rejected = 0
+        self._watch.reset_coverage()
 
     def stop_collection(self) -> None:
         """Stop collecting; writes the COCO annotations (safe when not collecting)."""
@@ -353,6 +379,8 @@ class Flight:
         written in a worker thread; this call never waits for the disk.
         """
         self._frame = frame
+        if telemetry is not None:
+            self._telemetry = telemetry
         if truth is not None and truth.frame_id == frame.frame_id:
             self._truth = truth
         if telemetry is not None:
@@ -380,10 +408,16 @@ class Flight:
         if result.ok and mode is Mode.LOST:
             self._lost_since_s = None
             self._transition(ModeEvent.REACQUIRED, now_s)
+            found = self._watch.found(self._autopilot)
+            if found is not None:
+                self._emit(now_s, "orbit_resumed", found)
         elif not result.ok and mode in (Mode.TRACKING, Mode.ORBIT):
             self._lost_since_s = now_s
             self._decision = None
+            searching = self._watch.lost(self._autopilot, now_s) if mode is Mode.ORBIT else None
             self._transition(ModeEvent.TARGET_LOST, now_s)
+            if searching is not None:
+                self._emit(now_s, "orbit_search", searching)
         self._check_lost_timeout(now_s)
         if self._recorder is not None:
             self._recorder.record_track(frame, result, self._state.mode)
@@ -419,10 +453,21 @@ class Flight:
         self._holds.on_decision(decision.too_close, now_s)
         if decision.too_close and not was_close and decision.warning is not None:
             self._emit(now_s, "too_close", decision.warning)
-        if decision.orbit_done:
+        if decision.orbit_framed:
+            self._emit(now_s, "orbit_circling", self._framed_text())
+        if decision.orbit_failed is not None:
             self._autopilot.stop_orbit()
             self._transition(ModeEvent.ORBIT_DONE, now_s)
-            self._notice = ("Orbit complete: tracking the target.", now_s + self._params.notice_s)
+            text = f"Orbit cancelled: {decision.orbit_failed}. Tracking the target."
+            self._notice = (text, now_s + 3 * self._params.notice_s)
+            self._emit(now_s, "orbit_failed", text)
+        if decision.orbit_done and self._orbit_may_end(decision.orbit_turned_deg):
+            self._autopilot.stop_orbit()
+            self._transition(ModeEvent.ORBIT_DONE, now_s)
+            collecting = self.collector is not None and self.collector.active
+            text = self._watch.done_text(decision.orbit_turned_deg, collecting)
+            self._notice = (text, now_s + self._params.notice_s)
+            self._emit(now_s, "orbit_done", text)
         if self.kick is not None:
             self.kick(now_s)
 
@@ -463,7 +508,7 @@ class Flight:
         target: str | None,
     ) -> None:
         try:
-            await asyncio.to_thread(
+            sample = await asyncio.to_thread(
                 collector.save,
                 frame,
                 box,
@@ -474,6 +519,10 @@ class Flight:
             )
         except CollectionError as exc:
             self._emit(self._clock.now_s(), "collection_failed", f"Collection stopped: {exc}")
+            return
+        all_round = self._watch.photo_kept(sample.view_azimuth_rad)
+        if all_round is not None:
+            self._emit(self._clock.now_s(), "all_round", all_round)
 
     def _too_close(self) -> bool:
         return self._decision is not None and self._decision.too_close
@@ -482,14 +531,20 @@ class Flight:
         since = self._lost_since_s
         if self._state.mode is not Mode.LOST or since is None:
             return
-        if now_s - since >= self._params.lost_timeout_s:
+        search = self._watch.search
+        timeout_s = self._params.lost_timeout_s if search is None else search.search_s
+        if now_s - since >= timeout_s:
             self._lost_since_s = None
             self._tracker, self._result = None, None
+            status = self._autopilot.orbit_status()
+            self._autopilot.stop_orbit()
             self._transition(ModeEvent.LOST_TIMEOUT, now_s)
-            self._notice = (
-                "Target not found again: back to manual flight. Select it again to track.",
-                now_s + self._params.notice_s,
-            )
+            text = "Target not found again: back to manual flight. Select it again to track."
+            if search is not None and status is not None:
+                text = self._watch.gave_up(status.turned_deg, search.search_s)
+                self._emit(now_s, "orbit_gave_up", text)
+            # Long enough to read what to try.
+            self._notice = (text, now_s + 3 * self._params.notice_s)
 
     def _transition(self, event: ModeEvent, now_s: float) -> None:
         before = self._state
@@ -513,10 +568,17 @@ class Flight:
     def _warnings(self) -> tuple[str, ...]:
         warnings: list[str] = []
         if self._state.mode is Mode.LOST:
-            warnings.append(
-                "Target lost: hovering and searching for it "
-                f"({self._params.lost_timeout_s:g} s before manual flight)."
-            )
+            search = self._watch.search
+            if search is not None:
+                warnings.append(
+                    "Target lost during the orbit: searching where it was last seen "
+                    f"({search.left_s(self._clock.now_s()):.0f} s left before manual flight)."
+                )
+            else:
+                warnings.append(
+                    "Target lost: hovering and searching for it "
+                    f"({self._params.lost_timeout_s:g} s before manual flight)."
+                )
         decision = self._decision
         autonomous = self._state.mode in (Mode.TRACKING, Mode.ORBIT)
         if decision is not None and decision.warning is not None and autonomous:
@@ -548,12 +610,32 @@ class Flight:
             images_kept=status.count,
             images_rejected=self._rejected,
             directory=None if directory is None else str(directory),
+            coverage=self._watch.coverage.coverage,
         )
+
+    def _framed_text(self) -> str:
+        status = self._autopilot.orbit_status()
+        radius = (
+            ""
+            if status is None or status.radius_m is None
+            else (f", about {status.radius_m:.1f} m away")
+        )
+        return f"Target framed{radius}: circling it."
+
+    def _orbit_may_end(self, turned_deg: float) -> bool:
+        """An orbit that reached its angle ends, unless photos are still missing from some
+        sides: then it goes on for up to ORBIT_EXTRA_DEG more to fill them."""
+        collector = self.collector
+        if collector is None or not collector.active or self._watch.coverage.coverage >= 1.0:
+            return True
+        plan = self._autopilot.orbit
+        angle = plan.angle_deg if plan is not None and plan.angle_deg is not None else 0.0
+        return turned_deg >= angle + ORBIT_EXTRA_DEG
 
 
 _MODE_TEXT = {
     Mode.MANUAL: "Manual flight.",
     Mode.TRACKING: "Tracking the target: yaw and altitude follow it.",
-    Mode.ORBIT: "Orbiting the target.",
+    Mode.ORBIT: "Orbit: framing the target, then circling it.",
     Mode.LOST: "Target lost: hovering and searching for it.",
 }

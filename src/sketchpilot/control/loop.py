@@ -53,6 +53,7 @@ from sketchpilot.clock import Clock
 from sketchpilot.command import Command, PartialCommand
 from sketchpilot.control.arbiter import ALL_AXES, Arbiter
 from sketchpilot.control.autopilot import OrbitPlan
+from sketchpilot.control.orbit import OrbitStatus
 from sketchpilot.drone.api import Drone
 from sketchpilot.errors import SketchpilotError
 from sketchpilot.geometry import BoxPx
@@ -78,12 +79,14 @@ class TrackStatus:
 
 @dataclass(frozen=True, slots=True)
 class CollectionStatus:
-    """Dataset collection: whether it runs, images kept and rejected, where they go."""
+    """Dataset collection: whether it runs, images kept and rejected, where they go, and
+    the view coverage of the images kept so far (share of the 36 sides, 0-1)."""
 
     active: bool
     images_kept: int = 0
     images_rejected: int = 0
     directory: str | None = None
+    coverage: float = 0.0
 
     def __post_init__(self) -> None:
         if self.images_kept < 0 or self.images_rejected < 0:
@@ -98,6 +101,7 @@ class AssistStatus:
     track: TrackStatus | None = None
     warnings: tuple[str, ...] = ()
     collection: CollectionStatus | None = None
+    orbit: OrbitStatus | None = None
 
     def __post_init__(self) -> None:
         if not self.mode or not self.mode.isidentifier():

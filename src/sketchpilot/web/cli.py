@@ -19,7 +19,9 @@ import numpy as np
 from aiohttp import web
 
 from sketchpilot.clock import Clock, WallClock
-from sketchpilot.control.flight import Flight, FlightEvent
+from sketchpilot.control.autopilot import AutopilotParams
+from sketchpilot.control.flight import Flight, FlightEvent, FlightParams
+from sketchpilot.control.orbit import OrbitParams
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
 from sketchpilot.errors import SketchpilotError, UsageError
@@ -90,6 +92,14 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="folder for collected datasets and flight logs (default ./data)",
     )
     web_group.add_argument(
+        "--orbit-max-radius",
+        type=float,
+        default=OrbitParams().max_radius_m,
+        metavar="M",
+        help="the largest orbit radius in metres, to keep orbits inside the room "
+        f"(default {OrbitParams().max_radius_m:g}); a larger orbit asked for is refused",
+    )
+    web_group.add_argument(
         "--study",
         metavar="NAME",
         default=None,
@@ -107,6 +117,7 @@ class ServeOptions:
     auth: Auth
     speed_limit: float
     data_dir: Path
+    orbit_max_radius_m: float = OrbitParams().max_radius_m
 
 
 def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
@@ -119,10 +130,14 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
         speed_limit = check_speed_limit(args.speed_limit)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    try:
+        OrbitParams(max_radius_m=args.orbit_max_radius)
+    except ValueError as exc:
+        raise UsageError(f"--orbit-max-radius: {exc}") from None
     for origin in args.allow_origin:
         if not origin.startswith(("http://", "https://")):
             raise UsageError(f"--allow-origin must look like http://host:port, got {origin!r}")
-    return ServeOptions(args.host, args.port, auth, speed_limit, args.data)
+    return ServeOptions(args.host, args.port, auth, speed_limit, args.data, args.orbit_max_radius)
 
 
 def _is_loopback(host: str) -> bool:
@@ -141,14 +156,18 @@ def build_flight(
     on_event: Callable[[FlightEvent], None],
     flight_logger: FlightLogger | None = None,
     seed: int | None = None,
+    orbit_max_radius_m: float = OrbitParams().max_radius_m,
 ) -> Flight:
     """Semi-autonomous flight (tracking, orbit, dataset collection) for the drone; with
     a flight logger, its tracking, events and dataset samples go into the flight logs.
-    seed: for the tracker's random numbers (None: fresh ones)."""
+    seed: for the tracker's random numbers (None: fresh ones). orbit_max_radius_m: the
+    orbit radius limit."""
     rng = np.random.default_rng(seed)
+    orbit = OrbitParams(max_radius_m=orbit_max_radius_m)
     return Flight(
         lambda: make_tracker("default", rng),
         clock,
+        FlightParams(autopilot=AutopilotParams(orbit=orbit)),
         collector=DatasetCollector(data_dir)
         if flight_logger is None
         else flight_logger.collector(),
@@ -239,7 +258,15 @@ async def serve(
             hub.announce(EventLevel.INFO, event.code, event.text)
 
     flight = (
-        build_flight(handle, clock, options.data_dir, relay, logger, tracker_seed)
+        build_flight(
+            handle,
+            clock,
+            options.data_dir,
+            relay,
+            logger,
+            tracker_seed,
+            options.orbit_max_radius_m,
+        )
         if assisted
         else None
     )

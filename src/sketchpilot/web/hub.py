@@ -500,6 +500,7 @@ class Hub:
             video_latency_ms=self._video.latency_ms(),
             video_viewers=self._video.viewers,
             loop_p99_ms=1000.0 * self._loop.lateness.percentile_s(99.0),
+            orbit=status.orbit,
         )
 
     async def run(self) -> None:

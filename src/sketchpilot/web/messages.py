@@ -18,8 +18,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, ClassVar
 
-from sketchpilot.control.autopilot import OrbitDirection, OrbitPlan
+from sketchpilot.control.autopilot import DEFAULT_ORBIT_SPEED_DEG_S, OrbitDirection, OrbitPlan
 from sketchpilot.control.loop import CollectionStatus, TrackStatus
+from sketchpilot.control.orbit import OrbitStatus
 from sketchpilot.errors import MalformedPacket
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sketch import MAX_COORD, Pad, check_speed_limit
@@ -301,35 +302,55 @@ class Toggle(enum.Enum):
 class OrbitMsg(_Message):
     """Circle the tracked target (start), or end the orbit and keep tracking (stop).
 
-    speed_deg_s: angular speed around the target, (0, 45]. direction: "right" slides
+    speed_deg_s: angular speed around the target, (0, 45] (default 8). direction: "right" slides
     right in the camera view (counter-clockwise seen from above), "left" the other way.
     angle_deg: how far to go around, (0, 3600], or None for until stopped.
+    framing_frac: frame the target at this box height (share of the image height,
+    0.05-0.45) before circling; None: the server's default. radius_m: circle at this
+    distance instead, 0.3-20 m (over the server's orbit radius limit is refused).
     """
 
     TYPE: ClassVar[str] = "orbit"
     action: Toggle
-    speed_deg_s: float = 10.0
+    speed_deg_s: float = DEFAULT_ORBIT_SPEED_DEG_S
     direction: OrbitDirection = OrbitDirection.RIGHT
     angle_deg: float | None = 360.0
+    framing_frac: float | None = None
+    radius_m: float | None = None
 
     def plan(self) -> OrbitPlan:
         try:
-            return OrbitPlan(self.speed_deg_s, self.direction, self.angle_deg)
+            return OrbitPlan(
+                self.speed_deg_s,
+                self.direction,
+                self.angle_deg,
+                framing_frac=self.framing_frac,
+                radius_m=self.radius_m,
+            )
         except ValueError as exc:
             raise InvalidMessage(str(exc)) from None
 
     @classmethod
     def from_json(cls, obj: Mapping[str, Any]) -> OrbitMsg:
-        _fields(obj, cls.TYPE, {"action"}, {"speed_deg_s", "direction", "angle_deg"})
+        optional = {"speed_deg_s", "direction", "angle_deg", "framing_frac", "radius_m"}
+        _fields(obj, cls.TYPE, {"action"}, optional)
+
+        def maybe(key: str, lo: float, hi: float) -> float | None:
+            return _number(obj, key, lo, hi) if obj.get(key) is not None else None
+
         message = cls(
             action=_enum(Toggle, obj, "action"),
-            speed_deg_s=_number(obj, "speed_deg_s", 0.0, 45.0) if "speed_deg_s" in obj else 10.0,
+            speed_deg_s=_number(obj, "speed_deg_s", 0.0, 45.0)
+            if "speed_deg_s" in obj
+            else DEFAULT_ORBIT_SPEED_DEG_S,
             direction=_enum(OrbitDirection, obj, "direction")
             if "direction" in obj
             else OrbitDirection.RIGHT,
             angle_deg=_number(obj, "angle_deg", 0.0, 3600.0)
             if obj.get("angle_deg") is not None
             else (None if "angle_deg" in obj else 360.0),
+            framing_frac=maybe("framing_frac", 0.0, 1.0),
+            radius_m=maybe("radius_m", 0.0, 1e3),
         )
         message.plan()
         return message
@@ -452,7 +473,10 @@ class StateMsg(_Message):
     before the first): the drone link's health. command: the command flown now as
     [roll, pitch, vz, yaw_rate]. video_*: the MJPEG stream (fps delivered by the drone,
     capture-to-send latency measured by the server, viewer count). loop_p99_ms: the
-    control loop's p99 tick lateness.
+    control loop's p99 tick lateness. orbit: an orbit's progress (phase "framing",
+    "circling" or "searching", turned_deg, angle_deg, framing_frac, radius_m,
+    max_radius_m, search_left_s), None outside an orbit; collection.coverage is the view
+    coverage of the photos kept so far (0-1).
     """
 
     TYPE: ClassVar[str] = "state"
@@ -478,6 +502,7 @@ class StateMsg(_Message):
     video_latency_ms: float | None
     video_viewers: int
     loop_p99_ms: float
+    orbit: OrbitStatus | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -526,7 +526,7 @@ def test_orbit_and_collect_requests_reach_the_assist() -> None:
         await still_works(ws)
 
     run(scenario, extras=extras)
-    assert extras.calls[:2] == [("start_orbit", "left", 10.0), ("stop_orbit",)]
+    assert extras.calls[:2] == [("start_orbit", "left", 8.0), ("stop_orbit",)]
     kind, name, label = extras.calls[2]
     assert kind == "start_collection" and label == "Soccer Ball!"
     assert name.startswith("soccer-ball-") and len(name) == len("soccer-ball-20260101-120000")

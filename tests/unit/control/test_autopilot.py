@@ -167,7 +167,7 @@ def test_an_orbit_to_the_right_strafes_right_and_turns_left() -> None:
     box = BoxPx.from_center(320, 180, 60, 60)
     for direction, sign in ((OrbitDirection.RIGHT, 1), (OrbitDirection.LEFT, -1)):
         autopilot = selected(box)
-        autopilot.start_orbit(OrbitPlan(speed_deg_s=10, direction=direction), box)
+        autopilot.start_orbit(OrbitPlan(speed_deg_s=10, direction=direction, frame=False), box, H)
         for t_s in (0.0, 0.5, 1.0):
             out = autopilot.update(track(box), telemetry(), W, H, t_s)
             assert out.command.roll is not None and sign * out.command.roll < 0
@@ -177,9 +177,9 @@ def test_an_orbit_to_the_right_strafes_right_and_turns_left() -> None:
 def test_the_orbit_holds_distance_from_the_boxs_scale() -> None:
     ref = BoxPx.from_center(320, 180, 60, 60)
     autopilot = selected(ref)
-    autopilot.start_orbit(OrbitPlan(), ref)
+    autopilot.start_orbit(OrbitPlan(frame=False), ref, H)
     far = autopilot.update(track(BoxPx.from_center(320, 180, 50, 50)), None, W, H, 0.0)
-    autopilot.start_orbit(OrbitPlan(), ref)
+    autopilot.start_orbit(OrbitPlan(frame=False), ref, H)
     near = autopilot.update(track(BoxPx.from_center(320, 180, 75, 75)), None, W, H, 0.0)
     assert far.command.pitch is not None and far.command.pitch > 0
     assert near.command.pitch is not None and near.command.pitch < 0
@@ -188,7 +188,7 @@ def test_the_orbit_holds_distance_from_the_boxs_scale() -> None:
 def test_the_orbit_counts_the_heading_turn_and_says_when_it_is_done() -> None:
     box = BoxPx.from_center(320, 180, 60, 60)
     autopilot = selected(box)
-    autopilot.start_orbit(OrbitPlan(angle_deg=90), box)
+    autopilot.start_orbit(OrbitPlan(angle_deg=90, frame=False), box, H)
     outs = [
         autopilot.update(track(box), telemetry(yaw_rad=wrap_angle_rad(math.radians(d))), W, H, d)
         for d in range(0, 200, 10)
@@ -235,8 +235,8 @@ def test_an_orbit_circles_the_target_at_its_distance_keeping_it_centred(
 ) -> None:
     world = PlanarWorld()
     autopilot = selected(world.box())
-    plan = OrbitPlan(speed_deg_s=15, direction=direction, angle_deg=360)
-    autopilot.start_orbit(plan, world.box())
+    plan = OrbitPlan(speed_deg_s=15, direction=direction, angle_deg=360, frame=False)
+    autopilot.start_orbit(plan, world.box(), H)
     dt_s, t_s = 1 / 30, 0.0
     travelled_rad, last_azimuth = 0.0, world.azimuth_rad()
     errors, distances = [], []
@@ -292,7 +292,7 @@ def test_updating_or_orbiting_before_a_selection_is_refused() -> None:
     with pytest.raises(ValueError, match="select a target"):
         Autopilot().update(track(box), None, W, H, 0.0)
     with pytest.raises(ValueError, match="select a target"):
-        Autopilot().start_orbit(OrbitPlan(), box)
+        Autopilot().start_orbit(OrbitPlan(), box, H)
 
 
 def test_an_empty_image_size_is_refused() -> None:
@@ -383,7 +383,7 @@ def test_any_tracked_boxes_give_commands_inside_the_command_range(
 ) -> None:
     autopilot = selected(BoxPx(100, 100, 40, 40))
     if orbit:
-        autopilot.start_orbit(OrbitPlan(speed_deg_s=30), BoxPx(100, 100, 40, 40))
+        autopilot.start_orbit(OrbitPlan(speed_deg_s=30), BoxPx(100, 100, 40, 40), H)
     for i, (x, y, w, h, ok) in enumerate(boxes):
         tel = Telemetry(
             i * 0.03, DroneState.FLYING, 50.0, 1.0, pitch_rad=pitch_rad, yaw_rad=yaw_rad

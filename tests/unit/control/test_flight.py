@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 
 from sketchpilot.clock import FakeClock
-from sketchpilot.control.autopilot import OrbitPlan
+from sketchpilot.control.autopilot import AutopilotParams, OrbitPlan
 from sketchpilot.control.flight import Flight, FlightEvent, FlightParams
 from sketchpilot.control.modes import Mode, ModeRefused
+from sketchpilot.control.orbit import OrbitParams, OrbitPhase
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
-from sketchpilot.drone.api import Frame
+from sketchpilot.drone.api import DroneState, Frame, Telemetry
 from sketchpilot.errors import CollectionError, CommandRejected
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.factory import make_tracker
@@ -347,3 +348,75 @@ def test_a_frame_that_cannot_be_flown_on_stops_tracking_and_the_flight_goes_on()
     assert f.mode is Mode.MANUAL
     assert any(e.code == "tracking_failed" for e in events)
     assert f.autopilot_command(clock.now_s()) is None
+
+
+def feed_flying(f: Flight, camera: Camera, n: int) -> None:
+    """Frames with telemetry (hovering at 1 m), as a flying drone sends them."""
+
+    async def go() -> None:
+        for _ in range(n):
+            now_s = camera.clock.now_s()
+            telemetry = Telemetry(now_s, DroneState.FLYING, 80.0, 1.0, yaw_rad=0.2)
+            await f.on_frame(camera.next(), None, telemetry)
+            await f.flush()
+
+    asyncio.run(go())
+
+
+def orbiting(
+    occluded: tuple[int, int], search_s: float, frames: int
+) -> tuple[FakeClock, Camera, Flight, list[FlightEvent]]:
+    """An orbit started on a synthetic target hidden during `occluded` frames, flown for
+    `frames` frames."""
+    clock = FakeClock()
+    camera = Camera(clock, occluded=occluded)
+    events: list[FlightEvent] = []
+    params = FlightParams(autopilot=AutopilotParams(orbit=OrbitParams(search_s=search_s)))
+    f = flight(clock, params=params, on_event=events.append)
+    feed_flying(f, camera, 1)
+    f.select_target(camera.scene.box(0), SIZE, clock.now_s())
+    f.start_orbit(OrbitPlan(), clock.now_s())
+    feed_flying(f, camera, frames)
+    return clock, camera, f, events
+
+
+def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -> None:
+    clock, camera, f, events = orbiting((40, 50), search_s=5.0, frames=44)
+    assert f.mode is Mode.LOST
+    status = f.status()
+    assert status.orbit is not None and status.orbit.phase is OrbitPhase.SEARCHING
+    assert status.orbit.search_left_s is not None and 0 < status.orbit.search_left_s <= 5.0
+    assert any("searching where it was last seen" in w for w in status.warnings)
+    assert any(e.code == "orbit_search" and "stopped circling" in e.text for e in events)
+    # The search flies (it turns back to the heading the target was last seen from), it
+    # does not just hover, and the pilot may still take over.
+    command = f.autopilot_command(clock.now_s())
+    assert command is not None and command.pitch is not None and command.pitch < 0
+    assert f.pilot_axes() == frozenset({"roll", "pitch", "vz", "yaw_rate"})
+    feed_flying(f, camera, 40)  # the target is back: the tracker finds it again
+    assert f.mode is Mode.ORBIT
+    resumed = f.status().orbit
+    assert resumed is not None and resumed.phase is not OrbitPhase.SEARCHING
+    assert any(e.code == "orbit_resumed" for e in events)
+
+
+def test_an_orbit_search_that_finds_nothing_gives_up_saying_why_and_what_to_try() -> None:
+    clock, camera, f, events = orbiting((40, 300), search_s=1.0, frames=60)
+    assert f.mode is Mode.LOST
+    feed_flying(f, camera, 40)
+    assert f.mode is Mode.MANUAL and f.autopilot.orbit is None
+    assert f.autopilot_command(clock.now_s()) is None
+    gave_up = [e.text for e in events if e.code == "orbit_gave_up"]
+    assert gave_up and "not found again in 1 s of searching" in gave_up[0]
+    assert "draw a box around it again" in gave_up[0]
+    assert any("not found again" in w for w in f.status().warnings)
+
+
+def test_an_orbit_wider_than_the_limit_is_refused_and_the_mode_stays() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    f = flight(clock)
+    start(f, camera)
+    with pytest.raises(CommandRejected, match=r"larger than the 1\.2 m limit"):
+        f.start_orbit(OrbitPlan(radius_m=3.0), clock.now_s())
+    assert f.mode is Mode.TRACKING and f.autopilot.orbit is None

@@ -158,6 +158,9 @@ def test_a_circled_target_on_one_line_is_refused() -> None:
         ('{"type": "orbit", "action": "start", "speed_deg_s": 90}', "between 0 and 45"),
         ('{"type": "orbit", "action": "start", "speed_deg_s": 0}', "speed_deg_s"),
         ('{"type": "orbit", "action": "start", "direction": "up"}', "direction must be"),
+        ('{"type": "orbit", "action": "start", "framing_frac": 0.9}', "framing_frac"),
+        ('{"type": "orbit", "action": "start", "framing_frac": "big"}', "must be a number"),
+        ('{"type": "orbit", "action": "start", "radius_m": 0.1}', "radius_m"),
         ('{"type": "collect", "action": "start"}', "give a label"),
         ('{"type": "collect", "action": "start", "label": "  "}', "give a label"),
         ('{"type": "collect", "action": "start", "label": 7}', "must be a string"),
@@ -177,3 +180,14 @@ def test_only_stop_land_and_emergency_are_safety_buttons() -> None:
 def test_an_open_ended_orbit_has_no_angle() -> None:
     message = parse_client_message('{"type": "orbit", "action": "start", "angle_deg": null}')
     assert isinstance(message, OrbitMsg) and message.plan().angle_deg is None
+
+
+def test_an_orbit_carries_its_framing_and_radius_to_the_plan() -> None:
+    text = '{"type": "orbit", "action": "start", "framing_frac": 0.2, "radius_m": 1.1}'
+    message = parse_client_message(text)
+    assert isinstance(message, OrbitMsg)
+    plan = message.plan()
+    assert (plan.framing_frac, plan.radius_m, plan.frame) == (0.2, 1.1, True)
+    default = parse_client_message('{"type": "orbit", "action": "start"}')
+    assert isinstance(default, OrbitMsg)
+    assert default.plan().framing_frac is None and default.plan().speed_deg_s == 8.0

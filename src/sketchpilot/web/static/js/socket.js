@@ -10,7 +10,8 @@ export const messages = {
   targetPoints: (points_px) => ({ type: "target", points_px }),
   settings: (fields) => ({ type: "settings", ...fields }),
   ping: (t_ms) => ({ type: "ping", t_ms }),
-  // action: "start" | "stop"; fields: speed_deg_s, direction ("left" | "right"), angle_deg.
+  // action: "start" | "stop"; fields: speed_deg_s, direction ("left" | "right"), angle_deg,
+  // framing_frac (the box's height as a share of the image, 0.05-0.45), radius_m (metres).
   orbit: (action, fields = {}) => ({ type: "orbit", action, ...fields }),
   // action: "start" | "stop"; fields: label (what the object is), name (folder).
   collect: (action, fields = {}) => ({ type: "collect", action, ...fields }),

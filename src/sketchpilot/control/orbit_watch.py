@@ -1,0 +1,154 @@
+"""What the flight keeps about an orbit besides the autopilot: the search after a loss,
+the view coverage of the photos kept so far, and what to tell the user.
+
+`Flight` owns one `OrbitWatch` and calls it at the orbit's moments (framed, lost, found
+again, done, given up); the watch answers with the command to fly while searching and
+the texts for the page. Pure: the time is an argument.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sketchpilot.command import PartialCommand
+from sketchpilot.control.autopilot import Autopilot
+from sketchpilot.control.orbit_search import OrbitSearch
+from sketchpilot.dataset.stats import COVERAGE_BINS, azimuth_bin
+from sketchpilot.drone.api import Telemetry
+
+# The page says the object has been photographed all round from this coverage on.
+ALL_ROUND_COVERAGE = 0.9
+
+
+@dataclass(frozen=True, slots=True)
+class Coverage:
+    """The photos kept in this collection so far: how many and from how many sides.
+
+    photos: images kept. covered_bins: of the 36 azimuth bins of 10 degrees around the
+    target (`sketchpilot.dataset.stats`), how many hold a photo; coverage: that share.
+    """
+
+    photos: int = 0
+    covered_bins: int = 0
+
+    @property
+    def coverage(self) -> float:
+        return self.covered_bins / COVERAGE_BINS
+
+    @property
+    def all_round(self) -> bool:
+        return self.coverage >= ALL_ROUND_COVERAGE
+
+
+class OrbitWatch:
+    """Search, coverage and messages for the orbits of one flight."""
+
+    def __init__(self) -> None:
+        self._bins: set[int] = set()
+        self._photos = 0
+        self._said_all_round = False
+        self.search: OrbitSearch | None = None
+
+    # --- coverage --------------------------------------------------------------------
+
+    def reset_coverage(self) -> None:
+        """A new collection: nothing photographed yet."""
+        self._bins.clear()
+        self._photos = 0
+        self._said_all_round = False
+
+    @property
+    def coverage(self) -> Coverage:
+        return Coverage(self._photos, len(self._bins))
+
+    def photo_kept(self, view_azimuth_rad: float | None) -> str | None:
+        """A photo was kept, seen from this azimuth round the target (None: unknown).
+
+        Returns the "photographed all round" text the first time the coverage gets there.
+        """
+        self._photos += 1
+        if view_azimuth_rad is not None and math.isfinite(view_azimuth_rad):
+            self._bins.add(azimuth_bin(view_azimuth_rad))
+        cover = self.coverage
+        if cover.all_round and not self._said_all_round:
+            self._said_all_round = True
+            return (
+                f"Photographed all round: {cover.photos} photos from {cover.covered_bins} of "
+                f"{COVERAGE_BINS} directions ({cover.coverage:.0%} view coverage)."
+            )
+        return None
+
+    # --- the search after a loss ----------------------------------------------------------
+
+    def lost(self, autopilot: Autopilot, now_s: float) -> str | None:
+        """The target was lost: start a search if an orbit was on. Returns what to say."""
+        last = autopilot.last_seen
+        status = autopilot.orbit_status()
+        if status is None or last is None:
+            self.search = None
+            return None
+        autopilot.pause_orbit()
+        p = autopilot.params
+        self.search = OrbitSearch(
+            last,
+            now_s,
+            search_s=p.orbit.search_s,
+            backoff_m=p.orbit.search_backoff_m,
+            min_altitude_m=p.min_altitude_m,
+            max_altitude_m=p.max_altitude_m,
+        )
+        return (
+            f"Lost the target after {status.turned_deg:.0f} degrees of the orbit: stopped "
+            "circling, turning back to where it was last seen and backing off a little to "
+            f"find it again (up to {p.orbit.search_s:g} s)."
+        )
+
+    def command(self, telemetry: Telemetry | None) -> PartialCommand | None:
+        """The search's command while lost (None when no search is on: hover)."""
+        return None if self.search is None else self.search.command(telemetry)
+
+    def search_left_s(self, now_s: float) -> float | None:
+        return None if self.search is None else self.search.left_s(now_s)
+
+    def found(self, autopilot: Autopilot) -> str | None:
+        """The tracker found the target again: the orbit resumes. Returns what to say."""
+        if self.search is None:
+            return None
+        self.search = None
+        autopilot.resume_orbit()
+        status = autopilot.orbit_status()
+        turned = 0.0 if status is None else status.turned_deg
+        return f"Found the target again: going on with the orbit from {turned:.0f} degrees."
+
+    def gave_up(self, turned_deg: float, search_s: float) -> str:
+        """The search ran out: what happened and what to try."""
+        self.search = None
+        cover = self.coverage
+        photos = (
+            f" The {cover.photos} photos kept so far cover {cover.coverage:.0%} of the views."
+            if cover.photos
+            else ""
+        )
+        return (
+            f"Orbit stopped: the target was lost after {turned_deg:.0f} degrees and not found "
+            f"again in {search_s:g} s of searching where it was last seen. You fly now: "
+            "fly to where you can see it clearly, draw a box around it again and press "
+            f"Orbit to go on.{photos}"
+        )
+
+    def done_text(self, turned_deg: float, collecting: bool) -> str:
+        """The orbit reached its angle."""
+        if not collecting:
+            return f"Orbit complete ({turned_deg:.0f} degrees): tracking the target."
+        cover = self.coverage
+        if cover.all_round:
+            return (
+                f"Orbit complete: the target is photographed all round ({cover.photos} "
+                f"photos, {cover.coverage:.0%} view coverage)."
+            )
+        return (
+            f"Orbit complete, but the photos cover only {cover.coverage:.0%} of the views "
+            f"({cover.photos} photos): press Orbit again to fill the gaps, or slow the "
+            "orbit down."
+        )

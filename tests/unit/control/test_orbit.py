@@ -1,0 +1,198 @@
+"""The orbit: framing from far away, then circling, the radius limit, the range estimate
+and the search after a loss, on a small kinematic model with velocity telemetry."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pytest
+
+from sketchpilot.control.autopilot import Autopilot, AutopilotParams, OrbitPlan
+from sketchpilot.control.orbit import OrbitParams, OrbitPhase, check_framing
+from sketchpilot.control.orbit_range import RangeEstimator
+from sketchpilot.control.orbit_search import LastSeen, OrbitSearch
+from sketchpilot.drone.api import DroneState, Telemetry
+from sketchpilot.errors import CommandRejected
+from sketchpilot.geometry import BoxPx, wrap_angle_rad
+from sketchpilot.vision.tracker import TrackResult
+
+W, H = 640, 360
+HFOV_DEG = 80.0
+FOCAL_PX = W / 2 / math.tan(math.radians(HFOV_DEG) / 2)
+
+
+@dataclass
+class Room:
+    """A drone in the plane around a 0.22 m ball at the origin, with a speed lag."""
+
+    x_m: float = -4.5
+    y_m: float = 0.0
+    heading_rad: float = 0.0
+    vx_m_s: float = 0.0  # world frame
+    vy_m_s: float = 0.0
+    size_m: float = 0.22
+    lag_s: float = 0.3
+
+    @property
+    def distance_m(self) -> float:
+        return math.hypot(self.x_m, self.y_m)
+
+    def box(self) -> BoxPx:
+        relative = wrap_angle_rad(math.atan2(-self.y_m, -self.x_m) - self.heading_rad)
+        size_px = FOCAL_PX * self.size_m / self.distance_m
+        return BoxPx.from_center(W / 2 - FOCAL_PX * math.tan(relative), H / 2, size_px, size_px)
+
+    def telemetry(self, time_s: float) -> Telemetry:
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        return Telemetry(
+            time_s,
+            DroneState.FLYING,
+            80.0,
+            1.0,
+            yaw_rad=wrap_angle_rad(self.heading_rad),
+            vx_m_s=c * self.vx_m_s + s * self.vy_m_s,
+            vy_m_s=-s * self.vx_m_s + c * self.vy_m_s,
+        )
+
+    def fly(self, roll: float, pitch: float, yaw_rate: float, dt_s: float) -> None:
+        forward, left = 2.0 * pitch, 2.0 * roll  # a full stick flies 2 m/s
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        alpha = 1.0 - math.exp(-dt_s / self.lag_s)
+        self.vx_m_s += alpha * (forward * c - left * s - self.vx_m_s)
+        self.vy_m_s += alpha * (forward * s + left * c - self.vy_m_s)
+        self.x_m += self.vx_m_s * dt_s
+        self.y_m += self.vy_m_s * dt_s
+        self.heading_rad += yaw_rate * math.radians(100) * dt_s
+
+
+def fly_orbit(
+    room: Room, plan: OrbitPlan, params: OrbitParams | None = None, seconds: float = 120.0
+) -> tuple[Autopilot, list[tuple[float, OrbitPhase, float, bool]]]:
+    """Fly the orbit until done; returns the autopilot and (time, phase, distance,
+    too_close) for every frame."""
+    autopilot = Autopilot(AutopilotParams(orbit=params or OrbitParams()))
+    autopilot.select(room.box())
+    autopilot.start_orbit(plan, room.box(), H)
+    trace = []
+    t_s, dt_s = 0.0, 1 / 30
+    while t_s < seconds:
+        box = room.box()
+        result = TrackResult(box, 30.0, True, (box.cx, box.cy))
+        out = autopilot.update(result, room.telemetry(t_s), W, H, t_s)
+        phase = autopilot.orbit_phase
+        assert phase is not None
+        trace.append((t_s, phase, room.distance_m, out.too_close))
+        if out.orbit_done:
+            break
+        cmd = out.command
+        room.fly(cmd.roll or 0.0, cmd.pitch or 0.0, cmd.yaw_rate or 0.0, dt_s)
+        t_s += dt_s
+    return autopilot, trace
+
+
+def test_an_orbit_from_far_away_frames_the_target_first_then_circles_at_the_framing() -> None:
+    room = Room()
+    autopilot, trace = fly_orbit(room, OrbitPlan(speed_deg_s=15))
+    framing = [d for _, phase, d, _ in trace if phase is OrbitPhase.FRAMING]
+    circling = [d for _, phase, d, _ in trace if phase is OrbitPhase.CIRCLING]
+    assert framing and circling, "it never framed the target"
+    assert framing[0] > 4.0 and framing[-1] < 1.0
+    # 0.3 of the image height: the 0.22 m ball at focal * 0.22 / (0.3 * 360) m.
+    want_m = FOCAL_PX * 0.22 / (0.3 * H)
+    assert max(abs(d - want_m) for d in circling) < 0.15 * want_m
+    assert not any(close for *_, close in trace), "the distance guard tripped"
+    # The approach measured the distance from the box's growth and the telemetry alone.
+    estimate = autopilot.ranges.range_m(room.box().h)
+    assert estimate == pytest.approx(room.distance_m, rel=0.1)
+    assert autopilot.orbit is not None and autopilot.orbit_status() is not None
+
+
+def test_a_framing_that_would_need_too_wide_an_orbit_stops_at_the_radius_limit() -> None:
+    room = Room()
+    params = OrbitParams(max_radius_m=1.2)
+    # 5 % of the image height would put the ball 3.9 m away: over the limit.
+    _, trace = fly_orbit(room, OrbitPlan(speed_deg_s=15, framing_frac=0.05), params)
+    circling = [d for _, phase, d, _ in trace if phase is OrbitPhase.CIRCLING]
+    assert circling and max(circling) < 1.2 * 1.1
+
+
+def test_an_orbit_asked_for_at_a_radius_circles_there() -> None:
+    room = Room()
+    _, trace = fly_orbit(room, OrbitPlan(speed_deg_s=15, radius_m=1.0))
+    circling = [d for _, phase, d, _ in trace if phase is OrbitPhase.CIRCLING]
+    assert circling and max(abs(d - 1.0) for d in circling) < 0.15
+
+
+def test_an_orbit_over_the_radius_limit_is_refused_and_bad_framings_too() -> None:
+    room = Room()
+    autopilot = Autopilot(AutopilotParams(orbit=OrbitParams(max_radius_m=1.5)))
+    autopilot.select(room.box())
+    with pytest.raises(CommandRejected, match=r"larger than the 1\.5 m limit"):
+        autopilot.start_orbit(OrbitPlan(radius_m=2.0), room.box(), H)
+    assert autopilot.orbit is None
+    for bad in (0.0, 0.6, math.nan):
+        with pytest.raises(ValueError, match="framing_frac"):
+            check_framing(bad)
+        with pytest.raises(ValueError, match="framing_frac"):
+            OrbitPlan(framing_frac=bad)
+
+
+def test_the_range_fit_needs_growth_and_travel_and_then_gets_the_distance() -> None:
+    ranges = RangeEstimator()
+    k = 0.22 * FOCAL_PX
+    # Hovering 3 m away: the box does not grow, nothing is known.
+    for i in range(30):
+        ranges.observe_motion(i / 30, k / 3.0, 0.0)
+    assert ranges.range_m(k / 3.0) is None
+    # Flying towards it at 0.5 m/s from 3 m to 1 m.
+    distance_m = 3.0
+    for i in range(30, 150):
+        ranges.observe_motion(i / 30, k / distance_m, 0.5)
+        distance_m -= 0.5 / 30
+    assert ranges.range_m(k / 1.0) == pytest.approx(1.0, rel=0.05)
+
+
+def test_the_circling_measures_its_radius_from_the_sideways_speed_and_the_turn() -> None:
+    ranges = RangeEstimator()
+    for _ in range(300):
+        ranges.observe_orbit(1 / 30, 50.0, lateral_m_s=0.2, turn_rad_s=0.25)
+    assert ranges.orbit_radius_m == pytest.approx(0.8, rel=0.02)
+    assert ranges.range_m(50.0) == pytest.approx(0.8, rel=0.02)
+
+
+def telemetry(time_s: float, yaw_rad: float, altitude_m: float, vx_m_s: float) -> Telemetry:
+    return Telemetry(time_s, DroneState.FLYING, 80.0, altitude_m, yaw_rad=yaw_rad, vx_m_s=vx_m_s)
+
+
+def test_the_search_turns_back_backs_off_a_little_and_climbs_to_the_last_elevation() -> None:
+    last = LastSeen(
+        time_s=0.0,
+        heading_rad=0.5,
+        elevation_rad=math.atan(0.5 / 1.0),  # 0.5 m above the drone, 1 m away
+        altitude_m=1.0,
+        range_m=1.0,
+    )
+    search = OrbitSearch(
+        last, 0.0, search_s=10.0, backoff_m=0.3, min_altitude_m=0.3, max_altitude_m=3.0
+    )
+    first = search.command(telemetry(0.0, 0.0, 1.0, 0.0))
+    assert first.yaw_rate is not None and first.yaw_rate > 0  # turn back left, to 0.5 rad
+    assert first.pitch is not None and first.pitch < 0  # back off
+    assert first.vz is not None and first.vz > 0  # climb towards 1.5 m
+    assert first.roll == 0.0  # not circling
+    # Backing off at 0.2 m/s for 2 s is 0.4 m: enough, it stops.
+    t_s = 0.0
+    while t_s < 2.0:
+        t_s += 0.05
+        command = search.command(telemetry(t_s, 0.5, 1.5, -0.2))
+    assert command.pitch == 0.0 and command.vz == pytest.approx(0.0, abs=1e-9)
+    assert command.yaw_rate == pytest.approx(0.0, abs=1e-9)
+    assert search.left_s(4.0) == pytest.approx(6.0) and not search.over(9.9) and search.over(10.0)
+
+
+def test_the_search_holds_the_height_when_the_distance_is_unknown() -> None:
+    last = LastSeen(0.0, 0.0, 0.3, 1.2, None)
+    search = OrbitSearch(last, 0.0, search_s=5, backoff_m=0, min_altitude_m=0.3, max_altitude_m=3)
+    command = search.command(telemetry(0.0, 0.0, 1.2, 0.0))
+    assert command.vz == pytest.approx(0.0) and command.pitch == 0.0
