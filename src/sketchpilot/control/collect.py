@@ -133,7 +133,8 @@ async def collect(sim: SimFlight, plan: CollectPlan) -> CollectReport:
     sim.flight.start_collection(plan.name, plan.label)
     start_s = sim.now_s()
     if plan.orbit:
-        orbit = OrbitPlan(plan.speed_deg_s, plan.direction, plan.angle_deg)
+        # It has flown to the distance asked for: circle there, without a framing.
+        orbit = OrbitPlan(plan.speed_deg_s, plan.direction, plan.angle_deg, frame=False)
         sim.flight.start_orbit(orbit, start_s)
     lost = 0
     was_lost = False
