@@ -22,6 +22,7 @@ from sketchpilot.errors import SketchpilotError, UsageError
 # Modules with a `register(subparsers)` function, in the order --help lists them.
 _COMMAND_MODULES: tuple[str, ...] = (
     "sketchpilot.web.cli",
+    "sketchpilot.fleet.cli",
     "sketchpilot.dataset.cli",
     "sketchpilot.control.cli",
     "sketchpilot.log.cli",

@@ -82,17 +82,28 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="simulator only: seed for its sensor noise (default 0)",
     )
+    group.add_argument(
+        "--sim-quick",
+        action="store_true",
+        help="simulator only: a 320 x 180 camera at 15 fps instead of 640 x 360 at 30 fps "
+        "(several times less CPU, for many drones on one computer)",
+    )
 
 
 def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     # Imported here: the simulator pulls in MuJoCo, which real-drone users do not need.
+    import dataclasses
+
     from sketchpilot.drone.sim import SimDrone
-    from sketchpilot.sim.config import SimConfig
+    from sketchpilot.sim.config import CameraParams, SimConfig
 
     seed = int(getattr(args, "sim_seed", 0))
     if seed < 0:
         raise ValueError(f"--sim-seed must not be negative, got {seed}")
-    drone = SimDrone(SimConfig(seed=seed), clock=clock, paced=True)
+    camera = CameraParams.load()
+    if getattr(args, "sim_quick", False):
+        camera = dataclasses.replace(camera, width_px=320, height_px=180, fps=15.0)
+    drone = SimDrone(SimConfig(camera=camera, seed=seed), clock=clock, paced=True)
 
     def truth() -> GroundTruth | None:
         return drone.last_truth

@@ -21,12 +21,14 @@ import asyncio
 import enum
 import json
 import logging
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
 
+from sketchpilot.clock import Clock
 from sketchpilot.errors import SketchpilotError
 
 log = logging.getLogger(__name__)
@@ -151,3 +153,25 @@ class Inbox:
             self._loop.call_soon_threadsafe(self._handler, delivery)
         except RuntimeError:
             pass  # the event loop has closed: we are shutting down
+
+
+class BusDrops:
+    """Bad input from the bus, counted by topic; one warning a second per topic."""
+
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
+        self.counts: dict[str, int] = {}
+        self._warned_s: dict[str, float] = {}
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def drop(self, topic: str, reason: str) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        now_s = self._clock.now_s()
+        if now_s - self._warned_s.get(topic, -math.inf) >= 1.0:
+            self._warned_s[topic] = now_s
+            log.warning(
+                "dropped a message on %s (%d so far): %s", topic, self.counts[topic], reason
+            )

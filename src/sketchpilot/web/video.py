@@ -63,34 +63,23 @@ def encode_jpeg(image: npt.NDArray[np.uint8], quality: int) -> bytes:
     return bytes(buffer)
 
 
-class MjpegBroadcaster:
-    """Encode once, fan out to every viewer; see the module docstring.
+def mjpeg_part(jpeg: bytes) -> bytes:
+    """A JPEG as a published part: the JPEG, then the next part's headers."""
+    return jpeg + _PART_TAIL
 
-    quality: JPEG quality 1-100. latency window: the newest `window` frames are kept
-    for the capture-to-send figures.
+
+class MjpegFanout:
+    """Send the newest published part to every viewer (see the module docstring);
+    `publish` takes parts encoded elsewhere (a drone node's JPEG, relayed).
+
+    window: the newest `window` frames are kept for the capture-to-send figures.
     """
 
-    def __init__(
-        self,
-        drone: Drone,
-        clock: Clock,
-        *,
-        quality: int = 80,
-        window: int = 60,
-        encoder: Callable[[npt.NDArray[np.uint8], int], bytes] = encode_jpeg,
-    ) -> None:
-        if not 1 <= quality <= 100:
-            raise ValueError(f"JPEG quality must be 1-100, got {quality}")
-        self._drone = drone
+    def __init__(self, clock: Clock, *, window: int = 60) -> None:
         self._clock = clock
-        self._quality = quality
-        self._encoder = encoder
         self._latest: Latest[EncodedFrame] = Latest()
         self._viewers = 0
-        self._encode_times_s: deque[float] = deque(maxlen=window)
         self._send_delays_s: deque[float] = deque(maxlen=window)
-        self._frame_times_s: deque[float] = deque(maxlen=window)
-        self.frames_encoded = 0
 
     @property
     def latest(self) -> Latest[EncodedFrame]:
@@ -109,12 +98,8 @@ class MjpegBroadcaster:
         finally:
             self._viewers -= 1
 
-    def fps(self) -> float:
-        """Frames per second received from the drone over the recent window."""
-        times = self._frame_times_s
-        if len(times) < 2 or times[-1] <= times[0]:
-            return 0.0
-        return (len(times) - 1) / (times[-1] - times[0])
+    def publish(self, encoded: EncodedFrame) -> None:
+        self._latest.publish(encoded)
 
     def latency_ms(self) -> float | None:
         """Median capture-to-sent delay over the recent window, in ms (None if no data)."""
@@ -122,35 +107,6 @@ class MjpegBroadcaster:
             return None
         ordered = sorted(self._send_delays_s)
         return 1000.0 * ordered[len(ordered) // 2]
-
-    async def run(self) -> None:
-        """Read frames until the drone's stream ends (cancel to stop)."""
-        try:
-            async for frame in self._drone.frames():
-                self._frame_times_s.append(frame.time_s)
-                if self._viewers == 0:
-                    continue
-                await self._publish(frame)
-        except LinkLost as exc:
-            log.warning("video stream ended: %s", exc)
-            self._latest.close(exc)
-            return
-        self._latest.close()
-
-    async def _publish(self, frame: Frame) -> None:
-        start_s = self._clock.now_s()
-        try:
-            jpeg = await asyncio.to_thread(self._encoder, frame.image, self._quality)
-        except ValueError as exc:
-            log.warning("dropped frame %d: %s", frame.frame_id, exc)
-            return
-        self._encode_times_s.append(self._clock.now_s() - start_s)
-        self.frames_encoded += 1
-        self._latest.publish(
-            EncodedFrame(
-                frame.frame_id, frame.time_s, jpeg + _PART_TAIL, frame.width_px, frame.height_px
-            )
-        )
 
     async def stream(self, request: web.Request) -> web.StreamResponse:
         """The `/video.mjpg` handler: the live camera until the viewer goes away."""
@@ -182,3 +138,66 @@ class MjpegBroadcaster:
             except ConnectionResetError:
                 pass  # the viewer closed the page
         return response
+
+
+class MjpegBroadcaster(MjpegFanout):
+    """Encode once, fan out to every viewer; see the module docstring.
+
+    quality: JPEG quality 1-100. latency window: the newest `window` frames are kept
+    for the capture-to-send figures.
+    """
+
+    def __init__(
+        self,
+        drone: Drone,
+        clock: Clock,
+        *,
+        quality: int = 80,
+        window: int = 60,
+        encoder: Callable[[npt.NDArray[np.uint8], int], bytes] = encode_jpeg,
+    ) -> None:
+        if not 1 <= quality <= 100:
+            raise ValueError(f"JPEG quality must be 1-100, got {quality}")
+        super().__init__(clock, window=window)
+        self._drone = drone
+        self._quality = quality
+        self._encoder = encoder
+        self._encode_times_s: deque[float] = deque(maxlen=window)
+        self._frame_times_s: deque[float] = deque(maxlen=window)
+        self.frames_encoded = 0
+
+    def fps(self) -> float:
+        """Frames per second received from the drone over the recent window."""
+        times = self._frame_times_s
+        if len(times) < 2 or times[-1] <= times[0]:
+            return 0.0
+        return (len(times) - 1) / (times[-1] - times[0])
+
+    async def run(self) -> None:
+        """Read frames until the drone's stream ends (cancel to stop)."""
+        try:
+            async for frame in self._drone.frames():
+                self._frame_times_s.append(frame.time_s)
+                if self._viewers == 0:
+                    continue
+                await self._publish(frame)
+        except LinkLost as exc:
+            log.warning("video stream ended: %s", exc)
+            self._latest.close(exc)
+            return
+        self._latest.close()
+
+    async def _publish(self, frame: Frame) -> None:
+        start_s = self._clock.now_s()
+        try:
+            jpeg = await asyncio.to_thread(self._encoder, frame.image, self._quality)
+        except ValueError as exc:
+            log.warning("dropped frame %d: %s", frame.frame_id, exc)
+            return
+        self._encode_times_s.append(self._clock.now_s() - start_s)
+        self.frames_encoded += 1
+        self._latest.publish(
+            EncodedFrame(
+                frame.frame_id, frame.time_s, mjpeg_part(jpeg), frame.width_px, frame.height_px
+            )
+        )

@@ -42,7 +42,7 @@ export class CameraView {
   watchStream() {
     this.img.addEventListener("error", () => {
       setTimeout(() => {
-        this.img.src = `/video.mjpg?t=${Date.now()}`;
+        this.img.src = `video.mjpg?t=${Date.now()}`;
       }, 1000);
     });
   }

@@ -42,7 +42,7 @@ let tokenWarned = false;
 async function checkToken() {
   if (tokenWarned) return;
   try {
-    const response = await fetch("/api/state", { cache: "no-store" });
+    const response = await fetch("api/state", { cache: "no-store" });
     if (response.status === 401) {
       tokenWarned = true;
       notices.show(

@@ -1,0 +1,209 @@
+"""`LocalFlight`: one drone's whole flight on the machine that reaches it.
+
+What `sketchpilot serve` composes behind its page (drone, arbiter, 100 Hz loop,
+tracking, orbit, collection, flight log, and the hub that speaks the page's messages),
+without the web server: the node adapter (`node.py`) drives it from the bus through the
+narrow surface below and nothing else, so that the flight's composition can change
+without touching the adapter.
+
+- the page's channel: `connect`, `handle_text`, `disconnect` (one `ClientSession` per
+  page client, exactly as the web server's WebSocket does), and `state_json`;
+- a pilot on the bus (cmd_vel): `fly` and `let_go`, arbitrated with the page's pilots
+  (`PilotBusy` when one of them holds the lease);
+- the drone's requests: `takeoff`, `land`, `emergency`, `reset`, and `stop` (hover now,
+  autopilot suspended), as the page's buttons do them;
+- what the node publishes: `drone`, `truth`, `target_box`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Callable, Coroutine
+from pathlib import Path
+from typing import Any
+
+from sketchpilot.clock import Clock
+from sketchpilot.command import Command
+from sketchpilot.control.arbiter import PilotBusy
+from sketchpilot.drone.api import Drone
+from sketchpilot.drone.factory import DroneHandle
+from sketchpilot.errors import SketchpilotError
+from sketchpilot.geometry import BoxPx
+from sketchpilot.log.live import FlightLogger
+from sketchpilot.sim.truth import GroundTruth
+from sketchpilot.sketch import Pad
+from sketchpilot.web.app import compose
+from sketchpilot.web.auth import Auth, new_token
+from sketchpilot.web.cli import _truth_for as truth_for
+from sketchpilot.web.cli import build_flight
+from sketchpilot.web.hub import HubParams
+from sketchpilot.web.messages import EventLevel
+from sketchpilot.web.session import ClientSession
+
+log = logging.getLogger(__name__)
+
+Task = tuple[str, Callable[[], Coroutine[Any, Any, None]]]
+
+
+class LocalFlight:
+    """One drone's flight (see the module docstring). Build it with `open`."""
+
+    def __init__(
+        self,
+        handle: DroneHandle,
+        clock: Clock,
+        data_dir: Path,
+        *,
+        speed_limit: float = 0.5,
+        kind: str = "sim",
+        tracker_seed: int | None = None,
+    ) -> None:
+        self._handle = handle
+        self._clock = clock
+        self.raw_drone = handle.drone
+        self.logger = FlightLogger(
+            data_dir,
+            clock,
+            metadata={"drone": kind, "node": "fleet"},
+            truth_for=truth_for(handle.truth),
+        )
+
+        def relay(event: Any) -> None:
+            self._hub.announce(EventLevel.INFO, event.code, event.text)
+
+        self.flight = build_flight(handle, clock, data_dir, relay, self.logger, tracker_seed)
+        drone = self.raw_drone
+        flight = self.flight
+        tasks: list[Task] = [
+            ("flight", lambda: flight.run(drone, handle.truth)),
+            ("flight log", lambda: self.logger.run(drone)),
+        ]
+        # The web application that compose() also builds is never served here.
+        logged = self.logger.wrap(drone)
+        station = compose(
+            logged,
+            clock,
+            Auth(new_token()),
+            truth=handle.truth,
+            assist=flight,
+            extras=flight,
+            journal=self.logger.record_event,
+            params=HubParams(speed_limit=speed_limit),
+            data_dir=data_dir,
+        )
+        flight.kick = station.loop.tick
+        self.logger.attach(station.arbiter, flight)
+        self._hub, self._arbiter, self._loop = station.hub, station.arbiter, station.loop
+        # Take-off, landing and emergency go through the log, as the page's buttons do.
+        self.drone: Drone = logged
+        self._tasks: list[Task] = [
+            ("control loop", station.loop.run),
+            ("video", station.video.run),
+            ("hub", station.hub.run),
+            *tasks,
+        ]
+
+    # --- life ---------------------------------------------------------------------
+
+    async def open(self) -> None:
+        """Connect the drone (it stays landed)."""
+        await self.raw_drone.connect()
+
+    async def run(self) -> None:
+        """Run the loop, tracking, log and hub until cancelled."""
+        async with asyncio.TaskGroup() as group:
+            for name, run in self._tasks:
+                group.create_task(run(), name=name)
+
+    async def close(self) -> None:
+        """Land if airborne, finish the log and the collection, release the drone."""
+        telemetry = self.raw_drone.last_telemetry
+        if telemetry is not None and telemetry.state.airborne:
+            with contextlib.suppress(SketchpilotError):
+                await self.raw_drone.land()
+        with contextlib.suppress(SketchpilotError):
+            await self.flight.aclose()
+        self.logger.close()
+        await self.raw_drone.close()
+
+    # --- what the node publishes --------------------------------------------------
+
+    def truth(self) -> GroundTruth | None:
+        return self._handle.truth() if self._handle.truth is not None else None
+
+    def target_box(self) -> BoxPx | None:
+        track = self.flight.status().track
+        return track.box_px if track is not None and track.ok else None
+
+    def state_json(self) -> dict[str, Any]:
+        """The page's state message (as JSON fields)."""
+        return self._hub.state().to_json()
+
+    # --- the page's channel -------------------------------------------------------
+
+    def connect(self) -> ClientSession:
+        return self._hub.connect()
+
+    async def handle_text(self, session: ClientSession, text: str) -> bool:
+        return await self._hub.handle_text(session, text)
+
+    def disconnect(self, session: ClientSession) -> None:
+        self._hub.disconnect(session)
+
+    # --- a pilot on the bus -------------------------------------------------------
+
+    def fly(self, pilot_id: str, command: Command, start: bool) -> None:
+        """Hold `command` on every axis as pilot `pilot_id` (refresh it to keep it).
+
+        Raises:
+            PilotBusy: a page client holds the pilot lease.
+        """
+        now_s = self._clock.now_s()
+        for pad in Pad:
+            self._arbiter.stroke(pilot_id, pad, command, now_s, start=start)
+        self._hub.changed()
+
+    def let_go(self, pilot_id: str) -> None:
+        """End `pilot_id`'s strokes (its axes hover) if it is still the pilot."""
+        now_s = self._clock.now_s()
+        if self._arbiter.pilot(now_s) == pilot_id:
+            for pad in Pad:
+                self._arbiter.end_stroke(pilot_id, pad, now_s)
+
+    def lease_free_for(self, pilot_id: str) -> bool:
+        pilot = self._arbiter.pilot(self._clock.now_s())
+        return pilot is None or pilot == pilot_id
+
+    # --- the drone's requests -----------------------------------------------------
+
+    def stop(self, why: str) -> None:
+        """Hover now: every stroke ends, the autopilot stops (as the Stop button)."""
+        now_s = self._clock.now_s()
+        self._arbiter.stop()
+        self.flight.stop(now_s)
+        self._loop.tick(now_s)
+        self._hub.announce(EventLevel.WARNING, "stop", why)
+
+    async def land(self, why: str) -> None:
+        self.stop(why)
+        await self.drone.land()
+
+    async def emergency(self, why: str) -> None:
+        self.stop(why)
+        await self.drone.emergency()
+
+    async def takeoff(self, pilot_id: str) -> None:
+        """Take off unless a page client pilots (PilotBusy)."""
+        if not self.lease_free_for(pilot_id):
+            raise PilotBusy(self._arbiter.pilot(self._clock.now_s()) or "")
+        await self.drone.takeoff()
+        self._arbiter.go()
+        self._hub.changed()
+
+    async def reset(self, pilot_id: str) -> None:
+        if not self.lease_free_for(pilot_id):
+            raise PilotBusy(self._arbiter.pilot(self._clock.now_s()) or "")
+        await self.drone.reset()
+        self._hub.changed()
