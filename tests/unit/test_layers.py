@@ -13,7 +13,7 @@ from pathlib import Path
 import sketchpilot
 
 PACKAGE = Path(sketchpilot.__file__).parent
-FRONT_ENDS = ("web", "studies")
+FRONT_ENDS = ("web", "studies", "fleet")
 CORE = ("control", "vision", "dataset", "drone", "sim")
 # A module over this many lines is doing more than one job (STYLE.md: about 400).
 MAX_LINES = 400
