@@ -38,9 +38,8 @@ from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.cli import _truth_for as truth_for
 from sketchpilot.web.cli import build_flight
-from sketchpilot.web.hub import HubParams
 from sketchpilot.web.messages import EventLevel
-from sketchpilot.web.session import ClientSession
+from sketchpilot.web.session import ClientSession, HubParams
 
 log = logging.getLogger(__name__)
 
@@ -154,15 +153,20 @@ class LocalFlight:
 
     # --- a pilot on the bus -------------------------------------------------------
 
-    def fly(self, pilot_id: str, command: Command, start: bool) -> None:
-        """Hold `command` on every axis as pilot `pilot_id` (refresh it to keep it).
+    def fly(self, pilot_id: str, command: Command) -> None:
+        """Hold `command` as pilot `pilot_id`, as sticks do (refresh it to keep it); a
+        pad whose axes are all zero is let go.
 
         Raises:
             PilotBusy: a page client holds the pilot lease.
+            StrokeClosed: a stop cancelled this pilot's sticks: let go first.
         """
         now_s = self._clock.now_s()
         for pad in Pad:
-            self._arbiter.stroke(pilot_id, pad, command, now_s, start=start)
+            if any(getattr(command, axis) != 0.0 for axis in pad.axes):
+                self._arbiter.stick(pilot_id, pad, command, now_s)
+            elif self._arbiter.pilot(now_s) == pilot_id:
+                self._arbiter.end_stroke(pilot_id, pad, now_s)
         self._hub.changed()
 
     def let_go(self, pilot_id: str) -> None:

@@ -39,7 +39,7 @@ import zenoh
 from sketchpilot.clock import Clock
 from sketchpilot.control.arbiter import PilotBusy
 from sketchpilot.drone.api import Telemetry
-from sketchpilot.errors import LinkLost, SketchpilotError
+from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.fleet.bus import BusDrops, Delivery, Inbox
 from sketchpilot.fleet.core import LocalFlight
 from sketchpilot.fleet.info import NodeInfo
@@ -301,9 +301,11 @@ class FleetNode:
             self.drops.drop(delivery.key, str(exc))
             return
         self._twist.on_twist(command, self._clock.now_s())
-        self._apply_twist()
+        self._apply_twist(fresh=True)
 
-    def _apply_twist(self) -> None:
+    def _apply_twist(self, *, fresh: bool = False) -> None:
+        """Fly the held cmd_vel; a refusal is counted for a fresh message only (the
+        watchdog re-applies the held one 20 times a second)."""
         command = self._twist.command(self._clock.now_s())
         if command is None:
             if self._twist_held:
@@ -311,10 +313,15 @@ class FleetNode:
                 self._flight.let_go(CMD_VEL_PILOT)
             return
         try:
-            self._flight.fly(CMD_VEL_PILOT, command, start=not self._twist_held)
+            self._flight.fly(CMD_VEL_PILOT, command)
         except PilotBusy:
-            self.drops.drop(self._keys.cmd_vel, "a page client is piloting")
-            self._twist_held = False
+            if fresh:
+                self.drops.drop(self._keys.cmd_vel, "a page client is piloting")
+            return
+        except CommandRejected as exc:
+            # A stop cancelled it: it stays dead until cmd_vel pauses or sends zeros.
+            if fresh:
+                self.drops.drop(self._keys.cmd_vel, str(exc))
             return
         self._twist_held = True
 
@@ -371,15 +378,21 @@ class FleetNode:
     async def _watchdogs(self) -> None:
         while True:
             await self._clock.sleep(_TICK_S)
-            now_s = self._clock.now_s()
-            self._apply_twist()
-            telemetry = self._flight.drone.last_telemetry
-            airborne = telemetry is not None and telemetry.state.airborne
-            if self.ground.check(now_s, airborne) is GroundAction.LAND:
-                log.warning("no ground station for %g s: landing", self._params.ground.land_after_s)
-                with contextlib.suppress(SketchpilotError):
-                    await self._flight.land("No ground station: landing.")
-            self._pages.expire(now_s)
+            try:
+                await self._watch(self._clock.now_s())
+            except Exception:
+                # The safety loop must outlive any bug below it.
+                log.exception("the node's watchdogs failed; going on")
+
+    async def _watch(self, now_s: float) -> None:
+        self._apply_twist()
+        telemetry = self._flight.drone.last_telemetry
+        airborne = telemetry is not None and telemetry.state.airborne
+        if self.ground.check(now_s, airborne) is GroundAction.LAND:
+            log.warning("no ground station for %g s: landing", self._params.ground.land_after_s)
+            with contextlib.suppress(SketchpilotError):
+                await self._flight.land("No ground station: landing.")
+        self._pages.expire(now_s)
 
 
 def _dead_reckon(pose: OdomPose, previous: Telemetry | None, now: Telemetry) -> OdomPose:

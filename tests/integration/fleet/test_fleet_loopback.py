@@ -164,7 +164,9 @@ def test_bad_bus_input_is_dropped_counted_and_the_drone_keeps_hovering(fleet: Fl
     config.insert_json5("connect/endpoints", json.dumps([fleet.endpoint]))
     with zenoh.open(config) as session:
         nan_twist = b"\x00\x01\x00\x00" + struct.pack("<6d", 0.5, 0, 0, 0, 0, math.nan)
-        for payload in (b"junk", nan_twist, bytes(1_000_000)):
+        # Junk, a NaN, and a message far over a Twist's size (within one Zenoh batch, so
+        # that the transport delivers it rather than dropping its fragments).
+        for payload in (b"junk", nan_twist, bytes(20_000)):
             session.put("d2/cmd_vel", payload)
         session.put("d2/land", b"\x00\x01")
         fleet.wait(lambda: fleet.state("d2")["bus_dropped"] >= before + 4, 10, "drops counted")

@@ -72,7 +72,8 @@ def _links(fleet: Fleet) -> dict[str, str]:
     code = (
         "import json, urllib.request as u;"
         f"r = u.Request('{fleet.base}/api/fleet', headers={{'Authorization': 'Bearer {TOKEN}'}});"
-        "print(json.dumps({d['name']: d['link'] for d in json.load(u.urlopen(r, timeout=5))['drones']}))"
+        "drones = json.load(u.urlopen(r, timeout=5))['drones'];"
+        "print(json.dumps({d['name']: d['link'] for d in drones}))"
     )
     done = subprocess.run(
         ["ip", "netns", "exec", GROUND, sys.executable, "-c", code],
