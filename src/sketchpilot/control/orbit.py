@@ -282,11 +282,22 @@ class OrbitController:
         step_s = min(max(dt_s, 0.0), self.params.distance.max_gap_s)
         pd_dt_s = dt_s if dt_s > 0 else 1.0
         goal_px = self.goal_height_px()
-        error = goal_px / box_height_px - 1.0
+        error = self._distance_error(goal_px, box_height_px)
         pitch = self._distance.update(error, pd_dt_s)
         if self.phase is OrbitPhase.FRAMING:
             return self._frame(step_s, pitch, error, error_x, yaw_rate, goal_px)
         return self._circle(step_s, pitch, error_x, yaw_rate, yaw_rad, lateral_m_s, box_height_px)
+
+    def _distance_error(self, goal_px: float, box_height_px: float) -> float:
+        """goal / distance - 1 from the box, or from the distance flown where that says
+        the drone is closer: a tracker whose box stops growing must not draw the drone
+        onto the target."""
+        error = goal_px / box_height_px - 1.0
+        k = self._ranges.fit_scale_m_px
+        reckoned_m = self._ranges.dead_reckoned_m()
+        if k is not None and reckoned_m is not None:
+            error = min(error, reckoned_m / (k / goal_px) - 1.0)
+        return error
 
     def _frame(
         self,
@@ -317,6 +328,7 @@ class OrbitController:
             )
         if self._framed_for_s >= p.framing_settle_s or self._framing_s >= p.framing_timeout_s:
             self.phase = OrbitPhase.CIRCLING
+            self._ranges.freeze_fit()
             self._circle_goal_px = goal_px
             self.resume()
             return OrbitDecision(0.0, pitch, yaw_rate, self.turned_deg, framed_now=True)

@@ -10,6 +10,8 @@ ways to learn it, neither needing to know the object:
   distance are related by d = d0 - s, so s = d0 - K * (1 / h): a straight line in 1/h
   whose slope is -K. A least-squares fit over the approach gives K once the box has
   grown or shrunk enough and the drone has moved far enough to make it well posed.
+  Once the fit is known, the distance flown also gives the distance without the box
+  (`dead_reckoned_m`): a check on a box that stops growing while the drone closes in.
 - Circling the target: the drone slides sideways at v and its heading (which follows
   the target) turns at w, so the radius is v / w, and K = radius * h.
 
@@ -79,6 +81,8 @@ class RangeEstimator:
         self._s_min = math.inf
         self._s_max = -math.inf
         self._fit_k: float | None = None
+        self._fit_d0_m = 0.0
+        self._fitting = True
         self._orbit_k: float | None = None
         self._orbit_radius_m: float | None = None
         self.restart_orbit()
@@ -121,6 +125,8 @@ class RangeEstimator:
             dt_s = time_s - last
             if 0 < dt_s <= self._params.max_gap_s:
                 self._travel_m += toward_m_s * dt_s
+        if not self._fitting:
+            return
         u, s = 1.0 / box_height_px, self._travel_m
         self._n += 1
         self._su += u
@@ -155,6 +161,19 @@ class RangeEstimator:
         self._orbit_radius_m = abs(self._lateral_m_s / self._turn_rad_s)
         self._orbit_k = self._orbit_radius_m * box_height_px
 
+    def freeze_fit(self) -> None:
+        """Stop adding frames to the approach fit (the framing is done): from here on
+        only the distance flown is counted, so that a box whose size the tracker gets
+        wrong later cannot bend the line, and `dead_reckoned_m` can check the box."""
+        self._fitting = False
+
+    def dead_reckoned_m(self) -> float | None:
+        """The target's distance from the fitted line and the distance flown since (no
+        box involved), or None before the fit; it drifts with the velocity's errors."""
+        if self._fit_k is None:
+            return None
+        return self._fit_d0_m - self._travel_m
+
     def restart_orbit(self) -> None:
         """The circling starts (again): its filters start from zero."""
         self._lateral_m_s = self._turn_rad_s = self._orbit_s = 0.0
@@ -173,3 +192,5 @@ class RangeEstimator:
         k = -cov_us / var_u
         if k > 0 and math.isfinite(k):
             self._fit_k = k
+            # s = d0 - K u at the means: where the line says the target was at s = 0.
+            self._fit_d0_m = (self._ss + k * self._su) / n

@@ -33,6 +33,7 @@ class Room:
     vy_m_s: float = 0.0
     size_m: float = 0.22
     lag_s: float = 0.3
+    max_box_px: float = math.inf  # a tracker whose box stops growing at this height
 
     @property
     def distance_m(self) -> float:
@@ -40,7 +41,7 @@ class Room:
 
     def box(self) -> BoxPx:
         relative = wrap_angle_rad(math.atan2(-self.y_m, -self.x_m) - self.heading_rad)
-        size_px = FOCAL_PX * self.size_m / self.distance_m
+        size_px = min(FOCAL_PX * self.size_m / self.distance_m, self.max_box_px)
         return BoxPx.from_center(W / 2 - FOCAL_PX * math.tan(relative), H / 2, size_px, size_px)
 
     def telemetry(self, time_s: float) -> Telemetry:
@@ -108,6 +109,16 @@ def test_an_orbit_from_far_away_frames_the_target_first_then_circles_at_the_fram
     assert autopilot.orbit is not None and autopilot.orbit_status() is not None
 
 
+def test_a_box_that_stops_growing_does_not_draw_the_drone_onto_the_target() -> None:
+    # The tracker's box grows at most 5 times (from 18.6 px at 4.5 m): short of the
+    # framing's 108 px. The distance flown since the approach fit holds the distance.
+    room = Room(max_box_px=5 * FOCAL_PX * 0.22 / 4.5)
+    _, trace = fly_orbit(room, OrbitPlan(speed_deg_s=15))
+    circling = [d for _, phase, d, _ in trace if phase is OrbitPhase.CIRCLING]
+    want_m = FOCAL_PX * 0.22 / (0.3 * H)
+    assert circling and min(circling) > 0.85 * want_m and max(circling) < 1.25 * want_m
+
+
 def test_a_framing_that_would_need_too_wide_an_orbit_stops_at_the_radius_limit() -> None:
     room = Room()
     params = OrbitParams(max_radius_m=1.2)
@@ -151,6 +162,24 @@ def test_the_range_fit_needs_growth_and_travel_and_then_gets_the_distance() -> N
         ranges.observe_motion(i / 30, k / distance_m, 0.5)
         distance_m -= 0.5 / 30
     assert ranges.range_m(k / 1.0) == pytest.approx(1.0, rel=0.05)
+
+
+def test_after_the_fit_the_distance_flown_alone_gives_the_distance() -> None:
+    ranges = RangeEstimator()
+    k = 0.22 * FOCAL_PX
+    distance_m = 3.0
+    for i in range(120):
+        ranges.observe_motion(i / 30, k / distance_m, 0.5)
+        distance_m -= 0.5 / 30
+    ranges.freeze_fit()
+    fitted = ranges.fit_scale_m_px
+    # A box stuck at 50 px while the drone flies 0.5 m closer: the fit is not bent,
+    # and the distance flown says how close it is.
+    for i in range(120, 150):
+        ranges.observe_motion(i / 30, 50.0, 0.5)
+    assert ranges.fit_scale_m_px == fitted
+    reckoned = ranges.dead_reckoned_m()
+    assert reckoned is not None and reckoned == pytest.approx(1.0 - 0.5, abs=0.05)
 
 
 def test_the_circling_measures_its_radius_from_the_sideways_speed_and_the_turn() -> None:
