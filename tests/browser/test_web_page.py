@@ -286,7 +286,8 @@ def test_the_gallery_draws_each_photos_box_and_offers_the_zip(
     style = boxes.first.evaluate("b => [b.style.left, b.style.top, b.style.width, b.style.height]")
     assert style == ["25%", "25%", "50%", "25%"]
     href = page.get_attribute("#gallery-zip", "href")
-    assert href == "/api/collections/gallery-test/zip"
+    # Relative to the page: /api/... for serve, /d/NAME/api/... for a drone of a fleet.
+    assert href == "api/collections/gallery-test/zip"
     download = page.evaluate(
         "async (url) => { const r = await fetch(url); "
         "return [r.status, r.headers.get('content-type'), (await r.arrayBuffer()).byteLength]; }",

@@ -19,6 +19,7 @@ from sketchpilot.drone.factory import add_drone_arguments, build_drone
 from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.fleet.bus import DEFAULT_PORT, BusConfig, BusMode, check_endpoint, open_session
 from sketchpilot.fleet.core import LocalFlight
+from sketchpilot.fleet.gallery import GalleryServer
 from sketchpilot.fleet.ground import GroundStation
 from sketchpilot.fleet.info import NodeInfo
 from sketchpilot.fleet.keys import check_name
@@ -159,7 +160,7 @@ def run_node(args: argparse.Namespace) -> int:
         camera.hfov_deg,
         __version__,
     )
-    return asyncio.run(node(flight, bus, info, clock, params, out=sys.stdout))
+    return asyncio.run(node(flight, bus, info, clock, params, args.data, out=sys.stdout))
 
 
 async def node(
@@ -168,6 +169,7 @@ async def node(
     info: NodeInfo,
     clock: Clock,
     params: NodeParams,
+    data_dir: Path,
     *,
     out: TextIO,
 ) -> int:
@@ -187,6 +189,7 @@ async def node(
             async with asyncio.TaskGroup() as group:
                 group.create_task(flight.run())
                 group.create_task(fleet_node.run())
+                group.create_task(GalleryServer(data_dir, session, info.name).run())
         finally:
             session.close()
     finally:

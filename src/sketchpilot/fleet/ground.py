@@ -26,6 +26,7 @@ import zenoh
 
 from sketchpilot.clock import Clock
 from sketchpilot.fleet.bus import Delivery, Inbox
+from sketchpilot.fleet.gallery import Fetched, fetch
 from sketchpilot.fleet.info import NodeInfo
 from sketchpilot.fleet.keys import (
     ALL_PAGE_DOWN,
@@ -252,6 +253,10 @@ class GroundStation:
         if inbox.full():
             inbox.get_nowait()  # a slow browser loses the oldest message, as on a node
         inbox.put_nowait(delivery.payload.decode("utf-8", errors="replace"))
+
+    async def fetch(self, name: str, path: str) -> Fetched:
+        """GET a gallery path (with its query) from `name`'s node."""
+        return await asyncio.to_thread(fetch, self._session, name, path)
 
     async def press(self, name: str, action: str) -> None:
         """Press a safety button (stop, land, emergency) of `name`'s page.

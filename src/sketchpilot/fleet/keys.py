@@ -127,6 +127,11 @@ class DroneKeys:
         """The queryable that answers with the node's description (JSON)."""
         return f"{PREFIX}/fleet/{self.name}/info"
 
+    @property
+    def http(self) -> str:
+        """The queryable that answers the gallery's GET requests (`fleet/gallery.py`)."""
+        return f"{PREFIX}/fleet/{self.name}/http"
+
     def page_up(self, client_id: str) -> str:
         """Browser -> node: one page client's messages, relayed by the ground station."""
         return f"{PREFIX}/fleet/{self.name}/page/{check_id(client_id)}/up"

@@ -131,6 +131,25 @@ class _Site:
         with self._station.watch(name) as video:
             return await video.stream(request)
 
+    async def drone_gallery(self, request: web.Request) -> web.StreamResponse:
+        """The node's gallery, relayed; its image links point under /d/NAME/."""
+        name = self._drone_name(request)
+        path = request.path_qs[len(f"/d/{name}") :]
+        fetched = await self._station.fetch(name, path)
+        body = fetched.body
+        if fetched.status == 200 and fetched.content_type.startswith("application/json"):
+            body = _under_drone(name, body)
+        headers = {"Cache-Control": "no-store"}
+        if path.split("?", 1)[0].endswith("/zip"):
+            collection = path.split("?", 1)[0].split("/")[-2]
+            headers["Content-Disposition"] = f'attachment; filename="{collection}.zip"'
+        return web.Response(
+            status=fetched.status,
+            body=body,
+            content_type=fetched.content_type.split(";")[0],
+            headers=headers,
+        )
+
     async def drone_ws(self, request: web.Request) -> web.StreamResponse:
         name = self._drone_name(request)
         ws = web.WebSocketResponse(max_msg_size=WS_HARD_LIMIT_BYTES, heartbeat=10.0)
@@ -147,6 +166,20 @@ class _Site:
             with contextlib.suppress(asyncio.CancelledError):
                 await writer
         return ws
+
+
+def _under_drone(name: str, body: bytes) -> bytes:
+    """A collection's JSON with its image links moved under /d/NAME/."""
+    try:
+        data = json.loads(body)
+    except ValueError:
+        return body
+    if isinstance(data, dict) and isinstance(data.get("samples"), list):
+        for sample in data["samples"]:
+            image = sample.get("image") if isinstance(sample, dict) else None
+            if isinstance(image, str) and image.startswith("/data/"):
+                sample["image"] = f"/d/{name}{image}"
+    return json.dumps(data).encode()
 
 
 async def _pump(link: PageLink, ws: web.WebSocketResponse) -> None:
@@ -171,6 +204,9 @@ def build_fleet_app(station: GroundStation, auth: Auth, clock: Clock) -> web.App
     app.router.add_get("/d/{name}/ws", site.drone_ws)
     app.router.add_get("/d/{name}/video.mjpg", site.drone_video)
     app.router.add_get("/d/{name}/api/state", site.drone_state)
+    app.router.add_get("/d/{name}/api/collections", site.drone_gallery)
+    app.router.add_get("/d/{name}/api/collections/{tail:.*}", site.drone_gallery)
+    app.router.add_get("/d/{name}/data/{tail:.*}", site.drone_gallery)
     app.router.add_static("/static/", static_dir(), append_version=False)
     tasks: list[asyncio.Task[None]] = []
 

@@ -17,11 +17,17 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+from urllib.error import HTTPError
+from urllib.request import Request, urlopen
 
+import numpy as np
 import pytest
 import zenoh
 from fleet_procs import TOKEN, Fleet
 from playwright.sync_api import Browser, Page, sync_playwright
+
+from sketchpilot.dataset.store import CollectionWriter
+from sketchpilot.geometry import BoxPx
 
 pytestmark = [pytest.mark.slow, pytest.mark.browser]
 
@@ -45,6 +51,7 @@ def fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Fleet]:
     try:
         running.start_ground()
         running.wait(lambda: running.links() == {} and _healthy(running), 60, "ground station up")
+        _seed_collection(running.tmp / "d1")
         # Both nodes start after the ground station: they appear in its list.
         running.start_node("d1")
         running.start_node("d2")
@@ -64,6 +71,20 @@ def browser() -> Iterator[Browser]:
             yield launched
         finally:
             launched.close()
+
+
+def _seed_collection(data_dir: Path) -> None:
+    """Two photos in d1's data folder, as a collection flight would leave them."""
+    with CollectionWriter(data_dir, "seeded", jpeg_quality=80) as writer:
+        for k in range(2):
+            writer.add(
+                np.full((180, 320, 3), 90, np.uint8),
+                box_px=BoxPx(80, 45, 160, 45),
+                psr=30.0,
+                capture_time_s=float(k),
+                frame_id=k,
+                label="test object",
+            )
 
 
 def _healthy(fleet: Fleet) -> bool:
@@ -174,6 +195,22 @@ def test_bad_bus_input_is_dropped_counted_and_the_drone_keeps_hovering(fleet: Fl
     assert state["drone_state"] in ("hovering", "flying")
     assert state["command"] == [0.0, 0.0, 0.0, 0.0]
     assert "dropped a message on d2/cmd_vel" in fleet.nodes["d2"].text()
+
+
+def test_the_photos_on_a_nodes_disk_show_through_the_ground_station(fleet: Fleet) -> None:
+    assert [c["name"] for c in fleet.get("/d/d1/api/collections")] == ["seeded"]
+    collection = fleet.get("/d/d1/api/collections/seeded?limit=5")
+    assert collection["images"] == 2
+    image = collection["samples"][0]["image"]
+    assert image.startswith("/d/d1/data/seeded/images/")
+    request = Request(f"{fleet.base}{image}", headers={"Authorization": f"Bearer {TOKEN}"})
+    with urlopen(request, timeout=10) as response:
+        assert response.headers["Content-Type"] == "image/jpeg"
+        assert response.read(2) == b"\xff\xd8"
+    with pytest.raises(HTTPError) as missing:
+        fleet.get("/d/d1/api/collections/nothing-here")
+    assert missing.value.code == 404
+    missing.value.close()
 
 
 def test_a_dead_node_shows_link_lost_for_it_alone(fleet: Fleet, browser: Browser) -> None:

@@ -30,7 +30,7 @@ export class Gallery {
     this.lastFetchMs = performance.now();
     let data;
     try {
-      const response = await fetch(`/api/collections/${encodeURIComponent(name)}?limit=${SHOWN}`, {
+      const response = await fetch(`api/collections/${encodeURIComponent(name)}?limit=${SHOWN}`, {
         cache: "no-store",
       });
       if (!response.ok) return;
@@ -41,7 +41,7 @@ export class Gallery {
     this.shownKey = key;
     this.title.textContent = `${data.name} · ${data.images} kept`;
     if (this.zip) {
-      this.zip.href = `/api/collections/${encodeURIComponent(data.name)}/zip`;
+      this.zip.href = `api/collections/${encodeURIComponent(data.name)}/zip`;
       this.zip.hidden = false;
     }
     this.grid.replaceChildren(
