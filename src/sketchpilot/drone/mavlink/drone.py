@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ipaddress
 import logging
 import math
 from collections.abc import AsyncIterator
@@ -340,7 +341,7 @@ class MavlinkDrone:
     async def _open_video(self, port: int) -> None:
         if self._video is not None or self._closed:
             return
-        host = self._url.host if self._url.listen else "0.0.0.0"
+        host = self._url.host if self._url.listen else _local_for(self._url.host)
         try:
             self._video = await RtpVideoReceiver.open(host, port, self._on_video_packet)
         except LinkLost as exc:
@@ -375,3 +376,13 @@ class MavlinkDrone:
             finally:
                 sleeper.cancel()
                 woken.cancel()
+
+
+def _local_for(remote_host: str) -> str:
+    """Where to listen for video from a vehicle we send to: loopback for a vehicle on
+    this computer, every address otherwise."""
+    try:
+        loopback = remote_host == "localhost" or ipaddress.ip_address(remote_host).is_loopback
+    except ValueError:
+        loopback = False
+    return "127.0.0.1" if loopback else "0.0.0.0"

@@ -63,6 +63,8 @@ class MavlinkVehicle:
         self._start_s = now_s
         self.params = ParamTable(config.flavour, config.takeoff_altitude_m)
         self.armed = False
+        # A failing pre-flight check: may be changed while running (for fault tests).
+        self.arm_denied_reason = config.arm_denied_reason
         self.custom_mode = wire.PX4_HOLD if config.flavour is Flavour.PX4 else CopterMode.LOITER
         self.counters = Counters()
         self._armed_s = 0.0
@@ -187,7 +189,7 @@ class MavlinkVehicle:
             return wire.MAV_RESULT_ACCEPTED
         if self.armed:
             return wire.MAV_RESULT_ACCEPTED
-        reason = self.config.arm_denied_reason
+        reason = self.arm_denied_reason
         if reason is None and self._physical.battery_pct < _LOW_BATTERY_PCT:
             reason = "Preflight Fail: battery too low"
         if reason is None and self._physical.state is DroneState.CRASHED:
@@ -379,7 +381,7 @@ class MavlinkVehicle:
 
     def _armable(self) -> bool:
         return (
-            self.config.arm_denied_reason is None and self._physical.battery_pct >= _LOW_BATTERY_PCT
+            self.arm_denied_reason is None and self._physical.battery_pct >= _LOW_BATTERY_PCT
         )
 
 
