@@ -48,7 +48,10 @@ async def _emulated(
         sim,
         clock=clock,
         vehicle=VehicleConfig(
-            flavour=flavour, video_port=video_port, arm_denied_reason=arm_denied_reason
+            flavour=flavour,
+            video_port=video_port,
+            arm_denied_reason=arm_denied_reason,
+            takeoff_altitude_m=1.0,
         ),
         config=EmulatorConfig(local_port=0, out_port=gcs_port, video_port=video_port, video=video),
     )

@@ -48,12 +48,12 @@ def test_mavsdk_arms_takes_off_flies_offboard_forward_and_lands_the_px4_emulator
                 await action.arm()
                 await action.takeoff()
                 await until(in_air, 15)
-                await until(lambda: _above(rig, 1.2), 15)
+                await until(lambda: _above(rig, 0.8), 15)
                 start = rig.sim.last_truth.pose
                 await offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
                 await offboard.start()
                 await offboard.set_velocity_body(VelocityBodyYawspeed(0.6, 0.0, 0.0, 0.0))
-                await asyncio.sleep(4.0)
+                await asyncio.sleep(3.0)
                 position = await telemetry.position()
                 battery = await telemetry.battery()
                 await offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
@@ -62,7 +62,7 @@ def test_mavsdk_arms_takes_off_flies_offboard_forward_and_lands_the_px4_emulator
                 forward = (end.x_m - start.x_m) * math.cos(start.yaw_rad) + (
                     end.y_m - start.y_m
                 ) * math.sin(start.yaw_rad)
-                assert forward > 1.2, forward  # 0.6 m/s for 4 s, less the spin-up
+                assert forward > 0.9, forward  # 0.6 m/s for 3 s, less the spin-up
                 assert abs(position.relative_altitude_m - rig.sim.last_telemetry.altitude_m) < 0.3
                 assert 47.39 < position.latitude_deg < 47.41
                 assert 0 < battery.remaining_percent <= 100

@@ -380,9 +380,7 @@ class MavlinkVehicle:
         return self.landed_state == wire.LANDED_ON_GROUND
 
     def _armable(self) -> bool:
-        return (
-            self.arm_denied_reason is None and self._physical.battery_pct >= _LOW_BATTERY_PCT
-        )
+        return self.arm_denied_reason is None and self._physical.battery_pct >= _LOW_BATTERY_PCT
 
 
 _HANDLERS: dict[str, Any] = {
