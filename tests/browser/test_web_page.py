@@ -18,6 +18,7 @@ from typing import Any
 from urllib.parse import urlsplit
 from urllib.request import Request, urlopen
 
+import cv2
 import numpy as np
 import pytest
 from playwright.sync_api import Browser, Page, sync_playwright
@@ -294,6 +295,54 @@ def test_the_gallery_draws_each_photos_box_and_offers_the_zip(
         href,
     )
     assert download[0] == 200 and download[1] == "application/zip" and download[2] > 1000
+    page.context.close()
+
+
+def test_the_gallery_marks_photos_left_out_of_the_3d_model_and_reports_a_failed_build(
+    browser: Browser, server: Server
+) -> None:
+    with CollectionWriter(server.data_dir, "model-test", jpeg_quality=80) as writer:
+        for k in range(2):
+            writer.add(
+                np.full((90, 160, 3), 60 + 60 * k, np.uint8),
+                box_px=BoxPx(10, 10, 40, 30),
+                psr=30.0,
+                capture_time_s=float(k),
+                frame_id=k,
+                label="test object",
+            )
+    recon = writer.directory / "reconstruction"
+    recon.mkdir()
+    photos = [{"index": 1, "registered": False}, {"index": 2, "registered": True}]
+    report = {"images": 2, "registered": 1, "points": 40, "total_s": 3.0, "photos": photos,
+              "fit": {"residual_rms_m": 0.012}}  # fmt: skip
+    (recon / "report.json").write_text(json.dumps(report))
+    ok, png = cv2.imencode(".png", np.zeros((20, 40, 3), np.uint8))
+    assert ok
+    (recon / "preview.png").write_bytes(png.tobytes())
+    page = open_page(browser, server)
+    page.evaluate(
+        """async () => {
+            const { Gallery } = await import('/static/js/gallery.js');
+            window.testGallery = new Gallery(document.getElementById('gallery'));
+            await window.testGallery.load('model-test', 'k');
+        }"""
+    )
+    page.wait_for_function("document.querySelector('#gallery-build-status').textContent")
+    left_out = page.locator("#gallery-grid a.gallery-unregistered")
+    page.wait_for_function("document.querySelectorAll('a.gallery-unregistered').length == 1")
+    assert "#1" in left_out.inner_text() and "not in 3D" in left_out.inner_text()
+    status = page.inner_text("#gallery-build-status")
+    assert "1 of 2 photos, 40 points, placed in metres to 1.2 cm" in status
+    assert page.is_visible("#gallery-model-preview") and page.is_visible("#gallery-model-zip")
+    # Two photos are too few: the build runs on the server, fails, and says why.
+    page.click("#gallery-build")
+    page.wait_for_function(
+        "document.querySelector('#gallery-build-status').textContent.startsWith('No 3D model')",
+        timeout=60_000,
+    )
+    assert "at least 8" in page.inner_text("#gallery-build-status")
+    assert not page.is_disabled("#gallery-build")
     page.context.close()
 
 

@@ -11,8 +11,10 @@ from sketchpilot.errors import CollectionError, UsageError
 
 from .archive import write_zip
 from .coco import write_coco
+from .reconstruct import RECONSTRUCTION_DIR
 from .reconstruct_cli import add_reconstruct_parser
-from .stats import COVERAGE_BINS, collection_stats
+from .reconstruct_export import read_registration
+from .stats import COVERAGE_BINS, collection_stats, registration_stats
 from .store import Collection, read_collection
 from .yolo import write_yolo
 
@@ -84,8 +86,10 @@ def _export(args: argparse.Namespace) -> int:
 def _stats(args: argparse.Namespace) -> int:
     collection = _open(args.directory)
     stats = collection_stats(collection.samples)
+    flags = read_registration(args.directory / RECONSTRUCTION_DIR)
+    registration = None if flags is None else registration_stats(collection.samples, flags)
     if args.json:
-        out = {
+        out: dict[str, object] = {
             "images": stats.images,
             "mean_psr": stats.mean_psr,
             "coverage": stats.coverage,
@@ -93,6 +97,16 @@ def _stats(args: argparse.Namespace) -> int:
             "coverage_source": stats.coverage_source,
             "labels": list(stats.labels),
         }
+        out["registration"] = (
+            None
+            if registration is None
+            else {
+                "registered": registration.registered,
+                "images": registration.images,
+                "covered_bins": registration.covered_bins,
+                "not_registered": list(registration.missing),
+            }
+        )
         print(json.dumps(out))
         return 0
     mean = "n/a" if stats.mean_psr is None else f"{stats.mean_psr:.1f}"
@@ -102,6 +116,16 @@ def _stats(args: argparse.Namespace) -> int:
         f"coverage:  {stats.coverage:.0%} ({stats.covered_bins} of {COVERAGE_BINS} bins, "
         f"from {stats.coverage_source})"
     )
+    if registration is not None:
+        share = registration.registered / registration.images if registration.images else 0
+        print(
+            f"3D model:  {registration.registered} of {registration.images} photos registered "
+            f"({share:.0%}), covering {registration.covered_bins} of {COVERAGE_BINS} bins"
+        )
+        if registration.missing:
+            missing = ", ".join(f"#{i}" for i in registration.missing[:20])
+            more = " ..." if len(registration.missing) > 20 else ""
+            print(f"           not registered: {missing}{more}")
     print(f"labels:    {', '.join(stats.labels) or 'none'}")
     if collection.torn_tail:
         print("note: the last line of samples.jsonl was cut short and is ignored")

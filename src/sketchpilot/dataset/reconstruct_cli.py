@@ -3,7 +3,8 @@
 The bar goes to stderr when stderr is a terminal. `--progress json` writes one JSON
 object per step to stderr instead (``{"stage": "extract", "done": 8, "total": 60}``),
 which is how the web page's "Build 3D model" follows a reconstruction it runs as a
-child process.
+child process: ``python -m sketchpilot.dataset.reconstruct_cli DIR ...`` (the same
+command without the rest of sketchpilot's command line, which is slower to import).
 """
 
 from __future__ import annotations
@@ -13,6 +14,10 @@ import json
 import sys
 from pathlib import Path
 from typing import IO, Any
+
+import pycolmap
+
+from sketchpilot.errors import ReconstructionError, SketchpilotError
 
 from .reconstruct import Matcher, Progress, ReconstructOptions, reconstruct
 from .reconstruct_export import ReconstructionReport
@@ -29,20 +34,27 @@ _STAGE_NAMES = {
 _BAR_WIDTH = 30
 
 
+_DESCRIPTION = (
+    "Run structure from motion (COLMAP) on a collection's photos and write "
+    "DIR/reconstruction/: the COLMAP model (binary and text), transforms.json for "
+    "NeRF and Gaussian-splatting tools (nerfstudio's layout), points.ply, "
+    "preview.png and report.json. The model is scaled to metres and placed in "
+    "the drone's frame from the drone's own positions (the simulator's ground "
+    "truth, or dead reckoning from telemetry). Takes about a second per photo "
+    "on two cores. The collection itself is not changed."
+)
+
+
 def add_reconstruct_parser(actions: argparse._SubParsersAction[Any]) -> None:
     parser = actions.add_parser(
         "reconstruct",
         help="build a 3D model (COLMAP, nerfstudio transforms.json) of a collection",
-        description=(
-            "Run structure from motion (COLMAP) on a collection's photos and write "
-            "DIR/reconstruction/: the COLMAP model (binary and text), transforms.json for "
-            "NeRF and Gaussian-splatting tools (nerfstudio's layout), points.ply, "
-            "preview.png and report.json. The model is scaled to metres and placed in "
-            "the drone's frame from the drone's own positions (the simulator's ground "
-            "truth, or dead reckoning from telemetry). Takes about a second per photo "
-            "on two cores. The collection itself is not changed."
-        ),
+        description=_DESCRIPTION,
     )
+    _add_arguments(parser)
+
+
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("directory", metavar="DIR", type=Path, help="the collection folder")
     parser.add_argument(
         "--matcher",
@@ -76,16 +88,17 @@ def add_reconstruct_parser(actions: argparse._SubParsersAction[Any]) -> None:
 
 
 def _reconstruct(args: argparse.Namespace) -> int:
-    from sketchpilot.cli import UsageError
-
+    # (Not UsageError: importing sketchpilot.cli would load every command's modules.)
     if not args.directory.is_dir():
-        raise UsageError(f"{args.directory} is not a folder")
+        raise ReconstructionError(f"{args.directory} is not a folder")
     try:
         options = ReconstructOptions(
             matcher=Matcher(args.matcher), overlap=args.overlap, threads=args.threads
         )
     except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        raise ReconstructionError(str(exc)) from None
+    # COLMAP logs every step to stderr; only its errors, unless asked with -v.
+    pycolmap.logging.minloglevel = 0 if getattr(args, "verbose", 0) else 2
     bar = ProgressPrinter(sys.stderr, args.progress)
     try:
         report = reconstruct(args.directory, options, bar)
@@ -155,3 +168,23 @@ def summary(report: ReconstructionReport) -> str:
         lines.append(f"not registered: {shown}")
     lines.append(f"time:       {report.total_s:.0f} s")
     return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`sketchpilot dataset reconstruct` on its own (errors as the full command shows them)."""
+    parser = argparse.ArgumentParser(
+        prog="sketchpilot dataset reconstruct", description=_DESCRIPTION
+    )
+    _add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return _reconstruct(args)
+    except SketchpilotError as exc:
+        print(f"sketchpilot dataset: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -293,3 +293,13 @@ def preview_png(model: pycolmap.Reconstruction, *, metric: bool) -> bytes:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     return buffer.getvalue()
+
+
+def read_registration(reconstruction: Path) -> dict[int, bool] | None:
+    """Which sample indices registered, from a reconstruction folder's report.json, or
+    None when there is no readable report."""
+    try:
+        value = json.loads((reconstruction / REPORT_FILE).read_text())
+        return {int(p["index"]): bool(p["registered"]) for p in value["photos"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None

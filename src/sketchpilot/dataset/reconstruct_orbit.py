@@ -32,7 +32,8 @@ class OrbitShot:
     """The circle: target (an object of the world), count photos (>= 1), radius_m from
     the object's centre (0.3-5), height_m of the drone's centre above the floor,
     start_deg (the first photo's azimuth round the object, world frame), span_deg (how
-    far round, (0, 720]), speed_deg_s (for the telemetry's velocities and the times).
+    far round, (0, 3600]: past 360 it goes round again), speed_deg_s (for the
+    telemetry's velocities and the photos' times).
 
     Raises:
         ValueError: a value out of its range.
@@ -51,8 +52,8 @@ class OrbitShot:
             raise ValueError(f"count must be >= 1, got {self.count}")
         if not 0.3 <= self.radius_m <= 5.0:
             raise ValueError(f"radius_m must be 0.3-5, got {self.radius_m}")
-        if not 0.0 < self.span_deg <= 720.0:
-            raise ValueError(f"span_deg must be in (0, 720], got {self.span_deg}")
+        if not 0.0 < self.span_deg <= 3600.0:
+            raise ValueError(f"span_deg must be in (0, 3600], got {self.span_deg}")
         if not 0.0 < self.speed_deg_s <= 90.0:
             raise ValueError(f"speed_deg_s must be in (0, 90], got {self.speed_deg_s}")
 

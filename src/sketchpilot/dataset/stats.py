@@ -9,7 +9,7 @@ The paper says its interface gave more diverse views (Study 3); this measures it
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from .sample import DatasetSample
@@ -72,4 +72,32 @@ def collection_stats(samples: Iterable[DatasetSample]) -> CollectionStats:
         covered_bins=covered,
         coverage_source=source,
         labels=tuple(sorted({s.label for s in items})),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class RegistrationStats:
+    """How much of a collection its 3D model used: registered photos of `images`, the
+    azimuth bins holding a registered photo (beside `CollectionStats.covered_bins`), and
+    the sample indices that did not register (the views to take again)."""
+
+    registered: int
+    images: int
+    covered_bins: int
+    missing: tuple[int, ...]
+
+
+def registration_stats(
+    samples: Iterable[DatasetSample], registered: Mapping[int, bool]
+) -> RegistrationStats:
+    """`registered`: sample index -> registered (a reconstruction's report.json); a sample
+    it does not list (added after the reconstruction) counts as not registered."""
+    items = list(samples)
+    done = [s for s in items if registered.get(s.index, False)]
+    azimuths = [a for a in (s.view_azimuth_rad for s in done) if a is not None]
+    return RegistrationStats(
+        registered=len(done),
+        images=len(items),
+        covered_bins=len({azimuth_bin(a) for a in azimuths}),
+        missing=tuple(s.index for s in items if not registered.get(s.index, False)),
     )

@@ -6,10 +6,13 @@ Routes (behind the access token like every other):
   `[{"name", "images", "labels"}]`.
 - `GET /api/collections/{name}`: one collection's samples, newest first (at most
   `limit`, default 60): `{"name", "images", "samples": [{"index", "image", "box_px",
-  "psr", "label", "width_px", "height_px"}]}`; `image` is the URL of the JPEG.
+  "psr", "label", "width_px", "height_px", "registered"}]}`; `image` is the URL of the
+  JPEG; `registered` whether the photo is in the last 3D model (null: none built).
 - `GET /data/{name}/images/{file}`: one JPEG of a collection.
 - `GET /api/collections/{name}/zip`: the whole collection as a zip download (its
   images, samples.jsonl and COCO annotations; `sketchpilot dataset zip` writes the same).
+- `/api/collections/{name}/reconstruction...`: "Build 3D model" and its files
+  (`reconstruction.py`).
 
 Names are checked against the dataset store's own rules before any path is built, so a
 request can never reach outside the data folder.
@@ -18,15 +21,14 @@ request can never reach outside the data folder.
 from __future__ import annotations
 
 import asyncio
-import logging
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from aiohttp import web
 
 from sketchpilot.dataset.archive import write_zip
+from sketchpilot.dataset.reconstruct import RECONSTRUCTION_DIR
+from sketchpilot.dataset.reconstruct_export import read_registration
 from sketchpilot.dataset.sample import index_of_image_file
 from sketchpilot.dataset.store import (
     IMAGES_DIR,
@@ -35,24 +37,25 @@ from sketchpilot.dataset.store import (
     read_collection,
 )
 from sketchpilot.errors import CollectionError
-
-log = logging.getLogger(__name__)
+from sketchpilot.web.download import send_zip
+from sketchpilot.web.reconstruction import ReconstructionJobs
 
 MAX_LIMIT = 500
-ZIP_CHUNK_BYTES = 256 * 1024
 
 
 class Gallery:
     """The routes above, over the collections in `data_dir`."""
 
-    def __init__(self, data_dir: Path) -> None:
+    def __init__(self, data_dir: Path, jobs: ReconstructionJobs | None = None) -> None:
         self._data_dir = Path(data_dir)
+        self._jobs = jobs or ReconstructionJobs()
 
     def add_routes(self, app: web.Application) -> None:
         app.router.add_get("/api/collections", self.list_collections)
         app.router.add_get("/api/collections/{name}", self.collection)
         app.router.add_get("/api/collections/{name}/zip", self.archive)
         app.router.add_get("/data/{name}/images/{file}", self.image)
+        self._jobs.add_routes(app, self._directory)
 
     def _directory(self, name: str) -> Path:
         try:
@@ -101,6 +104,7 @@ class Gallery:
             collection = await asyncio.to_thread(read_collection, directory)
         except CollectionError as exc:
             raise web.HTTPConflict(text=f"{exc}\n") from None
+        registered = await asyncio.to_thread(read_registration, directory / RECONSTRUCTION_DIR)
         newest = collection.samples[::-1][:limit]
         samples = [
             {
@@ -111,6 +115,8 @@ class Gallery:
                 "label": s.label,
                 "width_px": s.width_px,
                 "height_px": s.height_px,
+                # In the last 3D model (None: no model, or the photo came after it).
+                "registered": None if registered is None else registered.get(s.index),
             }
             for s in newest
         ]
@@ -133,34 +139,8 @@ class Gallery:
     async def archive(self, request: web.Request) -> web.StreamResponse:
         name = request.match_info["name"]
         directory = self._directory(name)
-        # Built in a temporary file off the event loop (a collection can be large), sent,
-        # then removed; a collection being written is zipped as far as it is listed.
-        fd, tmp = tempfile.mkstemp(prefix="sketchpilot-", suffix=".zip")
-        os.close(fd)
+        # A collection being written is zipped as far as it is listed.
         try:
-            try:
-                await asyncio.to_thread(write_zip, directory, Path(tmp))
-            except CollectionError as exc:
-                raise web.HTTPConflict(text=f"{exc}\n") from None
-            response = web.StreamResponse(
-                headers={
-                    "Content-Type": "application/zip",
-                    "Content-Disposition": f'attachment; filename="{name}.zip"',
-                    "Cache-Control": "no-store",
-                }
-            )
-            response.content_length = os.path.getsize(tmp)
-            await response.prepare(request)
-            if request.method == "HEAD":
-                return response  # the headers (and the size) only
-            try:
-                with open(tmp, "rb") as archive:
-                    while chunk := await asyncio.to_thread(archive.read, ZIP_CHUNK_BYTES):
-                        await response.write(chunk)
-                await response.write_eof()
-            except ConnectionError:  # aiohttp raises it as "Connection lost", or a reset
-                # The user cancelled the download or closed the page: not an error.
-                log.info("the download of %s.zip was cancelled by the client", name)
-            return response
-        finally:
-            os.unlink(tmp)
+            return await send_zip(request, f"{name}.zip", lambda path: write_zip(directory, path))
+        except CollectionError as exc:
+            raise web.HTTPConflict(text=f"{exc}\n") from None

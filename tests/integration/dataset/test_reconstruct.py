@@ -6,13 +6,18 @@ photos of the ball over half a circle, rendered in-process at known poses.
 
 from __future__ import annotations
 
+import asyncio
+import io
 import json
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pycolmap
 import pytest
+from aiohttp import web
+from aiohttp.test_utils import TestClient, TestServer
 from plyfile import PlyData
 
 from sketchpilot.cli import main
@@ -27,6 +32,8 @@ from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.engine import SimWorld
 from sketchpilot.sim.gl import mujoco
 from sketchpilot.sim.truth import Pose
+from sketchpilot.web.gallery import Gallery
+from sketchpilot.web.reconstruction import ReconstructionJobs
 
 pytestmark = pytest.mark.slow
 SHOT = OrbitShot(count=20, span_deg=180.0, start_deg=-60.0)
@@ -184,3 +191,63 @@ def test_a_collection_being_written_is_refused(built: tuple[Path, Reconstruction
     ):
         reconstruct(directory, OPTIONS)
     assert _snapshot(directory) == before
+
+
+def test_stats_show_registration_beside_coverage(
+    built: tuple[Path, ReconstructionReport], capsys: pytest.CaptureFixture[str]
+) -> None:
+    directory, result = built
+    assert main(["dataset", "stats", str(directory), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    registration = out["registration"]
+    assert registration["registered"] == result.registered_count
+    assert registration["images"] == 20 and registration["covered_bins"] <= out["covered_bins"]
+    missing = [i for i, r in zip(result.sample_indices, result.registered, strict=True) if not r]
+    assert registration["not_registered"] == missing
+    assert main(["dataset", "stats", str(directory)]) == 0
+    assert f"{result.registered_count} of 20 photos registered" in capsys.readouterr().out
+
+
+def test_the_page_builds_shows_and_zips_the_model(
+    built: tuple[Path, ReconstructionReport], tmp_path: Path
+) -> None:
+    directory, result = built
+    rng = np.random.default_rng(1)
+    _write(directory.parent, "few", [rng.integers(0, 255, (90, 160, 3), np.uint8)] * 4)
+
+    async def run() -> None:
+        app = web.Application()
+        Gallery(directory.parent, ReconstructionJobs(threads=1)).add_routes(app)
+        async with TestClient(TestServer(app, host="127.0.0.1", port=0)) as client:
+            listing = await (await client.get(f"/api/collections/{directory.name}")).json()
+            flags = {s["index"]: s["registered"] for s in listing["samples"]}
+            assert flags == dict(zip(result.sample_indices, result.registered, strict=True))
+            base = f"/api/collections/{directory.name}/reconstruction"
+            status = await (await client.get(base)).json()
+            assert status["state"] == "done"
+            assert status["report"]["registered"] == result.registered_count
+            png = await client.get(f"/api/collections/{directory.name}/reconstruction/preview.png")
+            assert (await png.read())[:4] == b"\x89PNG"
+            response = await client.get(f"/api/collections/{directory.name}/reconstruction/zip")
+            archive = zipfile.ZipFile(io.BytesIO(await response.read()))
+            names = set(archive.namelist())
+            root = f"{directory.name}/reconstruction"
+            transforms = json.loads(archive.read(f"{root}/transforms.json"))
+            for frame in transforms["frames"]:  # every ../images/ path resolves in the zip
+                assert f"{directory.name}/{frame['file_path'][3:]}" in names
+            assert f"{root}/sparse/0/cameras.bin" in names and f"{root}/points.ply" in names
+            # A build of a collection too small runs in its own process and says why.
+            assert (await client.post("/api/collections/few/reconstruction")).status == 202
+            busy = await client.post(f"/api/collections/{directory.name}/reconstruction")
+            assert busy.status == 409
+            for _ in range(600):
+                status = await (await client.get("/api/collections/few/reconstruction")).json()
+                if status["state"] != "running":
+                    break
+                await asyncio.sleep(0.1)
+            assert status["state"] == "failed"
+            assert "needs at least 8 overlapping photos" in status["message"]
+            none = await client.get("/api/collections/few/reconstruction/preview.png")
+            assert none.status == 404
+
+    asyncio.run(run())

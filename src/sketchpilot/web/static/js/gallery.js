@@ -1,7 +1,18 @@
-// The photos of the collection being made (or the last one), newest first.
+// The photos of the collection being made (or the last one), newest first, and its
+// 3D model: "Build 3D model" starts a reconstruction on the server and follows it.
 
 const SHOWN = 24;
 const MIN_REFRESH_MS = 2000;
+const BUILD_POLL_MS = 1000;
+const STAGES = {
+  check: "checking the photos",
+  extract: "finding features",
+  match: "matching photos",
+  verify: "checking pairs against the flight",
+  map: "placing photos",
+  align: "scaling to metres",
+  export: "writing the model",
+};
 
 export class Gallery {
   constructor(section) {
@@ -9,6 +20,13 @@ export class Gallery {
     this.grid = section.querySelector("#gallery-grid");
     this.title = section.querySelector("#gallery-name");
     this.zip = section.querySelector("#gallery-zip");
+    this.build = section.querySelector("#gallery-build");
+    this.buildStatus = section.querySelector("#gallery-build-status");
+    this.modelZip = section.querySelector("#gallery-model-zip");
+    this.preview = section.querySelector("#gallery-model-preview");
+    this.name = null;
+    this.polling = null;
+    if (this.build) this.build.addEventListener("click", () => this.startBuild());
     this.shownKey = null;
     this.lastFetchMs = 0;
     this.pending = null;
@@ -39,6 +57,10 @@ export class Gallery {
       return;
     }
     this.shownKey = key;
+    if (this.name !== data.name) {
+      this.name = data.name;
+      this.pollBuild();
+    }
     this.title.textContent = `${data.name} · ${data.images} kept`;
     if (this.zip) {
       this.zip.href = `api/collections/${encodeURIComponent(data.name)}/zip`;
@@ -66,10 +88,87 @@ export class Gallery {
         box.style.height = `${(100 * h) / sample.height_px}%`;
         const badge = document.createElement("span");
         badge.textContent = `#${sample.index}`;
+        if (sample.registered === false) {
+          link.classList.add("gallery-unregistered");
+          link.title += " · not in the 3D model: take this view again";
+          badge.textContent += " · not in 3D";
+        }
         link.append(img, box, badge);
         return link;
       }),
     );
     this.section.hidden = false;
+  }
+
+  url(suffix) {
+    return `/api/collections/${encodeURIComponent(this.name)}/reconstruction${suffix}`;
+  }
+
+  async startBuild() {
+    if (!this.name) return;
+    this.build.disabled = true;
+    let response;
+    try {
+      response = await fetch(this.url(""), { method: "POST" });
+    } catch {
+      this.build.disabled = false;
+      this.buildStatus.textContent = "The server did not answer.";
+      return;
+    }
+    if (!response.ok) {
+      this.build.disabled = false;
+      this.buildStatus.textContent = (await response.text()).trim();
+      return;
+    }
+    this.pollBuild();
+  }
+
+  async pollBuild() {
+    clearTimeout(this.polling);
+    const name = this.name;
+    let status;
+    try {
+      const response = await fetch(this.url(""), { cache: "no-store" });
+      if (!response.ok) return;
+      status = await response.json();
+    } catch {
+      return;
+    }
+    if (name !== this.name) return;
+    this.showBuild(status);
+    if (status.state === "running") {
+      this.polling = setTimeout(() => this.pollBuild(), BUILD_POLL_MS);
+    } else if (status.state === "done") {
+      this.shownKey = null; // reload the photos to mark the ones left out
+      this.load(this.name, null);
+    }
+  }
+
+  showBuild(status) {
+    this.build.hidden = false;
+    this.build.disabled = status.state === "running";
+    const report = status.report;
+    if (status.state === "running") {
+      const stage = STAGES[status.stage] || status.stage;
+      const count = status.total > 1 ? ` ${status.done}/${status.total}` : "";
+      this.buildStatus.textContent = `Building the 3D model: ${stage}${count}…`;
+    } else if (status.state === "failed") {
+      this.buildStatus.textContent = `No 3D model: ${status.message}`;
+    } else if (report) {
+      const fit = report.fit
+        ? `, placed in metres to ${(report.fit.residual_rms_m * 100).toFixed(1)} cm`
+        : ", scale unknown";
+      this.buildStatus.textContent =
+        `3D model: ${report.registered} of ${report.images} photos, ${report.points} points${fit}.`;
+    } else {
+      this.buildStatus.textContent = "";
+    }
+    const built = status.state !== "running" && Boolean(report);
+    this.modelZip.hidden = !built;
+    this.preview.hidden = !built;
+    if (built) {
+      this.modelZip.href = this.url("/zip");
+      this.preview.src = `${this.url("/preview.png")}?t=${encodeURIComponent(report.total_s)}`;
+    }
   }
 }
