@@ -101,7 +101,7 @@ export class Gallery {
   }
 
   url(suffix) {
-    return `/api/collections/${encodeURIComponent(this.name)}/reconstruction${suffix}`;
+    return `api/collections/${encodeURIComponent(this.name)}/reconstruction${suffix}`;
   }
 
   async startBuild() {
