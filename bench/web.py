@@ -14,18 +14,24 @@ of the wall clock). Measured:
 - the 100 Hz control loop's p50/p99 tick lateness in the server during each phase, and
   with 10 viewers while one more client floods the WebSocket with stroke messages (the
   rate limit drops them; the loop must keep its timing).
+- a crowd: `--crowd` (200) idle WebSocket clients (in a process of their own) beside
+  the 10 viewers, against one client with the 10 viewers: how long the crowd took to
+  connect, the size of the state message, the server's CPU and loop lateness, how long
+  `/api/state` takes, and Stop to zero command: a client holds a stroke, presses Stop,
+  and times until it is sent a state with the zero command (median and worst).
 
 Goals on this machine: median glass-to-glass under 50 ms, 10 viewers at the full frame
-rate, loop p99 lateness under 5 ms. The numbers are noisy on a shared machine; compare
-phases of one run.
+rate, loop p99 lateness under 5 ms, with the crowd too, and Stop to zero command under
+50 ms. The numbers are noisy on a shared machine; compare phases of one run.
 
-    python bench/web.py [--seconds S] [--fps F] [--chromium PATH]
+    python bench/web.py [--seconds S] [--fps F] [--crowd N] [--chromium PATH]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import multiprocessing as mp
 import os
 import statistics
@@ -204,6 +210,14 @@ async def _view(
             tail = data[-(len(marker) - 1) :]
 
 
+def _viewers(
+    session: aiohttp.ClientSession, base: str, stop: asyncio.Event, counts: list[int]
+) -> list[asyncio.Task[None]]:
+    """One `_view` task per slot of `counts`."""
+    url = f"{base}/video.mjpg"
+    return [asyncio.create_task(_view(session, url, stop, counts, k)) for k in range(len(counts))]
+
+
 async def _flood(session: aiohttp.ClientSession, base: str, stop: asyncio.Event) -> int:
     """Send stroke messages as fast as the socket takes them; how many were sent."""
     sent = 0
@@ -226,10 +240,7 @@ async def _phase(
     stop = asyncio.Event()
     counts = [0] * viewers
     async with aiohttp.ClientSession() as session:
-        tasks = [
-            asyncio.create_task(_view(session, f"{base}/video.mjpg", stop, counts, k))
-            for k in range(viewers)
-        ]
+        tasks = _viewers(session, base, stop, counts)
         flooder = asyncio.create_task(_flood(session, base, stop)) if flood else None
         await asyncio.sleep(1.0)  # connect, and let the first frames flow
         await asyncio.to_thread(conn.send, "reset")
@@ -298,6 +309,149 @@ def _glass_to_glass(base: str, seconds: float, chromium: str) -> list[float]:
     return [float(s) for s in samples[1:]]
 
 
+async def _stop_trials(base: str, trials: int) -> tuple[list[float], list[int]]:
+    """Hold a stroke, press Stop, time until a state with the zero command arrives (ms);
+    and the sizes of the state messages seen (bytes)."""
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    stroke = {"type": "stroke", "pad": "yaw", "points": [[0.5, 0.5], [0.2, 0.5]]}
+    delays_ms: list[float] = []
+    sizes: list[int] = []
+    async with (
+        aiohttp.ClientSession() as session,
+        session.ws_connect(f"{base}/ws", headers=auth) as ws,
+    ):
+
+        async def state_where(test: Any) -> dict[str, Any]:
+            while True:
+                msg = await asyncio.wait_for(ws.receive(), timeout=10)
+                obj: dict[str, Any] = json.loads(msg.data)
+                if obj["type"] == "state":
+                    sizes.append(len(msg.data))
+                    if test(obj):
+                        return obj
+
+        for _ in range(trials):
+            await state_where(lambda m: not m["stopped"])
+            await ws.send_json({**stroke, "phase": "start"})
+            await state_where(lambda m: m["command"][3] != 0.0)
+            for _ in range(3):
+                await asyncio.sleep(0.1)
+                await ws.send_json({**stroke, "phase": "move"})
+            start = time.perf_counter()
+            await ws.send_json({"type": "button", "action": "stop"})
+            await state_where(lambda m: m["stopped"] and m["command"] == [0.0, 0.0, 0.0, 0.0])
+            delays_ms.append(1000.0 * (time.perf_counter() - start))
+            await ws.send_json({**stroke, "phase": "end", "points": []})
+            await ws.send_json({"type": "button", "action": "go"})
+    return delays_ms, sizes
+
+
+def _crowd_child(conn: Connection, base: str, clients: int) -> None:
+    asyncio.run(_crowd(conn, base, clients))
+
+
+async def _crowd(conn: Connection, base: str, clients: int) -> None:
+    """`clients` idle WebSockets that read everything; reports connect time and traffic."""
+    received = [0, 0]  # messages, bytes
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+
+    async def idle(ws: aiohttp.ClientWebSocketResponse) -> None:
+        async for msg in ws:
+            received[0] += 1
+            received[1] += len(msg.data)
+
+    async with aiohttp.ClientSession(connector=aiohttp.TCPConnector(limit=0)) as session:
+        start = time.perf_counter()
+        sockets = await asyncio.gather(
+            *(session.ws_connect(f"{base}/ws", headers=auth) for _ in range(clients))
+        )
+        connect_s = time.perf_counter() - start
+        readers = [asyncio.create_task(idle(ws)) for ws in sockets]
+        conn.send(connect_s)
+        await asyncio.to_thread(conn.recv)  # "reset"
+        received[:] = [0, 0]
+        start = time.perf_counter()
+        await asyncio.to_thread(conn.recv)  # "stats"
+        elapsed = time.perf_counter() - start
+        conn.send({"msgs_per_s": received[0] / elapsed, "bytes_per_s": received[1] / elapsed})
+        for ws in sockets:
+            await ws.close()
+        await asyncio.gather(*readers, return_exceptions=True)
+
+
+async def _timed_api_state(base: str, count: int) -> list[float]:
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    times_ms = []
+    async with aiohttp.ClientSession() as session:
+        for _ in range(count):
+            start = time.perf_counter()
+            async with session.get(f"{base}/api/state", headers=auth) as response:
+                await response.read()
+            times_ms.append(1000.0 * (time.perf_counter() - start))
+            await asyncio.sleep(0.05)
+    return times_ms
+
+
+async def _crowd_phase(
+    conn: Connection, base: str, viewers: int, seconds: float, crowd: Connection | None
+) -> dict[str, Any]:
+    """10 viewers, one client pressing Stop, and (with `crowd`) the crowd's process."""
+    stop = asyncio.Event()
+    counts = [0] * viewers
+    async with aiohttp.ClientSession() as session:
+        tasks = _viewers(session, base, stop, counts)
+        await asyncio.sleep(1.0)
+        for link in (conn, crowd):
+            if link is not None:
+                await asyncio.to_thread(link.send, "reset")
+        await asyncio.to_thread(conn.recv)
+        before, start = list(counts), time.perf_counter()
+        trials = max(3, int(seconds / 0.8))
+        delays_ms, sizes = await _stop_trials(base, trials)
+        api_ms = await _timed_api_state(base, 20)
+        elapsed = time.perf_counter() - start
+        await asyncio.to_thread(conn.send, "stats")
+        stats: dict[str, Any] = await asyncio.to_thread(conn.recv)
+        if crowd is not None:
+            await asyncio.to_thread(crowd.send, "stats")
+            stats["crowd"] = await asyncio.to_thread(crowd.recv)
+        stop.set()
+        await asyncio.gather(*tasks)
+    stats.update(stop_ms=delays_ms, state_bytes=statistics.mean(sizes), api_state_ms=api_ms)
+    stats["fps_per_viewer"] = [(a - b) / elapsed for a, b in zip(counts, before, strict=True)]
+    return stats
+
+
+def _crowd_report(conn: Connection, base: str, seconds: float, clients: int) -> None:
+    alone = asyncio.run(_crowd_phase(conn, base, 10, seconds, None))
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    process = ctx.Process(target=_crowd_child, args=(child, base, clients), daemon=True)
+    process.start()
+    connect_s = parent.recv()
+    crowded = asyncio.run(_crowd_phase(conn, base, 10, seconds, parent))
+    process.join(20)
+    print(f"crowd: {clients} WebSocket clients connected in {connect_s:.2f} s")
+    print(
+        f"{'WebSockets':>10} {'state bytes':>11} {'server CPU %':>12} {'x 1 client':>10} "
+        f"{'loop p99 ms':>11} {'/api/state p50..max ms':>22} {'stop->zero p50/max ms':>21}"
+    )
+    for count, stats in ((1, alone), (clients + 1, crowded)):
+        api, stops = stats["api_state_ms"], stats["stop_ms"]
+        print(
+            f"{count:>10} {stats['state_bytes']:>11.0f} {stats['cpu_pct']:>12.1f} "
+            f"{stats['cpu_pct'] / alone['cpu_pct']:>10.2f} {stats['loop_p99_ms']:>11.2f} "
+            f"{statistics.median(api):>13.1f}..{max(api):<8.1f} "
+            f"{statistics.median(stops):>12.1f}/{max(stops):<8.1f}"
+        )
+    crowd_traffic = crowded["crowd"]
+    print(
+        f"the crowd received {crowd_traffic['msgs_per_s']:.0f} messages/s, "
+        f"{crowd_traffic['bytes_per_s'] / 1e3:.0f} kB/s in all; fps/viewer with the crowd "
+        f"{min(crowded['fps_per_viewer']):.1f}..{max(crowded['fps_per_viewer']):.1f}"
+    )
+
+
 def _percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
@@ -308,6 +462,12 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.0, help="length of each phase")
     parser.add_argument("--fps", type=float, default=30.0, help="camera frame rate")
     parser.add_argument("--chromium", default="/usr/bin/chromium", help="Chromium to drive")
+    parser.add_argument(
+        "--crowd", type=int, default=200, help="idle WebSocket clients in the crowd phase"
+    )
+    parser.add_argument(
+        "--only-crowd", action="store_true", help="run the crowd phase alone (quicker)"
+    )
     args = parser.parse_args()
 
     ctx = mp.get_context("spawn")
@@ -320,6 +480,9 @@ def main() -> None:
         f"{os.cpu_count()} CPUs"
     )
     try:
+        _crowd_report(parent, base, args.seconds, args.crowd)
+        if args.only_crowd:
+            return
         rows = []
         for viewers in (0, 1, 4, 10):
             stats = asyncio.run(_phase(parent, base, viewers, args.seconds))

@@ -64,6 +64,7 @@ from sketchpilot.web.video import MjpegBroadcaster
 log = logging.getLogger(__name__)
 
 # What the users are told when the drone enters these states.
+BROADCAST_GROUP = 16  # the periodic state goes to this many clients at a time
 _STATE_NOTICES = {
     DroneState.CRASHED: "The drone crashed. Press Reset to put it back, ready to fly.",
     DroneState.EMERGENCY: "Emergency: the motors are off. Press Reset, then Take off.",
@@ -526,8 +527,12 @@ class Hub:
             self._dirty.clear()
             self._check_pilot()
             self._dirty.clear()
-            if self._sessions:
-                self.broadcast(self.state())
+            # In groups: each client woken is a task step; 200 at once delay the loop.
+            text = encode(self.state())
+            for k, session in enumerate(list(self._sessions.values()), 1):
+                session.send_text(text)
+                if k % BROADCAST_GROUP == 0:
+                    await asyncio.sleep(0)
 
     async def _watch_telemetry(self) -> None:
         last_state = None
