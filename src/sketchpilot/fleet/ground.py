@@ -44,6 +44,8 @@ from sketchpilot.web.video import EncodedFrame, MjpegFanout, mjpeg_part
 log = logging.getLogger(__name__)
 
 INFO_TIMEOUT_S = 2.0
+INFO_TRIES = 3
+PRESS_TIMEOUT_S = 3.0
 # The page's safety buttons that the fleet list may press for a drone (or all).
 FLEET_ACTIONS = ("stop", "land", "emergency")
 _EXPRESS = {
@@ -161,11 +163,15 @@ class GroundStation:
                     return NodeInfo.from_json(reply.ok.payload.to_bytes())
             return None
 
-        try:
-            info = await asyncio.to_thread(ask)
-        except (ValueError, zenoh.ZError) as exc:
-            log.warning("drone %s sent no usable description: %s", name, exc)
-            return
+        info = None
+        for _ in range(INFO_TRIES):
+            try:
+                info = await asyncio.to_thread(ask)
+            except (ValueError, zenoh.ZError) as exc:
+                log.warning("drone %s sent no usable description: %s", name, exc)
+                return
+            if info is not None:
+                break
         if info is None or info.name != name:
             log.warning("drone %s did not describe itself", name)
             return
@@ -270,8 +276,14 @@ class GroundStation:
         try:
             link.send(json.dumps({"type": "settings", "name": "Ground station"}))
             link.send(json.dumps({"type": "button", "action": action}))
-            # Long enough for the node to act on it before the client closes.
-            await self._clock.sleep(0.5)
+            # The node announces every press to its page clients: wait for that (the
+            # node closes the client only after what it sent, in any case).
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(PRESS_TIMEOUT_S):
+                    while True:
+                        message = json.loads(await link.inbox.get())
+                        if message.get("type") == "event" and message.get("code") == action:
+                            break
         finally:
             link.close()
 

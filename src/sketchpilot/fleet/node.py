@@ -177,8 +177,8 @@ class FleetNode:
             (k.emergency, self._request(k.emergency, self._emergency)),
             (k.reset, self._request(k.reset, self._reset)),
         ]
+        # The token last: whoever sees it can ask for the description at once.
         declared: list[Any] = [
-            s.liveliness().declare_token(k.token),
             s.declare_queryable(k.info, answer, complete=True),
             *(s.declare_subscriber(key, inbox(h, MAX_COMMAND_BYTES)) for key, h in commands),
             s.declare_subscriber(k.all_page_up, inbox(self._pages.on_up, MAX_MESSAGE_BYTES)),
@@ -186,6 +186,7 @@ class FleetNode:
                 GROUND_TOKENS, inbox(self._on_ground, 1024), history=True
             ),
             *self._pub.values(),
+            s.liveliness().declare_token(k.token),
         ]
         try:
             async with asyncio.TaskGroup() as group:

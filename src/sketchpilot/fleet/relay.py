@@ -33,7 +33,7 @@ INBOX_MESSAGES = 256
 @dataclass(eq=False, slots=True)
 class _Client:
     session: ClientSession
-    inbox: asyncio.Queue[str]
+    inbox: asyncio.Queue[str | None]
     seen_s: float
     tasks: list[asyncio.Task[None]] = field(default_factory=list)
 
@@ -68,7 +68,11 @@ class PageClients:
             return
         client_id = parts[1]
         if delivery.deleted:
-            self.close(client_id)
+            # Closed after what it sent before (a button pressed just before leaving).
+            known = self._clients.get(client_id)
+            if known is not None:
+                with contextlib.suppress(asyncio.QueueFull):
+                    known.inbox.put_nowait(None)
             return
         client = self._clients.get(client_id) or self._open(client_id)
         client.seen_s = self._clock.now_s()
@@ -79,7 +83,7 @@ class PageClients:
         except UnicodeDecodeError:
             self._drops.drop(delivery.key, "not UTF-8 text")
             return
-        if client.inbox.full():
+        if client.inbox.qsize() >= INBOX_MESSAGES - 1:  # room kept for the closing mark
             self._drops.drop(delivery.key, "the page sends faster than the node handles")
             return
         client.inbox.put_nowait(text)
@@ -124,6 +128,9 @@ class PageClients:
     async def _read(self, client_id: str, client: _Client) -> None:
         while True:
             text = await client.inbox.get()
+            if text is None:
+                self.close(client_id)
+                return
             await self._flight.handle_text(client.session, text)
             if client.session.flooding:
                 log.warning("page client %s floods: closed", client_id)

@@ -87,6 +87,13 @@ def _seed_collection(data_dir: Path) -> None:
             )
 
 
+def _bus(fleet: Fleet) -> zenoh.Session:
+    config = zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps([fleet.endpoint]))
+    return zenoh.open(config)
+
+
 def _healthy(fleet: Fleet) -> bool:
     try:
         fleet.get("/api/fleet")
@@ -165,12 +172,21 @@ def test_the_page_lists_both_and_flies_one_forward_while_the_other_hovers(
     pilot.mouse.move(x0, y0)
     pilot.mouse.down()
     pilot.mouse.move(x0, y0 - 0.4 * box["height"], steps=8)
-    pilot.wait_for_timeout(2000)
-    during = fleet.state("d1")
+    # cmd_vel is one more pilot: while the page's pilot holds the lease, it is refused.
+    with _bus(fleet) as session:
+        pilot.wait_for_timeout(500)
+        turn = b"\x00\x01\x00\x00" + struct.pack("<6d", 0, 0, 0, 0, 0, 0.8)
+        for _ in range(5):
+            session.put("d1/cmd_vel", turn)
+        states = []
+        for _ in range(8):
+            pilot.wait_for_timeout(200)
+            states.append(fleet.state("d1"))
     pilot.mouse.up()
-    assert during["command"][1] > 0.2
-    assert during["pilot"] is not None
-    assert _forward_m(d1_before, during["sim_pose"]) > 0.3
+    assert max(s["command"][1] for s in states) > 0.2, states[-1]
+    assert all(s["command"][3] == 0.0 for s in states)
+    assert states[-1]["bus_dropped"] >= 5 and states[-1]["pilot"] is not None
+    assert _forward_m(d1_before, states[-1]["sim_pose"]) > 0.3
     d2_after = _pose(fleet, "d2")
     assert math.dist((d2_before["x_m"], d2_before["y_m"]), (d2_after["x_m"], d2_after["y_m"])) < 0.2
     assert fleet.state("d2")["command"] == [0.0, 0.0, 0.0, 0.0]
@@ -180,10 +196,7 @@ def test_the_page_lists_both_and_flies_one_forward_while_the_other_hovers(
 
 def test_bad_bus_input_is_dropped_counted_and_the_drone_keeps_hovering(fleet: Fleet) -> None:
     before = fleet.state("d2")["bus_dropped"]
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", json.dumps([fleet.endpoint]))
-    with zenoh.open(config) as session:
+    with _bus(fleet) as session:
         nan_twist = b"\x00\x01\x00\x00" + struct.pack("<6d", 0.5, 0, 0, 0, 0, math.nan)
         # Junk, a NaN, and a message far over a Twist's size (within one Zenoh batch, so
         # that the transport delivers it rather than dropping its fragments).
@@ -216,6 +229,9 @@ def test_the_photos_on_a_nodes_disk_show_through_the_ground_station(fleet: Fleet
 def test_a_dead_node_shows_link_lost_for_it_alone(fleet: Fleet, browser: Browser) -> None:
     overview = _open(browser, fleet.link)
     overview.wait_for_selector('article[data-drone="d2"]')
+    # Stop all: both hover, automatic flight suspended.
+    overview.click("#btn-stop-all")
+    fleet.wait(lambda: all(fleet.state(n)["stopped"] for n in ("d1", "d2")), 10, "all stopped")
     fleet.nodes["d2"].kill()
     overview.wait_for_function(
         "() => document.querySelector('article[data-drone=\"d2\"] .link').textContent"
