@@ -7,15 +7,16 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from sketchpilot.drone.factory import DRONE_KINDS
 from sketchpilot.fleet.keys import check_name
 
-KINDS = ("sim", "ardrone", "tello")
+KINDS = DRONE_KINDS
 MAX_INFO_BYTES = 4096
 
 
 @dataclass(frozen=True, slots=True)
 class NodeInfo:
-    """name: the drone's name (its ROS namespace). kind: "sim", "ardrone" or "tello".
+    """name: the drone's name (its ROS namespace). kind: one of `--drone`'s kinds.
     camera_*: the front camera (pixels, frames per second, horizontal field of view
     in degrees). version: sketchpilot's version on the node.
 
