@@ -158,7 +158,10 @@ async def pilot(
             command = stroke_command(
                 Pad.TRANSLATE, (0.5, 0.5), (0.5, 0.5 - length), SPEED_LIMIT, SketchParams()
             )
-            phase = "start" if i == 0 else "move"
+            # Each message starts the stroke afresh: on a loaded machine a refresh that
+            # comes after the dead man's 0.3 s finds its stroke closed, and every move
+            # after it would be refused.
+            phase = "start"
             sent.append((time.monotonic(), command.pitch))
             await ws.send_json(
                 {"type": "stroke", "pad": "translate", "phase": phase, "points": points}
@@ -179,7 +182,7 @@ def latencies_ms(data_dir: Path, sent: list[tuple[float, float]]) -> list[float]
         commands += [(c.time_s, c.value.command.pitch) for c in read_flight_log(path).commands]
     commands.sort()
     out = []
-    for t_send, pitch in sent[1:]:  # the first (the start) may wait on the lease
+    for t_send, pitch in sent:
         match = next((t for t, p in commands if t >= t_send and abs(p - pitch) < 1e-9), None)
         if match is not None and match - t_send < 1.0:
             out.append(1000.0 * (match - t_send))
