@@ -10,10 +10,12 @@ the simulator's ground-truth camera positions. A baseline in the same process: t
 verification only), as COLMAP runs by default.
 
 `--collection DIR` (repeatable) reconstructs collections flown with `sketchpilot collect`
-as well, for example the 60-photo orbit of the issue:
+as well, for example the 60-photo orbit of the ball, and with `--telemetry-only` copies
+of them stripped of their ground truth (positions dead-reckoned from telemetry):
 
     sketchpilot collect --drone sim --target ball --orbit --seconds 60 --out /tmp/ball60
-    python bench/reconstruct.py --collection /tmp/ball60
+    python bench/reconstruct.py --counts --collection /tmp/ball60
+    python bench/reconstruct.py --counts --collection /tmp/ball60 --telemetry-only
 
     python bench/reconstruct.py [--counts 30 60 120] [--threads N] [--matcher M]
 """
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -29,17 +32,24 @@ from pathlib import Path
 import numpy as np
 
 from sketchpilot.dataset.reconstruct import Matcher, ReconstructOptions, reconstruct
-from sketchpilot.dataset.reconstruct_align import camera_positions_m, drone_positions
+from sketchpilot.dataset.reconstruct_align import camera_positions_m, drone_positions, umeyama
 from sketchpilot.dataset.reconstruct_export import ReconstructionReport
 from sketchpilot.dataset.reconstruct_orbit import OrbitShot, render_orbit
-from sketchpilot.dataset.store import read_collection
+from sketchpilot.dataset.store import SAMPLES_FILE, read_collection
 from sketchpilot.sim.config import SimConfig
 
 
-def _truth_rms_m(directory: Path, report: ReconstructionReport) -> float:
+def _truth_rms_m(
+    directory: Path, report: ReconstructionReport, truth_from: Path | None = None
+) -> float:
     """RMS distance of the registered cameras (transforms.json's positions, after the
-    alignment) to the ground-truth camera centres: truth pose plus the turned mount."""
-    samples = read_collection(directory).samples
+    alignment) to the ground-truth camera centres: truth pose plus the turned mount.
+
+    truth_from: the collection holding the truth, when `directory` is a copy without it
+    (dead reckoning starts at (0, 0): the model is then compared after one more
+    similarity fit onto the truth, which measures its shape and scale, not its place).
+    """
+    samples = read_collection(truth_from or directory).samples
     drone = drone_positions(samples)
     if drone is None or drone.source != "ground truth":
         return float("nan")
@@ -51,13 +61,35 @@ def _truth_rms_m(directory: Path, report: ReconstructionReport) -> float:
         np.linalg.norm(np.array(f["transform_matrix"])[:3, 3] - truth[index[f["sample_index"]]])
         for f in frames
     ]
+    if truth_from is not None and len(frames) >= 3:
+        found = np.array([np.array(f["transform_matrix"])[:3, 3] for f in frames])
+        wanted = np.array([truth[index[f["sample_index"]]] for f in frames])
+        placed = umeyama(found, wanted)
+        err = list(np.linalg.norm(placed.apply(found) - wanted, axis=1))
+        print(f"  (telemetry's scale was off by {abs(placed.scale - 1):.1%})")
     return float(np.sqrt(np.mean(np.square(err)))) if err else float("nan")
 
 
-def _row(label: str, directory: Path, report: ReconstructionReport) -> str:
+def _without_truth(directory: Path, root: Path) -> Path:
+    """A copy of the collection whose samples lost their ground truth (telemetry only)."""
+    copy = root / f"{directory.name}-telemetry"
+    shutil.copytree(directory, copy, ignore=shutil.ignore_patterns("reconstruction", ".*"))
+    lines = []
+    for line in (copy / SAMPLES_FILE).read_text().splitlines():
+        value = json.loads(line)
+        value["truth_pose"] = None
+        value["target_bearing_rad"] = None
+        lines.append(json.dumps(value) + "\n")
+    (copy / SAMPLES_FILE).write_text("".join(lines))
+    return copy
+
+
+def _row(
+    label: str, directory: Path, report: ReconstructionReport, truth_from: Path | None = None
+) -> str:
     n = report.images
     t = report.timings_s
-    rms = _truth_rms_m(directory, report)
+    rms = _truth_rms_m(directory, report, truth_from)
     fit = report.fit
     residual = "n/a" if fit is None else f"{fit.residual_rms_m * 100:.1f}"
     return (
@@ -69,11 +101,17 @@ def _row(label: str, directory: Path, report: ReconstructionReport) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--counts", type=int, nargs="+", default=[30, 60, 120])
+    parser.add_argument("--counts", type=int, nargs="*", default=[30, 60, 120])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--matcher", choices=[m.value for m in Matcher], default="exhaustive")
     parser.add_argument("--collection", type=Path, action="append", default=[])
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument(
+        "--telemetry-only",
+        action="store_true",
+        help="reconstruct copies of the --collection folders without their ground truth "
+        "(positions dead-reckoned from telemetry), judged against that truth",
+    )
     args = parser.parse_args()
     options = ReconstructOptions(matcher=Matcher(args.matcher), threads=args.threads)
     baseline = ReconstructOptions(
@@ -94,6 +132,12 @@ def main() -> int:
                 report = reconstruct(directory, baseline)
                 print(_row("  baseline: no pair check", directory, report), flush=True)
     for directory in args.collection:
+        if args.telemetry_only:
+            with tempfile.TemporaryDirectory(prefix="sketchpilot-bench-") as tmp:
+                copy = _without_truth(directory, Path(tmp))
+                report = reconstruct(copy, options)
+                print(_row("  telemetry only", copy, report, directory), flush=True)
+            continue
         report = reconstruct(directory, options)
         print(_row(f"{directory.name} (flown)", directory, report), flush=True)
         if not args.no_baseline:

@@ -113,6 +113,8 @@ class Flight:
     on_event: called with each `FlightEvent` (mode changes, warnings), for example to
         broadcast it to every browser.
     kick: called with the time right after each new autopilot decision.
+    camera: the drone's camera, saved with each collection (camera.json) for 3D models;
+        None: the camera of the drone `run` tracks, if any.
     """
 
     def __init__(
@@ -125,13 +127,15 @@ class Flight:
         recorder: FlightRecorder | None = None,
         on_event: Callable[[FlightEvent], None] | None = None,
         kick: Callable[[float], object] | None = None,
+        camera: CameraInfo | None = None,
     ) -> None:
         self._params = params if params is not None else FlightParams()
         self._tracker_factory = tracker_factory
         self._clock = clock
         self.collector = collector
-        # The flown drone's camera (known once `run` starts), saved with each collection.
-        self._camera: CameraInfo | None = None
+        # The flown drone's camera, saved with each collection: given, or taken from the
+        # drone `run` tracks.
+        self._camera = camera
         self._recorder = recorder
         self._on_event = on_event
         self.kick = kick
@@ -349,7 +353,7 @@ class Flight:
         truth: the simulator's newest ground truth, used when its frame_id matches.
         """
         # Frame-only sources (scripted test drones) have no camera to save.
-        self._camera = getattr(drone, "camera", None)
+        self._camera = self._camera or getattr(drone, "camera", None)
         try:
             async for frame in drone.frames():
                 try:

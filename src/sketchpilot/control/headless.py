@@ -153,6 +153,7 @@ class SimFlight:
             params,
             collector=collector,
             recorder=self.flight_logger,
+            camera=self.drone.camera,
         )
         loop_drone = (
             self.drone if self.flight_logger is None else self.flight_logger.wrap(self.drone)

@@ -12,6 +12,7 @@ from sketchpilot.dataset.camera import (
     read_camera,
     write_camera,
 )
+from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import CameraInfo
 from sketchpilot.errors import CollectionError
 
@@ -49,3 +50,14 @@ def test_reading_a_broken_camera_file_raises_a_collection_error(tmp_path: Path) 
     (tmp_path / CAMERA_FILE).write_text("{not json")
     with pytest.raises(CollectionError, match=r"camera\.json is not a valid camera file"):
         read_camera(tmp_path)
+
+
+def test_a_collection_started_with_the_drones_camera_saves_it(tmp_path: Path) -> None:
+    collector = DatasetCollector(tmp_path)
+    camera = CameraInfo(640, 360, 80.0, 30.0, (0.26, 0.0, 0.0))
+    collector.start("with-camera", "ball", camera)
+    collector.stop()
+    assert read_camera(tmp_path / "with-camera") == camera
+    collector.start("without", "ball")
+    collector.stop()
+    assert read_camera(tmp_path / "without") is None
