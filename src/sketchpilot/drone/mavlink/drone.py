@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import ipaddress
 import logging
 import math
+from collections import OrderedDict
 from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 
@@ -38,7 +38,12 @@ from sketchpilot.drone.mavlink.events import (
     VehicleFound,
     VideoAdvertised,
 )
-from sketchpilot.drone.mavlink.link import DatagramEndpoint, LinkUrl, parse_url
+from sketchpilot.drone.mavlink.link import (
+    DatagramEndpoint,
+    LinkUrl,
+    local_address_for,
+    parse_url,
+)
 from sketchpilot.drone.mavlink.mapping import VelocityLimits, command_to_body_velocity
 from sketchpilot.drone.mavlink.session import MavlinkSession, SessionConfig
 from sketchpilot.drone.mavlink.video import RtpVideoDecoder, RtpVideoReceiver
@@ -49,6 +54,7 @@ from sketchpilot.latest import Latest
 _log = logging.getLogger(__name__)
 
 DEFAULT_URL = "udpin://0.0.0.0:14540"
+_STAMP_HISTORY = 256
 NAN = math.nan
 
 
@@ -102,6 +108,8 @@ class MavlinkDrone:
         self._frames: Latest[Frame] = Latest()
         self._telemetry: Latest[Telemetry] = Latest()
         self._frame_id = 0
+        # frame_id -> the picture's RTP timestamp (90 kHz), for latency figures.
+        self._rtp_stamps: OrderedDict[int, int] = OrderedDict()
         self._was_armed = False
         self._lost: LinkLost | None = None
         self._closed = False
@@ -276,12 +284,18 @@ class MavlinkDrone:
         if not isinstance(command, Command):
             raise ValueError(f"send() takes a Command, got {type(command).__name__}")
         session = self._live()
-        session.set_velocity(
-            command_to_body_velocity(command, self.config.limits), self._clock.now_s()
-        )
+        velocity = command_to_body_velocity(command, self.config.limits)
+        if session.set_velocity(velocity, self._clock.now_s()) and self._wake is not None:
+            self._wake.set()  # a new setpoint goes out now, not at the next 20 Hz tick
 
     def frames(self) -> AsyncIterator[Frame]:
+        """Decoded camera frames; Frame.time_s is when the picture's last packet came
+        (the stream carries the camera's own clock only)."""
         return aiter(self._frames)
+
+    def rtp_timestamp_of(self, frame_id: int) -> int | None:
+        """The RTP timestamp (90 kHz) a recent frame (the last 256) was sent with."""
+        return self._rtp_stamps.get(frame_id)
 
     def telemetry(self) -> AsyncIterator[Telemetry]:
         return aiter(self._telemetry)
@@ -341,7 +355,7 @@ class MavlinkDrone:
     async def _open_video(self, port: int) -> None:
         if self._video is not None or self._closed:
             return
-        host = self._url.host if self._url.listen else _local_for(self._url.host)
+        host = self._url.host if self._url.listen else local_address_for(self._url.host)
         try:
             self._video = await RtpVideoReceiver.open(host, port, self._on_video_packet)
         except LinkLost as exc:
@@ -353,8 +367,11 @@ class MavlinkDrone:
         if self._lost is not None or self._closed:
             return
         now_s = self._clock.now_s()
-        for image, _timestamp in self.decoder.feed(packet):
+        for image, timestamp in self.decoder.feed(packet):
             self._frame_id += 1
+            self._rtp_stamps[self._frame_id] = timestamp
+            while len(self._rtp_stamps) > _STAMP_HISTORY:
+                self._rtp_stamps.popitem(last=False)
             self._frames.publish(Frame(self._frame_id, now_s, image))
 
     async def _run(self) -> None:
@@ -376,13 +393,3 @@ class MavlinkDrone:
             finally:
                 sleeper.cancel()
                 woken.cancel()
-
-
-def _local_for(remote_host: str) -> str:
-    """Where to listen for video from a vehicle we send to: loopback for a vehicle on
-    this computer, every address otherwise."""
-    try:
-        loopback = remote_host == "localhost" or ipaddress.ip_address(remote_host).is_loopback
-    except ValueError:
-        loopback = False
-    return "127.0.0.1" if loopback else "0.0.0.0"

@@ -57,6 +57,16 @@ def parse_url(url: str) -> LinkUrl:
     return LinkUrl(listen, host, port)
 
 
+def local_address_for(remote_host: str) -> str:
+    """Where to listen for a vehicle's video when we send to it at `remote_host`:
+    loopback for a vehicle on this computer, every address otherwise."""
+    try:
+        loopback = remote_host == "localhost" or ipaddress.ip_address(remote_host).is_loopback
+    except ValueError:
+        loopback = False
+    return "127.0.0.1" if loopback else "0.0.0.0"
+
+
 class _Protocol(asyncio.DatagramProtocol):
     def __init__(self, on_datagram: Callable[[bytes, tuple[str, int]], None]) -> None:
         self._on_datagram = on_datagram

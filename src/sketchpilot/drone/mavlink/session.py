@@ -175,10 +175,18 @@ class MavlinkSession:
         )
         return self._codec.encode(msg)
 
-    def set_velocity(self, velocity: BodyVelocity, now_s: float) -> None:
-        """The setpoint to stream from now on (it expires after command_timeout_s)."""
+    def set_velocity(self, velocity: BodyVelocity, now_s: float) -> bool:
+        """The setpoint to stream from now on (it expires after command_timeout_s).
+
+        A changed setpoint is due at once (as MAVSDK sends one on each change), and the
+        20 Hz period restarts from it; returns True when poll() has it to send now.
+        """
+        changed = velocity != self.current_velocity(now_s)
         self._velocity = velocity
         self._velocity_s = now_s
+        if changed and self.streaming:
+            self._next_setpoint_s = now_s
+        return changed and self.streaming
 
     def current_velocity(self, now_s: float) -> BodyVelocity:
         """The setpoint being streamed: the newest one, or zero once it has expired."""

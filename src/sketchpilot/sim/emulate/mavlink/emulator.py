@@ -4,7 +4,8 @@ to a UDP socket, to a `Drone` (the simulator process) and to the camera's RTP st
 - MAVLink: one UDP socket on (host, local_port), sending the vehicle's streams to
   (host, out_port), where PX4 SITL's offboard link sends (14540), and to every address
   heard from in the last 10 s; answers go to their sender.
-- Flight: at `control_rate_hz` the vehicle's `Intent` becomes simulator requests
+- Flight: at `control_rate_hz`, and at once on each new setpoint, the vehicle's
+  `Intent` becomes simulator requests
   (take-off, land, emergency) and a `Command`: a body velocity flown by feed-forward
   on the airframe's speed at full tilt plus a proportional correction on the measured
   velocity; vertical speed and yaw rate map straight onto the command's fractions.
@@ -102,12 +103,14 @@ class MavlinkEmulator:
         self._encoder: H264Encoder | None = None
         self._packetizer = RtpPacketizer()
         self._down_since_s: float | None = None
+        self._kick = asyncio.Event()
         self._closed = False
         self.applied: list[tuple[float, BodyVelocity]] = []  # (time, setpoint) flown, newest last
         self.frames_sent = 0
         self.encode_cpu_s = 0.0
-        # RTP timestamp -> the frame's capture time (the simulator's Frame.time_s).
-        self.capture_s: OrderedDict[int, float] = OrderedDict()
+        # RTP timestamp -> (the frame's capture time, the simulator's Frame.time_s; when
+        # the emulator got it), both on the clock: for latency figures.
+        self.capture_s: OrderedDict[int, tuple[float, float]] = OrderedDict()
 
     @property
     def local_port(self) -> int:
@@ -166,8 +169,11 @@ class MavlinkEmulator:
             return
         now_s = self._clock.now_s()
         self._peers[addr] = now_s
+        setpoints = self.vehicle.counters.setpoints
         for reply in self.vehicle.receive(data, now_s):
             self._transport.sendto(reply, addr)
+        if self.vehicle.counters.setpoints != setpoints:
+            self._kick.set()  # fly a new setpoint now, as the autopilot's fast loop would
 
     def _broadcast(self, datagrams: list[bytes], now_s: float) -> None:
         if self._transport is None:
@@ -225,7 +231,14 @@ class MavlinkEmulator:
                 _log.warning("the simulator is gone: the emulated vehicle stops")
                 raise
             next_s = max(next_s + period, self._clock.now_s())
-            await self._clock.sleep_until(next_s)
+            self._kick.clear()
+            sleeper = asyncio.ensure_future(self._clock.sleep_until(next_s))
+            kicked = asyncio.ensure_future(self._kick.wait())
+            try:
+                await asyncio.wait({sleeper, kicked}, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                sleeper.cancel()
+                kicked.cancel()
 
     async def _fly(self, intent: Intent, p: Physical, now_s: float) -> None:
         drone = self._drone
@@ -275,6 +288,7 @@ class MavlinkEmulator:
         encoder = self._encoder
         assert encoder is not None
         async for frame in self._drone.frames():
+            received_s = self._clock.now_s()
             transport = self._video_transport
             if transport is None or transport.is_closing():
                 return
@@ -284,7 +298,7 @@ class MavlinkEmulator:
             for unit in units:
                 packets = self._packetizer.packetize(unit.payload, frame.time_s)
                 stamp = int.from_bytes(packets[0][4:8], "big") if packets else 0
-                self.capture_s[stamp] = frame.time_s
+                self.capture_s[stamp] = (frame.time_s, received_s)
                 while len(self.capture_s) > _CAPTURE_HISTORY:
                     self.capture_s.popitem(last=False)
                 for packet in packets:
