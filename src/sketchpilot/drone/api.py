@@ -214,3 +214,13 @@ class DroneWrapper:
 
     def telemetry(self) -> AsyncIterator[Telemetry]:
         return self.inner.telemetry()
+
+
+def link_lost_of(drone: object) -> BaseException | None:
+    """Why `drone`'s link is down now, for a driver that reconnects by itself (it has a
+    `link_lost` property, and keeps `frames()` and `telemetry()` open meanwhile); None
+    while the link is up or when the drone does not say. Looks through `DroneWrapper`s."""
+    while isinstance(drone, DroneWrapper):
+        drone = drone.inner
+    lost = getattr(drone, "link_lost", None)
+    return lost if isinstance(lost, BaseException) else None

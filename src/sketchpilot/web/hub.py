@@ -27,7 +27,7 @@ from sketchpilot.command import Command
 from sketchpilot.control.arbiter import Arbiter, PilotBusy, StrokeClosed
 from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
 from sketchpilot.control.selection import check_selection
-from sketchpilot.drone.api import Drone, DroneState
+from sketchpilot.drone.api import Drone, DroneState, link_lost_of
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
@@ -115,6 +115,7 @@ class Hub:
         self._link_warning: str | None = None
         # Invalid messages are logged once a minute per client address, at most.
         self._invalid_log = QuietLog(60.0)
+        self._link_down = False  # a reconnecting driver's link is down (`_check_link`)
 
     @property
     def params(self) -> HubParams:
@@ -526,6 +527,7 @@ class Hub:
                         await task
             self._dirty.clear()
             self._check_pilot()
+            self._check_link()
             self._dirty.clear()
             # In groups: each client woken is a task step; 200 at once delay the loop.
             text = encode(self.state())
@@ -533,6 +535,18 @@ class Hub:
                 session.send_text(text)
                 if k % BROADCAST_GROUP == 0:
                     await asyncio.sleep(0)
+
+    def _check_link(self) -> None:
+        # A driver that reconnects by itself says so here (its streams stay open).
+        lost = link_lost_of(self._drone)
+        if lost is not None and not self._link_down:
+            self._link_down, self._link_warning = True, f"Link lost: {lost}"
+            self.broadcast(
+                EventMsg(EventLevel.ERROR, "link_lost", f"Link to the drone lost: {lost}")
+            )
+        elif lost is None and self._link_down:
+            self._link_down, self._link_warning = False, None
+            self.broadcast(EventMsg(EventLevel.INFO, "link_restored", "The drone answers again."))
 
     async def _watch_telemetry(self) -> None:
         last_state = None

@@ -75,10 +75,12 @@ def test_the_driver_flies_the_emulator_command_and_loses_the_link_when_it_stops(
             assert drone.last_telemetry.state is DroneState.TAKING_OFF
             process.send_signal(signal.SIGINT)
             stopped = time.monotonic()
+            while drone.link_lost is None:  # it says so, and tries to reconnect
+                await asyncio.sleep(0.02)
+            took_s = time.monotonic() - stopped
             with pytest.raises(LinkLost):
-                async for _ in drone.telemetry():
-                    pass
-            return time.monotonic() - stopped
+                await drone.takeoff()
+            return took_s
         finally:
             await drone.close()
 

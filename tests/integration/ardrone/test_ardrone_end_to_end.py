@@ -68,8 +68,13 @@ def test_connect_take_off_fly_forward_land_with_video_then_link_lost(
     async def scenario(sim: SimDrone, emulator: ArdroneEmulator, clock: WallClock) -> None:
         # Limits other than the defaults, to see them reach the drone.
         config = ArdroneConfig(euler_angle_max_rad=0.18, vz_max_m_s=1.0)
+        # Without reconnecting, a lost link ends the streams for good.
         drone = await open_ardrone(
-            "127.0.0.1", port_base=emulator.ports.port_base, clock=clock, config=config
+            "127.0.0.1",
+            port_base=emulator.ports.port_base,
+            clock=clock,
+            config=config,
+            reconnect=False,
         )
         try:
             assert emulator.peer.limits.euler_angle_max_rad == pytest.approx(0.18)

@@ -11,6 +11,15 @@ with PyAV, and publishes `Telemetry` and `Frame`s. Signs follow `signs.py`:
   (sketchpilot's body frame is x forward, y left, z up; the drone's is y right,
   z down).
 
+Link loss: no navdata for `link_timeout_s` makes every request raise `LinkLost`
+(`link_lost` says why); the drone hovers and then lands by its own watchdog. With
+`reconnect` (the default) the driver then starts a new session by itself, waking the
+drone until it answers: it takes the drone as it finds it (flying: held in the air,
+hovering, until told to land; landed: left on the ground), flies no command from
+before the loss, lands it at once if land() or emergency() was asked meanwhile, and
+`frames()` and `telemetry()` simply resume (they end only at `close()`, or at a loss
+when `reconnect` is off).
+
 Times are on the given clock. `Telemetry.time_s` is the navdata's arrival time (demo
 navdata carries no timestamp). `Frame.time_s` is the capture time estimated from the
 PaVE timestamp (`video.CaptureClock`): the drone's clock is not synchronised with ours,
@@ -62,6 +71,7 @@ class ArdroneDrone:
         clock: Clock,
         ports: ArdronePorts | None = None,
         config: ArdroneConfig | None = None,
+        reconnect: bool = True,
     ) -> None:
         if not isinstance(host, str) or not host:
             raise ValueError(f"host must be a host name or address, got {host!r}")
@@ -81,6 +91,11 @@ class ArdroneDrone:
         self._telemetry: Latest[Telemetry] = Latest()
         self._lost: LinkLost | None = None
         self._closed = False
+        self.reconnect = reconnect
+        self._after_loss: str | None = None  # "land" or "emergency", asked while lost
+        self.links_lost = 0  # how often the link was lost after connecting
+        self.lost_s: float | None = None  # when it was last lost, on the clock
+        self.restored_s: float | None = None  # when it last came back
         self.at_sent_s: float | None = None  # when the latest AT datagram went out
 
     # ---- Drone properties ---------------------------------------------------------
@@ -92,6 +107,11 @@ class ArdroneDrone:
     @property
     def last_telemetry(self) -> Telemetry | None:
         return self._telemetry.value
+
+    @property
+    def link_lost(self) -> LinkLost | None:
+        """Why the link is down now, or None while it is up."""
+        return self._lost
 
     @property
     def session(self) -> ArdroneSession | None:
@@ -169,12 +189,22 @@ class ArdroneDrone:
         self._pump()
 
     async def land(self) -> None:
+        self._remember_while_lost("land")
         self._live().land(self._clock.now_s())
         self._pump()
 
     async def emergency(self) -> None:
+        self._remember_while_lost("emergency")
         self._live().emergency(self._clock.now_s())
         self._pump()
+
+    def _remember_while_lost(self, request: str) -> None:
+        # Safety requests are not forgotten while the link is down: the new session
+        # carries them out as soon as the drone answers again.
+        if self._lost is not None and self.reconnect and not self._closed:
+            if self._after_loss != "emergency":
+                self._after_loss = request
+            raise LinkLost(f"{self._lost} (it will {request} as soon as it answers again)")
 
     async def reset(self) -> None:
         self._live().reset(self._clock.now_s())
@@ -242,9 +272,11 @@ class ArdroneDrone:
         match event:
             case NavdataReceived(navdata=nav, time_s=t) if nav.demo is not None:
                 self._telemetry.publish(telemetry_from_demo(nav.demo, nav.state, t))
-            case Connected():
+            case Connected(time_s=t):
                 if self._connected is not None and not self._connected.done():
                     self._connected.set_result(None)
+                elif self._lost is not None:
+                    self._restored(t)
             case StateChanged(old=old, new=new):
                 _log.info("AR.Drone %s -> %s", old.value if old else "unknown", new.value)
             case ConfigFailed(key=key, value=value):
@@ -266,24 +298,56 @@ class ArdroneDrone:
                     )
                 else:
                     error = LinkLost(f"the AR.Drone at {where} stopped answering ({silence:.1f} s)")
-                self._lost = error
-                if self._connected is not None and not self._connected.done():
+                first = self._connected is not None and not self._connected.done()
+                if first:
+                    assert self._connected is not None
+                    self._lost = error
                     self._connected.set_exception(error)
+                elif self.reconnect and not self._closed:
+                    self._start_again(error)
+                    return
+                self._lost = error
                 self._frames.close(error)
                 self._telemetry.close(error)
 
-    async def _run(self) -> None:
+    def _start_again(self, error: LinkLost) -> None:
+        """A new session on the same sockets: numbered from 1, it wakes the drone until
+        it answers and takes it as it finds it (session.py)."""
+        now_s = self._clock.now_s()
+        if self._lost is None:
+            _log.warning("%s: reconnecting", error)
+            self._lost = error
+            self.links_lost += 1
+            self.lost_s = now_s
+        if self._session is not None:
+            self._session.close()
+        self._session = ArdroneSession(self.config, now_s)
+
+    def _restored(self, time_s: float) -> None:
         session = self._session
         assert session is not None
+        self._lost = None
+        self.restored_s = time_s
+        state = session.state.value if session.state is not None else "unknown"
+        _log.warning("the AR.Drone answers again (%s)", state)
+        after, self._after_loss = self._after_loss, None
+        if after == "emergency":
+            session.emergency(time_s)
+        elif after == "land":
+            session.land(time_s)
+
+    async def _run(self) -> None:
         while True:
             self._pump()
+            session = self._session  # a new one after each loss when reconnecting
+            assert session is not None
             deadline = session.next_deadline_s()
             if deadline == float("inf"):
                 return
             await self._clock.sleep_until(deadline)
 
     def _on_video_frame(self, frame: PaveFrame) -> None:
-        if self._lost is not None or self._closed:
+        if self._closed:
             return
         for image in self._decoder.decode(frame):
             time_s = self._capture_clock.capture_time_s(
@@ -298,18 +362,20 @@ async def open_ardrone(
     port_base: int | None = None,
     clock: Clock,
     config: ArdroneConfig | None = None,
+    reconnect: bool = True,
 ) -> ArdroneDrone:
     """Connect to an AR.Drone 2.0 (or an emulator) and return it ready, landed.
 
     host: the drone's address (192.168.1.1 on its own Wi-Fi network). port_base: None
     for the real ports (5554 navdata, 5555 video, 5556 AT); N for N+4, N+5, N+6, as
-    `sketchpilot emulate ardrone --port-base N` serves them.
+    `sketchpilot emulate ardrone --port-base N` serves them. reconnect: start again by
+    itself after a loss (see `ArdroneDrone`).
 
     Raises:
         LinkLost: nothing answered, or the handshake did not finish in time.
         ValueError: a bad host or port base.
     """
     ports = ArdronePorts() if port_base is None else ArdronePorts(port_base)
-    drone = ArdroneDrone(host, clock=clock, ports=ports, config=config)
+    drone = ArdroneDrone(host, clock=clock, ports=ports, config=config, reconnect=reconnect)
     await drone.connect()
     return drone
