@@ -27,11 +27,12 @@ from sketchpilot.command import Command
 from sketchpilot.control.arbiter import Arbiter, PilotBusy, StrokeClosed
 from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
 from sketchpilot.control.selection import check_selection
-from sketchpilot.drone.api import Drone, DroneState, link_lost_of
+from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import Pad, SketchParams, stroke_command
+from sketchpilot.web.link import LinkNotices
 from sketchpilot.web.messages import (
     Action,
     ButtonMsg,
@@ -115,7 +116,7 @@ class Hub:
         self._link_warning: str | None = None
         # Invalid messages are logged once a minute per client address, at most.
         self._invalid_log = QuietLog(60.0)
-        self._link_down = False  # a reconnecting driver's link is down (`_check_link`)
+        self._links = LinkNotices(drone)
 
     @property
     def params(self) -> HubParams:
@@ -471,8 +472,8 @@ class Hub:
         pilot = self._sessions.get(pilot_id) if pilot_id is not None else None
         truth = self._truth() if self._truth is not None else None
         warnings = status.warnings
-        if self._link_warning is not None:
-            warnings = (self._link_warning, *warnings)
+        if (link_warning := self._link_warning or self._links.warning) is not None:
+            warnings = (link_warning, *warnings)
         return StateMsg(
             time_s=now_s,
             drone_state=telemetry.state.value if telemetry is not None else "connecting",
@@ -527,7 +528,8 @@ class Hub:
                         await task
             self._dirty.clear()
             self._check_pilot()
-            self._check_link()
+            if (notice := self._links.check()) is not None:
+                self.broadcast(notice)
             self._dirty.clear()
             # In groups: each client woken is a task step; 200 at once delay the loop.
             text = encode(self.state())
@@ -535,18 +537,6 @@ class Hub:
                 session.send_text(text)
                 if k % BROADCAST_GROUP == 0:
                     await asyncio.sleep(0)
-
-    def _check_link(self) -> None:
-        # A driver that reconnects by itself says so here (its streams stay open).
-        lost = link_lost_of(self._drone)
-        if lost is not None and not self._link_down:
-            self._link_down, self._link_warning = True, f"Link lost: {lost}"
-            self.broadcast(
-                EventMsg(EventLevel.ERROR, "link_lost", f"Link to the drone lost: {lost}")
-            )
-        elif lost is None and self._link_down:
-            self._link_down, self._link_warning = False, None
-            self.broadcast(EventMsg(EventLevel.INFO, "link_restored", "The drone answers again."))
 
     async def _watch_telemetry(self) -> None:
         last_state = None

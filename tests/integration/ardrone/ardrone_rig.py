@@ -59,7 +59,10 @@ async def served(port_base: int, clock: Clock, data_dir: Path) -> AsyncIterator[
         serve(handle, options, clock, out=io.StringIO(), on_ready=ready.set_result)
     )
     try:
-        base = f"http://{urlsplit(await asyncio.wait_for(ready, 90)).netloc}"
+        await asyncio.wait({ready, server}, timeout=90, return_when=asyncio.FIRST_COMPLETED)
+        if server.done():
+            server.result()  # serve failed: its error, not a timeout
+        base = f"http://{urlsplit(await asyncio.wait_for(ready, 1)).netloc}"
         headers = {"Authorization": f"Bearer {TOKEN}"}
         async with (
             aiohttp.ClientSession(headers=headers) as http,

@@ -69,7 +69,9 @@ class ArdroneConfig:
     command_period_s: REF + PCMD resend period (the guide's 30 ms).
     command_timeout_s: a command not refreshed for this long is replaced by hover.
     link_timeout_s: no navdata for this long means the link is lost.
-    connect_timeout_s: the first navdata and the handshake must complete in this time.
+    connect_timeout_s: the first navdata must come within this time.
+    handshake_timeout_s: once the drone answers, the handshake must complete within
+    this time (nine keys, each acknowledged: a few seconds on a lossy link).
     wake_period_s: how often to re-send the navdata wake while none arrives.
     ack_timeout_s: how long one CONFIG waits for its ACK before it is re-sent;
     config_retries: re-sends before it is given up.
@@ -86,6 +88,7 @@ class ArdroneConfig:
     command_timeout_s: float = 0.25
     link_timeout_s: float = 2.0
     connect_timeout_s: float = 5.0
+    handshake_timeout_s: float = 15.0
     wake_period_s: float = 0.2
     ack_timeout_s: float = 0.5
     config_retries: int = 3
@@ -100,6 +103,7 @@ class ArdroneConfig:
             "command_timeout_s",
             "link_timeout_s",
             "connect_timeout_s",
+            "handshake_timeout_s",
             "wake_period_s",
             "ack_timeout_s",
         ):

@@ -128,8 +128,8 @@ class ArdroneDrone:
         """Wake navdata, configure the drone and start the video.
 
         Raises:
-            LinkLost: no navdata, or the handshake did not finish, within
-                `config.connect_timeout_s`.
+            LinkLost: no navdata within `config.connect_timeout_s`, or the handshake
+                did not finish within `config.handshake_timeout_s` of it.
             CommandRejected: called after `close()`.
         """
         if self._closed:
@@ -294,7 +294,8 @@ class ArdroneDrone:
                 elif during_connect:
                     error = LinkLost(
                         f"the AR.Drone at {where} answered but did not accept its "
-                        f"configuration within {timeout}: restart the drone and try again"
+                        f"configuration within {self.config.handshake_timeout_s:g} s: "
+                        "restart the drone and try again"
                     )
                 else:
                     error = LinkLost(f"the AR.Drone at {where} stopped answering ({silence:.1f} s)")

@@ -100,6 +100,7 @@ class ArdroneSession:
         self._started_s = now_s
         self._events: list[Event] = []
         self._last_navdata_s: float | None = None
+        self._first_navdata_s = now_s
         self._last_wake_s: float | None = None
         self._next_command_s = now_s
         self._last_seq: int | None = None
@@ -151,6 +152,8 @@ class ArdroneSession:
             self.dropped_out_of_order += 1
             return
         self._last_seq = nav.sequence
+        if self._last_navdata_s is None:
+            self._first_navdata_s = now_s
         self._last_navdata_s = now_s
         self.navdata = nav
         self._events.append(NavdataReceived(nav, now_s))
@@ -294,10 +297,10 @@ class ArdroneSession:
         if self._last_navdata_s is None:
             return self._started_s + self.config.connect_timeout_s
         if self._phase is not Phase.READY:
-            # The handshake as a whole must finish within the connect timeout too.
+            # The handshake as a whole must finish within its own timeout too.
             return min(
                 self._last_navdata_s + self.config.link_timeout_s,
-                self._started_s + self.config.connect_timeout_s,
+                self._first_navdata_s + self.config.handshake_timeout_s,
             )
         return self._last_navdata_s + self.config.link_timeout_s
 

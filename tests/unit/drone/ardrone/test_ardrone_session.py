@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -268,7 +269,7 @@ def test_no_navdata_at_all_is_link_down_during_connect() -> None:
 
 
 def test_a_drone_that_never_clears_its_ack_is_link_down_with_navdata_seen() -> None:
-    pair = make_pair(connect_timeout_s=1.0)
+    pair = make_pair(handshake_timeout_s=1.0)
     pair.at_filter = lambda d: b"AT*CTRL" not in d
     pair.run(1.2)
     down = [e for e in pair.events if isinstance(e, LinkDown)]
@@ -433,3 +434,19 @@ def test_a_drone_that_lands_on_its_own_is_not_sent_back_up_when_the_link_returns
     refs = refs_between(pair, t0, pair.now_s)
     assert refs and not any(r.takeoff for r in refs)
     assert pair.aircraft.state is DroneState.LANDED
+
+
+def test_the_handshake_finishes_through_a_link_that_loses_a_fifth_each_way() -> None:
+    rng = random.Random(4)
+    pair = make_pair()
+    pair.at_filter = lambda _d: rng.random() >= 0.2
+    receive = pair.session.receive_navdata
+
+    def lossy(data: bytes, now_s: float) -> None:
+        if rng.random() >= 0.2:
+            receive(data, now_s)
+
+    pair.session.receive_navdata = lossy  # type: ignore[method-assign]
+    pair.run(10.0)
+    assert pair.session.ready
+    assert not any(isinstance(e, LinkDown) for e in pair.events)
