@@ -145,6 +145,42 @@ class DroneKeys:
         return f"{PREFIX}/fleet/{self.name}/page/{check_id(client_id)}/down"
 
 
+# The topics' ROS 2 types, for zenoh-bridge-ros2dds' discovery tokens.
+PUBLISHED_TYPES = (
+    ("image", "sensor_msgs/msg/CompressedImage"),
+    ("camera_info", "sensor_msgs/msg/CameraInfo"),
+    ("odom", "nav_msgs/msg/Odometry"),
+    ("imu", "sensor_msgs/msg/Imu"),
+    ("battery", "sensor_msgs/msg/BatteryState"),
+    ("target", "sensor_msgs/msg/RegionOfInterest"),
+    ("state", "std_msgs/msg/String"),
+)
+SUBSCRIBED_TYPES = (
+    ("cmd_vel", "geometry_msgs/msg/Twist"),
+    ("takeoff", "std_msgs/msg/Empty"),
+    ("land", "std_msgs/msg/Empty"),
+    ("emergency", "std_msgs/msg/Empty"),
+    ("reset", "std_msgs/msg/Empty"),
+)
+
+
+def ros2dds_tokens(zid: str, keys: DroneKeys) -> tuple[str, ...]:
+    """Liveliness tokens that announce the drone's topics the way zenoh-bridge-ros2dds
+    announces a ROS node's (`liveliness_mgt.rs`): `@/<zid>/@ros2_lv/MP|MS/<key>/<type>/:::`
+    with `/` written `§` and default QoS. A bridge that sees a publisher (MP) makes the
+    topic a ROS one before anyone subscribes, so it shows in `ros2 topic list`.
+    (Checked against the bridge's source, not against a running bridge.)
+    """
+
+    def token(kind: str, key: str, typename: str) -> str:
+        return f"@/{zid}/@ros2_lv/{kind}/{key.replace('/', '§')}/{typename.replace('/', '§')}/:::"
+
+    return tuple(
+        [token("MP", getattr(keys, attr), t) for attr, t in PUBLISHED_TYPES]
+        + [token("MS", getattr(keys, attr), t) for attr, t in SUBSCRIBED_TYPES]
+    )
+
+
 def ground_token(station_id: str) -> str:
     """A ground station's liveliness token."""
     return f"{PREFIX}/ground/{check_id(station_id)}"

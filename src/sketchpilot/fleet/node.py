@@ -32,8 +32,6 @@ from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
 import zenoh
 
 from sketchpilot.clock import Clock
@@ -43,12 +41,19 @@ from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.fleet.bus import BusDrops, Delivery, Inbox
 from sketchpilot.fleet.core import LocalFlight
 from sketchpilot.fleet.info import NodeInfo
-from sketchpilot.fleet.keys import GROUND_TOKENS, DroneKeys
+from sketchpilot.fleet.keys import GROUND_TOKENS, DroneKeys, ros2dds_tokens
 from sketchpilot.fleet.relay import PageClients
-from sketchpilot.fleet.ros import MAX_COMMAND_BYTES, MAX_JPEG_BYTES, BadMessage, OdomPose, RosCodec
+from sketchpilot.fleet.ros import (
+    MAX_COMMAND_BYTES,
+    MAX_JPEG_BYTES,
+    BadMessage,
+    OdomPose,
+    RosCodec,
+    bounded_jpeg,
+    dead_reckon,
+)
 from sketchpilot.fleet.safety import GroundAction, GroundWatch, GroundWatchParams, TwistWatchdog
 from sketchpilot.web.messages import MAX_MESSAGE_BYTES
-from sketchpilot.web.video import encode_jpeg
 
 log = logging.getLogger(__name__)
 
@@ -93,18 +98,6 @@ class NodeParams:
                 raise ValueError(f"{name} must be {low}-{high}, got {value!r}")
         if not 30 <= self.jpeg_quality <= 95:
             raise ValueError(f"jpeg_quality must be 30-95, got {self.jpeg_quality!r}")
-
-
-def bounded_jpeg(image: npt.NDArray[np.uint8], quality: int) -> bytes | None:
-    """JPEG of `image` within MAX_JPEG_BYTES, lowering the quality as needed; None if
-    even quality 20 is too big."""
-    while True:
-        jpeg = encode_jpeg(image, quality)
-        if len(jpeg) <= MAX_JPEG_BYTES:
-            return jpeg
-        if quality <= 20:
-            return None
-        quality = max(20, quality - 20)
 
 
 class FleetNode:
@@ -186,6 +179,7 @@ class FleetNode:
                 GROUND_TOKENS, inbox(self._on_ground, 1024), history=True
             ),
             *self._pub.values(),
+            *(s.liveliness().declare_token(t) for t in ros2dds_tokens(str(s.zid()), k)),
             s.liveliness().declare_token(k.token),
         ]
         try:
@@ -248,7 +242,7 @@ class FleetNode:
         previous: Telemetry | None = None
         try:
             async for telemetry in self._flight.drone.telemetry():
-                reckoned = _dead_reckon(reckoned, previous, telemetry)
+                reckoned = dead_reckon(reckoned, previous, telemetry)
                 previous = telemetry
                 now_s = self._clock.now_s()
                 if now_s - last_s < gap_s:
@@ -394,17 +388,3 @@ class FleetNode:
             with contextlib.suppress(SketchpilotError):
                 await self._flight.land("No ground station: landing.")
         self._pages.expire(now_s)
-
-
-def _dead_reckon(pose: OdomPose, previous: Telemetry | None, now: Telemetry) -> OdomPose:
-    """The pose moved on by the body velocity over the time between two samples."""
-    if previous is None:
-        return OdomPose(pose.x_m, pose.y_m, now.altitude_m, now.yaw_rad)
-    dt_s = min(max(0.0, now.time_s - previous.time_s), 1.0)
-    c, s = math.cos(now.yaw_rad), math.sin(now.yaw_rad)
-    return OdomPose(
-        pose.x_m + (now.vx_m_s * c - now.vy_m_s * s) * dt_s,
-        pose.y_m + (now.vx_m_s * s + now.vy_m_s * c) * dt_s,
-        now.altitude_m,
-        now.yaw_rad,
-    )

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
@@ -26,6 +27,7 @@ from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, Telemetry
 from sketchpilot.errors import MalformedPacket
 from sketchpilot.geometry import BoxPx
+from sketchpilot.web.video import encode_jpeg
 
 # Commands are a few dozen bytes (Twist: 52, Empty: 5); anything far bigger is not one.
 MAX_COMMAND_BYTES = 256
@@ -297,3 +299,29 @@ class RosCodec:
 
     def encode_empty(self) -> bytes:
         return self._encode(self._t[EMPTY](structure_needs_at_least_one_member=0), EMPTY)
+
+
+def bounded_jpeg(image: npt.NDArray[np.uint8], quality: int) -> bytes | None:
+    """JPEG of `image` within MAX_JPEG_BYTES, lowering the quality as needed; None if
+    even quality 20 is too big."""
+    while True:
+        jpeg = encode_jpeg(image, quality)
+        if len(jpeg) <= MAX_JPEG_BYTES:
+            return jpeg
+        if quality <= 20:
+            return None
+        quality = max(20, quality - 20)
+
+
+def dead_reckon(pose: OdomPose, previous: Telemetry | None, now: Telemetry) -> OdomPose:
+    """The pose moved on by the body velocity over the time between two samples."""
+    if previous is None:
+        return OdomPose(pose.x_m, pose.y_m, now.altitude_m, now.yaw_rad)
+    dt_s = min(max(0.0, now.time_s - previous.time_s), 1.0)
+    c, s = math.cos(now.yaw_rad), math.sin(now.yaw_rad)
+    return OdomPose(
+        pose.x_m + (now.vx_m_s * c - now.vy_m_s * s) * dt_s,
+        pose.y_m + (now.vx_m_s * s + now.vy_m_s * c) * dt_s,
+        now.altitude_m,
+        now.yaw_rad,
+    )

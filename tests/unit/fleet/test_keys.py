@@ -8,6 +8,7 @@ from sketchpilot.fleet.keys import (
     ground_token,
     name_of_token,
     page_key_parts,
+    ros2dds_tokens,
 )
 
 
@@ -53,3 +54,14 @@ def test_page_keys_round_trip_and_junk_is_refused() -> None:
     assert page_key_parts("sketchpilot/@v1/fleet/d1/info") is None
     with pytest.raises(ValueError):
         keys.page_up("a/b")
+
+
+def test_bridge_tokens_name_each_topic_and_type_as_the_ros2dds_bridge_does() -> None:
+    tokens = ros2dds_tokens("f93dc0e7", DroneKeys("d1"))
+    assert "@/f93dc0e7/@ros2_lv/MP/d1§odom/nav_msgs§msg§Odometry/:::" in tokens
+    assert "@/f93dc0e7/@ros2_lv/MS/d1§cmd_vel/geometry_msgs§msg§Twist/:::" in tokens
+    assert (
+        "@/f93dc0e7/@ros2_lv/MP/d1§camera§image_raw§compressed/"
+        "sensor_msgs§msg§CompressedImage/:::" in tokens
+    )
+    assert len(tokens) == 12

@@ -10,8 +10,8 @@ from sketchpilot.clock import FakeClock
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.fleet.bus import BusDrops
 from sketchpilot.fleet.gallery import gallery_path
-from sketchpilot.fleet.node import NodeParams, _dead_reckon, bounded_jpeg
-from sketchpilot.fleet.ros import MAX_JPEG_BYTES, OdomPose
+from sketchpilot.fleet.node import NodeParams
+from sketchpilot.fleet.ros import MAX_JPEG_BYTES, OdomPose, bounded_jpeg, dead_reckon
 from sketchpilot.fleet.site import _under_drone
 
 
@@ -45,8 +45,8 @@ def test_drops_are_counted_by_topic_and_warned_once_a_second(
 def test_dead_reckoning_moves_along_the_heading() -> None:
     t0 = Telemetry(0.0, DroneState.FLYING, 90.0, 1.0, yaw_rad=math.pi / 2, vx_m_s=1.0)
     t1 = Telemetry(0.5, DroneState.FLYING, 90.0, 1.2, yaw_rad=math.pi / 2, vx_m_s=1.0)
-    pose = _dead_reckon(OdomPose(0, 0, 0, 0), None, t0)
-    pose = _dead_reckon(pose, t0, t1)
+    pose = dead_reckon(OdomPose(0, 0, 0, 0), None, t0)
+    pose = dead_reckon(pose, t0, t1)
     assert pose.x_m == pytest.approx(0.0, abs=1e-9) and pose.y_m == pytest.approx(0.5)
     assert pose.z_m == 1.2
 
