@@ -46,7 +46,9 @@ def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
 def test_study2_with_the_sketch_pilot_reaches_every_target_without_a_crash(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    result = run_cli(capsys, "study2", "--pilot", "sketch", "--quick", "--data", str(tmp_path))
+    result = run_cli(
+        capsys, "study2", "--pilot", "sketch", "--ideal", "--quick", "--data", str(tmp_path)
+    )
     assert result["targets_total"] == 3
     assert result["targets_reached"] == 3, result
     assert result["crashes"] == 0 and result["completed"] and result["end"] == "done"
@@ -77,7 +79,9 @@ def test_study2_with_the_sketch_pilot_reaches_every_target_without_a_crash(
 def test_study3_with_the_sketch_pilot_collects_60_images_covering_half_the_views(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    result = run_cli(capsys, "study3", "--pilot", "sketch", "--quick", "--data", str(tmp_path))
+    result = run_cli(
+        capsys, "study3", "--pilot", "sketch", "--ideal", "--quick", "--data", str(tmp_path)
+    )
     assert result["crashes"] == 0 and result["end"] == "time limit"
     assert result["duration_s"] == pytest.approx(180.0, abs=0.1)
     assert result["images"] >= 60, result
@@ -105,7 +109,7 @@ def fly_alarm(tmp_path: Path, pilot: str, seed: int) -> StudyResult:
 
 @pytest.mark.slow
 def test_a_run_and_its_whole_log_repeat_exactly_for_its_seed(tmp_path: Path) -> None:
-    runs = [fly_alarm(tmp_path / str(i), "sketch", seed=3) for i in range(2)]
+    runs = [fly_alarm(tmp_path / str(i), "sketch", seed=0) for i in range(2)]
     first, second = (r.to_json() for r in runs)
     for result in (first, second):
         result.pop("log")
@@ -119,7 +123,7 @@ def test_a_run_and_its_whole_log_repeat_exactly_for_its_seed(tmp_path: Path) -> 
 
 
 @pytest.mark.slow
-def test_the_joystick_pilot_flies_every_axis_at_once_without_assistance(tmp_path: Path) -> None:
+def test_the_joystick_novice_flies_one_axis_at_a_time_without_assistance(tmp_path: Path) -> None:
     result = fly_alarm(tmp_path, "joystick", seed=2)
     assert result.pilot == "joystick" and result.images == 0 and result.log is not None
     record = read_flight_log(result.log)
@@ -127,13 +131,19 @@ def test_the_joystick_pilot_flies_every_axis_at_once_without_assistance(tmp_path
     assert EventKind.TARGET_SELECTED not in kinds
     assert {e.value.mode for e in record.events if e.value.kind is EventKind.MODE} == {"manual"}
     assert CommandSource.AUTOPILOT not in {c.value.source for c in record.commands}
-    # Continuous sticks: three or four axes at once, in any direction (not the movement
-    # pad's 8), most of the time the pilot flies.
+    # A beginner moves one stick axis at a time (the others only waver), and every axis
+    # gets its turn over the flight.
     piloted = [c.value.command for c in record.commands if c.value.source is CommandSource.PILOT]
-    busy = [c for c in piloted if sum(v != 0.0 for v in c.as_tuple()) >= 3]
-    assert len(busy) > len(piloted) / 2
-    off_grid = [c for c in piloted if c.roll and c.pitch and abs(abs(c.roll) - abs(c.pitch)) > 0.01]
-    assert len(off_grid) > len(piloted) / 4
+    moving = [c for c in piloted if sum(abs(v) for v in c.as_tuple()) > 0.1]
+    assert len(moving) > 20
+    single = [
+        c
+        for c in moving
+        if max(abs(v) for v in c.as_tuple()) >= 0.8 * sum(abs(v) for v in c.as_tuple())
+    ]
+    assert len(single) > 0.8 * len(moving)
+    used = {max(range(4), key=lambda i: abs(c.as_tuple()[i])) for c in single}
+    assert len(used) >= 3
 
 
 def flown(data_dir: Path) -> bool:
@@ -209,3 +219,20 @@ def test_serve_writes_a_log_per_flight_that_the_report_reads(tmp_path: Path) -> 
         assert EventKind.TAKEOFF in kinds and kinds[-1] is EventKind.LAND
         metrics = flight_metrics(record)
         assert metrics.crashes == 0 and metrics.distance_m > 0.5
+
+
+@pytest.mark.slow
+def test_study1s_circuit_is_flown_with_the_strokes_alone_and_landed_at_the_goal(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    result = run_cli(
+        capsys, "study1", "--pilot", "sketch", "--condition", "strokes", "--ideal", "--quick",
+        "--data", str(tmp_path),
+    )  # fmt: skip
+    assert result["condition"] == "strokes"
+    assert [t["name"] for t in result["targets"]] == [
+        "take off", "past the table", "round the cabinet", "goal", "landing",
+    ]  # fmt: skip
+    assert result["targets_reached"] == 5 and result["crashes"] == 0, result
+    record = read_flight_log(Path(result["log"]))
+    assert EventKind.TARGET_SELECTED not in {e.value.kind for e in record.events}

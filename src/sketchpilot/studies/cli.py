@@ -1,5 +1,6 @@
-"""`sketchpilot study run` and `sketchpilot study compare`: the paper's studies in the
-simulator, flown by scripted pilots through the web interface."""
+"""`sketchpilot study run`, `study compare` and `study analyze`: the paper's studies in
+the simulator, flown by simulated participants through the web interface, and the
+analysis of a study's results (people's or simulated) as the paper did it."""
 
 from __future__ import annotations
 
@@ -16,7 +17,11 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.sim.config import CameraParams, SimConfig
 from sketchpilot.web.cli import STUDY_ADD_ON, ServeAddOn
 
-from .pilots import PILOTS
+from .analysis import analyze, format_analysis
+from .figures import write_figures
+from .paper import paper_table
+from .pilots import PILOTS, pilot_for
+from .results import ResultRow, ResultsFile
 from .runner import StudyResult, run_study_sync
 from .session import hook_up_study
 from .study import BUILTIN_STUDIES, Study, StudyError, load_study
@@ -48,19 +53,68 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="sketch: sketch strokes, target selection and the assisted modes; joystick: "
         "continuous stick commands without any assistance",
     )
-    run.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the run (default 0)")
+    run.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="the simulated participant (their reaction time and judgement of distance are "
+        "drawn from it) and the simulator's noise (default 0)",
+    )
+    run.add_argument(
+        "--condition",
+        metavar="NAME",
+        help="the study's condition to fly (default: the first one the pilot's interface "
+        "flies, the one with the selection first)",
+    )
+    run.add_argument(
+        "--ideal",
+        action="store_true",
+        help="a pilot with no reaction delay and a perfect judgement of distance (to test "
+        "the system itself, not to stand in for a participant)",
+    )
     run.set_defaults(func=_run)
     compare = sub.add_parser(
         "compare",
-        help="both pilots, several runs each: a table like the paper's",
-        description="Run the study with each pilot N times (--runs; seeds 0 to N-1) and print "
-        "targets reached (%), mean time, crashes, images collected and view coverage.",
+        help="every condition, N simulated participants each: the paper's table and test",
+        description="Fly the study in each of its conditions with N simulated participants "
+        "(--runs; participant i is seed i in every condition, so the runs pair up), print "
+        "targets reached (%), mean time, crashes, images and view coverage per condition, "
+        "the paired one-tailed t-tests, and the paper's own figures beside them. The rows "
+        "are written to DATA/studies/NAME/simulated.csv (`study analyze NAME --simulated`).",
     )
     _common(compare)
     compare.add_argument(
-        "--runs", type=int, default=3, metavar="N", help="runs per pilot (default 3)"
+        "--runs", type=int, default=3, metavar="N", help="participants per condition (default 3)"
     )
     compare.set_defaults(func=_compare)
+    analyse = sub.add_parser(
+        "analyze",
+        help="analyse a study's results as the paper did (means, sd, paired t-tests, figures)",
+        description="Read DATA/studies/NAME/results.csv (the participants' runs in the page) "
+        "or, with --simulated, simulated.csv (`study compare`), and print per condition the "
+        "targets reached, time (crashes and overtime count as the limit), crashes, images, "
+        "coverage and ratings with mean and standard deviation, and a paired one-tailed "
+        "t-test per measure. --out DIR also draws the paper's figures there.",
+    )
+    analyse.add_argument(
+        "study", metavar="NAME", help=f"{' or '.join(BUILTIN_STUDIES)}, or a study file"
+    )
+    analyse.add_argument("--json", action="store_true", help="print the analysis as JSON")
+    analyse.add_argument(
+        "--simulated", action="store_true", help="the simulated participants' results"
+    )
+    analyse.add_argument(
+        "--out", type=Path, metavar="DIR", help="draw the figures (PNG) into this folder"
+    )
+    analyse.add_argument(
+        "--data",
+        type=Path,
+        default=Path("data"),
+        metavar="DIR",
+        help="the data folder the results are in (default ./data)",
+    )
+    analyse.set_defaults(func=_analyze)
     parser.set_defaults(func=_no_subcommand)
     # `serve --study NAME`: a person does the study in the page.
     subparsers.choices["serve"].set_defaults(**{STUDY_ADD_ON: study_in_the_page})
@@ -121,10 +175,20 @@ def quick_config() -> SimConfig:
     return SimConfig(camera=camera)
 
 
-def _one(study: Study, pilot: str, seed: int, args: argparse.Namespace) -> StudyResult:
+def _one(
+    study: Study, pilot: str, seed: int, args: argparse.Namespace, condition: str | None = None
+) -> StudyResult:
     config = quick_config() if args.quick else None
     try:
-        return run_study_sync(study, pilot, seed=seed, data_dir=args.data, sim_config=config)
+        return run_study_sync(
+            study,
+            pilot,
+            seed=seed,
+            data_dir=args.data,
+            sim_config=config,
+            condition=condition,
+            ideal=getattr(args, "ideal", False),
+        )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
@@ -133,11 +197,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise UsageError(f"--seed must be 0 or more, got {args.seed}")
     study = _study(args)
-    result = _one(study, args.pilot, args.seed, args)
+    result = _one(study, args.pilot, args.seed, args, args.condition)
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
-    print(f"{study.title} ({study.name}), {result.pilot} pilot, seed {result.seed}: {result.end}")
+    print(
+        f"{study.title} ({study.name}), {result.pilot} pilot, condition {result.condition}, "
+        f"participant {result.seed}: {result.end}"
+    )
     for target in result.targets:
         when = "not reached" if target.reached_s is None else f"reached at {target.reached_s:.1f} s"
         print(f"  target {target.name}: {when}")
@@ -150,25 +217,105 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def simulated_row(study: Study, result: StudyResult, position: int, data_dir: Path) -> ResultRow:
+    """A simulated participant's run as a results row (participant sim-NN = seed NN)."""
+    log = ""
+    if result.log is not None:
+        try:
+            log = str(result.log.resolve().relative_to(data_dir.resolve()))
+        except ValueError:
+            log = str(result.log)
+    return ResultRow(
+        study=study.name,
+        participant=f"sim-{result.seed:02d}",
+        condition=result.condition,
+        position=position,
+        pilot=result.pilot,
+        seed=result.seed,
+        targets_total=result.targets_total,
+        targets_reached=result.targets_reached,
+        completed=result.completed,
+        time_s=result.duration_s,
+        crashes=result.crashes,
+        images=result.images,
+        coverage=result.coverage,
+        log=log,
+    )
+
+
 def _compare(args: argparse.Namespace) -> int:
     if not 1 <= args.runs <= 100:
         raise UsageError(f"--runs must be 1-100, got {args.runs}")
     study = _study(args)
-    results = {p: [_one(study, p, seed, args) for seed in range(args.runs)] for p in PILOTS}
-    rows = {p: summarise(study, rs) for p, rs in results.items()}
+    results: dict[str, list[StudyResult]] = {}
+    for condition in study.conditions:
+        pilot = pilot_for(condition)
+        results[condition.name] = [
+            _one(study, pilot, seed, args, condition.name) for seed in range(args.runs)
+        ]
+    rows = {c: summarise(study, rs) for c, rs in results.items()}
+    table = [
+        simulated_row(study, r, position, args.data)
+        for position, rs in enumerate(results.values(), start=1)
+        for r in rs
+    ]
+    ResultsFile.of(args.data, study.name, simulated=True).replace_all(table)
+    analysis = analyze(study, table) if len(study.conditions) > 1 else None
+    paper = paper_table(study.name)
     if args.json:
-        runs = {p: [r.to_json() for r in rs] for p, rs in results.items()}
+        runs = {c: [r.to_json() for r in rs] for c, rs in results.items()}
         print(
-            json.dumps({"study": study.name, "runs": args.runs, "summary": rows, "results": runs})
+            json.dumps(
+                {
+                    "study": study.name,
+                    "runs": args.runs,
+                    "summary": rows,
+                    "analysis": None if analysis is None else analysis.to_json(),
+                    "paper": paper,
+                    "results": runs,
+                }
+            )
         )
         return 0
-    print(f"{study.title} ({study.name}): {args.runs} run(s) per pilot")
+    print(f"{study.title} ({study.name}): {args.runs} simulated participant(s) per condition")
     print(format_table(rows))
+    if analysis is not None:
+        print()
+        print(format_analysis(analysis))
+    if paper:
+        print()
+        print("The paper's figures:", "; ".join(f"{k}: {v}" for k, v in paper.items()))
+    return 0
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    study = _study(args)
+    results = ResultsFile.of(args.data, study.name, simulated=args.simulated)
+    rows = results.read()
+    if not rows:
+        hint = "study compare" if args.simulated else "serve --study"
+        raise UsageError(f"no results in {results.path}: run `sketchpilot {hint} {study.name}`")
+    try:
+        analysis = analyze(study, rows)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    figures = [] if args.out is None else write_figures(analysis, rows, args.data, args.out)
+    if args.json:
+        out = analysis.to_json()
+        out["figures"] = [str(p) for p in figures]
+        out["skipped_rows"] = results.skipped
+        print(json.dumps(out))
+        return 0
+    print(format_analysis(analysis))
+    if results.skipped:
+        print(f"({results.skipped} unreadable row(s) in {results.path} skipped)")
+    for path in figures:
+        print(f"  figure: {path}")
     return 0
 
 
 def summarise(study: Study, results: list[StudyResult]) -> dict[str, Any]:
-    """The paper's table row for one pilot's runs. Mean time counts an unfinished run
+    """The paper's table row for one condition's runs. Mean time counts an unfinished run
     (time limit or crash) as the time limit, as the paper did."""
     n = len(results)
     total = sum(r.targets_total for r in results)
@@ -186,13 +333,21 @@ def summarise(study: Study, results: list[StudyResult]) -> dict[str, Any]:
 
 
 def format_table(rows: dict[str, dict[str, Any]]) -> str:
-    header = ("pilot", "targets reached", "mean time", "completed", "crashes", "images", "coverage")
+    header = (
+        "condition",
+        "targets reached",
+        "mean time",
+        "completed",
+        "crashes",
+        "images",
+        "coverage",
+    )
     lines = [header]
-    for pilot, row in rows.items():
+    for condition, row in rows.items():
         pct = row["targets_reached_pct"]
         lines.append(
             (
-                pilot,
+                condition,
                 "-" if pct is None else f"{pct:.0f}%",
                 f"{row['mean_time_s']:.1f} s",
                 "-" if row["completed"] is None else f"{row['completed']}/{row['runs']}",

@@ -34,9 +34,9 @@ from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.cli import ServeOptions, serve
 
 from .cockpit import Cockpit, PilotError
-from .pilots import make_pilot
+from .pilots import PILOTS, make_pilot, pilot_for
 from .session import StudySession, target_marks
-from .study import Study
+from .study import Condition, Study, StudyError
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +59,7 @@ class StudyResult:
     study: str
     pilot: str
     seed: int
+    condition: str
     targets: tuple[TargetTime, ...]
     crashes: int
     duration_s: float
@@ -83,6 +84,7 @@ class StudyResult:
             "study": self.study,
             "pilot": self.pilot,
             "seed": self.seed,
+            "condition": self.condition,
             "targets_total": self.targets_total,
             "targets_reached": self.targets_reached,
             "targets": [{"name": t.name, "reached_s": t.reached_s} for t in self.targets],
@@ -115,17 +117,24 @@ async def run_study(
     data_dir: Path,
     sim_config: SimConfig | None = None,
     report: bool = True,
+    condition: str | None = None,
+    ideal: bool = False,
 ) -> StudyResult:
-    """One run of `study` by the pilot called `pilot_name` (see the module docstring).
+    """One run of `study` by the pilot called `pilot_name` (see the module docstring),
+    in the study's `condition` (default: the first one that pilot's interface flies),
+    as participant number `seed`; `ideal`: a pilot with no perceptual delay and no
+    misjudged distances (the system's own regression runs).
 
     Raises:
-        ValueError: an unknown pilot, a negative seed, or a study naming an object the
-            room does not have.
+        ValueError: an unknown pilot or condition, a condition flown with another
+            interface, a negative seed, or a study naming an object the room does not
+            have.
         SketchpilotError: the simulator or the server could not start.
     """
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"the seed must be a whole number >= 0, got {seed!r}")
-    pilot = make_pilot(pilot_name, seed)
+    chosen = condition_for(study, pilot_name, condition)
+    pilot = make_pilot(pilot_name, seed, selection=chosen.selection, ideal=ideal)
     config = study_config(study, seed, sim_config)
     for name in [t.object for t in study.targets if t.object] + (
         [study.collect.object] if study.collect else []
@@ -146,7 +155,13 @@ async def run_study(
         data_dir,
         clock,
         name=f"{study.name}-{pilot_name}",
-        metadata={"study": study.name, "pilot": pilot_name, "seed": str(seed), "drone": "sim"},
+        metadata={
+            "study": study.name,
+            "pilot": pilot_name,
+            "seed": str(seed),
+            "condition": chosen.name,
+            "drone": "sim",
+        },
         truth_for=drone.truth_for,
     )
     logger.marks = target_marks(study, config)
@@ -202,7 +217,28 @@ async def run_study(
             with contextlib.suppress(asyncio.CancelledError, SketchpilotError):
                 await ticker
         await drone.close()
-    return _result(session, pilot_name, seed)
+    return _result(session, pilot_name, seed, chosen.name)
+
+
+def condition_for(study: Study, pilot_name: str, name: str | None) -> Condition:
+    """The condition a run is flown in (see `run_study`). Raises ValueError."""
+    if name is not None:
+        try:
+            chosen = study.condition(name)
+        except StudyError as exc:
+            raise ValueError(str(exc)) from None
+        if pilot_for(chosen) != pilot_name:
+            raise ValueError(
+                f"condition {name!r} is flown with the {pilot_for(chosen)} pilot, "
+                f"not the {pilot_name} pilot"
+            )
+        return chosen
+    for chosen in sorted(study.conditions, key=lambda c: not c.selection):
+        if pilot_for(chosen) == pilot_name:
+            return chosen
+    if pilot_name not in PILOTS:
+        raise ValueError(f"unknown pilot {pilot_name!r}: choose one of {', '.join(PILOTS)}")
+    raise ValueError(f"study {study.name!r} has no condition for the {pilot_name} pilot")
 
 
 async def _started(server: asyncio.Task[int], ready: asyncio.Future[str]) -> str:
@@ -264,7 +300,7 @@ async def _land(cockpit: Cockpit, drone: SimDrone, clock: SimClock, gate: asynci
         await clock.sleep(0.1)
 
 
-def _result(session: StudySession, pilot: str, seed: int) -> StudyResult:
+def _result(session: StudySession, pilot: str, seed: int, condition: str) -> StudyResult:
     study = session.study
     start_s = session.start_s if session.start_s is not None else 0.0
     reached = {r.name: r.time_s - start_s for r in session.judge.reached}
@@ -282,6 +318,7 @@ def _result(session: StudySession, pilot: str, seed: int) -> StudyResult:
         study=study.name,
         pilot=pilot,
         seed=seed,
+        condition=condition,
         targets=targets,
         crashes=session.crashes,
         duration_s=duration_s,
@@ -300,4 +337,11 @@ def run_study_sync(study: Study, pilot: str, **kwargs: Any) -> StudyResult:
     return asyncio.run(run_study(study, pilot, **kwargs))
 
 
-__all__ = ["StudyResult", "TargetTime", "run_study", "run_study_sync", "study_config"]
+__all__ = [
+    "StudyResult",
+    "TargetTime",
+    "condition_for",
+    "run_study",
+    "run_study_sync",
+    "study_config",
+]

@@ -51,9 +51,12 @@ def target_marks(study: Study, config: SimConfig) -> list[TargetMark]:
     marks = []
     world = config.world
     for target in study.targets:
-        if target.kind is TargetKind.RETURN:
+        if target.kind in (TargetKind.RETURN, TargetKind.TAKEOFF):
             pad = config.start_pose or world.pad_pose
-            marks.append(TargetMark("start", pad.x_m, pad.y_m, pad.z_m))
+            marks.append(TargetMark(target.name, pad.x_m, pad.y_m, pad.z_m))
+        elif target.kind in (TargetKind.WAYPOINT, TargetKind.LAND):
+            assert target.x_m is not None and target.y_m is not None
+            marks.append(TargetMark(target.name, target.x_m, target.y_m, 0.0))
         else:
             assert target.object is not None
             x, y, z = world.object(target.object).parts[0].pos_m

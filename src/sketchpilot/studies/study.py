@@ -234,7 +234,7 @@ def parse_study(data: dict[str, object], *, source: str = "<study>") -> Study:
             if not isinstance(raw_collect, dict):
                 raise StudyError("'collect' must be a table")
             collect = Collect(object=str(raw_collect["object"]), label=str(raw_collect["label"]))
-        conditions = DEFAULT_CONDITIONS
+        conditions: tuple[Condition, ...] = DEFAULT_CONDITIONS
         raw_conditions = data.get("conditions")
         if raw_conditions is not None:
             if not isinstance(raw_conditions, list):

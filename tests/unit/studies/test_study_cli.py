@@ -12,7 +12,9 @@ from sketchpilot.clock import FakeClock
 from sketchpilot.geometry import BoxPx
 from sketchpilot.studies.cli import format_table, summarise
 from sketchpilot.studies.cockpit import Cockpit, View
-from sketchpilot.studies.pilots import JoystickPilot, make_pilot
+from sketchpilot.studies.novice import OperatorParams
+from sketchpilot.studies.person import Perception
+from sketchpilot.studies.pilots import make_pilot
 from sketchpilot.studies.runner import StudyResult, TargetTime, run_study_sync
 from sketchpilot.studies.study import load_study, parse_study
 
@@ -23,6 +25,7 @@ def result(pilot: str, reached: list[float | None], crashes: int, images: int) -
         study="study2",
         pilot=pilot,
         seed=0,
+        condition="sui" if pilot == "sketch" else "joystick",
         targets=tuple(TargetTime(f"t{i}", r) for i, r in enumerate(reached)),
         crashes=crashes,
         duration_s=max(r for r in reached if r is not None) if done else 180.0,
@@ -49,7 +52,7 @@ def test_the_summary_counts_unfinished_runs_at_the_time_limit_as_the_paper_did()
     table = format_table({"sketch": summarise(study, [result("sketch", [5.0, 9.0, 20.0], 0, 3)]),
                           "joystick": row})  # fmt: skip
     lines = table.splitlines()
-    assert lines[0].split()[:3] == ["pilot", "targets", "reached"]
+    assert lines[0].split()[:3] == ["condition", "targets", "reached"]
     assert lines[1].split()[:3] == ["sketch", "100%", "20.0"]
     assert lines[2].split()[:3] == ["joystick", "67%", "105.0"]
 
@@ -102,12 +105,18 @@ def test_runs_refuse_bad_pilots_seeds_and_objects_before_starting(tmp_path: Path
     assert not any(tmp_path.iterdir())
 
 
-def test_a_joystick_pilot_refuses_impossible_reflexes() -> None:
-    rng = np.random.default_rng(0)
+def test_simulated_people_refuse_impossible_reflexes_and_vary_by_seed() -> None:
     with pytest.raises(ValueError, match="delay_s"):
-        JoystickPilot(rng, delay_s=-0.1)
-    with pytest.raises(ValueError, match="boldness"):
-        JoystickPilot(rng, boldness=float("nan"))
+        Perception(delay_s=-0.1)
+    with pytest.raises(ValueError, match="distance_bias"):
+        Perception(distance_bias=float("nan"))
+    with pytest.raises(ValueError, match="crossover"):
+        OperatorParams(crossover_rad_s=0.0)
+    people = [Perception.draw(np.random.default_rng(seed)) for seed in range(20)]
+    assert all(0.30 <= p.delay_s <= 0.45 and 0.6 <= p.distance_bias <= 1.1 for p in people)
+    assert len({p.delay_s for p in people}) == 20
+    # Hick-Hyman: 0.2 s + 0.15 s/bit * log2(4 + 1) to choose among four axes.
+    assert OperatorParams().switch_s == pytest.approx(0.2 + 0.15 * 2.321928, abs=1e-5)
     assert make_pilot("joystick", 4).name == "joystick"
     assert make_pilot("sketch", 4).name == "sketch"
 
