@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 from pathlib import Path
 
 import pytest
@@ -59,7 +60,7 @@ def test_balanced_latin_squares_put_each_condition_in_each_position_and_after_ea
             assert len(set(counts)) == 1
         follows = {(a, b): 0 for a in range(n) for b in range(n) if a != b}
         for r in square:
-            for a, b in zip(r, r[1:], strict=False):
+            for a, b in itertools.pairwise(r):
                 follows[(a, b)] += 1
         assert len(set(follows.values())) == 1
 
