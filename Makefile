@@ -13,12 +13,12 @@ TEST_DEBS := $(RUN_DEBS) chromium
 HOST ?= 127.0.0.1
 PORT ?= 8080
 
-.PHONY: run test lint typecheck unit bench clean debs-run debs-test
+.PHONY: run test lint typecheck unit bench clean debs-run debs-test clients
 
 run: debs-run $(STAMP)
 	$(BIN)/sketchpilot serve --drone sim --host $(HOST) --port $(PORT)
 
-test: debs-test $(STAMP) lint typecheck unit
+test: debs-test $(STAMP) clients lint typecheck unit
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench
@@ -40,6 +40,26 @@ debs-run:
 debs-test:
 	@./scripts/ensure-debs $(TEST_DEBS)
 
+# Third-party drone clients that the tests point at the emulators: node-ar-drone from
+# npm (locked in package-lock.json; `npm ci` only when the lock changes), and
+# djitellopy from PyPI without its dependencies: it asks for opencv-python, which must
+# never sit beside opencv-contrib-python-headless, and what it uses (av, numpy,
+# pillow) is installed already.
+NODE_CLIENTS := tests/clients/node
+NODE_STAMP := $(NODE_CLIENTS)/node_modules/.installed
+CLIENTS_STAMP := $(VENV)/.clients
+DJITELLOPY := djitellopy==2.5.0
+
+clients: $(NODE_STAMP) $(CLIENTS_STAMP)
+
+$(NODE_STAMP): $(NODE_CLIENTS)/package.json $(NODE_CLIENTS)/package-lock.json
+	cd $(NODE_CLIENTS) && npm ci --no-audit --no-fund
+	touch $@
+
+$(CLIENTS_STAMP): $(STAMP) Makefile
+	$(BIN)/python -m pip install -q --no-deps $(DJITELLOPY)
+	touch $@
+
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
@@ -47,4 +67,4 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info .mypy_cache .ruff_cache
+	rm -rf $(VENV) build src/*.egg-info .mypy_cache .ruff_cache $(NODE_CLIENTS)/node_modules
