@@ -19,6 +19,18 @@ from collections.abc import Awaitable, Callable
 from typing import Protocol
 
 
+async def sleep_until_or_set(clock: Clock, deadline_s: float, event: asyncio.Event) -> None:
+    """Sleep on `clock` until `deadline_s`, or until `event` is set, whichever is first
+    (for loops that run on a period and also wake for new work)."""
+    sleeper = asyncio.ensure_future(clock.sleep_until(deadline_s))
+    woken = asyncio.ensure_future(event.wait())
+    try:
+        await asyncio.wait({sleeper, woken}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        sleeper.cancel()
+        woken.cancel()
+
+
 class Clock(Protocol):
     """A source of time in seconds, monotonic, with an origin of its own."""
 

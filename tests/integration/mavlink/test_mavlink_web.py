@@ -1,6 +1,7 @@
 """`sketchpilot serve --drone mavlink`, end to end against the PX4 emulator through a
-fault-injecting UDP relay: a denied arm reaches the page with the vehicle's reason; the
-web server takes off and flies a stroke forward; when the link blacks out, the page
+fault-injecting UDP relay: a denied arm reaches the page with the vehicle's reason; junk
+and another system's traffic are counted and ignored at both ends; the web server takes
+off and flies a stroke forward; when the link blacks out, the page
 hears of the lost link within 3 s and the vehicle, its setpoints gone, holds."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import asyncio
 import io
 import json
 import math
+import socket
 import time
 from collections.abc import Callable
 from contextlib import AbstractAsyncContextManager
@@ -21,8 +23,8 @@ import pytest
 
 from sketchpilot.cli import build_parser
 from sketchpilot.drone.factory import build_drone
-from sketchpilot.drone.mavlink import MavlinkDrone
-from sketchpilot.drone.mavlink.wire import Flavour
+from sketchpilot.drone.mavlink import MavlinkDrone, wire
+from sketchpilot.drone.mavlink.wire import MAV, Flavour
 from sketchpilot.netfault import FaultyLink, LinkFaults
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
@@ -83,6 +85,26 @@ def test_serve_flies_px4_over_mavlink_shows_a_denied_arm_and_hears_of_a_lost_lin
                     await ws.send_json({"type": "button", "action": "takeoff"})
                     while vehicle.mode_name != "OFFBOARD":
                         await asyncio.sleep(0.05)
+                    # Junk and another vehicle's heartbeat, at the driver and at the vehicle.
+                    drone = handle.drone
+                    assert isinstance(drone, MavlinkDrone) and drone._endpoint is not None
+                    intruder = wire.MavlinkCodec(42, 1).encode(
+                        MAV.MAVLink_heartbeat_message(2, wire.MAV_AUTOPILOT_PX4, 129, 0, 4, 3)
+                    )
+                    # A kill meant for vehicle 9: this one must not stop its motors.
+                    other_kill = wire.MavlinkCodec(255, 190).encode(
+                        MAV.MAVLink_command_long_message(9, 1, 400, 0, 0, 21196, 0, 0, 0, 0, 0)
+                    )
+                    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk:
+                        for port in (drone._endpoint.local_port, rig.emulator.local_port):
+                            junk.sendto(b"\xfd\x09\x00\x00garbage", ("127.0.0.1", port))
+                        junk.sendto(intruder, ("127.0.0.1", drone._endpoint.local_port))
+                        junk.sendto(other_kill, ("127.0.0.1", rig.emulator.local_port))
+                    await asyncio.sleep(0.2)
+                    assert drone.session.malformed_frames >= 1
+                    assert drone.session.foreign_messages >= 1 and drone.session.system_id == 1
+                    assert vehicle.counters.malformed_frames >= 1
+                    assert vehicle.counters.foreign_messages >= 1 and vehicle.armed
                     start = rig.sim.last_truth.pose
                     points = [[0.5, 0.5], [0.5, 0.1]]
                     stroke = {"type": "stroke", "pad": "translate", "points": points}

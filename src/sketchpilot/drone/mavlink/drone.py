@@ -25,7 +25,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 
 from sketchpilot.checks import check_positive
-from sketchpilot.clock import Clock
+from sketchpilot.clock import Clock, sleep_until_or_set
 from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.drone.mavlink import wire
@@ -386,10 +386,4 @@ class MavlinkDrone:
             if self._lost is not None:
                 return
             self._wake.clear()
-            sleeper = asyncio.ensure_future(self._clock.sleep_until(session.next_deadline_s()))
-            woken = asyncio.ensure_future(self._wake.wait())
-            try:
-                await asyncio.wait({sleeper, woken}, return_when=asyncio.FIRST_COMPLETED)
-            finally:
-                sleeper.cancel()
-                woken.cancel()
+            await sleep_until_or_set(self._clock, session.next_deadline_s(), self._wake)

@@ -153,3 +153,40 @@ def test_urls_listen_or_send_and_bad_ones_say_what_to_type() -> None:
     for bad in ("tcp://1.2.3.4:5760", "udpin://:14540", "udpin://0.0.0.0:0", "udpin://x y:1"):
         with pytest.raises(ValueError, match="MAVLink URL"):
             parse_url(bad)
+
+
+any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
+
+
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(["attitude", "local", "global", "battery", "landed"]),
+                  any_float, any_float, st.integers(-2**31, 2**31 - 1)),
+        max_size=30,
+    )
+)  # fmt: skip
+@settings(max_examples=100, deadline=None)
+def test_any_telemetry_values_from_the_vehicle_give_valid_telemetry(
+    messages: list[tuple[str, float, float, int]],
+) -> None:
+    codec = wire.MavlinkCodec(1, 1)
+    session = MavlinkSession(0.0)
+    session.receive(heartbeat(), 0.0)
+    for kind, a, b, n in messages:
+        msg = _telemetry_message(kind, a, b, n)
+        session.receive(codec.encode(msg), 0.1)
+        telemetry = session.telemetry(0.1)  # validated on construction: finite, in range
+        assert 0.0 <= telemetry.battery_pct <= 100.0 and telemetry.altitude_m >= 0.0
+
+
+def _telemetry_message(kind: str, a: float, b: float, n: int) -> object:
+    if kind == "attitude":
+        return MAV.MAVLink_attitude_message(0, a, b, a, 0, 0, b)
+    if kind == "local":
+        return MAV.MAVLink_local_position_ned_message(0, 0, 0, 0, a, b, a)
+    if kind == "global":
+        return MAV.MAVLink_global_position_int_message(0, 0, 0, 0, n, 0, 0, 0, 0)
+    if kind == "battery":
+        remaining = max(-128, min(127, n))
+        return MAV.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, remaining, 0, 0, 0, 0, 0, 0)
+    return MAV.MAVLink_extended_sys_state_message(0, n & 0xFF)

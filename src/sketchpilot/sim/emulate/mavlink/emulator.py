@@ -24,7 +24,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-from sketchpilot.clock import Clock
+from sketchpilot.clock import Clock, sleep_until_or_set
 from sketchpilot.command import Command
 from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.drone.ardrone.video import H264Encoder
@@ -232,13 +232,7 @@ class MavlinkEmulator:
                 raise
             next_s = max(next_s + period, self._clock.now_s())
             self._kick.clear()
-            sleeper = asyncio.ensure_future(self._clock.sleep_until(next_s))
-            kicked = asyncio.ensure_future(self._kick.wait())
-            try:
-                await asyncio.wait({sleeper, kicked}, return_when=asyncio.FIRST_COMPLETED)
-            finally:
-                sleeper.cancel()
-                kicked.cancel()
+            await sleep_until_or_set(self._clock, next_s, self._kick)
 
     async def _fly(self, intent: Intent, p: Physical, now_s: float) -> None:
         drone = self._drone
