@@ -1,7 +1,8 @@
 """`sketchpilot serve --drone mavlink`, end to end against the PX4 emulator through a
 fault-injecting UDP relay: a denied arm reaches the page with the vehicle's reason; junk
 and another system's traffic are counted and ignored at both ends; the web server takes
-off and flies a stroke forward; when the link blacks out, the page
+off, rides out a short black-out (PX4 holds, the driver takes OFFBOARD again) and flies
+a stroke forward; when the link blacks out, the page
 hears of the lost link within 3 s and the vehicle, its setpoints gone, holds."""
 
 from __future__ import annotations
@@ -44,6 +45,13 @@ async def next_message(
         obj: dict[str, Any] = json.loads(msg.data)
         if want(obj):
             return obj
+
+
+async def until(check: Callable[[], bool], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not check():
+        assert time.monotonic() < deadline, "timed out"
+        await asyncio.sleep(0.05)
 
 
 def test_serve_flies_px4_over_mavlink_shows_a_denied_arm_and_hears_of_a_lost_link(
@@ -105,6 +113,12 @@ def test_serve_flies_px4_over_mavlink_shows_a_denied_arm_and_hears_of_a_lost_lin
                     assert drone.session.foreign_messages >= 1 and drone.session.system_id == 1
                     assert vehicle.counters.malformed_frames >= 1
                     assert vehicle.counters.foreign_messages >= 1 and vehicle.armed
+                    # A short black-out (under the 2.5 s heartbeat timeout): PX4 falls back to
+                    # Hold when its setpoints stop for 1 s; the driver takes OFFBOARD again.
+                    link.black_out(1.2)
+                    await until(lambda: vehicle.mode_name == "AUTO.LOITER", 5)
+                    await until(lambda: vehicle.mode_name == "OFFBOARD", 8)
+                    assert drone.session.connected
                     start = rig.sim.last_truth.pose
                     points = [[0.5, 0.5], [0.5, 0.1]]
                     stroke = {"type": "stroke", "pad": "translate", "points": points}

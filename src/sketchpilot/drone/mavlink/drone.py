@@ -239,26 +239,29 @@ class MavlinkDrone:
         self._offboard_task = asyncio.get_running_loop().create_task(self._offboard_when_held())
 
     async def _offboard_when_held(self) -> None:
-        """PX4: OFFBOARD once the take-off has ended in Hold, in the air."""
-        deadline = self._clock.now_s() + self.config.offboard_timeout_s
+        """PX4: OFFBOARD whenever the vehicle holds in the air, until it is down again:
+        once the take-off ends in Hold, and again after PX4 fell back to Hold because
+        setpoints stopped for a moment (COM_OF_LOSS_T), so that the page flies again."""
         session = self.session
+        deadline = self._clock.now_s() + self.config.offboard_timeout_s
         seen_flying = False
-        while self._clock.now_s() < deadline:
-            if (
-                session.armed
-                and session.landed_state == wire.LANDED_IN_AIR
-                and session.custom_mode == wire.PX4_HOLD
-            ):
-                try:
-                    await self._set_mode(wire.PX4_OFFBOARD)
-                except (CommandRejected, CommandTimeout) as exc:
-                    _log.warning("PX4 stayed in Hold: %s", exc)
-                return
+        while seen_flying or self._clock.now_s() < deadline:
             flying = session.armed or session.landed_state != wire.LANDED_ON_GROUND
             if seen_flying and not flying:
-                return  # landed or disarmed before the take-off ended
+                return  # landed, disarmed or killed
             seen_flying = seen_flying or flying
-            await self._clock.sleep(0.05)
+            held = (
+                session.landed_state == wire.LANDED_IN_AIR and session.custom_mode == wire.PX4_HOLD
+            )
+            if session.armed and held:
+                try:
+                    await self._set_mode(wire.PX4_OFFBOARD)
+                except LinkLost:
+                    return
+                except (CommandRejected, CommandTimeout) as exc:
+                    _log.warning("PX4 stays in Hold: %s", exc)
+                    await self._clock.sleep(1.0)  # ask again, but not in a burst
+            await self._clock.sleep(0.1)
         _log.warning("PX4 did not hold in the air within %g s", self.config.offboard_timeout_s)
 
     async def land(self) -> None:

@@ -58,7 +58,7 @@ class SessionConfig:
     """
 
     system_id: int | None = None
-    heartbeat_timeout_s: float = 2.0
+    heartbeat_timeout_s: float = 2.5
     ack_timeout_s: float = 0.5
     retries: int = 3
     setpoint_rate_hz: float = 20.0

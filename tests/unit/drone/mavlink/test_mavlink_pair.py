@@ -176,10 +176,11 @@ def test_heartbeats_that_stop_bring_the_link_down_once() -> None:
     pair.step(1.5)
     assert pair.session.connected
     pair.vehicle_silent = True  # its last heartbeat went at 1.01 s
-    pair.step(0.45)
+    pair.step(1.9)  # 2.39 s of silence
     assert not [e for e in pair.events if isinstance(e, LinkDown)]
-    pair.step(1.5)
-    assert len([e for e in pair.events if isinstance(e, LinkDown)]) == 1
+    pair.step(1.0)
+    downs = [e for e in pair.events if isinstance(e, LinkDown)]
+    assert len(downs) == 1 and 2.5 <= downs[0].silent_s < 2.52
     assert pair.session.link_down
 
 
