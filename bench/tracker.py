@@ -446,6 +446,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown trackers {unknown}; choose from {', '.join(ALL_TRACKERS)}")
     # One thread for every OpenCV tracker (NanoTrack's network included), as ours use one.
     cv2.setNumThreads(1)
+    # NanoTrack logs a harmless warning on each start on this OpenCV build.
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 
     sources: list[Iterator[Sequence]] = []
     if not args.no_synthetic:

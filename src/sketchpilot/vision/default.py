@@ -64,6 +64,13 @@ FloatArray = npt.NDArray[np.float32]
 DEFAULT_MOSSE = MosseParams(learning_rate=0.05, sigma_px=1.0)
 
 
+# The aspect search: 5 stretches 3 % apart, between half and twice the first box's
+# width-to-height ratio (bench/tracker.py: cars turning at a crossing, a biker).
+DEFAULT_ASPECT = ScaleParams(
+    n_scales=5, scale_step=1.03, learning_rate=0.025, min_factor=0.5, max_factor=2.0
+)
+
+
 @dataclass(frozen=True, slots=True)
 class DefaultParams:
     """The default tracker's settings.
@@ -102,6 +109,7 @@ class DefaultParams:
     search_rings: int = 3
     search_step: float = 0.5
     scale: ScaleParams = field(default_factory=ScaleParams)
+    aspect: ScaleParams | None = field(default_factory=lambda: DEFAULT_ASPECT)
     features: FeatureKind = FeatureKind.GREY_GRADIENT
     n_orientations: int = 3
     pool_px: int = 3
@@ -110,14 +118,17 @@ class DefaultParams:
     redetect: bool = False
     redetect_after: int = 1
     redetect_every: int = 2
-    redetect_score: float = 0.5
-    handover_similarity: float = 0.3
+    redetect_score: float = 0.8
+    handover_similarity: float = 0.6
+    agree_iou: float = 0.3
 
     def __post_init__(self) -> None:
         if not isinstance(self.mosse, MosseParams):
             raise ValueError(f"mosse must be MosseParams, got {type(self.mosse).__name__}")
         if not isinstance(self.scale, ScaleParams):
             raise ValueError(f"scale must be ScaleParams, got {type(self.scale).__name__}")
+        if self.aspect is not None and not isinstance(self.aspect, ScaleParams):
+            raise ValueError(f"aspect must be ScaleParams or None, got {self.aspect!r}")
         if not 1.0 <= self.padding <= 6.0:
             raise ValueError(f"padding must be in [1, 6], got {self.padding}")
         if not self.min_window_px >= 16:
@@ -222,12 +233,14 @@ class DefaultTracker:
         self._cx = self._cy = 0.0
         self._base_w = self._base_h = 1.0
         self._factor = 1.0
+        self._stretch = 1.0
         self._win_w = self._win_h = 1.0
         self._cells_w = self._cells_h = 1
         self._app_w = self._app_h = 1
         self._lost_frames = 0
         self._filter: CorrelationFilter | None = None
         self._scale: ScaleSearch | None = None
+        self._aspect: ScaleSearch | None = None
         self._colour: ColourModel | None = None
         self._window = np.ones((1, 1), np.float32)
         self._template0 = np.zeros(1, np.float32)
@@ -241,7 +254,7 @@ class DefaultTracker:
     def box_px(self) -> BoxPx:
         """The current (or last good) box."""
         w, h = self._base_w * self._factor, self._base_h * self._factor
-        return BoxPx.from_center(self._cx, self._cy, w, h)
+        return BoxPx.from_center(self._cx, self._cy, w * self._stretch, h / self._stretch)
 
     def _px_per_cell(self) -> float:
         return self._win_w * self._factor / self._cells_w
@@ -312,6 +325,11 @@ class DefaultTracker:
         self._filter.fit(training)
         self._scale = ScaleSearch(p.scale, box.w, box.h)
         self._scale.fit(views.grey, self._cx, self._cy, box.w, box.h)
+        self._stretch = 1.0
+        self._aspect = None
+        if p.aspect is not None:
+            self._aspect = ScaleSearch(p.aspect, box.w, box.h, aspect=True)
+            self._aspect.fit(views.grey, self._cx, self._cy, box.w, box.h)
         self._colour = None
         if p.colour.merge_factor > 0:
             k = self._px_per_cell()
@@ -395,6 +413,16 @@ class DefaultTracker:
             size_change = ratio ** (c.size_pull * silhouette.weight)
         return best.cx + k * dx, best.cy + k * dy, size_change
 
+    def _set_box(self, box: BoxPx) -> None:
+        """Take this box's centre, size and aspect (within the scale and aspect bounds)."""
+        p = self.params
+        self._cx, self._cy = box.cx, box.cy
+        factor = math.sqrt(box.w * box.h / (self._base_w * self._base_h))
+        self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
+        if p.aspect is not None:
+            stretch = math.sqrt((box.w / box.h) / (self._base_w / self._base_h))
+            self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
+
     def _redetect(self, views: _Views) -> _Candidate | None:
         """The learned re-detector's find, if it is due, sure, and looks like the target.
 
@@ -414,13 +442,11 @@ class DefaultTracker:
         if detection is None or detection.score < p.redetect_score:
             return None
         box = detection.box_px
-        factor = math.sqrt(box.w * box.h / (self._base_w * self._base_h))
-        factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
-        previous = self._factor
-        self._factor = factor
+        previous = self.box_px
+        self._set_box(box)
         similarity = self._similarity(views, box.cx, box.cy)
         if similarity < p.handover_similarity:
-            self._factor = previous
+            self._set_box(previous)
             return None
         candidate = self._locate(views, box.cx, box.cy)
         return _Candidate(
@@ -475,6 +501,16 @@ class DefaultTracker:
             change = min(max(change, 1.0 / limit), limit) * size_change
         factor = self._factor * change
         self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
+        if self._aspect is not None and p.aspect is not None:
+            w, h = self._base_w * self._factor, self._base_h * self._factor
+            turn = self._aspect.estimate(views.grey, self._cx, self._cy, w, h, self._stretch)
+            if silhouette is not None and silhouette.weight > 0:
+                # As for the size: a texture turning on a round target is no turn of it.
+                limit = p.colour.max_scale_change
+                turn = min(max(turn, 1.0 / limit), limit) ** (1.0 - silhouette.weight)
+            stretch = self._stretch * turn
+            self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
+            self._aspect.learn_estimated()
         # Learn from a window centred on the target at its new size (one cut for both).
         pixels = self._pixels(views, self._cx, self._cy)
         self._filter.update(self._channels(grey_float(pixels)), p.mosse.learning_rate)

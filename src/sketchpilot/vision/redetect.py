@@ -95,6 +95,8 @@ class NanoRedetector:
         self._tracker = create_nano()
         self._image0 = first_image.copy()
         self._box0 = first_box
+        # Seated where the target was selected, it can follow it from the next frame on.
+        self._tracker.init(self._image0, _rect(first_box))
 
     def seat(self, box_px: BoxPx) -> None:
         """Centre the next search on `box_px` (its size sets the search's scale)."""

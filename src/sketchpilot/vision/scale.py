@@ -11,6 +11,10 @@ of neighbouring scales are nearly alike (normalised correlation 0.9 and more), a
 does not act as a circular shift along the scale axis, and that filter recovered only a
 sixth of a known 6 % zoom in one frame (`tests/unit/vision`); the direct search
 recovers it within 1 %.
+
+With `aspect=True` the same search stretches the windows instead (the width times
+a^n, the height divided by it), which follows a target that turns in view: a car
+seen from above whose box goes from wide to tall as it takes a corner.
 """
 
 from __future__ import annotations
@@ -39,6 +43,8 @@ class ScaleParams:
         rate, 0.025).
     max_sample_area_px: the area each scale window is resampled to (DSST: 512).
     min_factor, max_factor: bounds on the size relative to the first box.
+    change_penalty: subtracted from each scale's score per step away from no change,
+        in units of normalised correlation (0: none).
     """
 
     n_scales: int = 17
@@ -47,6 +53,7 @@ class ScaleParams:
     max_sample_area_px: int = 512
     min_factor: float = 0.2
     max_factor: float = 5.0
+    change_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         if self.n_scales < 3 or self.n_scales % 2 == 0:
@@ -55,6 +62,8 @@ class ScaleParams:
             raise ValueError(f"scale_step must be in (1, 2), got {self.scale_step}")
         if not 0.0 < self.learning_rate <= 1.0:
             raise ValueError(f"learning_rate must be in (0, 1], got {self.learning_rate}")
+        if not self.change_penalty >= 0:
+            raise ValueError(f"change_penalty must be >= 0, got {self.change_penalty}")
         if self.max_sample_area_px < 16:
             raise ValueError(f"max_sample_area_px must be >= 16, got {self.max_sample_area_px}")
         if not 0.0 < self.min_factor <= 1.0 <= self.max_factor:
@@ -87,7 +96,9 @@ class ScaleSearch:
         "params",
     )
 
-    def __init__(self, params: ScaleParams, width_px: float, height_px: float) -> None:
+    def __init__(
+        self, params: ScaleParams, width_px: float, height_px: float, *, aspect: bool = False
+    ) -> None:
         if not isinstance(params, ScaleParams):
             raise ValueError(f"params must be ScaleParams, got {type(params).__name__}")
         if not (width_px > 0 and height_px > 0):
@@ -115,14 +126,23 @@ class ScaleSearch:
         u_grid = np.broadcast_to(us[None, None, :], (1, self._sample_h, us.size)) * stretch
         v_grid = np.broadcast_to(vs[None, :, None], (1, vs.size, self._sample_w)) / stretch
         self._grid_u = (steps * u_grid).astype(np.float32)
-        self._grid_v = (steps * v_grid).astype(np.float32)
+        self._grid_v = ((1.0 / steps if aspect else steps) * v_grid).astype(np.float32)
 
     def _samples(
-        self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float
+        self,
+        pyramid: FramePyramid,
+        cx: float,
+        cy: float,
+        width_px: float,
+        height_px: float,
+        stretch: float = 1.0,
     ) -> FloatArray:
-        """One normalised row per scale, (n_scales, sample area)."""
+        """One normalised row per scale, (n_scales, sample area); `stretch` widens them."""
         base_k = math.sqrt(width_px * height_px / (self._sample_w * self._sample_h))
-        patches = pyramid.sample(cx, cy, base_k, self._grid_u, self._grid_v)
+        grid_u, grid_v = self._grid_u, self._grid_v
+        if stretch != 1.0:
+            grid_u, grid_v = grid_u * np.float32(stretch), grid_v / np.float32(stretch)
+        patches = pyramid.sample(cx, cy, base_k, grid_u, grid_v)
         x = np.log1p(patches.reshape(self.params.n_scales, -1))
         x -= x.mean(axis=1, keepdims=True)
         x /= np.maximum(np.sqrt(np.sum(x * x, axis=1, keepdims=True)), 1e-12)
@@ -146,19 +166,30 @@ class ScaleSearch:
         self._last = samples
 
     def estimate(
-        self, pyramid: FramePyramid, cx: float, cy: float, width_px: float, height_px: float
+        self,
+        pyramid: FramePyramid,
+        cx: float,
+        cy: float,
+        width_px: float,
+        height_px: float,
+        stretch: float = 1.0,
     ) -> float:
         """The target's size now relative to (width_px, height_px): 1.0 means unchanged.
 
-        Call `learn_estimated` afterwards to update the template with what was found.
+        With `aspect`, the change of stretch instead, relative to `stretch` (the width
+        over the first box's width at the same area). Call `learn_estimated` afterwards
+        to update the template with what was found.
 
         Raises:
             ValueError: called before `fit`.
         """
         if self._template is None:
             raise ValueError("fit the scale search before using it")
-        samples = self._samples(pyramid, cx, cy, width_px, height_px)
+        samples = self._samples(pyramid, cx, cy, width_px, height_px, stretch)
         scores = samples @ self._template
+        if self.params.change_penalty:
+            # A change of size must earn its place: targets seldom change much a frame.
+            scores = scores - self.params.change_penalty * np.abs(self.exponents)
         best = int(np.argmax(scores))
         offset = 0.0
         if 0 < best < scores.size - 1:

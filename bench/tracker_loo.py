@@ -1,0 +1,180 @@
+"""Leave-one-sequence-out validation of the default tracker's settings on real video.
+
+For a small grid of settings (the ones that matter on drone video: the aspect search,
+the learned re-detector, the smallest window and the padding), it runs the
+default tracker on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
+Then, for each sequence in turn, it picks a setting on the *other* sequences (the
+cheapest whose frame-weighted success AUC there is within 0.005 of the best) and scores
+it on the one left out. It prints, per sequence: the setting picked without it, its
+AUC there (left out), the AUC there of the setting picked on all sequences (in sample),
+and CSRT's and NanoTrack's AUC on the same frames; then the frame-weighted totals, the
+ratio of the left-out total to the better of CSRT and NanoTrack, and the fps ratio to
+CSRT. Every OpenCV tracker runs on one thread.
+
+    python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
+
+Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
+exist, and does nothing (exit 0) when none does. Slow: about a minute per setting on a
+2-core machine; run it under `nice`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.default import DEFAULT_ASPECT, DefaultParams, DefaultTracker
+from sketchpilot.vision.redetect import create_nano
+from sketchpilot.vision.score import Score, pooled, score
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tracker import OpenCvTracker, Sequence, real_sequences
+
+DEFAULT_ROOTS = (Path("../shared/data/uav123"), Path("../shared/data/uav-extra"))
+BASE = DefaultParams()
+
+
+def grid() -> dict[str, DefaultParams]:
+    """The settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`)."""
+    out: dict[str, DefaultParams] = {}
+    for learned in (False, True):
+        for aspect in (False, True):
+            for min_window in (48.0, 64.0):
+                for padding in (2.0, 2.5):
+                    name = (
+                        f"aspect={'on' if aspect else 'off'} "
+                        f"learned={'on' if learned else 'off'} "
+                        f"minwin={min_window:.0f} pad={padding}"
+                    )
+                    out[name] = dataclasses.replace(
+                        BASE,
+                        aspect=DEFAULT_ASPECT if aspect else None,
+                        redetect=learned,
+                        min_window_px=min_window,
+                        padding=padding,
+                    )
+    return out
+
+
+# Settings whose AUC is within this of the best count as tied; the cheapest wins.
+TIE_AUC = 0.005
+
+
+def pick(aucs: dict[str, float]) -> str:
+    """The cheapest setting (the first in `grid` order) within TIE_AUC of the best AUC."""
+    best = max(aucs.values())
+    return next(k for k, v in aucs.items() if v >= best - TIE_AUC)
+
+
+def run_ours(seq: Sequence, params: DefaultParams) -> tuple[Score, float]:
+    """Score and total update seconds of the default tracker with `params` on `seq`."""
+    first = seq.truth[0]
+    assert first is not None
+    tracker = DefaultTracker(params, np.random.default_rng(0))
+    tracker.init(seq.frames[0], first)
+    boxes: list[BoxPx] = []
+    total = 0.0
+    for image in seq.frames[1:]:
+        t0 = time.perf_counter()
+        boxes.append(tracker.update(image).box_px)
+        total += time.perf_counter() - t0
+    return _score(seq, boxes), total
+
+
+def run_opencv(seq: Sequence, create: Callable[[], cv2.Tracker]) -> tuple[Score, float]:
+    first = seq.truth[0]
+    assert first is not None
+    tracker = OpenCvTracker(create)
+    tracker.init(seq.frames[0], first)
+    boxes: list[BoxPx] = []
+    total = 0.0
+    for image in seq.frames[1:]:
+        t0 = time.perf_counter()
+        boxes.append(tracker.update(image)[0])
+        total += time.perf_counter() - t0
+    return _score(seq, boxes), total
+
+
+def _score(seq: Sequence, boxes: list[BoxPx]) -> Score:
+    pairs = [(b, t) for b, t in zip(boxes, seq.truth[1:], strict=True) if t is not None]
+    return score([b for b, _ in pairs], [t for _, t in pairs])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seq-root", type=Path, action="append", default=[])
+    parser.add_argument("--scale", type=float, default=0.5)
+    parser.add_argument("--only", action="append", default=[], help="only these settings")
+    args = parser.parse_args(argv)
+    roots = args.seq_root or [r for r in DEFAULT_ROOTS if r.is_dir()]
+    if not roots:
+        print("no real sequences found (give --seq-root); nothing to validate")
+        return 0
+    cv2.setNumThreads(1)
+    # NanoTrack logs a harmless warning on each start on this OpenCV build.
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    seqs = [s for root in roots for s in real_sequences(root, args.scale)]
+    settings = grid()
+    if args.only:
+        settings = {k: v for k, v in settings.items() if any(o in k for o in args.only)}
+    names = [s.name for s in seqs]
+    results: dict[str, dict[str, Score]] = {}
+    times: dict[str, float] = {}
+    for label, params in settings.items():
+        runs = {s.name: run_ours(s, params) for s in seqs}
+        results[label] = {n: r[0] for n, r in runs.items()}
+        times[label] = sum(r[1] for r in runs.values())
+        total = pooled(list(results[label].values()))
+        print(f"{label:<44} AUC {total.success_auc:5.3f}  update {times[label]:6.1f} s", flush=True)
+    rivals: dict[str, dict[str, Score]] = {}
+    rival_times: dict[str, float] = {}
+    for rival, create in (("cv-csrt", cv2.TrackerCSRT_create), ("nano", create_nano)):
+        runs = {s.name: run_opencv(s, create) for s in seqs}
+        rivals[rival] = {n: r[0] for n, r in runs.items()}
+        rival_times[rival] = sum(r[1] for r in runs.values())
+
+    def best_on(subset: list[str]) -> str:
+        return max(settings, key=lambda k: pooled([results[k][n] for n in subset]).success_auc)
+
+    final = best_on(names)
+    print(f"\nsetting picked on all {len(names)} sequences: {final}")
+    print(
+        f"\n{'left out':<14} {'frames':>6}  {'left-out AUC':>12}  {'in-sample':>9}  "
+        f"{'CSRT':>5}  {'Nano':>5}  setting picked on the others"
+    )
+    held: list[Score] = []
+    for name in names:
+        picked = best_on([n for n in names if n != name])
+        s = results[picked][name]
+        held.append(s)
+        print(
+            f"{name:<14} {s.frames:6d}  {s.success_auc:12.3f}  "
+            f"{results[final][name].success_auc:9.3f}  {rivals['cv-csrt'][name].success_auc:5.3f}  "
+            f"{rivals['nano'][name].success_auc:5.3f}  {picked}"
+        )
+    out = pooled(held).success_auc
+    ins = pooled(list(results[final].values())).success_auc
+    csrt = pooled(list(rivals["cv-csrt"].values())).success_auc
+    nano = pooled(list(rivals["nano"].values())).success_auc
+    print(
+        f"{'frame-weighted':<14} {sum(s.frames for s in held):6d}  {out:12.3f}  {ins:9.3f}  "
+        f"{csrt:5.3f}  {nano:5.3f}"
+    )
+    better = max(csrt, nano)
+    print(f"\nleft-out AUC / the better of CSRT and NanoTrack: x{out / better:5.3f} (goal >= 1.05)")
+    fps_ratio = rival_times["cv-csrt"] / times[final] if times[final] > 0 else math.inf
+    print(f"fps of the setting picked on all / CSRT's (total update time): x{fps_ratio:5.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

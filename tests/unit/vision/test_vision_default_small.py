@@ -1,0 +1,105 @@
+"""The default tracker on small targets, turning targets, and its learned re-detector.
+
+Synthetic sequences only (no data files): a textured disc over a textured, panning
+background (`sketchpilot.vision.synthetic`), and a textured patch that stretches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import pytest
+from vision_images import textured_frame
+
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.default import DefaultParams, DefaultTracker
+from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+
+
+def _follow(
+    params: DefaultParams, scene: SyntheticScene, n: int
+) -> tuple[list[float], list[bool], DefaultTracker]:
+    tracker = DefaultTracker(params, np.random.default_rng(0))
+    tracker.init(scene.frame(0), scene.box(0))
+    ious, oks = [], []
+    for k in range(1, n):
+        result = tracker.update(scene.frame(k))
+        ious.append(result.box_px.iou(scene.box(k)))
+        oks.append(result.ok)
+    return ious, oks, tracker
+
+
+@pytest.mark.parametrize("radius_px", [4.0, 6.0])
+def test_a_target_of_8_to_12_px_is_tracked_through_a_pan(radius_px: float) -> None:
+    scene = SyntheticScene(
+        SyntheticParams(
+            width_px=320, height_px=180, radius_px=radius_px, scale_end=1.2, path_px=(60, 30)
+        ),
+        np.random.default_rng(1),
+    )
+    ious, oks, _ = _follow(DefaultParams(), scene, 60)
+    assert np.mean(ious) > 0.6
+    assert np.mean(np.array(ious) > 0.5) > 0.9
+    assert np.mean(oks) > 0.9
+
+
+def _stretching_patch(n: int) -> tuple[list[npt.NDArray[np.uint8]], list[BoxPx]]:
+    """A textured 36x24 patch whose width grows 25 % and height shrinks as much."""
+    rng = np.random.default_rng(4)
+    wall = textured_frame(rng, 240, 320, blur=1.5)  # the same colours as the patch
+    patch = textured_frame(rng, 48, 72, blur=1.5)
+    frames, boxes = [], []
+    for k in range(n):
+        a = 1.25 ** (k / (n - 1))
+        w, h = round(36 * a), round(24 / a)
+        image = wall.copy()
+        x0, y0 = 160 - w // 2, 120 - h // 2
+        image[y0 : y0 + h, x0 : x0 + w] = cv2.resize(patch, (w, h), interpolation=cv2.INTER_AREA)
+        frames.append(image)
+        boxes.append(BoxPx(x0, y0, w, h))
+    return frames, boxes
+
+
+def test_the_aspect_search_follows_a_target_that_turns_in_view() -> None:
+    frames, boxes = _stretching_patch(40)
+    with_aspect = DefaultTracker(DefaultParams(), np.random.default_rng(0))
+    without = DefaultTracker(DefaultParams(aspect=None), np.random.default_rng(0))
+    for tracker in (with_aspect, without):
+        tracker.init(frames[0], boxes[0])
+        for image in frames[1:]:
+            result = tracker.update(image)
+            assert result.ok
+    truth = boxes[-1].w / boxes[-1].h
+    first = boxes[0].w / boxes[0].h
+    box = with_aspect.box_px
+    # At least half of the change of aspect (1.5 to 2.3), and closer than without.
+    assert box.w / box.h > first + 0.5 * (truth - first)
+    assert with_aspect.box_px.iou(boxes[-1]) > without.box_px.iou(boxes[-1])
+
+
+def test_the_re_detector_hands_a_lost_target_back_to_the_filter() -> None:
+    """Hidden for 12 frames while it moves on, the target is found again only by the
+    learned re-detector (the ring search is off), and `ok` holds only on the target."""
+    scene = SyntheticScene(
+        SyntheticParams(
+            width_px=320,
+            height_px=180,
+            radius_px=10,
+            scale_end=1.0,
+            path_px=(50, 25),
+            n_frames=60,
+            occluded_frames=(20, 32),
+        ),
+        np.random.default_rng(5),
+    )
+    base = DefaultParams(search_rings=0)
+    without_ious, without_oks, _ = _follow(base, scene, 60)
+    ious, oks, _ = _follow(dataclasses.replace(base, redetect=True), scene, 60)
+    after = slice(40, 59)  # frames 41-59, well after the card has gone
+    assert not any(without_oks[after]) and max(without_ious[after]) < 0.2
+    assert all(oks[after]) and min(ious[after]) > 0.5
+    # Honest while it was lost: no frame reported on target away from it.
+    assert all(iou > 0.3 for iou, ok in zip(ious, oks, strict=True) if ok)
