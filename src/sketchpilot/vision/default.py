@@ -11,11 +11,14 @@ accuracy on real drone video (measured with `bench/tracker.py`):
 - a slower learning rate and a sharper desired output than the paper's (see
   `DEFAULT_MOSSE`);
 - a sub-pixel peak (a parabola through the peak and its neighbours);
-- scale estimation by a small multi-scale search (`sketchpilot.vision.scale`);
+- scale estimation by a small multi-scale search, and an aspect search that follows a
+  target turning in view (`sketchpilot.vision.scale`);
 - a failure check that does not trust a high PSR alone: the target's window must also
   still look like the target (normalised correlation with its appearance model);
 - re-acquisition after a loss: while lost it searches rings of windows around the last
-  position, wider frame by frame, until a window passes stricter checks.
+  position, wider frame by frame, until a window passes stricter checks; optionally
+  (`redetect`) a learned re-detector looks for it too and hands a sure find back to
+  the filter, behind the same `init`/`update` interface.
 
 The PSR it reports is the correlation filter's alone, on the paper's scale (11 x 11
 window excluded), so thresholds written for the paper's tracker read the same here.
@@ -24,13 +27,14 @@ window excluded), so thresholds written for the paper's tracker read the same he
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.colour import ColourModel, ColourParams, Silhouette
+from sketchpilot.vision.colour import ColourModel, Silhouette
+from sketchpilot.vision.default_params import DEFAULT_ASPECT, DEFAULT_MOSSE, DefaultParams
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
 from sketchpilot.vision.image import (
     FramePyramid,
@@ -42,7 +46,6 @@ from sketchpilot.vision.image import (
 )
 from sketchpilot.vision.mosse import (
     CorrelationFilter,
-    MosseParams,
     gaussian_peak,
     hann_window,
     psr,
@@ -50,128 +53,12 @@ from sketchpilot.vision.mosse import (
     warp_about_centre,
 )
 from sketchpilot.vision.redetect import NanoRedetector
-from sketchpilot.vision.scale import ScaleParams, ScaleSearch, parabola_offset
+from sketchpilot.vision.scale import ScaleSearch, parabola_offset
 from sketchpilot.vision.tracker import TrackResult
 
+__all__ = ["DEFAULT_ASPECT", "DEFAULT_MOSSE", "DefaultParams", "DefaultTracker"]
+
 FloatArray = npt.NDArray[np.float32]
-
-
-# The paper's filter with two measured changes: a slower learning rate (0.05, not
-# 0.125) and a sharper desired output (sigma 1 cell, not 2 px). On real drone video the
-# paper's rate lets the filter learn a walking person's shadow within a few dozen
-# frames and slide onto it; both changes roughly doubled success AUC there
-# (bench/tracker.py) and cost nothing on the synthetic sequences.
-DEFAULT_MOSSE = MosseParams(learning_rate=0.05, sigma_px=1.0)
-
-
-# The aspect search: 5 stretches 3 % apart, between half and twice the first box's
-# width-to-height ratio (bench/tracker.py: cars turning at a crossing, a biker).
-DEFAULT_ASPECT = ScaleParams(
-    n_scales=5, scale_step=1.03, learning_rate=0.025, min_factor=0.5, max_factor=2.0
-)
-
-
-@dataclass(frozen=True, slots=True)
-class DefaultParams:
-    """The default tracker's settings.
-
-    mosse: the filter's own settings (`DEFAULT_MOSSE`: the paper's, but for the
-        learning rate and the output's sigma).
-    padding: window side / box side (2.0, as the tracker notes measured).
-    min_window_px: the smallest window side in image pixels (64).
-    max_cells: the filter's largest side; larger windows are resampled down to it.
-    appearance_cells: the area the appearance model is resampled to.
-    min_similarity: below this normalised correlation between the target's window
-        and its appearance model, the frame is not trusted whatever its PSR.
-    appearance_rate: how fast the appearance model follows the target.
-    reacquire_psr, reacquire_similarity: what a window found while searching must
-        reach to re-acquire the target: stricter than the checks while tracking, since
-        a search looks at many windows and one of them may match by chance.
-    search_rings: how many rings of windows the search widens to before it starts
-        over from the nearest ring.
-    search_step: the distance between rings, in window sides.
-    scale: the scale search's settings.
-    features: which channels the filter correlates (grey, or grey and gradients).
-    n_orientations, pool_px, gradient_weight: the gradient channels: how many
-        orientations, the pooling neighbourhood in cells, their share of the energy.
-    colour: the colour model's settings (merge_factor 0 turns it off).
-    """
-
-    mosse: MosseParams = field(default_factory=lambda: DEFAULT_MOSSE)
-    padding: float = 2.0
-    min_window_px: float = 64.0
-    max_cells: int = 64
-    appearance_cells: int = 256
-    min_similarity: float = 0.3
-    appearance_rate: float = 0.05
-    reacquire_psr: float = 12.0
-    reacquire_similarity: float = 0.6
-    search_rings: int = 3
-    search_step: float = 0.5
-    scale: ScaleParams = field(default_factory=ScaleParams)
-    aspect: ScaleParams | None = field(default_factory=lambda: DEFAULT_ASPECT)
-    features: FeatureKind = FeatureKind.GREY_GRADIENT
-    n_orientations: int = 3
-    pool_px: int = 3
-    gradient_weight: float = 1.0
-    colour: ColourParams = field(default_factory=ColourParams)
-    redetect: bool = False
-    redetect_after: int = 1
-    redetect_every: int = 2
-    redetect_score: float = 0.8
-    handover_similarity: float = 0.6
-    agree_iou: float = 0.3
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.mosse, MosseParams):
-            raise ValueError(f"mosse must be MosseParams, got {type(self.mosse).__name__}")
-        if not isinstance(self.scale, ScaleParams):
-            raise ValueError(f"scale must be ScaleParams, got {type(self.scale).__name__}")
-        if self.aspect is not None and not isinstance(self.aspect, ScaleParams):
-            raise ValueError(f"aspect must be ScaleParams or None, got {self.aspect!r}")
-        if not 1.0 <= self.padding <= 6.0:
-            raise ValueError(f"padding must be in [1, 6], got {self.padding}")
-        if not self.min_window_px >= 16:
-            raise ValueError(f"min_window_px must be >= 16, got {self.min_window_px}")
-        if not 16 <= self.max_cells <= 512:
-            raise ValueError(f"max_cells must be in [16, 512], got {self.max_cells}")
-        if self.appearance_cells < 16:
-            raise ValueError(f"appearance_cells must be >= 16, got {self.appearance_cells}")
-        if not -1.0 <= self.min_similarity < 1.0:
-            raise ValueError(f"min_similarity must be in [-1, 1), got {self.min_similarity}")
-        if not 0.0 <= self.appearance_rate <= 1.0:
-            raise ValueError(f"appearance_rate must be in [0, 1], got {self.appearance_rate}")
-        if not self.reacquire_psr >= 0:
-            raise ValueError(f"reacquire_psr must be >= 0, got {self.reacquire_psr}")
-        if not -1.0 <= self.reacquire_similarity < 1.0:
-            raise ValueError(
-                f"reacquire_similarity must be in [-1, 1), got {self.reacquire_similarity}"
-            )
-        if self.search_rings < 0:
-            raise ValueError(f"search_rings must be >= 0, got {self.search_rings}")
-        if not isinstance(self.colour, ColourParams):
-            raise ValueError(f"colour must be ColourParams, got {type(self.colour).__name__}")
-        if not isinstance(self.features, FeatureKind):
-            raise ValueError(f"features must be a FeatureKind, got {self.features!r}")
-        if not 2 <= self.n_orientations <= 18:
-            raise ValueError(f"n_orientations must be in [2, 18], got {self.n_orientations}")
-        if not 1 <= self.pool_px <= 9:
-            raise ValueError(f"pool_px must be in [1, 9], got {self.pool_px}")
-        if not self.gradient_weight > 0:
-            raise ValueError(f"gradient_weight must be > 0, got {self.gradient_weight}")
-        if not 0.0 < self.search_step <= 2.0:
-            raise ValueError(f"search_step must be in (0, 2], got {self.search_step}")
-        if self.redetect_after < 1 or self.redetect_every < 1:
-            raise ValueError(
-                "redetect_after and redetect_every must be >= 1, "
-                f"got {self.redetect_after}, {self.redetect_every}"
-            )
-        if not 0.0 <= self.redetect_score <= 1.0:
-            raise ValueError(f"redetect_score must be in [0, 1], got {self.redetect_score}")
-        if not -1.0 <= self.handover_similarity < 1.0:
-            raise ValueError(
-                f"handover_similarity must be in [-1, 1), got {self.handover_similarity}"
-            )
 
 
 @dataclass(frozen=True, slots=True, eq=False)

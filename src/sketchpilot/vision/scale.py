@@ -43,8 +43,6 @@ class ScaleParams:
         rate, 0.025).
     max_sample_area_px: the area each scale window is resampled to (DSST: 512).
     min_factor, max_factor: bounds on the size relative to the first box.
-    change_penalty: subtracted from each scale's score per step away from no change,
-        in units of normalised correlation (0: none).
     """
 
     n_scales: int = 17
@@ -53,7 +51,6 @@ class ScaleParams:
     max_sample_area_px: int = 512
     min_factor: float = 0.2
     max_factor: float = 5.0
-    change_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         if self.n_scales < 3 or self.n_scales % 2 == 0:
@@ -62,8 +59,6 @@ class ScaleParams:
             raise ValueError(f"scale_step must be in (1, 2), got {self.scale_step}")
         if not 0.0 < self.learning_rate <= 1.0:
             raise ValueError(f"learning_rate must be in (0, 1], got {self.learning_rate}")
-        if not self.change_penalty >= 0:
-            raise ValueError(f"change_penalty must be >= 0, got {self.change_penalty}")
         if self.max_sample_area_px < 16:
             raise ValueError(f"max_sample_area_px must be >= 16, got {self.max_sample_area_px}")
         if not 0.0 < self.min_factor <= 1.0 <= self.max_factor:
@@ -187,9 +182,6 @@ class ScaleSearch:
             raise ValueError("fit the scale search before using it")
         samples = self._samples(pyramid, cx, cy, width_px, height_px, stretch)
         scores = samples @ self._template
-        if self.params.change_penalty:
-            # A change of size must earn its place: targets seldom change much a frame.
-            scores = scores - self.params.change_penalty * np.abs(self.exponents)
         best = int(np.argmax(scores))
         offset = 0.0
         if 0 < best < scores.size - 1:

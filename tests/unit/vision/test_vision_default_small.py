@@ -7,6 +7,7 @@ background (`sketchpilot.vision.synthetic`), and a textured patch that stretches
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import cv2
 import numpy as np
@@ -18,32 +19,47 @@ from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
+Frames = list[npt.NDArray[np.uint8]]
+
+
+def _render(scene: SyntheticScene) -> tuple[Frames, list[BoxPx]]:
+    n = scene.n_frames
+    return [scene.frame(k) for k in range(n)], [scene.box(k) for k in range(n)]
+
 
 def _follow(
-    params: DefaultParams, scene: SyntheticScene, n: int
-) -> tuple[list[float], list[bool], DefaultTracker]:
+    params: DefaultParams, frames: Frames, boxes: list[BoxPx]
+) -> tuple[list[float], list[bool], list[float]]:
+    """IoU, ok and centre error (px) on each frame after the first."""
     tracker = DefaultTracker(params, np.random.default_rng(0))
-    tracker.init(scene.frame(0), scene.box(0))
-    ious, oks = [], []
-    for k in range(1, n):
-        result = tracker.update(scene.frame(k))
-        ious.append(result.box_px.iou(scene.box(k)))
+    tracker.init(frames[0], boxes[0])
+    ious, oks, errors = [], [], []
+    for image, truth in zip(frames[1:], boxes[1:], strict=True):
+        result = tracker.update(image)
+        ious.append(result.box_px.iou(truth))
         oks.append(result.ok)
-    return ious, oks, tracker
+        errors.append(math.hypot(result.box_px.cx - truth.cx, result.box_px.cy - truth.cy))
+    return ious, oks, errors
 
 
 @pytest.mark.parametrize("radius_px", [4.0, 6.0])
 def test_a_target_of_8_to_12_px_is_tracked_through_a_pan(radius_px: float) -> None:
     scene = SyntheticScene(
         SyntheticParams(
-            width_px=320, height_px=180, radius_px=radius_px, scale_end=1.2, path_px=(60, 30)
+            width_px=320,
+            height_px=180,
+            radius_px=radius_px,
+            scale_end=1.2,
+            path_px=(60, 30),
+            n_frames=60,
         ),
         np.random.default_rng(1),
     )
-    ious, oks, _ = _follow(DefaultParams(), scene, 60)
-    assert np.mean(ious) > 0.6
-    assert np.mean(np.array(ious) > 0.5) > 0.9
+    ious, oks, errors = _follow(DefaultParams(), *_render(scene))
+    # On the target within 2 px on every frame, reported on it, and boxes that overlap.
+    assert max(errors) < 2.0
     assert np.mean(oks) > 0.9
+    assert np.mean(np.array(ious) > 0.5) > 0.9
 
 
 def _stretching_patch(n: int) -> tuple[list[npt.NDArray[np.uint8]], list[BoxPx]]:
@@ -95,11 +111,27 @@ def test_the_re_detector_hands_a_lost_target_back_to_the_filter() -> None:
         ),
         np.random.default_rng(5),
     )
+    frames, boxes = _render(scene)
     base = DefaultParams(search_rings=0)
-    without_ious, without_oks, _ = _follow(base, scene, 60)
-    ious, oks, _ = _follow(dataclasses.replace(base, redetect=True), scene, 60)
+    without_ious, without_oks, _ = _follow(base, frames, boxes)
+    ious, oks, _ = _follow(dataclasses.replace(base, redetect=True), frames, boxes)
     after = slice(40, 59)  # frames 41-59, well after the card has gone
     assert not any(without_oks[after]) and max(without_ious[after]) < 0.2
     assert all(oks[after]) and min(ious[after]) > 0.5
     # Honest while it was lost: no frame reported on target away from it.
     assert all(iou > 0.3 for iou, ok in zip(ious, oks, strict=True) if ok)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"redetect_after": 0},
+        {"redetect_every": 0},
+        {"redetect_score": 1.5},
+        {"handover_similarity": 1.0},
+        {"aspect": "wide"},
+    ],
+)
+def test_bad_re_detector_and_aspect_settings_are_refused(bad: dict[str, object]) -> None:
+    with pytest.raises(ValueError):
+        DefaultParams(**bad)  # type: ignore[arg-type]
