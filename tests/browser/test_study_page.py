@@ -17,7 +17,7 @@ from sketchpilot.clock import WallClock
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.studies.cli import quick_config
-from sketchpilot.studies.session import hook_up_study
+from sketchpilot.studies.hookup import hook_up_study
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
 

@@ -19,11 +19,11 @@ from sketchpilot.web.cli import STUDY_ADD_ON, ServeAddOn
 
 from .analysis import analyze, format_analysis
 from .figures import write_figures
+from .hookup import hook_up_study
 from .paper import paper_table
 from .pilots import PILOTS, pilot_for
 from .results import ResultRow, ResultsFile
 from .runner import StudyResult, run_study_sync
-from .session import hook_up_study
 from .study import BUILTIN_STUDIES, Study, StudyError, load_study
 
 
@@ -134,7 +134,12 @@ def study_in_the_page(name: str, handle: DroneHandle, clock: Clock, data_dir: Pa
     except (ValueError, SketchpilotError) as exc:
         raise UsageError(str(exc)) from None
     return ServeAddOn(
-        study.session.study.title, study.flight_logger, tasks=study.tasks, routes=study.routes
+        study.desk.study.title,
+        study.flight_logger,
+        tasks=study.tasks,
+        routes=study.routes,
+        posts=study.posts,
+        refusal=study.refusal,
     )
 
 

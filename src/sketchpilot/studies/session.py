@@ -18,8 +18,7 @@ import asyncio
 import contextlib
 import json
 import logging
-from collections.abc import Awaitable, Callable, Coroutine
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +27,6 @@ from aiohttp import web
 from sketchpilot.clock import Clock
 from sketchpilot.dataset.store import write_atomic
 from sketchpilot.drone.api import Drone, DroneState
-from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CollectionError, FlightLogError, LinkLost
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.mcap import LOGS_DIR
@@ -38,7 +36,7 @@ from sketchpilot.log.report import FlightMetrics, flight_metrics, write_report
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth
 
-from .study import Study, StudyJudge, TargetKind, load_study
+from .study import Study, StudyJudge, TargetKind
 
 log = logging.getLogger(__name__)
 
@@ -233,70 +231,3 @@ class StudySession:
     async def handle(self, request: web.Request) -> web.StreamResponse:
         """GET /api/study."""
         return web.json_response(self.status(), headers={"Cache-Control": "no-store"})
-
-
-Task = tuple[str, Callable[[], Coroutine[Any, Any, None]]]
-Route = tuple[str, Callable[[web.Request], Awaitable[web.StreamResponse]]]
-
-
-@dataclass(frozen=True, slots=True)
-class StudyHookup:
-    """What `sketchpilot serve --study` adds to the server: the flight logger, the
-    session's task and its `/api/study` route."""
-
-    session: StudySession
-    flight_logger: FlightLogger
-    tasks: tuple[Task, ...]
-    routes: tuple[Route, ...]
-
-
-def hook_up_study(
-    name_or_path: str,
-    drone: SimDrone,
-    clock: Clock,
-    data_dir: Path,
-    *,
-    report: bool = True,
-) -> StudyHookup:
-    """A study session for a person in the page, on the simulated drone.
-
-    Raises:
-        StudyError: no such study, or a study file that is not valid.
-        ValueError: the study names an object the room does not have, or sets a start
-            of its own (`sketchpilot study run` flies those).
-    """
-    study = load_study(name_or_path)
-    config = drone.config
-    for obj in [t.object for t in study.targets if t.object] + (
-        [study.collect.object] if study.collect else []
-    ):
-        if obj not in config.world.names:
-            raise ValueError(f"study {study.name!r} names {obj!r}, which the room does not have")
-    if study.start is not None:
-        raise ValueError(
-            f"study {study.name!r} sets its own start: fly it with 'sketchpilot study run'"
-        )
-    logger = FlightLogger(
-        data_dir,
-        clock,
-        name=f"{study.name}-person",
-        metadata={"study": study.name, "pilot": "person", "drone": "sim"},
-        truth_for=drone.truth_for,
-    )
-    logger.marks = target_marks(study, config)
-    pad = config.start_pose or config.world.pad_pose
-    session = StudySession(
-        study,
-        clock,
-        logger,
-        truth_for=drone.truth_for,
-        start_xy_m=(pad.x_m, pad.y_m),
-        image_size_px=(config.camera.width_px, config.camera.height_px),
-        report=report,
-    )
-    return StudyHookup(
-        session,
-        logger,
-        tasks=(("study", lambda: session.run(drone)),),
-        routes=(("/api/study", session.handle),),
-    )

@@ -204,6 +204,7 @@ def compose(
     params: HubParams | None = None,
     background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
     data_dir: Path | None = None,
+    refusal: Callable[[str], str | None] | None = None,
 ) -> Station:
     """Build the arbiter, the 100 Hz loop, the video fan-out, the hub and the application.
 
@@ -223,6 +224,7 @@ def compose(
         extras=extras,
         journal=journal,
         params=params,
+        refusal=refusal,
     )
     app = build_app(hub, video, loop, auth, background, data_dir)
     return Station(arbiter, loop, video, hub, app)

@@ -179,12 +179,15 @@ def build_flight(
 @dataclass(frozen=True, slots=True)
 class ServeAddOn:
     """What a front end over `serve` adds to the server (a study in the page): the
-    flight logger, tasks to run beside it and GET routes (behind the token)."""
+    flight logger, tasks to run beside it, GET and POST routes (behind the token), and
+    its rule for the page's controls (see `Hub`)."""
 
     title: str
     flight_logger: FlightLogger
     tasks: tuple[Task, ...] = ()
     routes: tuple[Route, ...] = ()
+    posts: tuple[Route, ...] = ()
+    refusal: Callable[[str], str | None] | None = None
 
 
 # Builds the add-on for `serve --study NAME`: (name, drone, clock, data folder).
@@ -217,6 +220,8 @@ def run_serve(args: argparse.Namespace) -> int:
             flight_logger=study.flight_logger,
             tasks=study.tasks,
             routes=study.routes,
+            posts=study.posts,
+            refusal=study.refusal,
         )
     )
 
@@ -233,6 +238,8 @@ async def serve(
     tasks: Sequence[Task] = (),
     routes: Sequence[Route] = (),
     tracker_seed: int | None = None,
+    posts: Sequence[Route] = (),
+    refusal: Callable[[str], str | None] | None = None,
 ) -> int:
     """Connect the drone, serve until cancelled (Ctrl-C), then land and close.
 
@@ -240,7 +247,8 @@ async def serve(
     MANUAL only. on_ready: called with the link (token included) once listening.
     flight_logger: writes each flight's log (default: one into options.data_dir).
     tasks: more (name, coroutine function) pairs to run beside the server.
-    routes: more (path, handler) GET routes (behind the token, like the others).
+    routes, posts: more (path, handler) GET and POST routes (behind the token, like
+    the others). refusal: a rule for the page's controls (`Hub`).
     tracker_seed: seeds the tracker's random numbers, for repeatable runs.
     """
     drone = handle.drone
@@ -287,6 +295,7 @@ async def serve(
         params=HubParams(speed_limit=options.speed_limit),
         background=background,
         data_dir=options.data_dir,
+        refusal=refusal,
     )
     if flight is not None:
         flight.kick = station.loop.tick
@@ -295,6 +304,8 @@ async def serve(
     app = station.app
     for path, handler in routes:
         app.router.add_get(path, handler)
+    for path, handler in posts:
+        app.router.add_post(path, handler)
     runner = web.AppRunner(app, access_log=None)
     await runner.setup()
     try:

@@ -64,6 +64,9 @@ from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
 
+# The messages a front end's rule may refuse (never the safety buttons, never a ping).
+_RULED = (StrokeMsg, StickMsg, TargetMsg, OrbitMsg)
+
 # What the users are told when the drone enters these states.
 BROADCAST_GROUP = 16  # the periodic state goes to this many clients at a time
 _STATE_NOTICES = {
@@ -96,8 +99,12 @@ class Hub:
         journal: Callable[[float, str, str], None] | None = None,
         params: HubParams | None = None,
         sketch_params: SketchParams | None = None,
+        refusal: Callable[[str], str | None] | None = None,
     ) -> None:
         self._drone = drone
+        # A front end's rule for the page's controls (a study condition): given a
+        # message's type, why it is refused now, or None. Safety buttons never ask it.
+        self._refusal = refusal
         self._arbiter = arbiter
         self._loop = loop
         self._clock = clock
@@ -295,6 +302,12 @@ class Hub:
             self.changed()
 
     async def _dispatch(self, session: ClientSession, message: ClientMessage) -> None:
+        if self._refusal is not None and isinstance(message, _RULED):
+            why = self._refusal(message.TYPE)
+            ending = isinstance(message, StrokeMsg) and message.phase is StrokePhase.END
+            if why is not None and not ending:
+                self._notice(session, EventLevel.ERROR, "refused", f"Refused: {why}.", 1.0)
+                return
         if isinstance(message, StrokeMsg):
             self._stroke(session, message)
         elif isinstance(message, ButtonMsg):

@@ -17,7 +17,8 @@ from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.messages import EventKind
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.sim.truth import GroundTruth
-from sketchpilot.studies.session import STUDY_JSON, StudySession, hook_up_study
+from sketchpilot.studies.hookup import hook_up_study
+from sketchpilot.studies.session import STUDY_JSON, StudySession
 from sketchpilot.studies.study import parse_study
 from web_fakes import FakeDrone
 
