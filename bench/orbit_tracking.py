@@ -50,7 +50,7 @@ async def record(
         sim.select("ball")
         await sim.wait(1.0)
         await approach(sim, "ball", 1.0)
-        sim.flight.start_orbit(OrbitPlan(speed_deg_s, angle_deg=degrees), sim.now_s())
+        sim.flight.start_orbit(OrbitPlan(speed_deg_s, angle_deg=degrees, frame=False), sim.now_s())
         last_id = -1
         start_azimuth = None
         travelled = 0.0

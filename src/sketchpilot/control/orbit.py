@@ -3,13 +3,13 @@
 Pressing Orbit does not circle at whatever distance the target was selected from (4.5 m
 across a 6 m room from the start pad). `OrbitController` first *frames* it: it flies
 towards (or away from) the target until the target's box is `framing_frac` of the
-image's height (0.3 by default: the soccer ball from about 0.8 m with the 80-degree
-camera), keeping it centred, and only then *circles* it, holding that box height.
+image's height (0.35 by default: the soccer ball from about 0.65 m with the
+80-degree camera), keeping it centred, and only then *circles* it, holding that box height.
 Everything it uses is what a real drone has: the box and its growth, the camera's
 field of view and the drone's telemetry (`orbit_range.RangeEstimator` turns those into
 metres). No ground truth.
 
-The orbit stays in the room: its radius is at most `max_radius_m` (1.2 m by default).
+The orbit stays in the room: its radius is at most `max_radius_m` (1.0 m by default).
 Once the target's distance is known (from the approach, or from the circling itself)
 the framing is tightened where needed so that the radius fits, and an orbit asked for
 with a radius over the limit is refused (`check_radius`).
@@ -52,10 +52,11 @@ class OrbitParams:
     """How an orbit frames, circles and searches.
 
     framing_frac: the target's box height as a share of the image height to circle
-    at, in [0.05, 0.45] (default 0.3: the soccer ball from about 0.8 m; the page and
+    at, in [0.05, 0.45] (default 0.35: the soccer ball from about 0.65 m; the page and
     `OrbitPlan.framing_frac` override it).
     max_radius_m: the largest orbit radius, of the drone's centre, in [0.3, 20] (default
-    1.2 m: a 2.4 m circle plus the drone fits a small room); radius_margin: the circling
+    1.0 m: with the AR.Drone's 0.52 m hull the orbit needs 2.7 m of clear floor, and it
+    keeps clear of a wall 1.5 m from the object); radius_margin: the circling
     may exceed it by this share before the framing is tightened, in [0, 1].
     framing_tolerance: framed when the box height is within this share of the goal, in
     (0, 1); framing_settle_s: ... and the target centred (error_x under
@@ -64,14 +65,15 @@ class OrbitParams:
     approach_max_pitch: the fastest the framing flies (command fraction, (0, 1]).
     distance: PD gains on the distance error h_goal / h - 1 (positive: too far).
     search_s: how long a target lost during an orbit is searched for, > 0 (10 s);
-    search_backoff_m: how far the search backs off, >= 0 (0.3 m).
+    search_backoff_m: how far the search backs off, >= 0 (0.3 m; never beyond
+    max_radius_m).
 
     Raises:
         ValueError: a value out of its range.
     """
 
-    framing_frac: float = 0.3
-    max_radius_m: float = 1.2
+    framing_frac: float = 0.35
+    max_radius_m: float = 1.0
     radius_margin: float = 0.1
     framing_tolerance: float = 0.12
     framing_settle_s: float = 1.0

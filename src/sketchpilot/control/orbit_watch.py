@@ -90,11 +90,13 @@ class OrbitWatch:
             return None
         autopilot.pause_orbit()
         p = autopilot.params
+        # Back off a little, but never past the radius limit (walls may be there).
+        room_m = 0.0 if status.radius_m is None else status.max_radius_m - status.radius_m
         self.search = OrbitSearch(
             last,
             now_s,
             search_s=p.orbit.search_s,
-            backoff_m=p.orbit.search_backoff_m,
+            backoff_m=min(p.orbit.search_backoff_m, max(0.0, room_m)),
             min_altitude_m=p.min_altitude_m,
             max_altitude_m=p.max_altitude_m,
         )

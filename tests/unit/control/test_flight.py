@@ -350,13 +350,13 @@ def test_a_frame_that_cannot_be_flown_on_stops_tracking_and_the_flight_goes_on()
     assert f.autopilot_command(clock.now_s()) is None
 
 
-def feed_flying(f: Flight, camera: Camera, n: int) -> None:
+def feed_flying(f: Flight, camera: Camera, n: int, yaw_rad: float = 0.2) -> None:
     """Frames with telemetry (hovering at 1 m), as a flying drone sends them."""
 
     async def go() -> None:
         for _ in range(n):
             now_s = camera.clock.now_s()
-            telemetry = Telemetry(now_s, DroneState.FLYING, 80.0, 1.0, yaw_rad=0.2)
+            telemetry = Telemetry(now_s, DroneState.FLYING, 80.0, 1.0, yaw_rad=yaw_rad)
             await f.on_frame(camera.next(), None, telemetry)
             await f.flush()
 
@@ -388,10 +388,12 @@ def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -
     assert status.orbit.search_left_s is not None and 0 < status.orbit.search_left_s <= 5.0
     assert any("searching where it was last seen" in w for w in status.warnings)
     assert any(e.code == "orbit_search" and "stopped circling" in e.text for e in events)
-    # The search flies (it turns back to the heading the target was last seen from), it
-    # does not just hover, and the pilot may still take over.
+    # The search flies: the drone has turned left since (yaw 0.5 rad), and it turns back
+    # right, to the heading the target was last seen from. The pilot may take over.
+    feed_flying(f, camera, 1, yaw_rad=0.5)
     command = f.autopilot_command(clock.now_s())
-    assert command is not None and command.pitch is not None and command.pitch < 0
+    assert command is not None and command.yaw_rate is not None and command.yaw_rate < 0
+    assert command.roll == 0.0  # not circling
     assert f.pilot_axes() == frozenset({"roll", "pitch", "vz", "yaw_rate"})
     feed_flying(f, camera, 40)  # the target is back: the tracker finds it again
     assert f.mode is Mode.ORBIT
@@ -417,6 +419,6 @@ def test_an_orbit_wider_than_the_limit_is_refused_and_the_mode_stays() -> None:
     camera = Camera(clock)
     f = flight(clock)
     start(f, camera)
-    with pytest.raises(CommandRejected, match=r"larger than the 1\.2 m limit"):
+    with pytest.raises(CommandRejected, match="larger than the 1 m limit"):
         f.start_orbit(OrbitPlan(radius_m=3.0), clock.now_s())
     assert f.mode is Mode.TRACKING and f.autopilot.orbit is None

@@ -99,8 +99,8 @@ def test_an_orbit_from_far_away_frames_the_target_first_then_circles_at_the_fram
     circling = [d for _, phase, d, _ in trace if phase is OrbitPhase.CIRCLING]
     assert framing and circling, "it never framed the target"
     assert framing[0] > 4.0 and framing[-1] < 1.0
-    # 0.3 of the image height: the 0.22 m ball at focal * 0.22 / (0.3 * 360) m.
-    want_m = FOCAL_PX * 0.22 / (0.3 * H)
+    # The default framing: the 0.22 m ball at focal * 0.22 / (framing * 360) m.
+    want_m = FOCAL_PX * 0.22 / (OrbitParams().framing_frac * H)
     assert max(abs(d - want_m) for d in circling) < 0.15 * want_m
     assert not any(close for *_, close in trace), "the distance guard tripped"
     # The approach measured the distance from the box's growth and the telemetry alone.
@@ -111,11 +111,11 @@ def test_an_orbit_from_far_away_frames_the_target_first_then_circles_at_the_fram
 
 def test_a_box_that_stops_growing_does_not_draw_the_drone_onto_the_target() -> None:
     # The tracker's box grows at most 5 times (from 18.6 px at 4.5 m): short of the
-    # framing's 108 px. The distance flown since the approach fit holds the distance.
+    # framing's 126 px. The distance flown since the approach fit holds the distance.
     room = Room(max_box_px=5 * FOCAL_PX * 0.22 / 4.5)
     _, trace = fly_orbit(room, OrbitPlan(speed_deg_s=15))
     circling = [d for _, phase, d, _ in trace if phase is OrbitPhase.CIRCLING]
-    want_m = FOCAL_PX * 0.22 / (0.3 * H)
+    want_m = FOCAL_PX * 0.22 / (OrbitParams().framing_frac * H)
     assert circling and min(circling) > 0.85 * want_m and max(circling) < 1.25 * want_m
 
 

@@ -1,0 +1,134 @@
+"""The README's first flight for many seeds: take off from the pad, select the ball,
+Collect photos, Orbit, and what the collection holds.
+
+Two parts:
+
+- On the stepped simulator without a browser (`SimFlight`: the same flight stack as the
+  page's), for each seed: the orbit as it was before it framed the target (circling at
+  the distance the ball was selected from, 4.5 m, no radius limit: the baseline) and the
+  orbit now (framing, then circling). Photos, view coverage (`dataset stats`' figure),
+  crashes, whether the tracker lost the ball, simulated and wall time.
+- `--browser`: the Chromium first flight of tests/browser/test_first_flight.py for the
+  same seeds, with its figures.
+
+Both use the quick camera (320 x 180 at 15 fps) with sensor noise, seeded.
+
+    python bench/first_flight.py [--seeds 0,1,2,3] [--browser]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from sketchpilot.control.autopilot import AutopilotParams, OrbitPlan
+from sketchpilot.control.flight import FlightParams
+from sketchpilot.control.headless import SimFlight
+from sketchpilot.control.modes import Mode
+from sketchpilot.control.orbit import OrbitParams
+from sketchpilot.dataset.stats import collection_stats
+from sketchpilot.dataset.store import read_collection
+from sketchpilot.sim.config import CameraParams, SimConfig
+
+ORBIT_LIMIT_S = 150.0
+
+
+def quick_noisy(seed: int) -> SimConfig:
+    camera = dataclasses.replace(
+        CameraParams.load(), width_px=320, height_px=180, fps=15.0, image_noise_std=3.0
+    )
+    return SimConfig(camera=camera, seed=seed)
+
+
+async def fly(seed: int, framing: bool) -> dict[str, Any]:
+    """One first flight; framing False is the baseline (circle where selected)."""
+    orbit = OrbitParams() if framing else OrbitParams(max_radius_m=20.0)
+    params = FlightParams(autopilot=AutopilotParams(orbit=orbit))
+    wall = time.monotonic()
+    with tempfile.TemporaryDirectory() as data:
+        async with SimFlight(
+            quick_noisy(seed), seed=seed, flight_params=params, data_dir=Path(data)
+        ) as sim:
+            await sim.takeoff()
+            await sim.wait(2.0)
+            sim.select("ball")
+            await sim.wait(0.5)
+            sim.flight.start_collection("ball", "soccer ball")
+            sim.flight.start_orbit(OrbitPlan(frame=framing), sim.now_s())
+            start_s, lost = sim.now_s(), False
+            while sim.now_s() - start_s < ORBIT_LIMIT_S and not sim.crashes:
+                await sim.wait(0.25)
+                mode = sim.flight.mode_state.mode
+                lost = lost or mode is Mode.LOST
+                if mode in (Mode.TRACKING, Mode.MANUAL):
+                    break
+            orbit_s = sim.now_s() - start_s
+            await sim.flight.flush()
+            sim.flight.stop_collection()
+            stats = collection_stats(read_collection(Path(data) / "ball").samples)
+            return {
+                "seed": seed,
+                "orbit": "framing" if framing else "baseline",
+                "photos": stats.images,
+                "coverage": round(stats.coverage, 3),
+                "crashes": sim.crashes,
+                "lost": lost,
+                "end": sim.flight.mode_state.mode.name,
+                "orbit_sim_s": round(orbit_s, 1),
+                "wall_s": round(time.monotonic() - wall, 1),
+            }
+
+
+def browser(seeds: list[int]) -> list[dict[str, Any]]:
+    """The Chromium test for these seeds; its figures, one dict per run."""
+    with tempfile.TemporaryDirectory() as scratch:
+        figures = Path(scratch) / "figures.jsonl"
+        env = dict(os.environ)
+        env["SKETCHPILOT_FIRST_FLIGHT_SEEDS"] = ",".join(map(str, seeds))
+        env["SKETCHPILOT_FIRST_FLIGHT_FIGURES"] = str(figures)
+        test = Path(__file__).parent.parent / "tests" / "browser" / "test_first_flight.py"
+        command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)]
+        subprocess.run(command, env=env, check=False)
+        if not figures.exists():
+            return []
+        return [json.loads(line) for line in figures.read_text().splitlines()]
+
+
+def table(rows: list[dict[str, Any]], keys: list[str]) -> None:
+    print(" ".join(f"{k:>12}" for k in keys))
+    for row in rows:
+        print(" ".join(f"{row.get(k)!s:>12}" for k in keys))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", default="0,1,2,3", help="comma-separated (default 0,1,2,3)")
+    parser.add_argument("--browser", action="store_true", help="also the Chromium first flight")
+    args = parser.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    rows = [asyncio.run(fly(seed, framing)) for seed in seeds for framing in (False, True)]
+    keys = ["seed", "orbit", "photos", "coverage", "crashes", "lost", "end", "orbit_sim_s"]
+    table(rows, [*keys, "wall_s"])
+    for name in ("baseline", "framing"):
+        mine = [r for r in rows if r["orbit"] == name]
+        good = sum(r["photos"] >= 30 and r["coverage"] >= 0.9 and not r["crashes"] for r in mine)
+        print(f"{name}: {good} of {len(mine)} seeds with >= 30 photos, coverage >= 0.9, no crash")
+    if args.browser:
+        print("\nChromium first flight (tests/browser/test_first_flight.py):")
+        table(
+            browser(seeds),
+            ["seed", "photos", "coverage", "crashes", "end_mode", "orbit_sim_s", "orbit_wall_s"],
+        )
+
+
+if __name__ == "__main__":
+    main()
