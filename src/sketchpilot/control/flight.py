@@ -409,16 +409,20 @@ class Flight:
         self._result, self._result_frame_id = result, frame.frame_id
         now_s = self._clock.now_s()
         mode = self._state.mode
-        if result.ok and mode is Mode.LOST:
+        found = self._watch.seen(result.ok)
+        if found and mode is Mode.LOST:
             self._lost_since_s = None
             self._transition(ModeEvent.REACQUIRED, now_s)
-            found = self._watch.found(self._autopilot)
-            if found is not None:
-                self._emit(now_s, "orbit_resumed", found)
+            resumed = self._watch.found(self._autopilot)
+            if resumed is not None:
+                self._emit(now_s, "orbit_resumed", resumed)
         elif not result.ok and mode in (Mode.TRACKING, Mode.ORBIT):
             self._lost_since_s = now_s
+            last = None if self._decision is None else self._decision.command
+            searching = (
+                self._watch.lost(self._autopilot, now_s, last) if mode is Mode.ORBIT else None
+            )
             self._decision = None
-            searching = self._watch.lost(self._autopilot, now_s) if mode is Mode.ORBIT else None
             self._transition(ModeEvent.TARGET_LOST, now_s)
             if searching is not None:
                 self._emit(now_s, "orbit_search", searching)
@@ -536,7 +540,7 @@ class Flight:
         if self._state.mode is not Mode.LOST or since is None:
             return
         search = self._watch.search
-        timeout_s = self._params.lost_timeout_s if search is None else search.search_s
+        timeout_s = self._params.lost_timeout_s if search is None else search.total_s
         if now_s - since >= timeout_s:
             self._lost_since_s = None
             self._tracker, self._result = None, None
@@ -545,7 +549,7 @@ class Flight:
             self._transition(ModeEvent.LOST_TIMEOUT, now_s)
             text = "Target not found again: back to manual flight. Select it again to track."
             if search is not None and status is not None:
-                text = self._watch.gave_up(status.turned_deg, search.search_s)
+                text = self._watch.gave_up(status.turned_deg, search.total_s)
                 self._emit(now_s, "orbit_gave_up", text)
             # Long enough to read what to try.
             self._notice = (text, now_s + 3 * self._params.notice_s)

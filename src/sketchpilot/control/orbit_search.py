@@ -12,6 +12,11 @@ stops circling and, for `OrbitParams.search_s` seconds:
   frame's angle above the horizon and its estimated distance; the drone's own height
   when the distance is unknown).
 
+A target lost again within a few degrees of where the orbit last went on after a search
+has something in the way that the search cannot see round (a pole, a lamp): then the
+search first *passes* it, circling on blind for `coast_s` with the orbit's last command,
+and looks for the target on the other side.
+
 Each frame meanwhile goes to the tracker, whose re-detection decides when the target is
 found again (the flight then resumes the orbit); it is a pure function of the time and
 the telemetry, like the autopilot.
@@ -67,20 +72,29 @@ class OrbitSearch:
         backoff_m: float,
         min_altitude_m: float,
         max_altitude_m: float,
+        coast: PartialCommand | None = None,
+        coast_s: float = 0.0,
     ) -> None:
         self.last = last
         self.start_s = start_s
         self.search_s = search_s
+        self.coast = coast
+        self.coast_s = coast_s if coast is not None else 0.0
         self._backoff_m = backoff_m
         self._goal_altitude_m = min(max(last.target_altitude_m, min_altitude_m), max_altitude_m)
         self._backed_m = 0.0
         self._last_time_s: float | None = None
 
+    @property
+    def total_s(self) -> float:
+        """The coast (if any) and the search after it."""
+        return self.coast_s + self.search_s
+
     def left_s(self, now_s: float) -> float:
-        return max(0.0, self.start_s + self.search_s - now_s)
+        return max(0.0, self.start_s + self.total_s - now_s)
 
     def over(self, now_s: float) -> bool:
-        return now_s >= self.start_s + self.search_s
+        return now_s >= self.start_s + self.total_s
 
     @property
     def backed_off_m(self) -> float:
@@ -90,6 +104,8 @@ class OrbitSearch:
         """The search's command on every axis; hover until there is telemetry."""
         if telemetry is None:
             return PartialCommand(0.0, 0.0, 0.0, 0.0)
+        if self.coast is not None and telemetry.time_s < self.start_s + self.coast_s:
+            return self.coast
         last, self._last_time_s = self._last_time_s, telemetry.time_s
         if last is not None and 0 < telemetry.time_s - last < 0.5:
             self._backed_m += -telemetry.vx_m_s * (telemetry.time_s - last)

@@ -19,6 +19,15 @@ from sketchpilot.drone.api import Telemetry
 
 # The page says the object has been photographed all round from this coverage on.
 ALL_ROUND_COVERAGE = 0.9
+# During a search the tracker must be on the target this many frames in a row before the
+# orbit goes on: a tracker that flickers on a half-hidden target would otherwise start
+# and stop the circling frame after frame.
+FOUND_FRAMES = 5
+# A loss this close (degrees of the orbit) to where the orbit last went on after a
+# search means something in the way: the search passes it first, circling on blind for
+# COAST_S seconds.
+REPEAT_LOSS_DEG = 15.0
+COAST_S = 4.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +57,8 @@ class OrbitWatch:
         self._bins: set[int] = set()
         self._photos = 0
         self._said_all_round = False
+        self._ok_frames = 0
+        self._resumed_at_deg: float | None = None
         self.search: OrbitSearch | None = None
 
     # --- coverage --------------------------------------------------------------------
@@ -81,8 +92,13 @@ class OrbitWatch:
 
     # --- the search after a loss ----------------------------------------------------------
 
-    def lost(self, autopilot: Autopilot, now_s: float) -> str | None:
-        """The target was lost: start a search if an orbit was on. Returns what to say."""
+    def lost(
+        self, autopilot: Autopilot, now_s: float, last_command: PartialCommand | None = None
+    ) -> str | None:
+        """The target was lost: start a search if an orbit was on. Returns what to say.
+
+        last_command: the orbit's last command, to circle on with past an obstacle.
+        """
         last = autopilot.last_seen
         status = autopilot.orbit_status()
         if status is None or last is None:
@@ -92,6 +108,15 @@ class OrbitWatch:
         p = autopilot.params
         # Back off a little, but never past the radius limit (walls may be there).
         room_m = 0.0 if status.radius_m is None else status.max_radius_m - status.radius_m
+        resumed = self._resumed_at_deg
+        coast = None
+        if (
+            resumed is not None
+            and last_command is not None
+            and abs(status.turned_deg - resumed) < REPEAT_LOSS_DEG
+        ):
+            coast = PartialCommand(last_command.roll, 0.0, 0.0, last_command.yaw_rate)
+        self._resumed_at_deg = None
         self.search = OrbitSearch(
             last,
             now_s,
@@ -99,12 +124,26 @@ class OrbitWatch:
             backoff_m=min(p.orbit.search_backoff_m, max(0.0, room_m)),
             min_altitude_m=p.min_altitude_m,
             max_altitude_m=p.max_altitude_m,
+            coast=coast,
+            coast_s=COAST_S,
         )
+        if coast is not None:
+            return (
+                f"Lost the target again after {status.turned_deg:.0f} degrees, where it was "
+                f"lost before: something is in the way. Circling on past it for {COAST_S:g} "
+                "s to find it on the other side, then searching."
+            )
         return (
             f"Lost the target after {status.turned_deg:.0f} degrees of the orbit: stopped "
             "circling, turning back to where it was last seen and backing off a little to "
             f"find it again (up to {p.orbit.search_s:g} s)."
         )
+
+    def seen(self, ok: bool) -> bool:
+        """One tracked frame's verdict: whether the target counts as found (at once
+        outside a search; FOUND_FRAMES good frames in a row during one)."""
+        self._ok_frames = self._ok_frames + 1 if ok else 0
+        return ok and (self.search is None or self._ok_frames >= FOUND_FRAMES)
 
     def command(self, telemetry: Telemetry | None) -> PartialCommand | None:
         """The search's command while lost (None when no search is on: hover)."""
@@ -121,6 +160,7 @@ class OrbitWatch:
         autopilot.resume_orbit()
         status = autopilot.orbit_status()
         turned = 0.0 if status is None else status.turned_deg
+        self._resumed_at_deg = turned
         return f"Found the target again: going on with the orbit from {turned:.0f} degrees."
 
     def gave_up(self, turned_deg: float, search_s: float) -> str:

@@ -8,10 +8,12 @@ from dataclasses import dataclass
 
 import pytest
 
+from sketchpilot.command import PartialCommand
 from sketchpilot.control.autopilot import Autopilot, AutopilotParams, OrbitPlan
 from sketchpilot.control.orbit import OrbitParams, OrbitPhase, check_framing
 from sketchpilot.control.orbit_range import RangeEstimator
 from sketchpilot.control.orbit_search import LastSeen, OrbitSearch
+from sketchpilot.control.orbit_watch import COAST_S, OrbitWatch
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.errors import CommandRejected
 from sketchpilot.geometry import BoxPx, wrap_angle_rad
@@ -225,3 +227,49 @@ def test_the_search_holds_the_height_when_the_distance_is_unknown() -> None:
     search = OrbitSearch(last, 0.0, search_s=5, backoff_m=0, min_altitude_m=0.3, max_altitude_m=3)
     command = search.command(telemetry(0.0, 0.0, 1.2, 0.0))
     assert command.vz == pytest.approx(0.0) and command.pitch == 0.0
+
+
+def orbiting_autopilot() -> Autopilot:
+    room = Room(x_m=-0.8)
+    autopilot = Autopilot()
+    autopilot.select(room.box())
+    autopilot.start_orbit(OrbitPlan(frame=False), room.box(), H)
+    box = room.box()
+    autopilot.update(TrackResult(box, 30.0, True, (box.cx, box.cy)), room.telemetry(0.0), W, H, 0.0)
+    return autopilot
+
+
+def test_during_a_search_the_target_counts_as_found_after_five_good_frames_in_a_row() -> None:
+    watch = OrbitWatch()
+    assert watch.seen(True)  # no search: at once
+    autopilot = orbiting_autopilot()
+    assert watch.lost(autopilot, 1.0) is not None and watch.search is not None
+    assert [watch.seen(ok) for ok in (True, True, True, False, True, True, True, True)] == [
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+    ]
+    assert watch.seen(True)  # the fifth in a row
+
+
+def test_a_second_loss_where_the_orbit_went_on_passes_the_obstacle_before_searching() -> None:
+    watch = OrbitWatch()
+    autopilot = orbiting_autopilot()
+    circling = PartialCommand(-0.1, 0.05, 0.0, 0.12)
+    first = watch.lost(autopilot, 1.0, circling)
+    assert first is not None and "stopped circling" in first
+    assert watch.search is not None and watch.search.coast is None
+    assert watch.found(autopilot) is not None
+    again = watch.lost(autopilot, 2.0, circling)
+    assert again is not None and "something is in the way" in again
+    search = watch.search
+    assert search is not None and search.total_s == search.search_s + COAST_S
+    coast = search.command(Room(x_m=-0.8).telemetry(3.0))
+    assert (coast.roll, coast.pitch, coast.vz, coast.yaw_rate) == (-0.1, 0.0, 0.0, 0.12)
+    after = search.command(Room(x_m=-0.8).telemetry(2.0 + COAST_S + 0.1))
+    assert after.roll == 0.0  # then it stops circling and searches
