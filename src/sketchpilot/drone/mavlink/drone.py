@@ -102,6 +102,7 @@ class MavlinkDrone:
         self._video: RtpVideoReceiver | None = None
         self._task: asyncio.Task[None] | None = None
         self._offboard_task: asyncio.Task[None] | None = None
+        self._video_task: asyncio.Task[None] | None = None
         self._wake: asyncio.Event | None = None
         self._found: asyncio.Future[None] | None = None
         self._answers: dict[int, asyncio.Future[CommandAnswered]] = {}
@@ -163,7 +164,7 @@ class MavlinkDrone:
         if self._closed:
             return
         self._closed = True
-        for task in (self._offboard_task, self._task):
+        for task in (self._offboard_task, self._video_task, self._task):
             if task is not None and task is not asyncio.current_task():
                 task.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
@@ -341,8 +342,10 @@ class MavlinkDrone:
                 _log.info("vehicle says: %s", text)
                 self.status_texts = [*self.status_texts[-19:], text]
             case VideoAdvertised(port=port):
-                if self._video is None:
-                    asyncio.get_running_loop().create_task(self._open_video(port))
+                if self._video is None and self._video_task is None:
+                    self._video_task = asyncio.get_running_loop().create_task(
+                        self._open_video(port)
+                    )
             case LinkDown(silent_s=silent):
                 error = LinkLost(
                     f"the MAVLink vehicle on {self.config.url} stopped sending heartbeats "
