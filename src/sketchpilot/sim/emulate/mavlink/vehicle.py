@@ -240,6 +240,9 @@ class MavlinkVehicle:
             if mode is CopterMode.AUTO:
                 self._say(_SEVERITY_WARNING, "AUTO: no mission")
                 return wire.MAV_RESULT_DENIED
+            if mode is CopterMode.RTL:
+                self._say(_SEVERITY_WARNING, "RTL is not emulated: land instead")
+                return wire.MAV_RESULT_UNSUPPORTED
             self.custom_mode = int(mode)
             return wire.MAV_RESULT_ACCEPTED
         main, sub = int(p[1]) if math.isfinite(p[1]) else 0, int(p[2]) if math.isfinite(p[2]) else 0
