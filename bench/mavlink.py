@@ -40,6 +40,7 @@ from sketchpilot.drone.mavlink.rtp import RtpDepacketizer, RtpPacketizer
 from sketchpilot.drone.mavlink.video import RtpVideoDecoder
 from sketchpilot.drone.mavlink.wire import MAV, Flavour
 from sketchpilot.drone.sim import SimDrone
+from sketchpilot.errors import LinkLost
 from sketchpilot.sim.emulate.mavlink import EmulatorConfig, MavlinkEmulator, VehicleConfig
 
 
@@ -257,6 +258,9 @@ async def main(trials: int, seconds: float) -> int:
             f"{drone.decoder.depacketizer.lost_pictures} lost pictures"
         )
         print(f"  the vehicle said: {'; '.join(drone.status_texts)}")
+    except LinkLost as exc:
+        print(f"  stopped: {exc} (a machine too loaded to run the loop in time?)")
+        return 1
     finally:
         await drone.close()
         await emulator.close()

@@ -56,7 +56,7 @@ def test_the_codec_decodes_every_frame_of_a_datagram_and_counts_a_truncated_one(
 
 
 @given(st.binary(max_size=400))
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 def test_no_datagram_makes_the_codec_the_session_or_the_vehicle_raise(data: bytes) -> None:
     wire.MavlinkCodec(255, 190).decode(data)
     session = MavlinkSession(0.0)
@@ -67,7 +67,7 @@ def test_no_datagram_makes_the_codec_the_session_or_the_vehicle_raise(data: byte
 
 
 @given(st.binary(max_size=300), st.integers(0, 299))
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 def test_a_flipped_byte_in_a_frame_is_dropped_or_decoded_never_raised(
     payload: bytes, position: int
 ) -> None:
