@@ -120,17 +120,28 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     subparsers.choices["serve"].set_defaults(**{STUDY_ADD_ON: study_in_the_page})
 
 
-def study_in_the_page(name: str, handle: DroneHandle, clock: Clock, data_dir: Path) -> ServeAddOn:
-    """What `serve --study NAME` adds to the server: the study's session, its flight
-    log, its task and its `/api/study` route.
+def study_in_the_page(
+    name: str,
+    handle: DroneHandle,
+    clock: Clock,
+    data_dir: Path,
+    participant: str | None = None,
+    condition: str | None = None,
+) -> ServeAddOn:
+    """What `serve --study NAME` adds to the server: the study's desk (with
+    `participant` seated, in `condition` when given), its flight log, its task and
+    routes, and the condition's rule for the page's controls.
 
     Raises:
-        UsageError: not the simulator, no such study, or a study that cannot be flown here.
+        UsageError: not the simulator, no such study, a study that cannot be flown here,
+            or a participant who cannot be seated.
     """
     if not isinstance(handle.drone, SimDrone):
         raise UsageError("--study needs the simulator (--drone sim): it judges from ground truth")
     try:
         study = hook_up_study(name, handle.drone, clock, data_dir)
+        if participant is not None:
+            study.desk.begin(participant, condition)
     except (ValueError, SketchpilotError) as exc:
         raise UsageError(str(exc)) from None
     return ServeAddOn(

@@ -94,7 +94,10 @@ class StudyDesk:
         """
         if self.phase is Phase.TRIAL and self.session.end is None:
             raise DeskError("a trial is running: wait until it ends")
-        name, position = next_condition(self.study, self._results, participant)
+        try:
+            name, position = next_condition(self.study, self._results, participant)
+        except StudyError as exc:
+            raise DeskError(str(exc)) from None
         if condition is not None and condition != name:
             self.study.condition(condition)  # raises for an unknown one
             done = {r.condition for r in self._results.read() if r.participant == participant}

@@ -103,9 +103,23 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--study",
         metavar="NAME",
         default=None,
-        help="do a user study in the page (simulator only): study2, study3 or a study "
-        "file; the page shows the task and the clock, and the run's flight log and "
-        "report go into the data folder",
+        help="do a user study in the page (simulator only): study1, study2, study3 or a "
+        "study file; the page's study panel seats participants, times their training, "
+        "judges each trial and asks their ratings; results go into DATA/studies/NAME/",
+    )
+    web_group.add_argument(
+        "--participant",
+        metavar="ID",
+        default=None,
+        help="with --study: seat this participant at once (else the researcher does so in "
+        "the page)",
+    )
+    web_group.add_argument(
+        "--condition",
+        metavar="NAME",
+        default=None,
+        help="with --participant: the condition to fly first (default: the next one in "
+        "the counterbalanced order)",
     )
     parser.set_defaults(func=run_serve)
 
@@ -190,10 +204,11 @@ class ServeAddOn:
     refusal: Callable[[str], str | None] | None = None
 
 
-# Builds the add-on for `serve --study NAME`: (name, drone, clock, data folder).
+# Builds the add-on for `serve --study NAME`: (name, drone, clock, data folder,
+# participant or None, condition or None).
 # `sketchpilot.studies` registers it on the serve command (the web package does not
 # import the studies, which are a front end over it).
-StudyAddOn = Callable[[str, DroneHandle, Clock, Path], ServeAddOn]
+StudyAddOn = Callable[[str, DroneHandle, Clock, Path, str | None, str | None], ServeAddOn]
 STUDY_ADD_ON = "study_add_on"
 
 
@@ -205,11 +220,15 @@ def run_serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if args.study is None:
+        if args.participant is not None or args.condition is not None:
+            raise UsageError("--participant and --condition go with --study NAME")
         return asyncio.run(serve(handle, options, clock, out=sys.stdout))
     add_on: StudyAddOn | None = getattr(args, STUDY_ADD_ON, None)
     if add_on is None:
         raise UsageError("--study is not available: sketchpilot's studies are not installed")
-    study = add_on(args.study, handle, clock, options.data_dir)
+    if args.condition is not None and args.participant is None:
+        raise UsageError("--condition goes with --participant ID")
+    study = add_on(args.study, handle, clock, options.data_dir, args.participant, args.condition)
     print(f"Study: {study.title}", file=sys.stdout)
     return asyncio.run(
         serve(

@@ -16,6 +16,8 @@ from sketchpilot.cli import main
         (["--speed-limit", "1.5"], "between 0 and 1"),
         (["--speed-limit", "nan"], "between 0 and 1"),
         (["--allow-origin", "evil.example"], "http://host:port"),
+        (["--participant", "P01"], "go with --study NAME"),
+        (["--study", "study2", "--condition", "sui"], "goes with --participant"),
     ],
 )
 def test_bad_serve_options_exit_2_with_a_reason(
