@@ -2,24 +2,14 @@
 
 from __future__ import annotations
 
-import asyncio
-import io
 import re
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from playwright.sync_api import expect, sync_playwright
+from study_server import study_server
 from test_web_page import CHROMIUM, CHROMIUM_FLAGS  # the same browser as the page's tests
-
-from sketchpilot.clock import WallClock
-from sketchpilot.drone.factory import DroneHandle
-from sketchpilot.drone.sim import SimDrone
-from sketchpilot.studies.cli import quick_config
-from sketchpilot.studies.hookup import hook_up_study
-from sketchpilot.web.auth import Auth
-from sketchpilot.web.cli import ServeOptions, serve
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -29,41 +19,8 @@ TOKEN = "study-page-token-7"
 @pytest.fixture
 def study_link(tmp_path: Path) -> Iterator[str]:
     """`serve` with study2 on the paced simulator, in a thread; yields the page link."""
-    loop = asyncio.new_event_loop()
-    ready = threading.Event()
-    found: list[str] = []
-    task: list[asyncio.Task[int]] = []
-
-    def run() -> None:
-        asyncio.set_event_loop(loop)
-        clock = WallClock()
-        drone = SimDrone(quick_config(), clock=clock, paced=True)
-        study = hook_up_study("study2", drone, clock, tmp_path)
-        options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, tmp_path)
-
-        def on_ready(link: str) -> None:
-            found.append(link)
-            ready.set()
-
-        task.append(loop.create_task(serve(
-            DroneHandle(drone, lambda: drone.last_truth), options, clock, out=io.StringIO(),
-            on_ready=on_ready, flight_logger=study.flight_logger, tasks=study.tasks,
-            routes=study.routes,
-        )))  # fmt: skip
-        try:
-            loop.run_until_complete(task[0])
-        except BaseException:  # cancelled at the end of the test
-            pass
-        finally:
-            ready.set()
-            loop.close()
-
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    assert ready.wait(90) and found, "the server did not start"
-    yield found[0]
-    loop.call_soon_threadsafe(task[0].cancel)
-    thread.join(30)
+    with study_server("study2", tmp_path, TOKEN) as link:
+        yield link
 
 
 def test_the_study_panel_shows_the_task_and_starts_the_clock_at_take_off(study_link: str) -> None:

@@ -4,24 +4,14 @@ flies with the on-screen sticks, and the ratings land in the study's results CSV
 
 from __future__ import annotations
 
-import asyncio
 import csv
-import io
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from playwright.sync_api import Page, expect, sync_playwright
+from study_server import study_server
 from test_web_page import CHROMIUM, CHROMIUM_FLAGS  # the same browser as the page's tests
-
-from sketchpilot.clock import WallClock
-from sketchpilot.drone.factory import DroneHandle
-from sketchpilot.drone.sim import SimDrone
-from sketchpilot.studies.cli import quick_config
-from sketchpilot.studies.hookup import hook_up_study
-from sketchpilot.web.auth import Auth
-from sketchpilot.web.cli import ServeOptions, serve
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -62,41 +52,8 @@ hold_s = 0.0
 def hop(tmp_path: Path) -> Iterator[tuple[str, Path]]:
     study_file = tmp_path / "hop.toml"
     study_file.write_text(HOP)
-    loop = asyncio.new_event_loop()
-    ready = threading.Event()
-    found: list[str] = []
-    task: list[asyncio.Task[int]] = []
-
-    def run() -> None:
-        asyncio.set_event_loop(loop)
-        clock = WallClock()
-        drone = SimDrone(quick_config(), clock=clock, paced=True)
-        study = hook_up_study(str(study_file), drone, clock, tmp_path)
-        options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, tmp_path)
-
-        def on_ready(link: str) -> None:
-            found.append(link)
-            ready.set()
-
-        task.append(loop.create_task(serve(
-            DroneHandle(drone, lambda: drone.last_truth), options, clock, out=io.StringIO(),
-            on_ready=on_ready, flight_logger=study.flight_logger, tasks=study.tasks,
-            routes=study.routes, posts=study.posts, refusal=study.refusal,
-        )))  # fmt: skip
-        try:
-            loop.run_until_complete(task[0])
-        except BaseException:  # cancelled at the end of the test
-            pass
-        finally:
-            ready.set()
-            loop.close()
-
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    assert ready.wait(90) and found, "the server did not start"
-    yield found[0], tmp_path
-    loop.call_soon_threadsafe(task[0].cancel)
-    thread.join(30)
+    with study_server(str(study_file), tmp_path, TOKEN) as link:
+        yield link, tmp_path
 
 
 def _rate(page: Page, difficulty: int, tlx: bool) -> None:
