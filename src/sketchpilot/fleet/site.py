@@ -22,9 +22,11 @@ from aiohttp import WSMsgType, web
 
 from sketchpilot.clock import Clock
 from sketchpilot.fleet.ground import FLEET_ACTIONS, GroundStation, PageLink
+from sketchpilot.fleet.registry import Link
 from sketchpilot.web.app import _SECURITY_HEADERS as SECURITY_HEADERS
 from sketchpilot.web.app import WS_HARD_LIMIT_BYTES, static_dir
 from sketchpilot.web.auth import Auth
+from sketchpilot.web.messages import EventLevel, EventMsg, encode
 
 log = logging.getLogger(__name__)
 
@@ -156,16 +158,37 @@ class _Site:
         await ws.prepare(request)
         link = self._station.open_client(name)
         writer = asyncio.create_task(_pump(link, ws))
+        watcher = asyncio.create_task(self._watch_link(name, link))
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT and not link.send(msg.data):
                     log.info("dropped a page message of %d bytes for %s", len(msg.data), name)
         finally:
             link.close()
-            writer.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await writer
+            for task in (writer, watcher):
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
         return ws
+
+    async def _watch_link(self, name: str, link: PageLink) -> None:
+        """Tell the page when the node stops answering, and when it is back: the page
+        itself only sees its own connection to the ground station."""
+        lost = False
+        while True:
+            await asyncio.sleep(LIST_PERIOD_S)
+            now_lost = self._station.registry.link(name, self._clock.now_s()) is Link.LOST
+            if now_lost != lost:
+                lost = now_lost
+                event = EventMsg(
+                    EventLevel.ERROR if lost else EventLevel.INFO,
+                    "link_lost" if lost else "link_back",
+                    f"{name} is not answering: its node or its network is down."
+                    if lost
+                    else f"{name} answers again.",
+                )
+                with contextlib.suppress(asyncio.QueueFull):
+                    link.inbox.put_nowait(encode(event))
 
 
 def _under_drone(name: str, body: bytes) -> bytes:

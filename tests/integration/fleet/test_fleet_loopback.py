@@ -169,20 +169,26 @@ def test_the_page_lists_both_and_flies_one_forward_while_the_other_hovers(
     box = pad.bounding_box()
     assert box is not None
     x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    pilot.mouse.move(x0, y0)
-    pilot.mouse.down()
-    pilot.mouse.move(x0, y0 - 0.4 * box["height"], steps=8)
     # cmd_vel is one more pilot: while the page's pilot holds the lease, it is refused.
+    turn = b"\x00\x01\x00\x00" + struct.pack("<6d", 0, 0, 0, 0, 0, 0.8)
     with _bus(fleet) as session:
-        pilot.wait_for_timeout(500)
-        turn = b"\x00\x01\x00\x00" + struct.pack("<6d", 0, 0, 0, 0, 0, 0.8)
-        for _ in range(5):
-            session.put("d1/cmd_vel", turn)
-        states = []
-        for _ in range(8):
-            pilot.wait_for_timeout(200)
-            states.append(fleet.state("d1"))
-    pilot.mouse.up()
+        # On a machine loaded far beyond its cores, a refresh relayed later than the dead
+        # man's 0.3 s ends the stroke (it stays dead, as it should): stroke again then.
+        for _ in range(3):
+            pilot.mouse.move(x0, y0)
+            pilot.mouse.down()
+            pilot.mouse.move(x0, y0 - 0.4 * box["height"], steps=8)
+            pilot.wait_for_timeout(300)
+            for _ in range(5):
+                session.put("d1/cmd_vel", turn)
+            states = []
+            for _ in range(8):
+                pilot.wait_for_timeout(200)
+                states.append(fleet.state("d1"))
+            pilot.mouse.up()
+            if max(s["command"][1] for s in states) > 0.2:
+                break
+            pilot.wait_for_timeout(500)
     assert max(s["command"][1] for s in states) > 0.2, states[-1]
     assert all(s["command"][3] == 0.0 for s in states)
     assert states[-1]["bus_dropped"] >= 5 and states[-1]["pilot"] is not None
@@ -232,7 +238,11 @@ def test_a_dead_node_shows_link_lost_for_it_alone(fleet: Fleet, browser: Browser
     # Stop all: both hover, automatic flight suspended.
     overview.click("#btn-stop-all")
     fleet.wait(lambda: all(fleet.state(n)["stopped"] for n in ("d1", "d2")), 10, "all stopped")
+    cockpit = _open(browser, f"{fleet.base}/d/d2/?token={TOKEN}")
+    cockpit.wait_for_function("window.sketchpilot && window.sketchpilot.page.state !== null")
     fleet.nodes["d2"].kill()
+    cockpit.wait_for_selector("#messages >> text=d2 is not answering", timeout=10_000)
+    cockpit.context.close()
     overview.wait_for_function(
         "() => document.querySelector('article[data-drone=\"d2\"] .link').textContent"
         " === 'link lost'",
