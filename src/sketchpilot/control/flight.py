@@ -263,8 +263,7 @@ class Flight:
         if self._holds.stopped:
             # Stop wins: remember the target, track it for the overlay, fly on it at go.
             self._autopilot.stop_orbit()
-            self._state = ModeState(Mode.MANUAL, Mode.TRACKING)
-            self._emit(now_s, "selected", "Target selected: press Go to track it.")
+            self._state = ModeState(Mode.MANUAL, Mode.TRACKING)  # the warnings say "Go"
             return
         self._transition(ModeEvent.SELECT, now_s)
 

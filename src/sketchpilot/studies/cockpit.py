@@ -207,6 +207,13 @@ class Cockpit:
             elif kind == "event":
                 self.events.append(obj)
                 del self.events[:-200]
+                if obj.get("code") in _STROKE_ENDERS:
+                    # As the page does: a stop (or a refused move) ends every held
+                    # stroke, so the next hold starts a new one; a stick is let go of.
+                    self._held.clear()
+                    if self._stick is not None:
+                        self._stick = None
+                        self._outbox.append(_stick_message([0.0, 0.0, 0.0, 0.0]))
             elif kind == "pong":
                 waiter = self._pongs.pop(obj["t_ms"], None)
                 if waiter is not None and not waiter.done():
@@ -337,6 +344,10 @@ class Cockpit:
         if pad not in self._held:
             self._outbox.append(_stroke(pad, "start", end))
         self._held[pad] = end
+
+
+# Events after which the server has ended the held strokes (web/static/js/main.js).
+_STROKE_ENDERS = frozenset({"stop", "land", "emergency", "stroke_closed"})
 
 
 def _clip(value: float) -> float:

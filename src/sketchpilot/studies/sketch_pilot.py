@@ -141,6 +141,7 @@ class SketchPilot:
             return False
         cockpit.release()
         cockpit.select(seen.box_px)
+        cockpit.button("go")  # after a Stop, a selection waits for Go
         view = await cockpit.tick()
         return view.mode in ("TRACKING", "ORBIT")
 
