@@ -265,14 +265,19 @@ class MavlinkDrone:
             await self._clock.sleep(0.1)
         _log.warning("PX4 did not hold in the air within %g s", self.config.offboard_timeout_s)
 
-    async def land(self) -> None:
+    def _stop_mode_changes(self) -> None:
         if self._offboard_task is not None:
             self._offboard_task.cancel()
+        self.session.cancel(wire.CMD_DO_SET_MODE)
+
+    async def land(self) -> None:
+        self._stop_mode_changes()
         await self._command(wire.CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)
 
     async def emergency(self) -> None:
         """Motors off now (MAV_CMD_COMPONENT_ARM_DISARM with the kill code)."""
         session = self._live()
+        self._stop_mode_changes()
         session.streaming = False
         session.killed = True
         await self._command(wire.CMD_COMPONENT_ARM_DISARM, 0.0, wire.KILL_MAGIC)

@@ -166,6 +166,11 @@ class MavlinkSession:
         self._pending[command] = _Pending(component, padded, now_s)
         return self._encode_command(command, padded, component, confirmation=0)
 
+    def cancel(self, command: int) -> None:
+        """Stop resending `command` (no CommandAnswered will come for it): a mode change
+        still unanswered when the pilot lands must not be resent after the landing."""
+        self._pending.pop(command, None)
+
     def _encode_command(
         self, command: int, params: tuple[float, ...], component: int, confirmation: int
     ) -> bytes:

@@ -201,6 +201,15 @@ def test_an_unanswered_command_is_resent_then_reported_without_a_result() -> Non
     assert CommandAnswered(wire.CMD_NAV_LAND, None) in events
 
 
+def test_a_cancelled_command_is_not_resent() -> None:
+    pair = Pair(Flavour.PX4)
+    pair.step(0.1)
+    pair.session.command_long(wire.CMD_DO_SET_MODE, (1, 6, 0), pair.now_s)  # never delivered
+    pair.session.cancel(wire.CMD_DO_SET_MODE)
+    out, events = pair.session.poll(pair.now_s + 0.6)
+    assert events == [] and all(len(d) < 30 for d in out)  # a heartbeat at most
+
+
 def test_unsupported_commands_get_an_unsupported_ack_from_the_right_component() -> None:
     pair = Pair(Flavour.PX4)
     pair.step(0.1)
