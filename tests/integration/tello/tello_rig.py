@@ -20,7 +20,7 @@ async def running_emulator(
     emulator = TelloEmulator(
         sim,
         clock=clock,
-        config=TelloEmulatorConfig(command_port=0, **config),  # type: ignore[arg-type]
+        config=TelloEmulatorConfig(**{"command_port": 0, **config}),  # type: ignore[arg-type]
         truth=lambda: sim.last_truth,
     )
     await emulator.start()
