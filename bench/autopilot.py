@@ -9,8 +9,8 @@ collects a dataset at 1 image a second.
 Measured, for each phase of one run:
 
 - frame to command: from a frame's arrival in the server process (the drone's frame
-  iterator yields it) to the `Command` computed from it reaching `drone.send` (the flight
-  kicks the loop as soon as it has decided), p50 / p99 / max. Also from the frame's
+  iterator yields it) to the `Command` computed from it reaching `drone.send` (the
+  station ticks as soon as the flight has decided), p50 / p99 / max. Also from the frame's
   capture time (rendering and the process hop included).
 - the 100 Hz loop's tick lateness (p50 / p99).
 
@@ -43,6 +43,7 @@ from aiohttp.test_utils import TestServer
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
 from sketchpilot.control.flight import Flight, FlightParams
+from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import DroneState, DroneWrapper, Frame
 from sketchpilot.drone.sim import SimDrone
@@ -137,23 +138,18 @@ async def run(seconds: float, in_thread: bool) -> None:
     rng = np.random.default_rng(0)
     data_dir = Path(tempfile.mkdtemp(prefix="sketchpilot-bench-"))
     tracking_ms: list[float] = []
-    flight = Flight(
-        lambda: TimedTracker(make_tracker("default", rng), tracking_ms),
-        clock,
-        FlightParams(track_in_thread=in_thread),
-        collector=DatasetCollector(data_dir),
-    )
-    drone.flight = flight
-    station = compose(
+    core = build_station(
         drone,  # type: ignore[arg-type]
         clock,
-        Auth(TOKEN),
-        truth=lambda: sim.last_truth,
-        assist=flight,
-        extras=flight,
-        background=[("flight", lambda: flight.run(drone, lambda: sim.last_truth))],  # type: ignore[arg-type]
+        StationParams(flight=FlightParams(track_in_thread=in_thread)),
+        tracker_factory=lambda: TimedTracker(make_tracker("default", rng), tracking_ms),
+        collector=DatasetCollector(data_dir),
+        truth_of_frame=sim.truth_for,
     )
-    flight.kick = station.loop.tick
+    flight = core.flight
+    assert flight is not None
+    drone.flight = flight
+    station = compose(core, Auth(TOKEN), truth=lambda: sim.last_truth)
     server = TestServer(station.app, host="127.0.0.1", port=0)
     await server.start_server()
     headers = {"Authorization": f"Bearer {TOKEN}"}

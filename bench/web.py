@@ -48,7 +48,10 @@ from aiohttp import web
 
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.station import Station
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
+from sketchpilot.events import EventBus
 from sketchpilot.latest import Latest
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
@@ -155,7 +158,10 @@ async def _serve(conn: Connection, fps: float) -> None:
     clock = WallClock()
     drone = StampCamera(clock, fps)
     await drone.connect()
-    station = compose(drone, clock, Auth(TOKEN))
+    station = compose(
+        Station(drone, clock, Arbiter(), EventBus()),  # type: ignore[arg-type]
+        Auth(TOKEN),
+    )
     loop, video = station.loop, station.video
     runner = web.AppRunner(station.app, access_log=None)
     await runner.setup()

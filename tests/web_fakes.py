@@ -9,14 +9,19 @@ integrates the newest command into a pose (1 m/s at full pitch or roll, 1 m/s cl
 from __future__ import annotations
 
 import math
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 
 import numpy as np
 
 from sketchpilot.clock import Clock
 from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.loop import Assist, AssistExtras
+from sketchpilot.control.station import Station
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
+from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.errors import CommandRejected
+from sketchpilot.events import EventBus
 from sketchpilot.latest import Latest
 from sketchpilot.sim.truth import GroundTruth, Pose
 
@@ -119,3 +124,20 @@ class FakeDrone:
 
     def telemetry(self) -> AsyncIterator[Telemetry]:
         return self._telemetry.__aiter__()
+
+
+def bare_station(
+    drone: FakeDrone,
+    clock: Clock,
+    *,
+    assist: Assist | None = None,
+    extras: AssistExtras | None = None,
+    bus: EventBus | None = None,
+) -> Station:
+    """A station over `drone` with no flight of its own (the given fakes, if any)."""
+    return Station(drone, clock, Arbiter(), bus or EventBus(), assist=assist, extras=extras)
+
+
+def truth_of_newest(drone: FakeDrone) -> Callable[[int], GroundTruth | None]:
+    """The drone's ground truth of a frame while it is the newest."""
+    return DroneHandle(drone, lambda: drone.last_truth).truth_of_frame

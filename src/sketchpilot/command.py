@@ -19,10 +19,27 @@ Each field is a dimensionless fraction in [-1, 1]; the drone's configured maxima
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 
-AXES = ("roll", "pitch", "vz", "yaw_rate")
+
+class Axis(enum.StrEnum):
+    """One axis of a `Command`; the value is the field's name.
+
+    A `StrEnum`, so an axis is also its field name: `getattr(command, Axis.VZ)` reads
+    the field, and sets of axes compare with sets of names.
+    """
+
+    ROLL = "roll"
+    PITCH = "pitch"
+    VZ = "vz"
+    YAW_RATE = "yaw_rate"
+
+
+# The field names in Command's order.
+AXES: tuple[str, ...] = tuple(axis.value for axis in Axis)
+ALL_AXES: frozenset[Axis] = frozenset(Axis)
 
 
 def _clip(value: float) -> float:

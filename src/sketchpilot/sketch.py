@@ -25,7 +25,7 @@ import enum
 import math
 from dataclasses import dataclass
 
-from sketchpilot.command import Command
+from sketchpilot.command import Axis, Command
 
 MAX_COORD = 10.0
 _DIAGONAL = math.sqrt(0.5)
@@ -51,15 +51,15 @@ class Pad(enum.Enum):
     ALTITUDE = "altitude"
 
     @property
-    def axes(self) -> frozenset[str]:
+    def axes(self) -> frozenset[Axis]:
         """The `Command` axes this pad commands."""
         return _PAD_AXES[self]
 
 
-_PAD_AXES: dict[Pad, frozenset[str]] = {
-    Pad.TRANSLATE: frozenset({"roll", "pitch"}),
-    Pad.YAW: frozenset({"yaw_rate"}),
-    Pad.ALTITUDE: frozenset({"vz"}),
+_PAD_AXES: dict[Pad, frozenset[Axis]] = {
+    Pad.TRANSLATE: frozenset({Axis.ROLL, Axis.PITCH}),
+    Pad.YAW: frozenset({Axis.YAW_RATE}),
+    Pad.ALTITUDE: frozenset({Axis.VZ}),
 }
 
 

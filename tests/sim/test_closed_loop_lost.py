@@ -16,15 +16,14 @@ from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
 
 from sketchpilot.clock import SimClock
-from sketchpilot.control.flight import Flight, FlightEvent, FlightParams
+from sketchpilot.control.flight import FlightParams
+from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.sim.truth import Pose
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
-from sketchpilot.web.hub import Hub
-from sketchpilot.web.messages import EventLevel
 
 pytestmark = pytest.mark.slow
 
@@ -46,32 +45,20 @@ def test_a_target_taken_out_of_view_is_lost_collection_pauses_and_the_browser_is
         clock.set_advance(drone.advance_to)
         await drone.connect()
         ticker = asyncio.create_task(clock.run())
-        hubs: list[Hub] = []
-
-        def relay(event: FlightEvent) -> None:
-            for hub in hubs:
-                hub.announce(EventLevel.INFO, event.code, event.text)
-
         rng = np.random.default_rng(7)
         collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=2.0))
-        flight = Flight(
-            lambda: make_tracker("default", rng),
-            clock,
-            FlightParams(lost_timeout_s=3.0, track_in_thread=False),
-            collector=collector,
-            on_event=relay,
-        )
-        station = compose(
+        core = build_station(
             drone,
             clock,
-            Auth(TOKEN),
-            truth=lambda: drone.last_truth,
-            assist=flight,
-            extras=flight,
-            background=[("flight", lambda: flight.run(drone, lambda: drone.last_truth))],
+            StationParams(flight=FlightParams(lost_timeout_s=3.0, track_in_thread=False)),
+            tracker_factory=lambda: make_tracker("default", rng),
+            collector=collector,
+            truth_of_frame=drone.truth_for,
         )
-        flight.kick = station.loop.tick
-        hubs.append(station.hub)
+        flight = core.flight
+        assert flight is not None
+        station = compose(core, Auth(TOKEN), truth=lambda: drone.last_truth)
+        core.bus.subscribe(station.hub.hear)
         client = TestClient(TestServer(station.app, host="127.0.0.1", port=0))
         await client.start_server()
         messages: list[dict[str, Any]] = []

@@ -18,6 +18,7 @@ from sketchpilot.control.autopilot import TOO_CLOSE_WARNING
 from sketchpilot.control.collect import approach
 from sketchpilot.control.headless import SimFlight
 from sketchpilot.control.modes import Mode
+from sketchpilot.events import NoticeCode
 from sketchpilot.sketch import Pad
 
 pytestmark = pytest.mark.slow
@@ -108,7 +109,7 @@ def test_pushing_forward_towards_the_ball_stops_short_of_it_and_warns() -> None:
             assert seen
             assert all(TOO_CLOSE_WARNING in warnings for warnings, _ in seen)
             assert all("pitch" not in axes for _, axes in seen)
-            assert any(e.code == "too_close" for e in sim.flight.events)
+            assert any(e.code is NoticeCode.TOO_CLOSE for e in sim.flight.events)
             assert sim.crashes == 0
 
     asyncio.run(scenario())

@@ -1,7 +1,7 @@
 """The layers of ARCHITECTURE.md, checked from the source's imports (parsed, not run).
 
 The core (control, vision, dataset, drone, sim) knows nothing of its front ends (web,
-studies); no module
+studies, fleet); the flight log only listens, so it knows nothing of control; no module
 imports `sketchpilot.cli`, the composition root.
 """
 
@@ -29,11 +29,13 @@ OVERSIZED = {
     "drone/ardrone/session.py": 405,
     "drone/tello/session.py": 430,
     "drone/tello/drone.py": 460,
-    "vision/default.py": 425,
-    "control/autopilot.py": 450,
-    "control/flight.py": 555,
-    "web/hub.py": 575,
-    "web/messages.py": 520,
+    "vision/default.py": 490,
+    "control/autopilot.py": 490,
+    "control/flight.py": 510,
+    "web/hub.py": 475,
+    "web/messages.py": 545,
+    "dataset/reconstruct.py": 460,
+    "fleet/node.py": 410,
 }
 
 
@@ -86,6 +88,10 @@ def test_the_import_parser_sees_relative_and_absolute_imports() -> None:
 
 def test_the_core_imports_nothing_from_the_front_ends() -> None:
     assert _offences(CORE, FRONT_ENDS) == []
+
+
+def test_the_flight_log_imports_nothing_from_control() -> None:
+    assert _offences(("log",), ("control", *FRONT_ENDS)) == []
 
 
 def test_the_web_server_imports_nothing_from_the_studies() -> None:

@@ -34,11 +34,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sketchpilot.command import AXES, Command, PartialCommand
+from sketchpilot.command import ALL_AXES, AXES, Axis, Command, PartialCommand
 from sketchpilot.errors import CommandRejected
 from sketchpilot.sketch import Pad
-
-ALL_AXES: frozenset[str] = frozenset(AXES)
 
 
 class StrokeClosed(CommandRejected):
@@ -212,7 +210,7 @@ class Arbiter:
         self,
         now_s: float,
         autopilot: PartialCommand | None = None,
-        pilot_axes: frozenset[str] = ALL_AXES,
+        pilot_axes: frozenset[Axis] = ALL_AXES,
     ) -> Command:
         """The command to fly at `now_s`: pilot on `pilot_axes` > autopilot > hover."""
         base = Command.hover()

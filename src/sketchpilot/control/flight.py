@@ -6,11 +6,11 @@ It joins the tracker, the mode state machine, the autopilot and the dataset coll
 `pilot_axes()` every tick, the web server passes the user's selections and buttons and
 reads `status()`.
 
-Frames come in through `on_frame` (or `run`, which reads them from a drone): each one
-is tracked, the autopilot decides the command for it, the mode machine sees whether the
-target is still held, and the collector may keep the frame. `kick`, when given, is
-called right after a new command is decided (the composition root passes the loop's
-`tick`), so a frame's command reaches the drone without waiting for the next tick.
+Frames come in through `on_frame` (the station's frame pump calls it): each one is
+tracked, the autopilot decides the command for it, the mode machine sees whether the
+target is still held, and the collector may keep the frame. `on_frame` says whether it
+made a new decision, so the station flies it at once instead of at the next tick.
+Tracking results (`Tracked`) and notices (`FlightNotice`) go to `publish`.
 
 Safety: a decision older than `command_timeout_s` (frames stopped coming) flies hover on
 the autopilot's axes; LOST hovers and falls back to MANUAL after `lost_timeout_s`; stop
@@ -26,19 +26,22 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 from sketchpilot.clock import Clock
-from sketchpilot.command import PartialCommand
+from sketchpilot.command import Axis, PartialCommand
+from sketchpilot.control.advice import MODE_TEXT, flight_warnings
 from sketchpilot.control.autopilot import Autopilot, AutopilotOutput, AutopilotParams, OrbitPlan
 from sketchpilot.control.holds import Holds
+from sketchpilot.control.keeper import PhotoKeeper
 from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
 from sketchpilot.control.orbit_watch import OrbitWatch
-from sketchpilot.control.selection import box_text, matching_object
+from sketchpilot.control.selection import check_on_frame, matching_object
 from sketchpilot.dataset.collector import DatasetCollector
-from sketchpilot.drone.api import CameraInfo, Drone, Frame, Telemetry
-from sketchpilot.errors import CollectionError, CommandRejected, LinkLost, SketchpilotError
+from sketchpilot.dataset.sample import DatasetSample
+from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
+from sketchpilot.errors import CommandRejected, SketchpilotError
+from sketchpilot.events import Event, FlightNotice, ModeChanged, NoticeCode, Tracked
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import Tracker, TrackResult
@@ -86,35 +89,15 @@ class FlightParams:
             raise ValueError(f"min_target_px must be >= 1, got {self.min_target_px!r}")
 
 
-class FlightRecorder(Protocol):
-    """What `Flight` tells a flight log (all calls are cheap and never raise)."""
-
-    def record_track(self, frame: Frame, result: TrackResult, mode: Mode) -> None: ...
-
-    def record_event(self, time_s: float, code: str, text: str) -> None: ...
-
-
-@dataclass(frozen=True, slots=True)
-class FlightEvent:
-    """Something the users should hear about now: a code for scripts, a text for people."""
-
-    time_s: float
-    code: str
-    text: str
-
-
 class Flight:
     """Tracker + modes + autopilot + collector for one drone (see the module docstring).
 
     tracker_factory: builds a fresh tracker for each selection.
     clock: the flight's clock (the same one the control loop runs on).
     collector: keeps the dataset while TRACKING or ORBIT; None: no collection.
-    recorder: a flight log; None: no log.
-    on_event: called with each `FlightEvent` (mode changes, warnings), for example to
-        broadcast it to every browser.
-    kick: called with the time right after each new autopilot decision.
-    camera: the drone's camera, saved with each collection (camera.json) for 3D models;
-        None: the camera of the drone `run` tracks, if any.
+    publish: called with each `Tracked` result and `FlightNotice` (mode changes,
+        warnings): the station's bus, which the page and the flight log hear.
+    camera: the flown drone's camera, saved with each collection (None: not known).
     """
 
     def __init__(
@@ -124,21 +107,16 @@ class Flight:
         params: FlightParams | None = None,
         *,
         collector: DatasetCollector | None = None,
-        recorder: FlightRecorder | None = None,
-        on_event: Callable[[FlightEvent], None] | None = None,
-        kick: Callable[[float], object] | None = None,
+        publish: Callable[[Event], None] | None = None,
         camera: CameraInfo | None = None,
     ) -> None:
         self._params = params if params is not None else FlightParams()
         self._tracker_factory = tracker_factory
         self._clock = clock
-        self.collector = collector
-        # The flown drone's camera, saved with each collection: given, or taken from the
-        # drone `run` tracks.
-        self._camera = camera
-        self._recorder = recorder
-        self._on_event = on_event
-        self.kick = kick
+        self._publish = publish
+        self._keeper = PhotoKeeper(
+            collector, camera, on_saved=self._photo_kept, on_failed=self._collection_failed
+        )
         self._autopilot = Autopilot(self._params.autopilot)
         self._state = ModeState()
         self._tracker: Tracker | None = None
@@ -151,12 +129,10 @@ class Flight:
         self._lost_since_s: float | None = None
         self._target_name: str | None = None
         self._notice: tuple[str, float] | None = None
-        self._rejected = 0
         self._holds = Holds(self._params.max_backoff_s)
-        self._saving: asyncio.Task[None] | None = None
         self._telemetry: Telemetry | None = None
         self._watch = OrbitWatch()
-        self.events: list[FlightEvent] = []
+        self.events: list[FlightNotice] = []
 
     # --- what the loop and the server read ------------------------------------------
 
@@ -197,11 +173,16 @@ class Flight:
             return _HOVER
         return self._holds.held(decision.command, now_s)
 
-    def pilot_axes(self) -> frozenset[str]:
+    @property
+    def steering(self) -> bool:
+        """The autopilot flies (TRACKING, ORBIT); in LOST its axes only hover."""
+        return self._state.mode in (Mode.TRACKING, Mode.ORBIT)
+
+    def pilot_axes(self) -> frozenset[Axis]:
         """The axes left to the pilot; the distance guard takes pitch while too close."""
         axes = self._state.mode.pilot_axes
         if self._state.mode is Mode.TRACKING and self._too_close():
-            return axes - {"pitch"}
+            return axes - {Axis.PITCH}
         return axes
 
     def status(self) -> AssistStatus:
@@ -231,23 +212,9 @@ class Flight:
         frame = self._frame
         if frame is None:
             raise CommandRejected("no camera image yet: wait for the video, then select")
-        width_px, height_px = image_size_px
-        if (width_px, height_px) != (frame.width_px, frame.height_px):
-            raise CommandRejected(
-                f"the selection was drawn on a {width_px} x {height_px} image, but the camera "
-                f"sends {frame.width_px} x {frame.height_px}"
-            )
-        if not box_px.inside(width_px, height_px):
-            raise CommandRejected(
-                f"the selection box {box_text(box_px)} is not inside the "
-                f"{width_px} x {height_px} camera image"
-            )
-        side = self._params.min_target_px
-        if box_px.w < side or box_px.h < side:
-            raise CommandRejected(
-                f"the selection box {box_text(box_px)} is too small: draw at least "
-                f"{side:g} x {side:g} px around the object"
-            )
+        check_on_frame(
+            box_px, image_size_px, (frame.width_px, frame.height_px), self._params.min_target_px
+        )
         tracker = self._tracker_factory()
         try:
             result = tracker.init(frame.image, box_px)
@@ -304,7 +271,7 @@ class Flight:
         if plan.frame and status is not None:
             self._emit(
                 now_s,
-                "orbit_framing",
+                NoticeCode.ORBIT_FRAMING,
                 f"Framing the target first (its box {status.framing_frac:.0%} of the image "
                 f"height, within {status.max_radius_m:g} m), then circling it.",
             )
@@ -331,44 +298,21 @@ class Flight:
             CollectionError: no collector was configured, or the collector refused.
             ValueError: a bad name or label.
         """
-        if self.collector is None:
-            raise CollectionError("dataset collection is not set up for this flight")
-        self.collector.start(name, label, self._camera)
-        self._rejected = 0
+        self._keeper.start(name, label)
         self._watch.reset_coverage()
 
     def stop_collection(self) -> None:
         """Stop collecting; writes the COCO annotations (safe when not collecting)."""
-        if self.collector is not None:
-            self.collector.stop()
+        self._keeper.stop()
 
     # --- frames ----------------------------------------------------------------------
 
-    async def run(
-        self, drone: Drone, truth: Callable[[], GroundTruth | None] | None = None
-    ) -> None:
-        """Track every frame `drone` sends until its link ends (cancel to stop).
-
-        truth: the simulator's newest ground truth, used when its frame_id matches.
-        """
-        # Frame-only sources (scripted test drones) have no camera to save.
-        self._camera = self._camera or getattr(drone, "camera", None)
-        try:
-            async for frame in drone.frames():
-                try:
-                    await self.on_frame(
-                        frame, truth() if truth is not None else None, drone.last_telemetry
-                    )
-                except (ValueError, CommandRejected, CollectionError) as exc:
-                    # The one place a frame's failure is caught: stop tracking (the
-                    # autopilot's axes hover), say why, and go on with the next frame.
-                    log.exception("frame %d failed", frame.frame_id)
-                    now_s = self._clock.now_s()
-                    self.release(now_s)
-                    self._emit(now_s, "tracking_failed", f"Tracking stopped: {exc}")
-        except LinkLost as exc:
-            self.release(self._clock.now_s())
-            self._emit(self._clock.now_s(), "link_lost", f"Link lost: {exc}")
+    def fail(self, code: NoticeCode, text: str) -> None:
+        """A frame could not be handled, or the link is gone: forget the target (the
+        autopilot's axes hover) and tell the users why."""
+        now_s = self._clock.now_s()
+        self.release(now_s)
+        self._emit(now_s, code, text)
 
     async def on_frame(
         self,
@@ -401,7 +345,7 @@ class Flight:
             log.warning("tracking failed: %s", exc)
             now_s = self._clock.now_s()
             self.release(now_s)
-            self._emit(now_s, "tracking_failed", f"Tracking stopped: {exc}")
+            self._emit(now_s, NoticeCode.TRACKING_FAILED, f"Tracking stopped: {exc}")
             return None
         if tracker is not self._tracker:
             return None  # a new selection (or a release) came in meanwhile
@@ -414,7 +358,7 @@ class Flight:
             self._transition(ModeEvent.REACQUIRED, now_s)
             resumed = self._watch.found(self._autopilot)
             if resumed is not None:
-                self._emit(now_s, "orbit_resumed", resumed)
+                self._emit(now_s, NoticeCode.ORBIT_RESUMED, resumed)
         elif not result.ok and mode in (Mode.TRACKING, Mode.ORBIT):
             self._lost_since_s = now_s
             last = None if self._decision is None else self._decision.command
@@ -424,23 +368,22 @@ class Flight:
             self._decision = None
             self._transition(ModeEvent.TARGET_LOST, now_s)
             if searching is not None:
-                self._emit(now_s, "orbit_search", searching)
+                self._emit(now_s, NoticeCode.ORBIT_SEARCH, searching)
         self._check_lost_timeout(now_s)
-        if self._recorder is not None:
-            self._recorder.record_track(frame, result, self._state.mode)
+        if self._publish is not None:
+            self._publish(Tracked(frame, result, self._state.mode))
         if self._holds.grounded:
             self._decision = None  # nothing is flown on the ground, not even the last one
         elif self._state.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
             self._decide(frame, result, telemetry, now_s)
         if self._state.mode.collecting:
-            self._offer(frame, result, telemetry)
+            truth = self._truth if self._truth and self._truth.frame_id == frame.frame_id else None
+            self._keeper.offer(frame, result, telemetry, truth, self._target_name)
         return result
 
     async def flush(self) -> None:
         """Wait until the image being written (if any) is in place."""
-        saving, self._saving = self._saving, None
-        if saving is not None and not saving.done():
-            await asyncio.gather(saving, return_exceptions=True)
+        await self._keeper.flush()
 
     async def aclose(self) -> None:
         """Wait for an image still being written, then stop collecting."""
@@ -459,77 +402,22 @@ class Flight:
         self._decision, self._decision_s = decision, now_s
         self._holds.on_decision(decision.too_close, now_s)
         if decision.too_close and not was_close and decision.warning is not None:
-            self._emit(now_s, "too_close", decision.warning)
+            self._emit(now_s, NoticeCode.TOO_CLOSE, decision.warning)
         if decision.orbit_framed:
-            self._emit(now_s, "orbit_circling", self._framed_text())
+            self._emit(now_s, NoticeCode.ORBIT_CIRCLING, self._framed_text())
         if decision.orbit_failed is not None:
             self._autopilot.stop_orbit()
             self._transition(ModeEvent.ORBIT_DONE, now_s)
             text = f"Orbit cancelled: {decision.orbit_failed}. Tracking the target."
             self._notice = (text, now_s + 3 * self._params.notice_s)
-            self._emit(now_s, "orbit_failed", text)
+            self._emit(now_s, NoticeCode.ORBIT_FAILED, text)
         if decision.orbit_done and self._orbit_may_end(decision.orbit_turned_deg):
             self._autopilot.stop_orbit()
             self._transition(ModeEvent.ORBIT_DONE, now_s)
-            collecting = self.collector is not None and self.collector.active
+            collecting = self._keeper.active
             text = self._watch.done_text(decision.orbit_turned_deg, collecting)
             self._notice = (text, now_s + self._params.notice_s)
-            self._emit(now_s, "orbit_done", text)
-        if self.kick is not None:
-            self.kick(now_s)
-
-    def _offer(self, frame: Frame, result: TrackResult, telemetry: Telemetry | None) -> None:
-        collector = self.collector
-        if collector is None or not collector.active:
-            return
-        if self._saving is not None and not self._saving.done():
-            return  # the disk is still busy with the last image
-        if not result.ok or result.psr < collector.params.psr_threshold:
-            self._rejected += 1
-        try:
-            box = collector.decide(frame.time_s, frame, result)
-        except ValueError as exc:
-            # A frame time that went backwards (a camera clock reset): skip the frame.
-            log.warning("frame %d not offered for collection: %s", frame.frame_id, exc)
-            return
-        if box is None:
-            return
-        truth = (
-            self._truth
-            if self._truth is not None and self._truth.frame_id == frame.frame_id
-            else None
-        )
-        target = self._target_name if truth is not None else None
-        self._saving = asyncio.get_running_loop().create_task(
-            self._save(collector, frame, box, result, telemetry, truth, target)
-        )
-
-    async def _save(
-        self,
-        collector: DatasetCollector,
-        frame: Frame,
-        box: BoxPx,
-        result: TrackResult,
-        telemetry: Telemetry | None,
-        truth: GroundTruth | None,
-        target: str | None,
-    ) -> None:
-        try:
-            sample = await asyncio.to_thread(
-                collector.save,
-                frame,
-                box,
-                result,
-                telemetry=telemetry,
-                truth=truth,
-                target_name=target,
-            )
-        except CollectionError as exc:
-            self._emit(self._clock.now_s(), "collection_failed", f"Collection stopped: {exc}")
-            return
-        all_round = self._watch.photo_kept(sample.view_azimuth_rad)
-        if all_round is not None:
-            self._emit(self._clock.now_s(), "all_round", all_round)
+            self._emit(now_s, NoticeCode.ORBIT_DONE, text)
 
     def _too_close(self) -> bool:
         return self._decision is not None and self._decision.too_close
@@ -549,7 +437,7 @@ class Flight:
             text = "Target not found again: back to manual flight. Select it again to track."
             if search is not None and status is not None:
                 text = self._watch.gave_up(status.turned_deg, search.total_s)
-                self._emit(now_s, "orbit_gave_up", text)
+                self._emit(now_s, NoticeCode.ORBIT_GAVE_UP, text)
             # Long enough to read what to try.
             self._notice = (text, now_s + 3 * self._params.notice_s)
 
@@ -560,45 +448,31 @@ class Flight:
         if mode is Mode.TRACKING and self._autopilot.orbit is not None:
             self._autopilot.stop_orbit()
         if mode is not before.mode:
-            self._emit(now_s, "mode", _MODE_TEXT[mode])
+            if self._publish is not None:
+                self._publish(ModeChanged(now_s, mode))
+            self._emit(now_s, NoticeCode.MODE, MODE_TEXT[mode])
 
-    def _emit(self, now_s: float, code: str, text: str) -> None:
-        event = FlightEvent(now_s, code, text)
+    def _emit(self, now_s: float, code: NoticeCode, text: str) -> None:
+        event = FlightNotice(now_s, code, text)
         self.events.append(event)
         del self.events[:-100]
-        log.info("%s: %s", code, text)
-        if self._recorder is not None:
-            self._recorder.record_event(now_s, code, text)
-        if self._on_event is not None:
-            self._on_event(event)
+        log.info("%s: %s", code.value, text)
+        if self._publish is not None:
+            self._publish(event)
 
     def _warnings(self) -> tuple[str, ...]:
-        warnings: list[str] = []
-        if self._state.mode is Mode.LOST:
-            search = self._watch.search
-            if search is not None:
-                warnings.append(
-                    "Target lost during the orbit: searching where it was last seen "
-                    f"({search.left_s(self._clock.now_s()):.0f} s left before manual flight)."
-                )
-            else:
-                warnings.append(
-                    "Target lost: hovering and searching for it "
-                    f"({self._params.lost_timeout_s:g} s before manual flight)."
-                )
+        now_s, mode = self._clock.now_s(), self._state.mode
+        search = self._watch.search
         decision = self._decision
-        autonomous = self._state.mode in (Mode.TRACKING, Mode.ORBIT)
-        if decision is not None and decision.warning is not None and autonomous:
-            warnings.append(decision.warning)
-        now_s, waiting = self._clock.now_s(), self._state.resume is not None
-        warnings += self._holds.warnings(self._state.mode.autonomous, waiting, now_s)
-        collector = self.collector
-        if collector is not None:
-            failure = collector.status().failure
-            if failure is not None:
-                warnings.append(f"Collection stopped: {failure}")
-            elif collector.active and self._state.mode is Mode.LOST:
-                warnings.append("Collection paused while the target is lost.")
+        warnings = flight_warnings(
+            mode,
+            lost_timeout_s=self._params.lost_timeout_s,
+            search_left_s=None if search is None else search.left_s(now_s),
+            autopilot_warning=None if decision is None else decision.warning,
+            holds=self._holds.warnings(mode.autonomous, self._state.resume is not None, now_s),
+            collection_failure=self._keeper.failure,
+            collecting=self._keeper.active,
+        )
         if self._notice is not None:
             text, until_s = self._notice
             if self._clock.now_s() < until_s:
@@ -608,16 +482,16 @@ class Flight:
         return tuple(warnings)
 
     def _collection_status(self) -> CollectionStatus | None:
-        if self.collector is None:
-            return None
-        status = self.collector.status()
-        directory = self.collector.directory
-        return CollectionStatus(
-            active=status.active,
-            images_kept=status.count,
-            images_rejected=self._rejected,
-            directory=None if directory is None else str(directory),
-            coverage=self._watch.coverage.coverage,
+        return self._keeper.status(self._watch.coverage.coverage)
+
+    def _photo_kept(self, sample: DatasetSample) -> None:
+        all_round = self._watch.photo_kept(sample.view_azimuth_rad)
+        if all_round is not None:
+            self._emit(self._clock.now_s(), NoticeCode.ALL_ROUND, all_round)
+
+    def _collection_failed(self, reason: str) -> None:
+        self._emit(
+            self._clock.now_s(), NoticeCode.COLLECTION_FAILED, f"Collection stopped: {reason}"
         )
 
     def _framed_text(self) -> str:
@@ -632,17 +506,8 @@ class Flight:
     def _orbit_may_end(self, turned_deg: float) -> bool:
         """An orbit that reached its angle ends, unless photos are still missing from some
         sides: then it goes on for up to ORBIT_EXTRA_DEG more to fill them."""
-        collector = self.collector
-        if collector is None or not collector.active or self._watch.coverage.coverage >= 1.0:
+        if not self._keeper.active or self._watch.coverage.coverage >= 1.0:
             return True
         plan = self._autopilot.orbit
         angle = plan.angle_deg if plan is not None and plan.angle_deg is not None else 0.0
         return turned_deg >= angle + ORBIT_EXTRA_DEG
-
-
-_MODE_TEXT = {
-    Mode.MANUAL: "Manual flight.",
-    Mode.TRACKING: "Tracking the target: yaw and altitude follow it.",
-    Mode.ORBIT: "Orbit: framing the target, then circling it.",
-    Mode.LOST: "Target lost: hovering and searching for it.",
-}

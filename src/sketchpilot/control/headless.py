@@ -1,11 +1,11 @@
 """A headless flight on the stepped simulator, faster than real time.
 
-`SimFlight` composes what `sketchpilot serve` composes for the web page (simulated
-drone, arbiter, 100 Hz control loop, `Flight` with its tracker and collector), minus the
-web server, on a `SimClock`: simulated time moves as fast as the CPU allows, so a
-minute of flight takes seconds. `sketchpilot collect` and the closed-loop checks use it
-as a script would: take off, select an object by its name (from the simulator's
-ground truth), hold strokes as a pilot would, orbit, land.
+`SimFlight` builds the same `Station` that `sketchpilot serve` puts behind the web page
+(simulated drone, arbiter, 100 Hz control loop, `Flight` with its tracker and
+collector), with a script instead of the page, on a `SimClock`: simulated time moves
+as fast as the CPU allows, so a minute of flight takes seconds. `sketchpilot collect`
+and the closed-loop checks use it as a script would: take off, select an object by its
+name (from the simulator's ground truth), hold strokes as a pilot would, orbit, land.
 
 Every tracked frame is logged to `trace` (ground truth and what the flight did), and
 crashes are counted from the telemetry.
@@ -25,14 +25,14 @@ import numpy.typing as npt
 
 from sketchpilot.clock import SimClock
 from sketchpilot.command import Command
-from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.flight import Flight, FlightParams
-from sketchpilot.control.loop import ControlLoop
 from sketchpilot.control.modes import Mode
+from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
-from sketchpilot.drone.api import DroneState, Frame, Telemetry
+from sketchpilot.drone.api import DroneState, Frame
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CommandRejected, SketchpilotError
+from sketchpilot.events import EventBus
 from sketchpilot.geometry import BoxPx
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.config import SimConfig
@@ -124,9 +124,9 @@ class SimFlight:
         self.clock = SimClock()
         self.drone = SimDrone(config, clock=self.clock, paced=False)
         self.clock.set_advance(self.drone.advance_to)
-        self.arbiter = Arbiter()
         self.data_dir = data_dir
         rng = np.random.default_rng(seed)
+        bus = EventBus()
         # With a data folder, the flight is logged (DATA/logs/) and collects there.
         self.flight_logger: FlightLogger | None = None
         collector: DatasetCollector | None = None
@@ -138,6 +138,7 @@ class SimFlight:
                 metadata={"drone": "sim", "tracker": tracker},
                 truth_for=self.drone.truth_for,
             )
+            bus.subscribe(self.flight_logger.on_event)
             collector = self.flight_logger.collector(collector_params)
 
         def new_tracker() -> Tracker:
@@ -147,21 +148,21 @@ class SimFlight:
 
         # On simulated time a frame is tracked before time moves on (repeatable runs).
         params = dataclasses.replace(flight_params or FlightParams(), track_in_thread=False)
-        self.flight = Flight(
-            new_tracker,
+        self.station = build_station(
+            self.drone,
             self.clock,
-            params,
+            StationParams(flight=params),
+            bus=bus,
+            tracker_factory=new_tracker,
             collector=collector,
-            recorder=self.flight_logger,
-            camera=self.drone.camera,
+            truth_of_frame=self.drone.truth_for,
+            after_frame=self._record,
         )
-        loop_drone = (
-            self.drone if self.flight_logger is None else self.flight_logger.wrap(self.drone)
-        )
-        self.loop = ControlLoop(loop_drone, self.arbiter, self.clock, assist=self.flight)
-        self.flight.kick = self.loop.tick
-        if self.flight_logger is not None:
-            self.flight_logger.attach(self.arbiter, self.flight)
+        flight = self.station.flight
+        assert flight is not None  # assisted
+        self.flight: Flight = flight
+        self.arbiter = self.station.arbiter
+        self.loop = self.station.loop
         self.trace: list[TracePoint] = []
         self.crashes = 0
         self._tasks: list[asyncio.Task[None]] = []
@@ -171,8 +172,7 @@ class SimFlight:
         await self.drone.connect()
         self._tasks = [
             asyncio.create_task(self.clock.run()),
-            asyncio.create_task(self.loop.run()),
-            asyncio.create_task(self._frames()),
+            asyncio.create_task(self.station.run()),
             asyncio.create_task(self._watch_crashes()),
             asyncio.create_task(self._refresh_strokes()),
         ]
@@ -225,14 +225,13 @@ class SimFlight:
     # --- the pilot -----------------------------------------------------------------
 
     async def takeoff(self, timeout_s: float = 15.0) -> None:
-        await self.drone.takeoff()
+        await self.station.takeoff(PILOT_ID)
         await self.wait_for_state((DroneState.HOVERING, DroneState.FLYING), timeout_s)
 
     async def land(self, timeout_s: float = 20.0) -> None:
         self.release_all()
-        self.arbiter.stop()
         self.flight.release(self.now_s())
-        await self.drone.land()
+        await self.station.land(PILOT_ID)
         await self.wait_for_state(
             (DroneState.LANDED, DroneState.CRASHED, DroneState.EMERGENCY), timeout_s
         )
@@ -256,13 +255,10 @@ class SimFlight:
     def stop(self) -> None:
         """The stop button: hover now and leave the autonomous mode."""
         self.release_all()
-        self.arbiter.stop()
-        self.flight.stop(self.now_s())
-        self.loop.tick(self.now_s())
+        self.station.stop(PILOT_ID)
 
     def go(self) -> None:
-        self.arbiter.go()
-        self.flight.go(self.now_s())
+        self.station.go(PILOT_ID)
 
     # --- the target ----------------------------------------------------------------
 
@@ -297,8 +293,10 @@ class SimFlight:
         box = obj.box_px.clipped(frame.width_px, frame.height_px)
         if box is None:
             raise CommandRejected(f"the {name} is not in the camera's view")
+        # A script selecting asks for tracking: it lifts a stop of its own (the page's
+        # users press Go for that).
         self.arbiter.go()
-        self.flight.select_target(box, (frame.width_px, frame.height_px), self.now_s())
+        self.station.select_target(box, (frame.width_px, frame.height_px), PILOT_ID)
         return box
 
     # --- inside --------------------------------------------------------------------
@@ -308,14 +306,8 @@ class SimFlight:
             if task.done() and not task.cancelled() and task.exception() is not None:
                 raise SketchpilotError(f"the flight stopped: {task.exception()}")
 
-    async def _frames(self) -> None:
-        async for frame in self.drone.frames():
-            truth = self.drone.truth_for(frame.frame_id)
-            telemetry = self.drone.last_telemetry
-            await self.flight.on_frame(frame, truth, telemetry)
-            self._record(frame, truth, telemetry)
-
-    def _record(self, frame: Frame, truth: GroundTruth | None, telemetry: Telemetry | None) -> None:
+    def _record(self, frame: Frame) -> None:
+        truth = self.drone.truth_for(frame.frame_id)
         if truth is None:
             return
         name = self.flight.target_name

@@ -23,6 +23,9 @@ to the web server), without changes here.
 - `pilot_axes()`: the axes the current mode leaves to the pilot (all four in MANUAL;
   for example roll and pitch while tracking locks yaw and altitude). Pilot strokes on
   other axes are ignored.
+- `steering`: True while the autopilot flies (TRACKING, ORBIT); False in MANUAL and
+  while its axes only hold a hover of their own (LOST). It labels each tick's
+  `Decision` (autopilot or safety).
 - `select_target(box_px, image_size_px, now_s)`: a user drew a box (or circled an
   object; the server has already turned the circle into its enclosing box and checked
   it lies inside the image). The newest selection wins.
@@ -46,16 +49,19 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
 from sketchpilot.clock import Clock
-from sketchpilot.command import Command, PartialCommand
-from sketchpilot.control.arbiter import ALL_AXES, Arbiter
+from sketchpilot.command import ALL_AXES, Axis, Command, PartialCommand
+from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.autopilot import OrbitPlan
+from sketchpilot.control.decision import decide
 from sketchpilot.control.orbit import OrbitStatus
 from sketchpilot.drone.api import Drone
 from sketchpilot.errors import SketchpilotError
+from sketchpilot.events import Decision, Source
 from sketchpilot.geometry import BoxPx
 
 log = logging.getLogger(__name__)
@@ -113,7 +119,10 @@ class Assist(Protocol):
 
     def autopilot_command(self, now_s: float) -> PartialCommand | None: ...
 
-    def pilot_axes(self) -> frozenset[str]: ...
+    def pilot_axes(self) -> frozenset[Axis]: ...
+
+    @property
+    def steering(self) -> bool: ...
 
     def select_target(
         self, box_px: BoxPx, image_size_px: tuple[int, int], now_s: float
@@ -186,6 +195,7 @@ class ControlLoop:
         *,
         rate_hz: float = 100.0,
         assist: Assist | None = None,
+        on_decision: Callable[[Decision], None] | None = None,
     ) -> None:
         if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 1000.0):
             raise ValueError(f"control rate must be 1-1000 Hz, got {rate_hz!r}")
@@ -194,8 +204,11 @@ class ControlLoop:
         self._clock = clock
         self._period_s = 1.0 / rate_hz
         self.assist = assist
+        self._on_decision = on_decision
         self.lateness = LatenessStats()
-        self.last_command = Command.hover()
+        self.last_decision = Decision(
+            clock.now_s(), Command.hover(), (Source.HOVER,) * 4, Source.HOVER
+        )
         self._assist_failing = False
         self._send_failing = False
 
@@ -203,25 +216,34 @@ class ControlLoop:
     def period_s(self) -> float:
         return self._period_s
 
+    @property
+    def last_command(self) -> Command:
+        return self.last_decision.command
+
     def tick(self, now_s: float) -> Command:
-        """Merge and send the command for `now_s` (one tick, without waiting)."""
+        """Merge and send the command for `now_s` (one tick, without waiting); the
+        decision goes to `on_decision`."""
         autopilot: PartialCommand | None = None
-        pilot_axes = ALL_AXES
+        pilot_axes: frozenset[Axis] = ALL_AXES
+        steering = False
         if self.assist is not None:
             # The one place where a failing assist is caught: its axes hover this tick.
             try:
                 autopilot = self.assist.autopilot_command(now_s)
                 pilot_axes = self.assist.pilot_axes()
+                steering = self.assist.steering
                 self._assist_failing = False
             except Exception:
                 if not self._assist_failing:
                     log.exception("the autopilot failed; hovering on its axes")
                 self._assist_failing = True
-                autopilot, pilot_axes = None, ALL_AXES
-        command = self._arbiter.command(now_s, autopilot, pilot_axes)
-        self._drone.send(command)
-        self.last_command = command
-        return command
+                autopilot, pilot_axes, steering = None, ALL_AXES, False
+        decision = decide(self._arbiter, now_s, autopilot, pilot_axes, steering=steering)
+        self._drone.send(decision.command)
+        self.last_decision = decision
+        if self._on_decision is not None:
+            self._on_decision(decision)
+        return decision.command
 
     async def run(self) -> None:
         """Tick forever on the clock's grid (cancel to stop; the drone's own timeout hovers)."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from sketchpilot.command import AXES
+from sketchpilot.command import ALL_AXES, Axis
 from sketchpilot.errors import CommandRejected
 
 
@@ -39,17 +39,17 @@ class Mode(enum.Enum):
         return self in (Mode.TRACKING, Mode.ORBIT)
 
     @property
-    def pilot_axes(self) -> frozenset[str]:
+    def pilot_axes(self) -> frozenset[Axis]:
         """The Command axes the pilot's strokes may set in this mode."""
         return _PILOT_AXES[self]
 
 
-_PILOT_AXES: dict[Mode, frozenset[str]] = {
-    Mode.MANUAL: frozenset(AXES),
-    Mode.TRACKING: frozenset({"roll", "pitch"}),
+_PILOT_AXES: dict[Mode, frozenset[Axis]] = {
+    Mode.MANUAL: ALL_AXES,
+    Mode.TRACKING: frozenset({Axis.ROLL, Axis.PITCH}),
     Mode.ORBIT: frozenset(),
     # While lost the autopilot commands hover, but the pilot may fly to find the target.
-    Mode.LOST: frozenset(AXES),
+    Mode.LOST: ALL_AXES,
 }
 
 

@@ -81,6 +81,37 @@ def check_selection(
     return inside
 
 
+def check_on_frame(
+    box_px: BoxPx,
+    image_size_px: tuple[int, int],
+    frame_size_px: tuple[int, int],
+    min_side_px: float,
+) -> None:
+    """Can the tracker start on `box_px`, drawn on an `image_size_px` image, in a frame of
+    `frame_size_px` (both (width, height))?
+
+    Raises:
+        CommandRejected: an image size that is not the camera's, a box outside the image,
+            or a side under `min_side_px`; the message says which, for the user.
+    """
+    width_px, height_px = image_size_px
+    if image_size_px != frame_size_px:
+        raise CommandRejected(
+            f"the selection was drawn on a {width_px} x {height_px} image, but the camera "
+            f"sends {frame_size_px[0]} x {frame_size_px[1]}"
+        )
+    if not box_px.inside(width_px, height_px):
+        raise CommandRejected(
+            f"the selection box {box_text(box_px)} is not inside the "
+            f"{width_px} x {height_px} camera image"
+        )
+    if box_px.w < min_side_px or box_px.h < min_side_px:
+        raise CommandRejected(
+            f"the selection box {box_text(box_px)} is too small: draw at least "
+            f"{min_side_px:g} x {min_side_px:g} px around the object"
+        )
+
+
 def box_text(box: BoxPx) -> str:
     """A box for people: (x, y, w x h px)."""
     return f"({box.x:.0f}, {box.y:.0f}, {box.w:.0f} x {box.h:.0f} px)"

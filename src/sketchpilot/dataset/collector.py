@@ -141,8 +141,10 @@ class SampleContext(TypedDict, total=False):
 
 
 @dataclass(frozen=True, slots=True)
-class CollectionStatus:
-    """What the page shows: whether collecting, the collection, its label and count."""
+class CollectorState:
+    """The collector's own state: whether collecting, the collection, its label, the
+    images kept and why it stopped, if it failed. (The page's `CollectionStatus`, in
+    `control/loop.py`, is built from it by the flight.)"""
 
     active: bool
     name: str | None
@@ -172,8 +174,8 @@ class DatasetCollector:
     def directory(self) -> Path | None:
         return None if self._name is None else self.data_dir / self._name
 
-    def status(self) -> CollectionStatus:
-        return CollectionStatus(self.active, self._name, self._label, self._count, self._failure)
+    def status(self) -> CollectorState:
+        return CollectorState(self.active, self._name, self._label, self._count, self._failure)
 
     def start(self, name: str, label: str, camera: CameraInfo | None = None) -> None:
         """Start (or resume) collection `name` of the target called `label`.

@@ -27,6 +27,11 @@ class DroneHandle:
     drone: Drone
     truth: Callable[[], GroundTruth | None] | None = None
 
+    def truth_of_frame(self, frame_id: int) -> GroundTruth | None:
+        """The ground truth of frame `frame_id` while it is the newest (else None)."""
+        newest = self.truth() if self.truth is not None else None
+        return newest if newest is not None and newest.frame_id == frame_id else None
+
 
 def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
     """Add `--drone` and the drones' own options to `parser`."""

@@ -1,8 +1,8 @@
 """`LocalFlight`: one drone's whole flight on the machine that reaches it.
 
-What `sketchpilot serve` composes behind its page (drone, arbiter, 100 Hz loop,
-tracking, orbit, collection, flight log, and the hub that speaks the page's messages),
-without the web server: the node adapter (`node.py`) drives it from the bus through the
+The same `Station` that `sketchpilot serve` puts behind its page (drone, arbiter, 100 Hz
+loop, tracking, orbit, collection), its flight log, and the hub that speaks the page's
+messages, without the web server: the node adapter (`node.py`) drives it from the bus through the
 narrow surface below and nothing else, so that the flight's composition can change
 without touching the adapter.
 
@@ -18,7 +18,6 @@ without touching the adapter.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 from collections.abc import Callable, Coroutine
 from pathlib import Path
@@ -27,23 +26,24 @@ from typing import Any
 from sketchpilot.clock import Clock
 from sketchpilot.command import Command
 from sketchpilot.control.arbiter import PilotBusy
+from sketchpilot.control.station import build_station
 from sketchpilot.drone.api import Drone
 from sketchpilot.drone.factory import DroneHandle
-from sketchpilot.errors import SketchpilotError
+from sketchpilot.events import EventBus
 from sketchpilot.geometry import BoxPx
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import Pad
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
-from sketchpilot.web.cli import _truth_for as truth_for
-from sketchpilot.web.cli import build_flight
 from sketchpilot.web.messages import EventLevel
 from sketchpilot.web.session import ClientSession, HubParams
 
 log = logging.getLogger(__name__)
 
 Task = tuple[str, Callable[[], Coroutine[Any, Any, None]]]
+# Who the flight log names for the bus's stop, land and emergency.
+_BUS = "the fleet bus"
 
 
 class LocalFlight:
@@ -66,42 +66,39 @@ class LocalFlight:
             data_dir,
             clock,
             metadata={"drone": kind, "node": "fleet"},
-            truth_for=truth_for(handle.truth),
+            truth_for=handle.truth_of_frame,
         )
-
-        def relay(event: Any) -> None:
-            self._hub.announce(EventLevel.INFO, event.code, event.text)
-
-        self.flight = build_flight(handle, clock, data_dir, relay, self.logger, tracker_seed)
-        drone = self.raw_drone
-        flight = self.flight
-        tasks: list[Task] = [
-            ("flight", lambda: flight.run(drone, handle.truth)),
-            ("flight log", lambda: self.logger.run(drone)),
-        ]
-        # The web application that compose() also builds is never served here.
-        logged = self.logger.wrap(drone)
-        station = compose(
-            logged,
+        bus = EventBus()
+        bus.subscribe(self.logger.on_event)
+        self.station = build_station(
+            self.raw_drone,
             clock,
+            bus=bus,
+            collector=self.logger.collector(),
+            truth_of_frame=handle.truth_of_frame,
+            tracker_seed=tracker_seed,
+        )
+        assert self.station.flight is not None  # assisted
+        self.flight = self.station.flight
+        # The web application that compose() also builds is never served here.
+        page = compose(
+            self.station,
             Auth(new_token()),
             truth=handle.truth,
-            assist=flight,
-            extras=flight,
-            journal=self.logger.record_event,
             params=HubParams(speed_limit=speed_limit),
             data_dir=data_dir,
         )
-        flight.kick = station.loop.tick
-        self.logger.attach(station.arbiter, flight)
-        self._hub, self._arbiter, self._loop = station.hub, station.arbiter, station.loop
-        # Take-off, landing and emergency go through the log, as the page's buttons do.
-        self.drone: Drone = logged
+        bus.subscribe(page.hub.hear)
+        self._hub, self._arbiter = page.hub, self.station.arbiter
+        # What the node reads (frames, telemetry, camera); its requests go through the
+        # station, which the flight log hears.
+        self.drone: Drone = self.raw_drone
+        drone = self.raw_drone
         self._tasks: list[Task] = [
-            ("control loop", station.loop.run),
-            ("video", station.video.run),
-            ("hub", station.hub.run),
-            *tasks,
+            ("station", self.station.run),
+            ("video", page.video.run),
+            ("hub", page.hub.run),
+            ("flight log", lambda: self.logger.run(drone)),
         ]
 
     # --- life ---------------------------------------------------------------------
@@ -118,12 +115,8 @@ class LocalFlight:
 
     async def close(self) -> None:
         """Land if airborne, finish the log and the collection, release the drone."""
-        telemetry = self.raw_drone.last_telemetry
-        if telemetry is not None and telemetry.state.airborne:
-            with contextlib.suppress(SketchpilotError):
-                await self.raw_drone.land()
-        with contextlib.suppress(SketchpilotError):
-            await self.flight.aclose()
+        await self.station.land_if_flying()
+        await self.station.aclose()
         self.logger.close()
         await self.raw_drone.close()
 
@@ -184,30 +177,26 @@ class LocalFlight:
 
     def stop(self, why: str) -> None:
         """Hover now: every stroke ends, the autopilot stops (as the Stop button)."""
-        now_s = self._clock.now_s()
-        self._arbiter.stop()
-        self.flight.stop(now_s)
-        self._loop.tick(now_s)
+        self.station.stop(_BUS)
         self._hub.announce(EventLevel.WARNING, "stop", why)
 
     async def land(self, why: str) -> None:
-        self.stop(why)
-        await self.drone.land()
+        self._hub.announce(EventLevel.WARNING, "stop", why)
+        await self.station.land(_BUS)
 
     async def emergency(self, why: str) -> None:
-        self.stop(why)
-        await self.drone.emergency()
+        self._hub.announce(EventLevel.WARNING, "stop", why)
+        await self.station.emergency(_BUS)
 
     async def takeoff(self, pilot_id: str) -> None:
         """Take off unless a page client pilots (PilotBusy)."""
         if not self.lease_free_for(pilot_id):
             raise PilotBusy(self._arbiter.pilot(self._clock.now_s()) or "")
-        await self.drone.takeoff()
-        self._arbiter.go()
+        await self.station.takeoff(pilot_id)
         self._hub.changed()
 
     async def reset(self, pilot_id: str) -> None:
         if not self.lease_free_for(pilot_id):
             raise PilotBusy(self._arbiter.pilot(self._clock.now_s()) or "")
-        await self.drone.reset()
+        await self.station.reset(pilot_id)
         self._hub.changed()

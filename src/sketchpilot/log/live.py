@@ -1,18 +1,19 @@
 """`FlightLogger`: a flight log for every flight of a running drone.
 
-`sketchpilot serve` and `sketchpilot study run` compose it beside the control loop:
+`sketchpilot serve`, `sketchpilot collect` and `sketchpilot study run` compose it
+beside the station. It only listens:
 
-- `wrap(drone)` gives the drone the control loop sends through: commands are logged
-  with their source (pilot, autopilot or safety, from the arbiter and the flight's
-  mode), each change at once and an unchanged one every 0.1 s; take-off, landing and
-  emergency requests are logged as events.
+- `on_event` hears the station's bus (`sketchpilot.events`): each tick's `Decision`
+  is logged with its source (pilot, autopilot or safety), each change at once and an
+  unchanged one every 0.1 s; the flight's tracking results, mode and notices, and the
+  users' actions (who pilots, selections, stop and go; take-off, landing and emergency
+  requests) become the log's events.
 - `run(drone)` follows the telemetry and the camera: a new MCAP file is opened in
   ``DATA/logs/`` when the drone leaves the ground and closed once it has landed again
   (or been reset after a crash), so each flight gets its own log. Frames give the
   thumbnails and, on the simulator, the ground truth.
-- It is the flight's recorder (`Flight(recorder=...)`: tracking results, mode changes,
-  warnings) and, through `LoggedCollector`, the sink of the dataset samples.
-- `marks` (a study's targets, say) are written into every log it opens; `record_event`
+- Through `LoggedCollector`, it is the sink of the dataset samples.
+- `marks` (a study's targets, say) are written into every log it opens; `record_at`
   adds events such as "target reached".
 
 Like `LogRecorder`, nothing here raises into the flight: a log that cannot be created
@@ -27,16 +28,25 @@ import logging
 from collections.abc import AsyncIterator, Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Protocol, Unpack
+from typing import Unpack
 
 from sketchpilot.clock import Clock
-from sketchpilot.command import AXES, Command
-from sketchpilot.control.arbiter import ALL_AXES, Arbiter
-from sketchpilot.control.modes import Mode
+from sketchpilot.command import Command
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector, SampleContext
 from sketchpilot.dataset.sample import DatasetSample
-from sketchpilot.drone.api import Drone, DroneState, DroneWrapper, Frame, Telemetry
+from sketchpilot.drone.api import Drone, DroneState, Frame, Telemetry
 from sketchpilot.errors import FlightLogError, LinkLost
+from sketchpilot.events import (
+    ActionCode,
+    Decision,
+    Event,
+    FlightNotice,
+    ModeChanged,
+    NoticeCode,
+    Source,
+    Tracked,
+    UserAction,
+)
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import TrackResult
@@ -49,15 +59,26 @@ log = logging.getLogger(__name__)
 
 # An unchanged command is logged again after this long (changes are logged at once).
 COMMAND_REPEAT_S = 0.1
-
-
-class FlightModes(Protocol):
-    """What the logger reads of the flight to tell autopilot commands from the pilot's."""
-
-    @property
-    def mode(self) -> Mode: ...
-
-    def pilot_axes(self) -> frozenset[str]: ...
+# The log's three sources: a tick nobody commands is a hover, which the log counts as
+# safety (a lapsed stroke, or nothing asked).
+_LOGGED_SOURCE = {
+    Source.PILOT: CommandSource.PILOT,
+    Source.AUTOPILOT: CommandSource.AUTOPILOT,
+    Source.SAFETY: CommandSource.SAFETY,
+    Source.HOVER: CommandSource.SAFETY,
+}
+# The users' actions as the log's events (reset is not logged).
+_ACTION_EVENTS = {
+    ActionCode.TAKEOFF: FlightEvent(EventKind.TAKEOFF, "take-off requested"),
+    ActionCode.LAND: FlightEvent(EventKind.LAND, "landing requested"),
+    ActionCode.EMERGENCY: FlightEvent(EventKind.WARNING, "emergency: motors cut"),
+}
+_ACTION_KINDS = {ActionCode.PILOT: EventKind.PILOT, ActionCode.SELECT: EventKind.TARGET_SELECTED}
+_NOTICE_KINDS = {
+    NoticeCode.TOO_CLOSE: EventKind.WARNING,
+    NoticeCode.LINK_LOST: EventKind.WARNING,
+    NoticeCode.COLLECTION_FAILED: EventKind.WARNING,
+}
 
 
 def utc_now() -> datetime:
@@ -100,21 +121,36 @@ class FlightLogger:
         self.on_close: list[Callable[[Path], None]] = []
         self.failure: str | None = None
         self._recorder: LogRecorder | None = None
-        self._arbiter: Arbiter | None = None
-        self._flight: FlightModes | None = None
+        self._mode: enum.Enum | None = None  # the flight's, from its ModeChanged events
         self._flew = False  # the open log's drone has left the ground
         self._last_command: tuple[float, Command, CommandSource] | None = None
 
     # --- composition ----------------------------------------------------------------
 
-    def wrap(self, drone: Drone) -> LoggedDrone:
-        """The drone to give the control loop: its commands and requests are logged."""
-        return LoggedDrone(drone, self)
+    def on_event(self, event: Event) -> None:
+        """Hear one of the station's events (subscribe this to its bus)."""
+        if isinstance(event, Decision):
+            self.on_command(event.command, _LOGGED_SOURCE[event.source])
+        elif isinstance(event, Tracked):
+            if self._recorder is not None:
+                self._recorder.record_track(event.frame, event.result, event.mode)
+        elif isinstance(event, ModeChanged):
+            self._mode = event.mode
+        elif isinstance(event, FlightNotice):
+            kind = _NOTICE_KINDS.get(event.code, EventKind.INFO)
+            self.record_at(event.time_s, FlightEvent(kind, f"{event.code.value}: {event.text}"))
+        elif isinstance(event, UserAction):
+            self._on_action(event)
 
-    def attach(self, arbiter: Arbiter, flight: FlightModes | None) -> None:
-        """Where command sources come from: the arbiter and the flight's mode."""
-        self._arbiter = arbiter
-        self._flight = flight
+    def _on_action(self, action: UserAction) -> None:
+        if action.code is ActionCode.TAKEOFF:
+            self.begin()
+        logged = _ACTION_EVENTS.get(action.code)
+        if logged is not None:
+            self.record(logged)
+        elif action.code is not ActionCode.RESET:
+            kind = _ACTION_KINDS.get(action.code, EventKind.INFO)
+            self.record_at(action.time_s, FlightEvent(kind, f"{action.code.value}: {action.text}"))
 
     def collector(self, params: CollectorParams | None = None) -> LoggedCollector:
         """A dataset collector in the data folder whose samples go into the log."""
@@ -151,8 +187,8 @@ class FlightLogger:
                 flight_log.log_target(now_s, mark)
             except (FlightLogError, ValueError) as exc:
                 self._fail(f"cannot log the target {mark.name}: {exc}")
-        if self._flight is not None:
-            self._recorder.record_mode(now_s, self._flight.mode)
+        if self._mode is not None:
+            self._recorder.record_mode(now_s, self._mode)
         log.info("flight log %s", path)
 
     def close(self) -> None:
@@ -217,14 +253,13 @@ class FlightLogger:
         if truth is not None:
             recorder.record_truth(frame.time_s if frame.time_s >= 0 else now_s, truth)
 
-    def on_command(self, command: Command) -> None:
+    def on_command(self, command: Command, source: CommandSource) -> None:
         """Log a command sent to the drone: each change, and a repeat at least every
         `COMMAND_REPEAT_S` (the loop sends 100 a second; most are the same)."""
         recorder = self._recorder
         if recorder is None:
             return
         now_s = self._clock.now_s()
-        source = self._source(command, now_s)
         last = self._last_command
         if (
             last is not None
@@ -235,29 +270,12 @@ class FlightLogger:
         self._last_command = (now_s, command, source)
         recorder.record_command(now_s, command, source)
 
-    def _source(self, command: Command, now_s: float) -> CommandSource:
-        arbiter, flight = self._arbiter, self._flight
-        if arbiter is None:
-            return CommandSource.PILOT
-        if arbiter.stopped and command.is_hover:
-            return CommandSource.SAFETY
-        pilot_axes = flight.pilot_axes() if flight is not None else ALL_AXES
-        held = arbiter.pilot_command(now_s).as_tuple()
-        if any(v is not None and a in pilot_axes for a, v in zip(AXES, held, strict=True)):
-            return CommandSource.PILOT
-        if flight is not None and flight.mode in (Mode.TRACKING, Mode.ORBIT):
-            return CommandSource.AUTOPILOT
-        return CommandSource.SAFETY  # hover: nobody commands, or a stroke lapsed
+    # --- what the collector and a study tell the log --------------------
 
-    # --- what the flight, the collector and a study tell the log --------------------
-
-    def record_track(self, frame: Frame, result: TrackResult, mode: enum.Enum) -> None:
+    def record_at(self, time_s: float, event: FlightEvent) -> None:
+        """Log `event` at `time_s` (a study's "target reached", say)."""
         if self._recorder is not None:
-            self._recorder.record_track(frame, result, mode)
-
-    def record_event(self, time_s: float, code: str, text: str) -> None:
-        if self._recorder is not None:
-            self._recorder.record_event(time_s, code, text)
+            self._recorder.record(time_s, event)
 
     def record(self, event: FlightEvent) -> None:
         if self._recorder is not None:
@@ -271,31 +289,6 @@ class FlightLogger:
         if self.failure is None:
             self.failure = text
             log.error("%s", text)
-
-
-class LoggedDrone(DroneWrapper):
-    """A drone whose commands and requests are logged by a `FlightLogger`."""
-
-    def __init__(self, drone: Drone, logger: FlightLogger) -> None:
-        super().__init__(drone)
-        self._logger = logger
-
-    async def takeoff(self) -> None:
-        await self.inner.takeoff()
-        self._logger.begin()
-        self._logger.record(FlightEvent(EventKind.TAKEOFF, "take-off requested"))
-
-    async def land(self) -> None:
-        await self.inner.land()
-        self._logger.record(FlightEvent(EventKind.LAND, "landing requested"))
-
-    async def emergency(self) -> None:
-        await self.inner.emergency()
-        self._logger.record(FlightEvent(EventKind.WARNING, "emergency: motors cut"))
-
-    def send(self, command: Command) -> None:
-        self.inner.send(command)
-        self._logger.on_command(command)
 
 
 class LoggedCollector(DatasetCollector):

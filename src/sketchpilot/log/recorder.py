@@ -1,10 +1,9 @@
 """`LogRecorder`: the flight's view of its log, cheap and never raising.
 
-`sketchpilot.control.flight.Flight` reports tracking results and events to a recorder
-(`record_track`, `record_event`); the control loop adds commands, telemetry, ground
-truth, frames and dataset samples. A log that fails to write (a full disk) must not stop
-a flight, so every call here logs the first failure and then drops records quietly;
-`failure` says what went wrong.
+`FlightLogger` hands it what it hears: tracking results, modes, events, commands,
+telemetry, ground truth, frames and dataset samples. A log that fails to write (a full
+disk) must not stop a flight, so every call here logs the first failure and then drops
+records quietly; `failure` says what went wrong.
 """
 
 from __future__ import annotations
@@ -26,22 +25,6 @@ from .messages import CommandSource, EventKind, FlightEvent
 
 log = logging.getLogger(__name__)
 P = ParamSpec("P")
-
-# Event codes of the flight (`sketchpilot.control.flight.FlightEvent.code`) by kind.
-# "mode" events are logged as INFO: the mode itself comes from `record_mode`.
-_KIND_OF_CODE = {
-    "too_close": EventKind.WARNING,
-    "link_lost": EventKind.WARNING,
-    "collection_failed": EventKind.WARNING,
-    "low_battery": EventKind.WARNING,
-    "crash": EventKind.CRASH,
-    "crashed": EventKind.CRASH,
-    "takeoff": EventKind.TAKEOFF,
-    "land": EventKind.LAND,
-    "pilot": EventKind.PILOT,
-    "select": EventKind.TARGET_SELECTED,
-    "target_reached": EventKind.TARGET_REACHED,
-}
 
 
 class LogRecorder:
@@ -74,11 +57,6 @@ class LogRecorder:
     def record_track(self, frame: Frame, result: TrackResult, mode: enum.Enum) -> None:
         self._try("track", self.flight_log.log_track, frame.time_s, frame.frame_id, result)
         self.record_mode(frame.time_s, mode)
-
-    def record_event(self, time_s: float, code: str, text: str) -> None:
-        kind = _KIND_OF_CODE.get(code, EventKind.INFO)
-        target = text if kind is EventKind.TARGET_REACHED else None
-        self.record(time_s, FlightEvent(kind, f"{code}: {text}", target=target))
 
     def record(self, now_s: float, event: FlightEvent) -> None:
         self._try("event", self.flight_log.log_event, now_s, event)

@@ -32,6 +32,19 @@ from sketchpilot.errors import LinkLost, SketchpilotError
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.sketch import Pad
+from sketchpilot.web.messages import (
+    Action,
+    ButtonMsg,
+    ClientMessage,
+    CollectMsg,
+    OrbitMsg,
+    PingMsg,
+    StickMsg,
+    StrokeMsg,
+    StrokePhase,
+    TargetMsg,
+    encode,
+)
 
 # The page resends a held stroke at least this often (see web/messages.py StrokeMsg).
 _CENTRE = (0.5, 0.5)
@@ -149,7 +162,7 @@ class Cockpit:
         self._pings = 0
         self._held: dict[Pad, tuple[float, float]] = {}
         self._stick: list[float] | None = None
-        self._outbox: list[dict[str, Any]] = []
+        self._outbox: list[ClientMessage] = []
         self._panel = True  # the page's study panel (GET /api/study), until it is missing
         self._reached: int | None = None
 
@@ -272,21 +285,22 @@ class Cockpit:
         ws = self._ws
         if ws is None or ws.closed:
             raise PilotError("the WebSocket is closed")
-        if self._stick is not None and not any(m["type"] == "stick" for m in self._outbox):
+        if self._stick is not None and not any(isinstance(m, StickMsg) for m in self._outbox):
             self._outbox.append(_stick_message(self._stick))
         for pad, end in self._held.items():
-            message = _stroke(pad, "move", end)
-            if message not in self._outbox and _stroke(pad, "start", end) not in self._outbox:
+            message = _stroke(pad, StrokePhase.MOVE, end)
+            started = _stroke(pad, StrokePhase.START, end)
+            if message not in self._outbox and started not in self._outbox:
                 self._outbox.append(message)
         self._pings += 1
         t_ms = float(self._pings)
         waiter: asyncio.Future[None] = asyncio.get_running_loop().create_future()
         self._pongs[t_ms] = waiter
-        self._outbox.append({"type": "ping", "t_ms": t_ms})
+        self._outbox.append(PingMsg(t_ms))
         outbox, self._outbox = self._outbox, []
         try:
-            for message in outbox:
-                await ws.send_str(json.dumps(message))
+            for queued in outbox:
+                await ws.send_str(encode(queued))
             await asyncio.wait_for(waiter, _SYNC_TIMEOUT_S)
         except (aiohttp.ClientError, ConnectionError, TimeoutError) as exc:
             raise PilotError(f"the web page lost the server: {exc!r}") from None
@@ -296,17 +310,28 @@ class Cockpit:
     # --- the page's controls ----------------------------------------------------------
 
     def button(self, action: str) -> None:
-        self._outbox.append({"type": "button", "action": action})
+        """Press a button: "takeoff", "land", "stop", "go", "emergency" or "reset"."""
+        self._outbox.append(ButtonMsg(Action(action)))
 
     def select(self, box: BoxPx) -> None:
         """Draw a box on the camera view (pixels)."""
-        self._outbox.append({"type": "target", "box_px": box.as_list()})
+        self._outbox.append(TargetMsg(box_px=box))
 
     def orbit(self, action: str, **fields: object) -> None:
-        self._outbox.append({"type": "orbit", "action": action, **fields})
+        """The page's orbit request; fields as `OrbitMsg`'s (checked as the server does).
+
+        Raises:
+            InvalidMessage: a field the page could not send.
+        """
+        self._outbox.append(OrbitMsg.from_json({"action": action, **fields}))
 
     def collect(self, action: str, **fields: object) -> None:
-        self._outbox.append({"type": "collect", "action": action, **fields})
+        """The page's collect request; fields as `CollectMsg`'s.
+
+        Raises:
+            InvalidMessage: a field the page could not send.
+        """
+        self._outbox.append(CollectMsg.from_json({"action": action, **fields}))
 
     def sticks(self, roll: float, pitch: float, vz: float, yaw_rate: float) -> None:
         """Hold the sticks (a `stick` message, resent every turn): each axis in [-1, 1]
@@ -335,14 +360,12 @@ class Cockpit:
             self.sticks(0.0, 0.0, 0.0, 0.0)
         for pad in pads or tuple(self._held):
             if self._held.pop(pad, None) is not None:
-                self._outbox.append(
-                    {"type": "stroke", "pad": pad.value, "phase": "end", "points": []}
-                )
+                self._outbox.append(StrokeMsg(pad, StrokePhase.END, ()))
 
     def _hold(self, pad: Pad, end: tuple[float, float]) -> None:
         end = (_clip(end[0]), _clip(end[1]))
         if pad not in self._held:
-            self._outbox.append(_stroke(pad, "start", end))
+            self._outbox.append(_stroke(pad, StrokePhase.START, end))
         self._held[pad] = end
 
 
@@ -354,14 +377,10 @@ def _clip(value: float) -> float:
     return min(2.0, max(-1.0, value))
 
 
-def _stroke(pad: Pad, phase: str, end: tuple[float, float]) -> dict[str, Any]:
-    return {
-        "type": "stroke",
-        "pad": pad.value,
-        "phase": phase,
-        "points": [list(_CENTRE), list(end)],
-    }
+def _stroke(pad: Pad, phase: StrokePhase, end: tuple[float, float]) -> StrokeMsg:
+    return StrokeMsg(pad, phase, (_CENTRE, end))
 
 
-def _stick_message(axes: list[float]) -> dict[str, Any]:
-    return {"type": "stick", **dict(zip(("roll", "pitch", "vz", "yaw_rate"), axes, strict=True))}
+def _stick_message(axes: list[float]) -> StickMsg:
+    roll, pitch, vz, yaw_rate = axes
+    return StickMsg(roll, pitch, vz, yaw_rate)

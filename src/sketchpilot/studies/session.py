@@ -30,7 +30,7 @@ from sketchpilot.drone.api import Drone, DroneState
 from sketchpilot.errors import CollectionError, FlightLogError, LinkLost
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.mcap import LOGS_DIR
-from sketchpilot.log.messages import TargetMark
+from sketchpilot.log.messages import EventKind, FlightEvent, TargetMark
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import FlightMetrics, flight_metrics, write_report
 from sketchpilot.sim.config import SimConfig
@@ -114,7 +114,9 @@ class StudySession:
         if self.start_s is None:
             self.start_s = self._clock.now_s()
             self.log_path = self._logger.path
-            self._logger.record_event(self.start_s, "study", f"{self.study.name} started")
+            self._logger.record_at(
+                self.start_s, FlightEvent(EventKind.INFO, f"study: {self.study.name} started")
+            )
 
     def finish(self, why: str) -> None:
         """End the run now (every target reached, the time limit, a crash, the pilot)."""
@@ -123,7 +125,9 @@ class StudySession:
         self.end, self.end_s = why, self._clock.now_s()
         if self.log_path is None:
             self.log_path = self._logger.path
-        self._logger.record_event(self.end_s, "study", f"{self.study.name} ended: {why}")
+        self._logger.record_at(
+            self.end_s, FlightEvent(EventKind.INFO, f"study: {self.study.name} ended: {why}")
+        )
         if self.log_path is None or self._logger.path != self.log_path:
             self._write_results()  # that flight's log is closed already
 
@@ -150,7 +154,11 @@ class StudySession:
                     continue
                 event = self.judge.update(truth)
                 if event is not None:
-                    self._logger.record_event(truth.time_s, "target_reached", event.name)
+                    reached = f"target_reached: {event.name}"
+                    self._logger.record_at(
+                        truth.time_s,
+                        FlightEvent(EventKind.TARGET_REACHED, reached, target=event.name),
+                    )
                 self._check(self._clock.now_s())
 
     async def _telemetry(self, drone: Drone) -> None:

@@ -12,8 +12,9 @@ Every GET route answers HEAD with its headers only (aiohttp would run a streamin
 handler in full: the video and the zip download check for HEAD themselves).
 - `/api/collections...` and `/data/...` the collected photos (`gallery.py`).
 
-`build_app` wires them; the application's startup runs the control loop, the video
-fan-out and the hub's state ticker, and its cleanup stops them.
+`compose` puts them over a `Station` (`control/station.py`); the application's startup
+runs the station (its 100 Hz loop and frame pump), the video fan-out and the hub's state
+ticker, and its cleanup stops them.
 """
 
 from __future__ import annotations
@@ -29,10 +30,9 @@ from typing import Any
 
 from aiohttp import WSCloseCode, WSMsgType, web
 
-from sketchpilot.clock import Clock
 from sketchpilot.control.arbiter import Arbiter
-from sketchpilot.control.loop import Assist, AssistExtras, ControlLoop
-from sketchpilot.drone.api import Drone
+from sketchpilot.control.loop import ControlLoop
+from sketchpilot.control.station import Station
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.gallery import Gallery
@@ -138,12 +138,12 @@ def _log_failure(task: asyncio.Task[None]) -> None:
 def build_app(
     hub: Hub,
     video: MjpegBroadcaster,
-    loop: ControlLoop,
+    run_station: Callable[[], Coroutine[Any, Any, None]],
     auth: Auth,
     background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
     data_dir: Path | None = None,
 ) -> web.Application:
-    """The application; its startup runs `loop`, `video`, `hub` and each `background`
+    """The application; its startup runs the station, `video`, `hub` and each `background`
     (name, coroutine function) pair; its cleanup stops them. With `data_dir`, the
     collected photos there are served too (`gallery.py`).
     """
@@ -161,7 +161,7 @@ def build_app(
     tasks: list[asyncio.Task[None]] = []
 
     async def start(app: web.Application) -> None:
-        runs = (("control loop", loop.run), ("video", video.run), ("hub", hub.run), *background)
+        runs = (("station", run_station), ("video", video.run), ("hub", hub.run), *background)
         for name, run in runs:
             task = asyncio.create_task(run(), name=name)
             task.add_done_callback(_log_failure)
@@ -182,49 +182,38 @@ def build_app(
 
 
 @dataclass(frozen=True, slots=True)
-class Station:
-    """Everything behind the page for one drone: arbiter, loop, video, hub, application."""
+class WebStation:
+    """The page over a station: its video fan-out, hub and application."""
 
-    arbiter: Arbiter
-    loop: ControlLoop
+    station: Station
     video: MjpegBroadcaster
     hub: Hub
     app: web.Application
 
+    @property
+    def arbiter(self) -> Arbiter:
+        return self.station.arbiter
+
+    @property
+    def loop(self) -> ControlLoop:
+        return self.station.loop
+
 
 def compose(
-    drone: Drone,
-    clock: Clock,
+    station: Station,
     auth: Auth,
     *,
     truth: Callable[[], GroundTruth | None] | None = None,
-    assist: Assist | None = None,
-    extras: AssistExtras | None = None,
-    journal: Callable[[float, str, str], None] | None = None,
     params: HubParams | None = None,
     background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
     data_dir: Path | None = None,
     refusal: Callable[[str], str | None] | None = None,
-) -> Station:
-    """Build the arbiter, the 100 Hz loop, the video fan-out, the hub and the application.
+) -> WebStation:
+    """The web page over `station`: the video fan-out, the hub and the application,
+    whose start-up runs the station (its loop and frames) and `background`.
 
-    journal(now_s, code, text): told of the users' actions that only the page sees (who
-    pilots: "pilot", a target selected: "select", "stop", "go"), for a flight log.
-    """
-    arbiter = Arbiter()
-    loop = ControlLoop(drone, arbiter, clock, assist=assist)
-    video = MjpegBroadcaster(drone, clock)
-    hub = Hub(
-        drone,
-        arbiter,
-        loop,
-        clock,
-        video,
-        truth=truth,
-        extras=extras,
-        journal=journal,
-        params=params,
-        refusal=refusal,
-    )
-    app = build_app(hub, video, loop, auth, background, data_dir)
-    return Station(arbiter, loop, video, hub, app)
+    refusal: a front end's rule for the page's controls (see `Hub`)."""
+    video = MjpegBroadcaster(station.drone, station.clock)
+    hub = Hub(station, video, truth=truth, params=params, refusal=refusal)
+    app = build_app(hub, video, station.run, auth, background, data_dir)
+    return WebStation(station, video, hub, app)

@@ -15,24 +15,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
 from aiohttp import web
 
 from sketchpilot.clock import Clock, WallClock
 from sketchpilot.control.autopilot import AutopilotParams
-from sketchpilot.control.flight import Flight, FlightEvent, FlightParams
+from sketchpilot.control.flight import FlightParams
 from sketchpilot.control.orbit import OrbitParams
-from sketchpilot.dataset.collector import DatasetCollector
+from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
 from sketchpilot.errors import SketchpilotError, UsageError
+from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import make_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
-from sketchpilot.web.hub import Hub
-from sketchpilot.web.messages import EventLevel
 from sketchpilot.web.session import HubParams
 
 log = logging.getLogger(__name__)
@@ -163,33 +159,6 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
-def build_flight(
-    handle: DroneHandle,
-    clock: Clock,
-    data_dir: Path,
-    on_event: Callable[[FlightEvent], None],
-    flight_logger: FlightLogger | None = None,
-    seed: int | None = None,
-    orbit_max_radius_m: float = OrbitParams().max_radius_m,
-) -> Flight:
-    """Semi-autonomous flight (tracking, orbit, dataset collection) for the drone; with
-    a flight logger, its tracking, events and dataset samples go into the flight logs.
-    seed: for the tracker's random numbers (None: fresh ones). orbit_max_radius_m: the
-    orbit radius limit."""
-    rng = np.random.default_rng(seed)
-    orbit = OrbitParams(max_radius_m=orbit_max_radius_m)
-    return Flight(
-        lambda: make_tracker("default", rng),
-        clock,
-        FlightParams(autopilot=AutopilotParams(orbit=orbit)),
-        collector=DatasetCollector(data_dir)
-        if flight_logger is None
-        else flight_logger.collector(),
-        recorder=flight_logger,
-        on_event=on_event,
-    )
-
-
 @dataclass(frozen=True, slots=True)
 class ServeAddOn:
     """What a front end over `serve` adds to the server (a study in the page): the
@@ -272,55 +241,38 @@ async def serve(
     """
     drone = handle.drone
     await drone.connect()
-    hubs: list[Hub] = []
     logger = flight_logger or FlightLogger(
         options.data_dir,
         clock,
         metadata={"drone": type(drone).__name__},
-        truth_for=_truth_for(handle.truth),
+        truth_for=handle.truth_of_frame,
     )
-
-    def relay(event: FlightEvent) -> None:
-        for hub in hubs:
-            hub.announce(EventLevel.INFO, event.code, event.text)
-
-    flight = (
-        build_flight(
-            handle,
-            clock,
-            options.data_dir,
-            relay,
-            logger,
-            tracker_seed,
-            options.orbit_max_radius_m,
-        )
-        if assisted
-        else None
-    )
-    background: list[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = []
-    if flight is not None:
-        tracked = flight
-        background.append(("flight", lambda: tracked.run(drone, handle.truth)))
-    background.append(("flight log", lambda: logger.run(drone)))
-    background.extend(tasks)
-    station = compose(
-        logger.wrap(drone),
+    bus = EventBus()
+    # The flight log hears everything first, then the pages hear the flight's notices.
+    bus.subscribe(logger.on_event)
+    orbit = OrbitParams(max_radius_m=options.orbit_max_radius_m)
+    station = build_station(
+        drone,
         clock,
+        StationParams(
+            assisted=assisted, flight=FlightParams(autopilot=AutopilotParams(orbit=orbit))
+        ),
+        bus=bus,
+        collector=logger.collector(),
+        truth_of_frame=handle.truth_of_frame,
+        tracker_seed=tracker_seed,
+    )
+    page = compose(
+        station,
         options.auth,
         truth=handle.truth,
-        assist=flight,
-        extras=flight,
-        journal=logger.record_event,
         params=HubParams(speed_limit=options.speed_limit),
-        background=background,
+        background=[("flight log", lambda: logger.run(drone)), *tasks],
         data_dir=options.data_dir,
         refusal=refusal,
     )
-    if flight is not None:
-        flight.kick = station.loop.tick
-    logger.attach(station.arbiter, flight)
-    hubs.append(station.hub)
-    app = station.app
+    bus.subscribe(page.hub.hear)
+    app = page.app
     for path, handler in routes:
         app.router.add_get(path, handler)
     for path, handler in posts:
@@ -356,29 +308,9 @@ async def serve(
         with contextlib.suppress(asyncio.CancelledError):
             await asyncio.Event().wait()
     finally:
-        telemetry = drone.last_telemetry
-        if telemetry is not None and telemetry.state.airborne:
-            with contextlib.suppress(SketchpilotError):
-                await drone.land()
+        await station.land_if_flying()
         await runner.cleanup()
-        if flight is not None:
-            with contextlib.suppress(SketchpilotError):
-                await flight.aclose()
+        await station.aclose()
         logger.close()
         await drone.close()
     return 0
-
-
-def _truth_for(
-    truth: Callable[[], GroundTruth | None] | None,
-) -> Callable[[int], GroundTruth | None] | None:
-    """The simulator's ground truth of one frame, when it is the newest (for the log)."""
-    if truth is None:
-        return None
-    newest = truth
-
-    def of_frame(frame_id: int) -> GroundTruth | None:
-        value = newest()
-        return value if value is not None and value.frame_id == frame_id else None
-
-    return of_frame

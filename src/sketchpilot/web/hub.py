@@ -3,11 +3,11 @@
 One `ClientSession` per WebSocket. Its messages are parsed and validated
 (`messages.parse_client_message`), rate-limited (a token bucket; stop, land and
 emergency get through even when the bucket is empty), and dispatched: strokes to the
-`Arbiter` through the sketch mapping, buttons to the arbiter, the assist and the drone,
-target selections (checked against the camera image) to the assist, settings to the
-hub. Anything wrong comes back to that client as an `event` message and changes
-nothing. The state goes to every client `state_rate_hz` times a second and at once on
-every change (a button, a new pilot, a client joining or leaving, a drone state change).
+`Arbiter` through the sketch mapping; buttons, target selections (checked against the
+camera image), orbits and collections to the `Station`; settings to the hub. Anything
+wrong comes back to that client as an `event` message and changes nothing. The state
+goes to every client `state_rate_hz` times a second and at once on every change (a
+button, a new pilot, a client joining or leaving, a drone state change).
 """
 
 from __future__ import annotations
@@ -22,13 +22,12 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from sketchpilot.clock import Clock
 from sketchpilot.command import Command
-from sketchpilot.control.arbiter import Arbiter, PilotBusy, StrokeClosed
-from sketchpilot.control.loop import AssistExtras, AssistStatus, ControlLoop
+from sketchpilot.control.arbiter import PilotBusy, StrokeClosed
 from sketchpilot.control.selection import check_selection
-from sketchpilot.drone.api import Drone, DroneState
+from sketchpilot.control.station import Station
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
+from sketchpilot.events import Event, FlightNotice, Tracked
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import Pad, SketchParams, stroke_command
@@ -49,7 +48,6 @@ from sketchpilot.web.messages import (
     PongMsg,
     ServerMessage,
     SettingsMsg,
-    SimPose,
     StateMsg,
     StickMsg,
     StrokeMsg,
@@ -59,7 +57,9 @@ from sketchpilot.web.messages import (
     encode,
     parse_client_message,
 )
+from sketchpilot.web.notices import DroneNotices
 from sketchpilot.web.session import FLOOD_WINDOW_S, ClientSession, HubParams, QuietLog, TokenBucket
+from sketchpilot.web.state import state_message
 from sketchpilot.web.video import MjpegBroadcaster
 
 log = logging.getLogger(__name__)
@@ -67,12 +67,7 @@ log = logging.getLogger(__name__)
 # The messages a front end's rule may refuse (never the safety buttons, never a ping).
 _RULED = (StrokeMsg, StickMsg, TargetMsg, OrbitMsg)
 
-# What the users are told when the drone enters these states.
 BROADCAST_GROUP = 16  # the periodic state goes to this many clients at a time
-_STATE_NOTICES = {
-    DroneState.CRASHED: "The drone crashed. Press Reset to put it back, ready to fly.",
-    DroneState.EMERGENCY: "Emergency: the motors are off. Press Reset, then Take off.",
-}
 
 
 def collection_name(label: str, when: time.struct_time) -> str:
@@ -88,30 +83,24 @@ class Hub:
 
     def __init__(
         self,
-        drone: Drone,
-        arbiter: Arbiter,
-        loop: ControlLoop,
-        clock: Clock,
+        station: Station,
         video: MjpegBroadcaster,
         *,
         truth: Callable[[], GroundTruth | None] | None = None,
-        extras: AssistExtras | None = None,
-        journal: Callable[[float, str, str], None] | None = None,
         params: HubParams | None = None,
         sketch_params: SketchParams | None = None,
         refusal: Callable[[str], str | None] | None = None,
     ) -> None:
-        self._drone = drone
+        self._station = station
+        self._drone = station.drone
         # A front end's rule for the page's controls (a study condition): given a
         # message's type, why it is refused now, or None. Safety buttons never ask it.
         self._refusal = refusal
-        self._arbiter = arbiter
-        self._loop = loop
-        self._clock = clock
+        self._arbiter = station.arbiter
+        self._loop = station.loop
+        self._clock = station.clock
         self._video = video
         self._truth = truth
-        self._extras = extras
-        self._journal = journal
         self._params = params or HubParams()
         self._sketch = sketch_params or SketchParams()
         self._sessions: dict[str, ClientSession] = {}
@@ -120,10 +109,10 @@ class Hub:
         self.speed_limit = self._params.speed_limit
         self.target_box_px: BoxPx | None = None
         self._last_pilot: str | None = None
-        self._link_warning: str | None = None
+        self._drone_notices = DroneNotices(self._params.low_battery_pct)
         # Invalid messages are logged once a minute per client address, at most.
         self._invalid_log = QuietLog(60.0)
-        self._links = LinkNotices(drone)
+        self._links = LinkNotices(station.drone)
 
     @property
     def params(self) -> HubParams:
@@ -176,6 +165,15 @@ class Hub:
         word = "".join(c if c.isalnum() else "_" for c in code) or "notice"
         self.broadcast(EventMsg(level, word, text))
         self.changed()
+
+    def hear(self, event: Event) -> None:
+        """The station's events: the flight's notices and each tracked frame's box (the
+        overlay) go to every browser."""
+        if isinstance(event, FlightNotice):
+            self.announce(EventLevel.INFO, event.code.value, event.text)
+        elif isinstance(event, Tracked):
+            r = event.result
+            self.broadcast(OverlayMsg(event.frame.frame_id, r.box_px, r.psr, r.ok))
 
     def broadcast(self, message: ServerMessage) -> None:
         text = encode(message)  # once, not once per client
@@ -289,16 +287,12 @@ class Hub:
             return False
         return isinstance(message, ButtonMsg) and message.action.safety
 
-    def _record(self, code: str, text: str) -> None:
-        if self._journal is not None:
-            self._journal(self._clock.now_s(), code, text)
-
     def _check_pilot(self) -> None:
         pilot = self._arbiter.pilot(self._clock.now_s())
         if pilot != self._last_pilot:
             self._last_pilot = pilot
             session = self._sessions.get(pilot) if pilot is not None else None
-            self._record("pilot", session.info.name if session is not None else "")
+            self._station.pilot_changed(session.info.name if session is not None else "")
             self.changed()
 
     async def _dispatch(self, session: ClientSession, message: ClientMessage) -> None:
@@ -369,57 +363,40 @@ class Hub:
             raise PilotBusy(pilot)
 
     async def _button(self, session: ClientSession, action: Action) -> None:
-        now_s = self._clock.now_s()
-        if action in (Action.STOP, Action.GO):
-            # Take-off, landing and emergency are the drone's own requests: a flight log
-            # that wraps the drone sees them there.
-            self._record(action.value, f"{session.info.name} pressed {action.value}")
-        assist = self._loop.assist
+        station, name = self._station, session.info.name
         if action.safety:
-            self._arbiter.stop()
-            if assist is not None:
-                assist.stop(now_s)
-            # Hover from this very moment, without waiting for the next tick, and show
-            # the one who pressed it first (everyone else gets it with the broadcast).
-            self._loop.tick(now_s)
-            session.send(self.state())
+            # The station hovers at once, then asks the drone to land or cut its motors;
+            # the one who pressed sees it first (everyone else with the broadcast).
+            def shown() -> None:
+                session.send(self.state())
+
             self.changed()
             if action is Action.EMERGENCY:
-                await self._drone.emergency()
+                await station.emergency(name, held=shown)
             elif action is Action.LAND:
-                await self._drone.land()
-            self.broadcast(
-                EventMsg(
-                    EventLevel.INFO, action.value, f"{session.info.name} pressed {action.value}."
-                )
-            )
+                await station.land(name, held=shown)
+            else:
+                station.stop(name)
+                shown()
+            pressed = f"{name} pressed {action.value}."
+            self.broadcast(EventMsg(EventLevel.INFO, action.value, pressed))
             return
         self._claim_free(session)
         if action is Action.TAKEOFF:
-            await self._drone.takeoff()
-            # A new flight ends a stop as Go does: a target selected on the ground (or
-            # before the landing) is tracked from now on.
-            self._arbiter.go()
-            if assist is not None:
-                assist.go(now_s)
+            await station.takeoff(name)
         elif action is Action.RESET:
-            await self._drone.reset()
+            await station.reset(name)
         elif action is Action.GO:
-            self._arbiter.go()
-            if assist is not None:
-                assist.go(now_s)
+            station.go(name)
         self.changed()
 
     def _target(self, session: ClientSession, message: TargetMsg) -> None:
         camera = self._drone.camera
         # May refuse (CommandRejected): then nothing changes.
         box = check_selection(message.enclosing_box(), camera.width_px, camera.height_px)
-        if self._loop.assist is not None:
-            # While stopped the assist remembers the target and waits for Go: a
-            # selection never ends a stop, whoever makes it.
-            self._loop.assist.select_target(
-                box, (camera.width_px, camera.height_px), self._clock.now_s()
-            )
+        # While stopped the flight remembers the target and waits for Go: a selection
+        # never ends a stop, whoever makes it.
+        self._station.select_target(box, (camera.width_px, camera.height_px), session.info.name)
         if self._arbiter.stopped:
             self._notice(
                 session,
@@ -428,36 +405,24 @@ class Hub:
                 "Target selected. The drone stays stopped: press Go to track it.",
             )
         self.target_box_px = box
-        corners = f"[{box.x:.0f}, {box.y:.0f}, {box.w:.0f}, {box.h:.0f}] px"
-        self._record("select", f"{session.info.name} selected {corners}")
         self.changed()
 
-    def _require_extras(self, what: str) -> AssistExtras:
-        if self._extras is None:
-            raise CommandRejected(f"{what} is not available on this server (no tracking)")
-        return self._extras
-
     def _orbit(self, session: ClientSession, message: OrbitMsg) -> None:
-        extras = self._require_extras("orbiting")
-        now_s = self._clock.now_s()
         if message.action is Toggle.STOP:
-            extras.stop_orbit(now_s)
+            self._station.stop_orbit()
         else:
             self._claim_free(session)
-            if self._arbiter.stopped:
-                raise CommandRejected("the drone is stopped: press Go, then start the orbit")
-            extras.start_orbit(message.plan(), now_s)
+            self._station.start_orbit(message.plan())
         self.changed()
 
     def _collect(self, session: ClientSession, message: CollectMsg) -> None:
-        extras = self._require_extras("dataset collection")
         if message.action is Toggle.STOP:
-            extras.stop_collection()
+            self._station.stop_collection()
         else:
             assert message.label is not None
             name = message.name or collection_name(message.label, time.localtime())
             try:
-                extras.start_collection(name, message.label)
+                self._station.start_collection(name, message.label)
             except ValueError as exc:
                 raise InvalidMessage(str(exc)) from None
         self.changed()
@@ -477,55 +442,21 @@ class Hub:
 
     def state(self) -> StateMsg:
         """The shared state now."""
-        now_s = self._clock.now_s()
-        telemetry = self._drone.last_telemetry
-        assist = self._loop.assist
-        status = assist.status() if assist is not None else AssistStatus()
-        pilot_id = self._arbiter.pilot(now_s)
-        pilot = self._sessions.get(pilot_id) if pilot_id is not None else None
-        truth = self._truth() if self._truth is not None else None
-        warnings = status.warnings
-        if (link_warning := self._link_warning or self._links.warning) is not None:
-            warnings = (link_warning, *warnings)
-        return StateMsg(
-            time_s=now_s,
-            drone_state=telemetry.state.value if telemetry is not None else "connecting",
-            battery_pct=telemetry.battery_pct if telemetry is not None else None,
-            altitude_m=telemetry.altitude_m if telemetry is not None else None,
-            yaw_rad=telemetry.yaw_rad if telemetry is not None else None,
-            velocity_m_s=None
-            if telemetry is None
-            else (telemetry.vx_m_s, telemetry.vy_m_s, telemetry.vz_m_s),
-            mode=status.mode,
-            pilot=pilot.info if pilot is not None else None,
-            client_count=len(self._sessions),
-            track=status.track,
-            target_box_px=self.target_box_px,
-            stopped=self._arbiter.stopped,
+        return state_message(
+            self._station,
+            self._video,
+            {client_id: s.info for client_id, s in self._sessions.items()},
             speed_limit=self.speed_limit,
-            warnings=warnings,
-            collection=status.collection,
-            sim_pose=None
-            if truth is None
-            else SimPose(truth.pose.x_m, truth.pose.y_m, truth.pose.z_m, truth.pose.yaw_rad),
-            telemetry_age_ms=None
-            if telemetry is None
-            else max(0.0, 1000.0 * (now_s - telemetry.time_s)),
-            command=self._loop.last_command.as_tuple(),
-            video_fps=self._video.fps(),
-            video_latency_ms=self._video.latency_ms(),
-            video_viewers=self._video.viewers,
-            loop_p99_ms=1000.0 * self._loop.lateness.percentile_s(99.0),
-            orbit=status.orbit,
+            target_box_px=self.target_box_px,
+            link_warning=self._drone_notices.link_warning or self._links.warning,
+            truth=self._truth,
         )
 
     async def run(self) -> None:
-        """Send the state periodically and on change; watch telemetry and tracking."""
+        """Send the state periodically and on change; watch the telemetry."""
         async with asyncio.TaskGroup() as group:
             group.create_task(self._state_ticker())
             group.create_task(self._watch_telemetry())
-            if self._loop.assist is not None:
-                group.create_task(self._watch_track())
 
     async def _state_ticker(self) -> None:
         period_s = 1.0 / self._params.state_rate_hz
@@ -552,41 +483,14 @@ class Hub:
                     await asyncio.sleep(0)
 
     async def _watch_telemetry(self) -> None:
-        last_state = None
-        battery_warned = False
+        notices = self._drone_notices
         try:
             async for telemetry in self._drone.telemetry():
-                if telemetry.state != last_state:
-                    if telemetry.state in _STATE_NOTICES:
-                        self.announce(
-                            EventLevel.ERROR, telemetry.state.value, _STATE_NOTICES[telemetry.state]
-                        )
-                    last_state = telemetry.state
+                heard = notices.on_telemetry(telemetry)
+                for notice in heard.notices:
+                    self.broadcast(notice)
+                if heard.notices or heard.state_changed:
                     self.changed()
-                low = telemetry.battery_pct < self._params.low_battery_pct
-                if low and not battery_warned:
-                    self.announce(
-                        EventLevel.WARNING,
-                        "low_battery",
-                        f"Battery at {telemetry.battery_pct:.0f}%: land soon.",
-                    )
-                battery_warned = low
         except LinkLost as exc:
-            self._link_warning = f"Link lost: {exc}"
-            self.broadcast(
-                EventMsg(EventLevel.ERROR, "link_lost", f"Link to the drone lost: {exc}")
-            )
+            self.broadcast(notices.on_link_lost(str(exc)))
             self.changed()
-
-    async def _watch_track(self) -> None:
-        assist = self._loop.assist
-        assert assist is not None
-        last_frame_id: int | None = None
-        try:
-            async for _ in self._drone.frames():
-                track = assist.status().track
-                if track is not None and track.frame_id != last_frame_id:
-                    last_frame_id = track.frame_id
-                    self.broadcast(OverlayMsg(track.frame_id, track.box_px, track.psr, track.ok))
-        except LinkLost:
-            return

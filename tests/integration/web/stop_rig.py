@@ -21,14 +21,17 @@ from aiohttp.test_utils import TestClient, TestServer
 
 from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.flight import Flight
+from sketchpilot.control.station import Station
+from sketchpilot.events import EventBus
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.tracker import TrackResult
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.hub import Hub
 from sketchpilot.web.session import HubParams
-from web_fakes import FakeDrone
+from web_fakes import FakeDrone, truth_of_newest
 
 TOKEN = "stop-rig-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -96,15 +99,14 @@ async def stop_rig(
     await drone.connect()
     tracker = SayingTracker()
     flight = Flight(lambda: tracker, clock)
+    core = Station(
+        drone, clock, Arbiter(), EventBus(), flight=flight, truth_of_frame=truth_of_newest(drone)
+    )
     station = compose(
-        drone,
-        clock,
+        core,
         auth or Auth(TOKEN),
         truth=lambda: drone.last_truth,
-        assist=flight,
-        extras=flight,
         params=params,
-        background=[("flight", lambda: flight.run(drone, lambda: drone.last_truth))],
         data_dir=data_dir,
     )
     client = TestClient(TestServer(station.app, host="127.0.0.1", port=0))

@@ -16,18 +16,19 @@ from aiohttp.test_utils import TestClient, TestServer
 from stop_rig import receive
 
 from sketchpilot.clock import FakeClock
-from sketchpilot.command import Command, PartialCommand
+from sketchpilot.command import ALL_AXES, Axis, Command, PartialCommand
 from sketchpilot.control.autopilot import OrbitPlan
 from sketchpilot.control.loop import Assist, AssistExtras, AssistStatus, ControlLoop
 from sketchpilot.drone.api import DroneState
 from sketchpilot.errors import CollectionError, CommandRejected
+from sketchpilot.events import Event, EventBus, UserAction
 from sketchpilot.geometry import BoxPx
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import COOKIE_NAME, Auth
 from sketchpilot.web.hub import Hub
 from sketchpilot.web.session import HubParams
 from sketchpilot.web.video import BOUNDARY
-from web_fakes import FakeDrone
+from web_fakes import FakeDrone, bare_station
 
 TOKEN = "test-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -67,19 +68,18 @@ async def rig(
     params: HubParams | None = None,
     extras: AssistExtras | None = None,
     assist: Assist | None = None,
-    journal: Callable[[float, str, str], None] | None = None,
+    journal: Callable[[Event], None] | None = None,
 ) -> AsyncIterator[Rig]:
     clock = FakeClock(100.0)
     drone = FakeDrone(clock)
     await drone.connect()
+    bus = EventBus()
+    if journal is not None:
+        bus.subscribe(journal)
     station = compose(
-        drone,
-        clock,
+        bare_station(drone, clock, assist=assist, extras=extras, bus=bus),
         Auth(TOKEN),
         truth=lambda: drone.last_truth,
-        assist=assist,
-        extras=extras,
-        journal=journal,
         params=params,
     )
     app = station.app
@@ -97,7 +97,7 @@ def run(
     params: HubParams | None = None,
     extras: AssistExtras | None = None,
     assist: Assist | None = None,
-    journal: Callable[[float, str, str], None] | None = None,
+    journal: Callable[[Event], None] | None = None,
 ) -> None:
     async def main() -> None:
         async with rig(params, extras, assist, journal) as r:
@@ -542,8 +542,12 @@ class PickyAssist:
     def autopilot_command(self, now_s: float) -> PartialCommand | None:
         return None
 
-    def pilot_axes(self) -> frozenset[str]:
-        return frozenset({"roll", "pitch", "vz", "yaw_rate"})
+    def pilot_axes(self) -> frozenset[Axis]:
+        return ALL_AXES
+
+    @property
+    def steering(self) -> bool:
+        return bool(self.selected)
 
     def select_target(self, box_px: BoxPx, image_size_px: tuple[int, int], now_s: float) -> None:
         if box_px.w < 50:
@@ -576,7 +580,7 @@ def test_a_selection_the_assist_refuses_changes_nothing_and_says_why() -> None:
     assert assist.selected == [BoxPx(10, 10, 60, 60)]
 
 
-def test_the_journal_hears_who_pilots_what_was_selected_and_stop_and_go() -> None:
+def test_the_bus_hears_who_pilots_what_was_selected_and_stop_and_go() -> None:
     heard: list[tuple[str, str]] = []
 
     async def scenario(r: Rig) -> None:
@@ -592,7 +596,11 @@ def test_the_journal_hears_who_pilots_what_was_selected_and_stop_and_go() -> Non
         await r.tick(1.2)
         await receive(ws, "state", lambda m: m["pilot"] is None)
 
-    run(scenario, journal=lambda now_s, code, text: heard.append((code, text)))
+    def hear(event: Event) -> None:
+        if isinstance(event, UserAction):
+            heard.append((event.code.value, event.text))
+
+    run(scenario, journal=hear)
     codes = [code for code, _ in heard]
     assert codes == ["pilot", "select", "stop", "go", "pilot"]
     assert heard[0][1] == "Ada" and heard[-1][1] == ""

@@ -16,7 +16,7 @@ from sketchpilot.command import Command
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.messages import InvalidMessage, StickMsg, encode, parse_client_message
-from web_fakes import FakeDrone
+from web_fakes import FakeDrone, bare_station
 
 TOKEN = "stick-token-0123456789"
 
@@ -43,7 +43,7 @@ def test_sticks_fly_every_axis_scaled_by_the_speed_limit_and_stop_like_strokes()
         clock = FakeClock(10.0)
         drone = FakeDrone(clock)
         await drone.connect()
-        station = compose(drone, clock, Auth(TOKEN))
+        station = compose(bare_station(drone, clock), Auth(TOKEN))
         client = TestClient(TestServer(station.app, host="127.0.0.1", port=0))
         await client.start_server()
         flown: list[Any] = []

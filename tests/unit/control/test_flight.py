@@ -14,13 +14,17 @@ import numpy as np
 import pytest
 
 from sketchpilot.clock import FakeClock
+from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.autopilot import AutopilotParams, OrbitPlan
-from sketchpilot.control.flight import Flight, FlightEvent, FlightParams
+from sketchpilot.control.flight import Flight, FlightParams
 from sketchpilot.control.modes import Mode, ModeRefused
 from sketchpilot.control.orbit import OrbitParams, OrbitPhase
+from sketchpilot.control.station import Station
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
 from sketchpilot.drone.api import DroneState, Frame, Telemetry
 from sketchpilot.errors import CollectionError, CommandRejected
+from sketchpilot.events import Event, EventBus, FlightNotice, NoticeCode, Tracked
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
@@ -53,6 +57,10 @@ class Camera:
         self.index += 1
         self.clock.advance(1 / FPS)
         return frame
+
+
+def notices(events: list[Event]) -> list[FlightNotice]:
+    return [e for e in events if isinstance(e, FlightNotice)]
 
 
 def flight(clock: FakeClock, **kwargs: object) -> Flight:
@@ -165,13 +173,13 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
 ) -> None:
     clock = FakeClock()
     camera = Camera(clock, occluded=(40, 400))
-    events: list[FlightEvent] = []
+    events: list[Event] = []
     collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
     f = flight(
         clock,
         params=FlightParams(lost_timeout_s=1.0),
         collector=collector,
-        on_event=events.append,
+        publish=events.append,
     )
     start(f, camera)
     f.start_collection("ball", "soccer ball")
@@ -185,7 +193,7 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
     assert f.pilot_axes() == frozenset({"roll", "pitch", "vz", "yaw_rate"})
     warnings = " ".join(f.status().warnings)
     assert "Target lost" in warnings and "Collection paused" in warnings
-    assert any(e.code == "mode" and "lost" in e.text for e in events)
+    assert any(e.code is NoticeCode.MODE and "lost" in e.text for e in notices(events))
     feed(f, camera, 25)
     assert collector.status().count == kept_before
     assert f.mode is Mode.MANUAL
@@ -209,15 +217,16 @@ def test_a_target_hidden_briefly_is_reacquired_and_tracking_goes_on() -> None:
     assert modes[-1] is Mode.TRACKING
 
 
-def test_every_new_decision_kicks_the_loop() -> None:
+def test_every_tracked_frame_is_published_with_the_mode() -> None:
     clock = FakeClock()
     camera = Camera(clock)
-    kicks: list[float] = []
-    f = flight(clock)
-    f.kick = kicks.append
+    events: list[Event] = []
+    f = flight(clock, publish=events.append)
     start(f, camera)
     feed(f, camera, 5)
-    assert len(kicks) == 5
+    tracked = [e for e in events if isinstance(e, Tracked)]
+    assert len(tracked) == 5 and all(e.mode is Mode.TRACKING for e in tracked)
+    assert [e.frame.frame_id for e in tracked] == list(range(1, 6))
 
 
 def test_starting_a_collection_without_a_collector_is_refused() -> None:
@@ -248,15 +257,15 @@ def test_tracking_in_a_worker_thread_gives_the_same_decisions() -> None:
 def test_a_camera_that_changes_its_image_size_ends_tracking_with_a_message() -> None:
     clock = FakeClock()
     camera = Camera(clock)
-    events: list[FlightEvent] = []
-    f = flight(clock, on_event=events.append)
+    events: list[Event] = []
+    f = flight(clock, publish=events.append)
     start(f, camera)
     feed(f, camera, 2)
     small = Frame(99, clock.now_s(), np.zeros((120, 160, 3), np.uint8))
     assert asyncio.run(f.on_frame(small)) is None
     assert f.mode is Mode.MANUAL
     assert f.autopilot_command(clock.now_s()) is None
-    assert any(e.code == "tracking_failed" for e in events)
+    assert any(e.code is NoticeCode.TRACKING_FAILED for e in notices(events))
 
 
 def test_ending_an_orbit_after_a_stop_makes_go_resume_tracking() -> None:
@@ -277,9 +286,9 @@ def test_a_full_disk_stops_collection_with_a_message_and_tracking_goes_on(
 ) -> None:
     clock = FakeClock()
     camera = Camera(clock)
-    events: list[FlightEvent] = []
+    events: list[Event] = []
     collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
-    f = flight(clock, collector=collector, on_event=events.append)
+    f = flight(clock, collector=collector, publish=events.append)
     start(f, camera)
     f.start_collection("full", "soccer ball")
     feed(f, camera, 4)
@@ -294,7 +303,7 @@ def test_a_full_disk_stops_collection_with_a_message_and_tracking_goes_on(
     finally:
         resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
         signal.signal(signal.SIGXFSZ, previous)
-    assert any(e.code == "collection_failed" for e in events)
+    assert any(e.code is NoticeCode.COLLECTION_FAILED for e in notices(events))
     assert any("Collection stopped" in w for w in f.status().warnings)
     assert not collector.active and collector.status().count == kept
     feed(f, camera, 2)
@@ -323,12 +332,17 @@ def test_a_frame_time_that_goes_backwards_is_skipped_by_collection(tmp_path: Pat
 
 
 class ScriptedDrone:
-    """Just enough of a drone for `Flight.run`: a fixed list of frames, no telemetry."""
+    """Just enough of a drone for the station's frame pump: a fixed list of frames, no
+    telemetry; it counts the commands sent."""
 
     last_telemetry = None
 
     def __init__(self, frames: list[Frame]) -> None:
         self._frames = frames
+        self.sent: list[Command] = []
+
+    def send(self, command: Command) -> None:
+        self.sent.append(command)
 
     async def frames(self) -> AsyncIterator[Frame]:
         for frame in self._frames:
@@ -338,15 +352,17 @@ class ScriptedDrone:
 def test_a_frame_that_cannot_be_flown_on_stops_tracking_and_the_flight_goes_on() -> None:
     clock = FakeClock()
     camera = Camera(clock)
-    events: list[FlightEvent] = []
-    f = flight(clock, on_event=events.append)
+    events: list[Event] = []
+    f = flight(clock, publish=events.append)
     start(f, camera)
     good = [camera.next() for _ in range(3)]
     broken = Frame(good[-1].frame_id + 1, math.nan, good[-1].image)  # no capture time
     later = [camera.next() for _ in range(2)]
-    asyncio.run(f.run(ScriptedDrone([*good, broken, *later])))  # type: ignore[arg-type]
+    drone = ScriptedDrone([*good, broken, *later])
+    station = Station(drone, clock, Arbiter(), EventBus(), flight=f)  # type: ignore[arg-type]
+    asyncio.run(station.track_frames())
     assert f.mode is Mode.MANUAL
-    assert any(e.code == "tracking_failed" for e in events)
+    assert any(e.code is NoticeCode.TRACKING_FAILED for e in notices(events))
     assert f.autopilot_command(clock.now_s()) is None
 
 
@@ -365,14 +381,19 @@ def feed_flying(f: Flight, camera: Camera, n: int, yaw_rad: float = 0.2) -> None
 
 def orbiting(
     occluded: tuple[int, int], search_s: float, frames: int
-) -> tuple[FakeClock, Camera, Flight, list[FlightEvent]]:
+) -> tuple[FakeClock, Camera, Flight, list[FlightNotice]]:
     """An orbit started on a synthetic target hidden during `occluded` frames, flown for
     `frames` frames."""
     clock = FakeClock()
     camera = Camera(clock, occluded=occluded)
-    events: list[FlightEvent] = []
+    events: list[FlightNotice] = []
+
+    def hear(event: Event) -> None:
+        if isinstance(event, FlightNotice):
+            events.append(event)
+
     params = FlightParams(autopilot=AutopilotParams(orbit=OrbitParams(search_s=search_s)))
-    f = flight(clock, params=params, on_event=events.append)
+    f = flight(clock, params=params, publish=hear)
     feed_flying(f, camera, 1)
     f.select_target(camera.scene.box(0), SIZE, clock.now_s())
     f.start_orbit(OrbitPlan(), clock.now_s())
@@ -387,7 +408,7 @@ def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -
     assert status.orbit is not None and status.orbit.phase is OrbitPhase.SEARCHING
     assert status.orbit.search_left_s is not None and 0 < status.orbit.search_left_s <= 5.0
     assert any("searching where it was last seen" in w for w in status.warnings)
-    assert any(e.code == "orbit_search" and "stopped circling" in e.text for e in events)
+    assert any(e.code is NoticeCode.ORBIT_SEARCH and "stopped circling" in e.text for e in events)
     # The search flies: the drone has turned left since (yaw 0.5 rad), and it turns back
     # right, to the heading the target was last seen from. The pilot may take over.
     feed_flying(f, camera, 1, yaw_rad=0.5)
@@ -399,7 +420,7 @@ def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -
     assert f.mode is Mode.ORBIT
     resumed = f.status().orbit
     assert resumed is not None and resumed.phase is not OrbitPhase.SEARCHING
-    assert any(e.code == "orbit_resumed" for e in events)
+    assert any(e.code is NoticeCode.ORBIT_RESUMED for e in events)
 
 
 def test_an_orbit_search_that_finds_nothing_gives_up_saying_why_and_what_to_try() -> None:
@@ -408,7 +429,7 @@ def test_an_orbit_search_that_finds_nothing_gives_up_saying_why_and_what_to_try(
     feed_flying(f, camera, 40)
     assert f.mode is Mode.MANUAL and f.autopilot.orbit is None
     assert f.autopilot_command(clock.now_s()) is None
-    gave_up = [e.text for e in events if e.code == "orbit_gave_up"]
+    gave_up = [e.text for e in events if e.code is NoticeCode.ORBIT_GAVE_UP]
     assert gave_up and "not found again in 1 s of searching" in gave_up[0]
     assert "draw a box around it again" in gave_up[0]
     assert any("not found again" in w for w in f.status().warnings)

@@ -7,8 +7,8 @@ import asyncio
 import pytest
 
 from sketchpilot.clock import FakeClock
-from sketchpilot.command import Command, PartialCommand
-from sketchpilot.control.arbiter import ALL_AXES, Arbiter
+from sketchpilot.command import ALL_AXES, Axis, Command, PartialCommand
+from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.loop import AssistStatus, ControlLoop, LatenessStats
 from sketchpilot.errors import LinkLost
 from sketchpilot.geometry import BoxPx
@@ -28,8 +28,12 @@ class ScriptedAssist:
             raise RuntimeError("tracker exploded")
         return PartialCommand(yaw_rate=0.25, vz=0.0)
 
-    def pilot_axes(self) -> frozenset[str]:
-        return frozenset({"roll", "pitch"})
+    def pilot_axes(self) -> frozenset[Axis]:
+        return frozenset({Axis.ROLL, Axis.PITCH})
+
+    @property
+    def steering(self) -> bool:
+        return True
 
     def select_target(self, box_px: BoxPx, image_size_px: tuple[int, int], now_s: float) -> None:
         self.calls.append("select")

@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 
 from sketchpilot.clock import FakeClock
-from sketchpilot.command import Command
+from sketchpilot.command import Command, PartialCommand
 from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.decision import decide
 from sketchpilot.control.modes import Mode
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
 from sketchpilot.errors import LinkLost
+from sketchpilot.events import ActionCode, Decision, FlightNotice, NoticeCode, Source, UserAction
 from sketchpilot.latest import Latest
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.messages import CommandSource, EventKind, TargetMark
@@ -61,12 +63,16 @@ class FakeDrone:
         return aiter(self._telemetry)
 
 
-class Modes:
-    def __init__(self) -> None:
-        self.mode = Mode.MANUAL
+def fly(logger: FlightLogger, drone: FakeDrone, decision: Decision) -> None:
+    """What the station does each tick: send the command, publish the decision."""
+    drone.send(decision.command)
+    logger.on_event(decision)
 
-    def pilot_axes(self) -> frozenset[str]:
-        return self.mode.pilot_axes
+
+def request(logger: FlightLogger, drone: FakeDrone, clock: FakeClock, code: ActionCode) -> None:
+    """A take-off or landing through the station: the drone's request, then the event."""
+    asyncio.run(drone.takeoff() if code is ActionCode.TAKEOFF else drone.land())
+    logger.on_event(UserAction(clock.now_s(), code, "alice pressed " + code.value))
 
 
 def wall_clock() -> datetime:
@@ -86,16 +92,16 @@ def truth(frame_id: int) -> GroundTruth:
 
 
 def fly_once(logger: FlightLogger, clock: FakeClock, drone: FakeDrone, *, steps: int) -> None:
-    wrapped = logger.wrap(drone)
-    asyncio.run(wrapped.takeoff())
+    request(logger, drone, clock, ActionCode.TAKEOFF)
     logger.on_telemetry(telemetry(clock, DroneState.TAKING_OFF))
     image = np.zeros((90, 160, 3), np.uint8)
     for i in range(steps):
         clock.advance(0.1)
-        wrapped.send(Command(pitch=0.3 if i % 2 else 0.2))
+        command = Command(pitch=0.3 if i % 2 else 0.2)
+        fly(logger, drone, Decision(clock.now_s(), command, (Source.PILOT,) * 4, Source.PILOT))
         logger.on_telemetry(telemetry(clock, DroneState.FLYING))
         logger.on_frame(Frame(i, clock.now_s(), image))
-    asyncio.run(wrapped.land())
+    request(logger, drone, clock, ActionCode.LAND)
     clock.advance(0.1)
     logger.on_telemetry(telemetry(clock, DroneState.LANDED))
 
@@ -130,22 +136,20 @@ def test_commands_are_logged_with_their_source_and_repeats_are_thinned(tmp_path:
     drone = FakeDrone()
     logger = FlightLogger(tmp_path, clock)
     arbiter = Arbiter()
-    modes = Modes()
-    logger.attach(arbiter, modes)
-    wrapped = logger.wrap(drone)
     logger.open(0.0)
     for _ in range(100):  # one second of the same hover at 100 Hz
         clock.advance(0.01)
-        wrapped.send(Command.hover())
+        fly(logger, drone, decide(arbiter, clock.now_s()))
     arbiter.stroke("alice", Pad.TRANSLATE, Command(pitch=0.4), clock.now_s(), start=True)
-    wrapped.send(Command(pitch=0.4))
-    modes.mode = Mode.TRACKING
+    fly(logger, drone, decide(arbiter, clock.now_s()))
     arbiter.end_stroke("alice", Pad.TRANSLATE, clock.now_s())
     clock.advance(0.01)
-    wrapped.send(Command(yaw_rate=0.2))
+    tracking = Mode.TRACKING.pilot_axes
+    yaw = PartialCommand(yaw_rate=0.2, vz=0.0)
+    fly(logger, drone, decide(arbiter, clock.now_s(), yaw, tracking, steering=True))
     arbiter.stop()
     clock.advance(0.01)
-    wrapped.send(Command.hover())
+    fly(logger, drone, decide(arbiter, clock.now_s(), yaw, tracking, steering=True))
     logger.close()
     commands = read_flight_log(logger.paths[0]).commands
     hovers = [c for c in commands if c.value.command.is_hover]
@@ -189,3 +193,24 @@ def test_run_follows_the_drone_and_closes_the_log_when_the_link_ends(tmp_path: P
 
     record = read_flight_log(asyncio.run(scenario()))
     assert record.complete and len(record.telemetry) == 1
+
+
+def test_the_flights_notices_and_the_users_actions_become_events_of_their_kind(
+    tmp_path: Path,
+) -> None:
+    clock = FakeClock()
+    logger = FlightLogger(tmp_path, clock)
+    logger.open(0.0)
+    logger.on_event(FlightNotice(0.1, NoticeCode.TOO_CLOSE, "Too close: backing off."))
+    logger.on_event(FlightNotice(0.2, NoticeCode.MODE, "Manual flight."))
+    logger.on_event(UserAction(0.3, ActionCode.PILOT, "Ada"))
+    logger.on_event(UserAction(0.4, ActionCode.SELECT, "Ada selected [1, 2, 30, 40] px"))
+    logger.on_event(UserAction(0.5, ActionCode.RESET, "Ada pressed reset"))
+    logger.close()
+    events = [e.value for e in read_flight_log(logger.paths[0]).events]
+    assert [(e.kind, e.message) for e in events] == [
+        (EventKind.WARNING, "too_close: Too close: backing off."),
+        (EventKind.INFO, "mode: Manual flight."),
+        (EventKind.PILOT, "pilot: Ada"),
+        (EventKind.TARGET_SELECTED, "select: Ada selected [1, 2, 30, 40] px"),
+    ]

@@ -5,32 +5,30 @@ from pathlib import Path
 import numpy as np
 
 from sketchpilot.command import Command
-from sketchpilot.control.flight import FlightRecorder
 from sketchpilot.control.modes import Mode
 from sketchpilot.drone.api import DroneState, Frame, Telemetry
 from sketchpilot.geometry import BoxPx
 from sketchpilot.log.mcap import FlightLog
-from sketchpilot.log.messages import CommandSource, EventKind
+from sketchpilot.log.messages import CommandSource, EventKind, FlightEvent
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.recorder import LogRecorder
 from sketchpilot.vision.tracker import TrackResult
 
 
-def test_the_recorder_logs_a_flight_as_the_flight_reports_it(tmp_path: Path) -> None:
+def test_the_recorder_logs_a_flight_as_the_logger_hands_it_over(tmp_path: Path) -> None:
     path = tmp_path / "f.mcap"
     recorder = LogRecorder(FlightLog(path))
-    as_protocol: FlightRecorder = recorder  # what control.flight.Flight accepts
     image = np.zeros((90, 160, 3), np.uint8)
     result = TrackResult(BoxPx(10, 10, 20, 20), 30.0, True, (20.0, 20.0))
     for i in range(10):
         t = i / 10
         frame = Frame(i, t, image)
-        as_protocol.record_track(frame, result, Mode.TRACKING if i < 5 else Mode.LOST)
+        recorder.record_track(frame, result, Mode.TRACKING if i < 5 else Mode.LOST)
         recorder.record_frame(t, frame)
         recorder.record_command(t, Command(yaw_rate=0.2), CommandSource.AUTOPILOT)
         state = DroneState.CRASHED if i >= 8 else DroneState.FLYING
         recorder.record_telemetry(t, Telemetry(t, state, 70.0, 1.0))
-    as_protocol.record_event(0.3, "too_close", "Too close to the target: backing off.")
+    recorder.record(0.3, FlightEvent(EventKind.WARNING, "Too close to the target: backing off."))
     recorder.close()
     record = read_flight_log(path)
     assert len(record.tracks) == 10 and len(record.commands) == 10
