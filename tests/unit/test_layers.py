@@ -24,7 +24,6 @@ OVERSIZED = {
     "sim/world.py": 450,
     "sim/process.py": 540,
     "sim/emulate/ardrone.py": 540,
-    "sim/emulate/tello/emulator.py": 470,
     "drone/ardrone/at.py": 460,
     "drone/ardrone/session.py": 410,
     "drone/tello/session.py": 430,

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from tello_outcomes import outcome
 
 from sketchpilot.drone.tello import commands as cmds
 from sketchpilot.drone.tello.commands import TelloCommandError
@@ -97,13 +98,7 @@ class Pair:
         return request_id
 
     def outcome(self, request_id: int) -> CommandDone | CommandFailed:
-        found = [
-            e
-            for e in self.events
-            if isinstance(e, (CommandDone, CommandFailed)) and e.request_id == request_id
-        ]
-        assert len(found) == 1, found
-        return found[0]
+        return outcome(self.events, request_id)
 
 
 def make_pair(
