@@ -93,6 +93,7 @@ def test_a_participant_flies_both_conditions_and_rates_them(hop: tuple[str, Path
             expect(page.locator("#pad-translate")).to_be_visible()
             _land_and_start(page)
             page.click("#btn-takeoff")
+            expect(page.locator("#st-state")).to_have_text("hovering", timeout=20_000)
             pad = page.locator("#pad-translate").bounding_box()
             assert pad is not None
             cx, cy = pad["x"] + pad["width"] / 2, pad["y"] + pad["height"] / 2
