@@ -366,6 +366,9 @@ def test_take_off_sketch_forward_move_forward_release_and_hover(
         "(name) => document.getElementById('st-pilot').textContent.startsWith(name)", arg=pilot_name
     )
     assert pilot.inner_text("#st-pilot").startswith("you")
+    pilot.wait_for_function(
+        "() => document.getElementById('st-pilot').textContent.endsWith('2 online')"
+    )
     drag_and_hold(other, "pad-yaw", 0.3, 0.0, hold_s=0.3)
     other.mouse.up()
     other.wait_for_selector(f"#messages >> text={pilot_name} is piloting")

@@ -135,7 +135,8 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
         raise UsageError(f"--port must be 0-65535, got {args.port}")
     token = args.token or environ.get(TOKEN_ENV) or new_token()
     try:
-        names = frozenset({socket.gethostname()})
+        # This computer's name, and its name on the local network (mDNS, as phones see it).
+        names = frozenset({socket.gethostname(), f"{socket.gethostname()}.local"})
         auth = Auth(token, frozenset(args.allow_origin), args.host, names)
         speed_limit = check_speed_limit(args.speed_limit)
     except ValueError as exc:
