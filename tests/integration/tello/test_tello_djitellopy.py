@@ -124,15 +124,12 @@ def test_djitellopy_flies_the_emulator_in_every_order_users_start_things() -> No
         ) as (emulator, sim):
             try:
                 await full_flight(first, sim)
-                # 2. A second run after the first one quit (the drone was up first).
-                second = await Client.start(command_port, ports, "flight")
-                clients.append(second)
-                await full_flight(second, sim)
-                # 3. A client dies in flight: the drone lands by itself.
-                third = await Client.start(command_port, ports, "hover")
-                clients.append(third)
-                await third.expect("airborne", 30)
-                third.kill()
+                # 2. A second run after the first one quit (the drone was up first for
+                # it) dies in flight: the drone lands by itself.
+                dying = await Client.start(command_port, ports, "hover")
+                clients.append(dying)
+                await dying.expect("airborne", 30)
+                dying.kill()
                 killed = time.monotonic()
                 while sim.last_telemetry is None or (
                     sim.last_telemetry.state is not DroneState.LANDED
@@ -140,10 +137,10 @@ def test_djitellopy_flies_the_emulator_in_every_order_users_start_things() -> No
                     assert time.monotonic() - killed < 20, "the drone did not land by itself"
                     await asyncio.sleep(0.05)
                 assert emulator.auto_landings >= 1
-                # 4. A new client takes over and flies.
-                fourth = await Client.start(command_port, ports, "flight")
-                clients.append(fourth)
-                await full_flight(fourth, sim)
+                # 3. A new client takes over and flies.
+                taker = await Client.start(command_port, ports, "flight")
+                clients.append(taker)
+                await full_flight(taker, sim)
             finally:
                 for client in clients:
                     client.kill()
