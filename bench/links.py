@@ -1,0 +1,188 @@
+"""The AR.Drone link under bad Wi-Fi: `serve` flying the emulator through the netfault
+relays, one fault profile after another.
+
+For each profile (clean; 5%, 20% and 40% loss each way; 100 ms delay each way; a 3 s
+blackout) the drone hovers for `--seconds` under it, then, printed per profile:
+
+- commands/s: AT datagrams (REF + PCMD, every 30 ms) that reached the drone per second
+  (clean: about 33);
+- video fps: frames the server decoded per second (the page's `video_fps`);
+- lost after: for the blackout, time from its start to the page's `link_lost` event
+  (the driver's link timeout is 2 s);
+- flying again: from the link's return to the page's `link_restored` event with the
+  drone reported flying again (the driver reconnects by itself).
+
+One simulator, one emulator and one `serve` for the whole run; the relay's faults are
+changed between profiles. The Tello link is not measured here: its driver does not yet
+reconnect by itself after a loss.
+
+    python bench/links.py [--seconds S] [--seed N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import io
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import aiohttp
+
+from sketchpilot.cli import build_parser
+from sketchpilot.clock import WallClock
+from sketchpilot.drone.factory import build_drone
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.netfault import FaultProfile, FaultyLink, LinkFaults, open_ardrone_link
+from sketchpilot.sim.emulate.ardrone import ArdroneEmulator, EmulatorConfig
+from sketchpilot.web.auth import Auth
+from sketchpilot.web.cli import ServeOptions, serve
+
+TOKEN = "links-bench-token-0123456789"
+PROFILES: list[tuple[str, LinkFaults | None]] = [
+    ("clean", LinkFaults()),
+    ("5% loss", LinkFaults.wifi(0.05)),
+    ("20% loss", LinkFaults.wifi(0.20)),
+    ("40% loss", LinkFaults.wifi(0.40)),
+    ("100 ms delay", LinkFaults.symmetric(FaultProfile(delay_s=0.1))),
+    ("3 s blackout", None),
+]
+
+
+class Page:
+    """One WebSocket client: the newest state, and when each event code first came."""
+
+    def __init__(self, ws: aiohttp.ClientWebSocketResponse) -> None:
+        self.ws = ws
+        self.state: dict[str, Any] = {}
+        self.events: dict[str, float] = {}
+
+    async def listen(self) -> None:
+        async for msg in self.ws:
+            if msg.type != aiohttp.WSMsgType.TEXT:
+                continue
+            obj = json.loads(msg.data)
+            if obj["type"] == "state":
+                self.state = obj
+            elif obj["type"] == "event":
+                self.events.setdefault(obj["code"], time.monotonic())
+
+    def flying(self) -> bool:
+        return self.state.get("drone_state") in ("hovering", "flying")
+
+    async def wait(self, condition: Any, timeout_s: float) -> float | None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return None
+            await asyncio.sleep(0.01)
+        return time.monotonic()
+
+
+async def _profile(
+    name: str, faults: LinkFaults | None, link: FaultyLink, page: Page, seconds: float
+) -> dict[str, Any]:
+    row: dict[str, Any] = {"profile": name}
+    link.set_faults(faults if faults is not None else LinkFaults())
+    up0 = link.counts("up").delivered
+    fps: list[float] = []
+    start = time.monotonic()
+    while time.monotonic() - start < seconds:
+        await asyncio.sleep(0.5)
+        fps.append(float(page.state.get("video_fps") or 0.0))
+    # Delivered datagrams on the AT and navdata-wake relays; wakes are rare once
+    # navdata flows, so this is the AT commands' rate.
+    row["commands_per_s"] = (link.counts("up").delivered - up0) / (time.monotonic() - start)
+    row["video_fps"] = sum(fps[len(fps) // 2 :]) / max(1, len(fps) - len(fps) // 2)
+    if faults is None:
+        page.events.pop("link_lost", None)
+        page.events.pop("link_restored", None)
+        dark = time.monotonic()
+        link.black_out(3.0)
+        lost = await page.wait(lambda: "link_lost" in page.events, 10)
+        row["lost_after_s"] = None if lost is None else page.events["link_lost"] - dark
+        back = dark + 3.0
+        again = await page.wait(lambda: "link_restored" in page.events and page.flying(), 20)
+        row["flying_again_s"] = None if again is None else again - back
+    return row
+
+
+async def main_async(seconds: float, seed: int) -> list[dict[str, Any]]:
+    clock = WallClock()
+    sim = SimDrone(clock=clock, paced=True)
+    await sim.connect()
+    emulator = ArdroneEmulator(sim, clock=clock, config=EmulatorConfig(port_base=0))
+    await emulator.start()
+    link, ports = await open_ardrone_link(emulator.ports, LinkFaults(), clock=clock, seed=seed)
+    args = build_parser().parse_args(
+        ["serve", "--drone", "ardrone", "--ardrone-host", "127.0.0.1",
+         "--ardrone-port-base", str(ports.port_base)]
+    )  # fmt: skip
+    ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
+    rows: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="links-") as data_dir:
+        options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, Path(data_dir))
+        server = asyncio.create_task(
+            serve(build_drone(args, clock), options, clock, out=io.StringIO(),
+                  on_ready=ready.set_result)
+        )  # fmt: skip
+        try:
+            base = f"http://{urlsplit(await asyncio.wait_for(ready, 90)).netloc}"
+            headers = {"Authorization": f"Bearer {TOKEN}"}
+            async with (
+                aiohttp.ClientSession(headers=headers) as http,
+                http.ws_connect(f"{base}/ws", headers={"Origin": base}) as ws,
+            ):
+                page = Page(ws)
+                listener = asyncio.create_task(page.listen())
+                await ws.send_json({"type": "button", "action": "takeoff"})
+                if await page.wait(page.flying, 60) is None:
+                    raise SystemExit("the drone did not take off")
+                for name, faults in PROFILES:
+                    row = await _profile(name, faults, link, page, seconds)
+                    rows.append(row)
+                    _print_row(row)
+                link.set_faults(LinkFaults())
+                await ws.send_json({"type": "button", "action": "land"})
+                await page.wait(lambda: page.state.get("drone_state") == "landed", 30)
+                listener.cancel()
+        finally:
+            server.cancel()
+            await asyncio.gather(server, return_exceptions=True)
+            await link.close()
+            await emulator.close()
+            await sim.close()
+    return rows
+
+
+def _fmt(value: float | None, unit: str = "") -> str:
+    return "-" if value is None else f"{value:.2f}{unit}"
+
+
+def _print_row(row: dict[str, Any]) -> None:
+    print(
+        f"| AR.Drone | {row['profile']:<12} | {row['commands_per_s']:6.1f} | "
+        f"{row['video_fps']:5.1f} | {_fmt(row.get('lost_after_s'), ' s'):>7} | "
+        f"{_fmt(row.get('flying_again_s'), ' s'):>7} |",
+        flush=True,
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="per profile (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="the relays' random seed")
+    args = parser.parse_args()
+    print("| protocol | profile      | cmd/s  |  fps  | lost after | flying again |")
+    print("|---|---|---|---|---|---|")
+    asyncio.run(main_async(args.seconds, args.seed))
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
