@@ -3,9 +3,8 @@
 The session (`session.py`) keeps the rules; this module owns the sockets and the
 clock, and turns the `Drone` verbs into each autopilot's sequence:
 
-- PX4: setpoints stream from the take-off on; arm, NAV_TAKEOFF (the vehicle climbs
-  to its MIS_TAKEOFF_ALT and holds), then OFFBOARD once it holds in the air, where
-  the streamed body velocities fly it.
+- PX4: setpoints stream from the take-off on; arm, NAV_TAKEOFF (up to its
+  MIS_TAKEOFF_ALT, then Hold), OFFBOARD once it holds in the air: the velocities fly it.
 - ArduPilot Copter: GUIDED, arm, NAV_TAKEOFF to `takeoff_altitude_m`; body-frame
   velocities are flown in GUIDED.
 
@@ -28,6 +27,7 @@ from sketchpilot.checks import check_positive
 from sketchpilot.clock import Clock, sleep_until_or_set
 from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
+from sketchpilot.drone.ardrone.video import CaptureClock
 from sketchpilot.drone.mavlink import wire
 from sketchpilot.drone.mavlink.events import (
     CommandAnswered,
@@ -86,10 +86,8 @@ class MavlinkConfig:
 
 
 class MavlinkDrone:
-    """A PX4 or ArduPilot vehicle as a `Drone` (see the module docstring).
-
-    `session` is the protocol state (counters for tests and diagnostics); `decoder`
-    the video decoder; `flavour` is known once connected.
+    """A PX4 or ArduPilot vehicle as a `Drone` (see the module docstring). `session`:
+    the protocol state and its counters; `decoder`: the video's; `flavour` once connected.
     """
 
     def __init__(self, config: MavlinkConfig | None = None, *, clock: Clock) -> None:
@@ -98,6 +96,7 @@ class MavlinkDrone:
         self._url: LinkUrl = parse_url(self.config.url)
         self.session = MavlinkSession(clock.now_s(), self.config.session)
         self.decoder = RtpVideoDecoder()
+        self._capture_clock = CaptureClock()
         self._endpoint: DatagramEndpoint | None = None
         self._video: RtpVideoReceiver | None = None
         self._task: asyncio.Task[None] | None = None
@@ -298,8 +297,8 @@ class MavlinkDrone:
             self._wake.set()  # a new setpoint goes out now, not at the next 20 Hz tick
 
     def frames(self) -> AsyncIterator[Frame]:
-        """Decoded camera frames; Frame.time_s is when the picture's last packet came
-        (the stream carries the camera's own clock only)."""
+        """Decoded camera frames; Frame.time_s is the capture time estimated from the
+        RTP timestamps (the camera's own clock) as the AR.Drone driver does its own."""
         return aiter(self._frames)
 
     def rtp_timestamp_of(self, frame_id: int) -> int | None:
@@ -383,7 +382,8 @@ class MavlinkDrone:
             self._rtp_stamps[self._frame_id] = timestamp
             while len(self._rtp_stamps) > _STAMP_HISTORY:
                 self._rtp_stamps.popitem(last=False)
-            self._frames.publish(Frame(self._frame_id, now_s, image))
+            time_s = self._capture_clock.capture_time_s(timestamp // 90, now_s)  # 90 kHz
+            self._frames.publish(Frame(self._frame_id, time_s, image))
 
     async def _run(self) -> None:
         session = self.session
