@@ -62,8 +62,10 @@ _OLD_DIR = ".reconstruction.old"
 _PRIOR_SIGMA_M = {PositionSource.TRUTH: 0.02, PositionSource.TELEMETRY: 0.5}
 # The similarity fit's inlier distance, metres, per source.
 _FIT_INLIER_M = {PositionSource.TRUTH: 0.1, PositionSource.TELEMETRY: 0.75}
-# The pair check's threshold grows with the priors' uncertainty (a multiple of it).
-_PAIR_CHECK_SCALE = {PositionSource.TRUTH: 1.0, PositionSource.TELEMETRY: 6.0}
+# The pair check's threshold grows with the priors' uncertainty (a multiple of it). For
+# dead reckoning: on a flown 60-photo orbit with its truth removed, 6 and 12 px both gave
+# a model within 0.3 cm of the truth's shape, 24 px let folded pairs through (42 cm).
+_PAIR_CHECK_SCALE = {PositionSource.TRUTH: 1.0, PositionSource.TELEMETRY: 2.0}
 _EXTRACT_CHUNK = 8
 
 

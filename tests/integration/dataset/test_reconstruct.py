@@ -22,7 +22,7 @@ from plyfile import PlyData
 
 from sketchpilot.cli import main
 from sketchpilot.dataset.reconstruct import ReconstructOptions, reconstruct
-from sketchpilot.dataset.reconstruct_align import body_rotation
+from sketchpilot.dataset.reconstruct_align import body_rotation, rms_m, umeyama
 from sketchpilot.dataset.reconstruct_export import ReconstructionReport
 from sketchpilot.dataset.reconstruct_orbit import OrbitShot, render_orbit
 from sketchpilot.dataset.store import CollectionWriter, read_collection
@@ -35,7 +35,8 @@ from sketchpilot.sim.truth import Pose
 from sketchpilot.web.gallery import Gallery
 from sketchpilot.web.reconstruction import ReconstructionJobs
 
-pytestmark = pytest.mark.slow
+# Generous: the shared CI machine can be slow; these are liveness limits, not timings.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 SHOT = OrbitShot(count=20, span_deg=180.0, start_deg=-60.0)
 OPTIONS = ReconstructOptions(threads=2, max_features=2048, seed=3)
 
@@ -251,3 +252,33 @@ def test_the_page_builds_shows_and_zips_the_model(
             assert none.status == 404
 
     asyncio.run(run())
+
+
+def test_without_ground_truth_the_path_is_dead_reckoned_from_telemetry(
+    built: tuple[Path, ReconstructionReport], tmp_path: Path
+) -> None:
+    directory, _ = built
+    copy = tmp_path / "no-truth"
+    (copy / "images").mkdir(parents=True)
+    lines = []
+    for line in (directory / "samples.jsonl").read_text().splitlines():
+        value = json.loads(line)
+        value["truth_pose"] = value["target_bearing_rad"] = None
+        lines.append(json.dumps(value) + "\n")
+        name = value["image_file"]
+        (copy / name).write_bytes((directory / name).read_bytes())
+    (copy / "samples.jsonl").write_text("".join(lines))
+    (copy / "camera.json").write_bytes((directory / "camera.json").read_bytes())
+    result = reconstruct(copy, OPTIONS)
+    report = json.loads((copy / "reconstruction" / "report.json").read_text())
+    assert report["intrinsics"] == "saved" and report["fit"]["positions"] == "telemetry"
+    assert result.registered_share >= 0.9
+    # Dead reckoning starts at (0, 0): compare the shape of the path with the truth's.
+    truth = _truth_camera_centers(directory)
+    frames = json.loads((copy / "reconstruction" / "transforms.json").read_text())["frames"]
+    found = np.array([np.array(f["transform_matrix"])[:3, 3] for f in frames])
+    wanted = np.array([truth[f"images/{Path(f['file_path']).name}"] for f in frames])
+    placed = umeyama(found, wanted)
+    assert rms_m(placed.apply(found), wanted) < 0.05
+    assert placed.scale == pytest.approx(1.0, abs=0.05)  # metres from the telemetry
+    assert report["fit"]["residual_rms_m"] < 0.1
