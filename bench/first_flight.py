@@ -9,7 +9,8 @@ Two parts:
   orbit now (framing, then circling). Photos, view coverage (`dataset stats`' figure),
   crashes, whether the tracker lost the ball, simulated and wall time.
 - `--browser`: the Chromium first flight of tests/browser/test_first_flight.py for the
-  same seeds, with its figures.
+  same seeds, with its figures, and its case of a gust that turns the drone away from
+  the ball mid-orbit (seed: the first).
 
 Both use the quick camera (320 x 180 at 15 fps) with sensor noise, seeded.
 
@@ -95,6 +96,7 @@ def browser(seeds: list[int]) -> list[dict[str, Any]]:
         env = dict(os.environ)
         env["SKETCHPILOT_FIRST_FLIGHT_SEEDS"] = ",".join(map(str, seeds))
         env["SKETCHPILOT_FIRST_FLIGHT_FIGURES"] = str(figures)
+        env["SKETCHPILOT_FIRST_FLIGHT_GUST"] = "1"
         test = Path(__file__).parent.parent / "tests" / "browser" / "test_first_flight.py"
         command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)]
         subprocess.run(command, env=env, check=False)
@@ -124,10 +126,8 @@ def main() -> None:
         print(f"{name}: {good} of {len(mine)} seeds with >= 30 photos, coverage >= 0.9, no crash")
     if args.browser:
         print("\nChromium first flight (tests/browser/test_first_flight.py):")
-        table(
-            browser(seeds),
-            ["seed", "photos", "coverage", "crashes", "end_mode", "orbit_sim_s", "orbit_wall_s"],
-        )
+        keys = ["case", "seed", "photos", "coverage", "crashes", "end_mode", "searched"]
+        table(browser(seeds), [*keys, "orbit_sim_s", "orbit_wall_s"])
 
 
 if __name__ == "__main__":

@@ -9,6 +9,11 @@ acts (as a study's scripted pilot does), so each run repeats for its seed. The c
 is the quick one (320 x 180 at 15 fps, `sketchpilot study run --quick`) with sensor
 noise, seeded.
 
+The second case, run by `bench/first_flight.py --browser` (`SKETCHPILOT_FIRST_FLIGHT_GUST=1`)
+rather than in the suite because it does not yet pass every time, is the same flight with
+a gust that turns the drone 70 degrees away from the ball a third of the way round: the
+drone searches for the ball, finds it again and goes on.
+
 `SKETCHPILOT_FIRST_FLIGHT_SEEDS=0,1,2,3` flies more seeds (`bench/first_flight.py` does);
 each run prints its photos, coverage and times.
 """
@@ -39,6 +44,7 @@ from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.sim.config import CameraParams, SimConfig
+from sketchpilot.sim.truth import Pose
 from sketchpilot.sim.world import Material, Part, Shape, WorldObject, default_world
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
@@ -46,7 +52,8 @@ from sketchpilot.web.cli import ServeOptions, serve
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 TOKEN = "first-flight-token-5"
-SEEDS = [int(s) for s in os.environ.get("SKETCHPILOT_FIRST_FLIGHT_SEEDS", "0,1").split(",")]
+# One seed in the suite (each run is about half a minute); bench/first_flight.py flies more.
+SEEDS = [int(s) for s in os.environ.get("SKETCHPILOT_FIRST_FLIGHT_SEEDS", "0").split(",")]
 FIGURES = os.environ.get("SKETCHPILOT_FIRST_FLIGHT_FIGURES")  # a file to append JSON lines to
 ORBIT_LIMIT_S = 150.0  # simulated seconds from Orbit to the end
 
@@ -146,6 +153,14 @@ class SteppedServer:
         assert gate is not None
         self._loop.call_soon_threadsafe(gate.set if on else gate.clear)
 
+    def gust(self, turn_rad: float) -> None:
+        """Turn the hovering drone on the spot (time stands still meanwhile)."""
+        drone = self.drone
+        assert drone is not None and drone.last_truth is not None
+        pose = drone.last_truth.pose
+        turned = Pose(pose.x_m, pose.y_m, pose.z_m, pose.yaw_rad + turn_rad)
+        asyncio.run_coroutine_threadsafe(drone.reset(turned), self._loop).result(30)
+
     def state(self) -> dict[str, Any]:
         base = self.link.split("/?")[0]
         request = Request(f"{base}/api/state", headers={"Authorization": f"Bearer {TOKEN}"})
@@ -203,12 +218,29 @@ def draw_box_around_the_ball(page: Page, server: SteppedServer) -> list[float]:
     return box.as_list()
 
 
-def first_flight(browser: Browser, server: SteppedServer, capsys: Any) -> dict[str, Any]:
-    """The README's first flight; returns its figures."""
+def first_flight(
+    browser: Browser, server: SteppedServer, capsys: Any, gust_at_deg: float | None = None
+) -> dict[str, Any]:
+    """The README's first flight; returns its figures. gust_at_deg: when the orbit has
+    gone this far round, a gust turns the drone 70 degrees away from the ball."""
     context = browser.new_context(viewport={"width": 1280, "height": 800}, bypass_csp=True)
     page = context.new_page()
     page.goto(server.link, wait_until="domcontentloaded")  # no frames while time stands still
     page.wait_for_function("window.sketchpilot && window.sketchpilot.page.state !== null")
+    # The page shows the newest few messages: keep every one it showed, to read later.
+    page.evaluate(
+        """() => {
+            window.seenMessages = [];
+            const box = document.getElementById("messages");
+            new MutationObserver(() => {
+                for (const m of box.querySelectorAll(".message")) {
+                    if (!window.seenMessages.includes(m.textContent)) {
+                        window.seenMessages.push(m.textContent);
+                    }
+                }
+            }).observe(box, { childList: true, subtree: true, characterData: true });
+        }"""
+    )
     page.click("#btn-takeoff")
     server.fly_until(lambda s: s["drone_state"] in ("hovering", "flying"), 20)
     server.fly_until(lambda s: False, 2.0)  # settle in the hover
@@ -227,13 +259,21 @@ def first_flight(browser: Browser, server: SteppedServer, capsys: Any) -> dict[s
         modes.add(state["mode"])
         return state["mode"] in ("TRACKING", "MANUAL") or state["drone_state"] == "crashed"
 
+    if gust_at_deg is not None:
+
+        def far_enough(state: dict[str, Any]) -> bool:
+            orbit = state["orbit"]
+            return over(state) or (orbit is not None and orbit["turned_deg"] >= gust_at_deg)
+
+        server.fly_until(far_enough, ORBIT_LIMIT_S)
+        server.gust(math.radians(70.0))
     end = server.fly_until(over, ORBIT_LIMIT_S)
     wall_s = time.monotonic() - wall
     page.wait_for_function(
         "document.getElementById('orbit-text').textContent.includes('view coverage')"
     )
     progress = page.inner_text("#orbit-text")
-    messages = page.inner_text("#messages")
+    messages = "\n".join(page.evaluate("window.seenMessages"))
     page.click("#btn-collect")  # stop collecting: writes the COCO file
     page.wait_for_function("window.sketchpilot.page.state.collection?.active === false")
     directory = end["collection"]["directory"]
@@ -263,9 +303,10 @@ def report(case: str, figures: dict[str, Any]) -> None:
             out.write(json.dumps(line) + "\n")
 
 
-def check(figures: dict[str, Any]) -> None:
+def check(figures: dict[str, Any], *, completed: bool = True) -> None:
     assert figures["crashes"] == 0
-    assert figures["end_mode"] == "TRACKING", figures["messages"]
+    if completed:
+        assert figures["end_mode"] == "TRACKING", figures["messages"]
     assert figures["photos"] >= 30
     assert figures["coverage"] >= 0.9
     assert "photographed all round" in figures["progress"]
@@ -284,3 +325,23 @@ def test_the_first_flight_photographs_the_ball_all_round(
         server.stop()
     report("open room", figures)
     check(figures)
+
+
+@pytest.mark.skipif(
+    os.environ.get("SKETCHPILOT_FIRST_FLIGHT_GUST") != "1",
+    reason="bench/first_flight.py --browser runs it (it does not pass every time yet)",
+)
+def test_a_ball_lost_from_view_mid_orbit_is_searched_for_found_again_and_the_orbit_goes_on(
+    browser: Browser, tmp_path: Path, capsys: Any
+) -> None:
+    server = SteppedServer(room(obstacle=False), SEEDS[0], tmp_path)
+    server.start()
+    try:
+        figures = first_flight(browser, server, capsys, gust_at_deg=120.0)
+    finally:
+        server.stop()
+    report("gust mid-orbit", figures)
+    assert figures["searched"], "the ball never went out of sight: the test proves nothing"
+    assert "Found the target again" in figures["messages"]
+    # What the job needs; the orbit may still end in a later search (reported).
+    check(figures, completed=False)

@@ -33,6 +33,7 @@ the distance from the box's scale, vz the altitude.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from sketchpilot.checks import check_range
@@ -51,6 +52,8 @@ from sketchpilot.drone.api import Telemetry
 from sketchpilot.geometry import BoxPx, wrap_angle_rad
 from sketchpilot.vision.tracker import TrackResult
 
+# How long before the newest tracked frame the search trusts where the target was.
+SEEN_BEFORE_LOSS_S = 0.3
 TOO_CLOSE_WARNING = "too close to the target: forward motion is blocked, backing off"
 
 
@@ -217,7 +220,7 @@ class Autopilot:
         self._orbit: OrbitPlan | None = None
         self._orbit_ctl: OrbitController | None = None
         self._ranges = RangeEstimator()
-        self._last_seen: LastSeen | None = None
+        self._seen: deque[LastSeen] = deque(maxlen=120)
         self._last_height_px = 0.0
         self._last_output: AutopilotOutput | None = None
         self._bearing = _Rate(wrap=True)
@@ -237,8 +240,15 @@ class Autopilot:
 
     @property
     def last_seen(self) -> LastSeen | None:
-        """Where the target was on the last tracked frame (for a search after a loss)."""
-        return self._last_seen
+        """Where the target was when last seen for sure (for a search after a loss): the
+        tracked frame SEEN_BEFORE_LOSS_S before the newest, or the oldest one kept."""
+        # A tracker slips for a few frames before it says lost (onto whatever took
+        # the target's place): trust the frame SEEN_BEFORE_LOSS_S before the newest.
+        newest = self._seen[-1] if self._seen else None
+        for seen in reversed(self._seen):
+            if newest is not None and newest.time_s - seen.time_s >= SEEN_BEFORE_LOSS_S:
+                return seen
+        return self._seen[0] if self._seen else None
 
     @property
     def ranges(self) -> RangeEstimator:
@@ -262,7 +272,7 @@ class Autopilot:
         self._bearing = _Rate(wrap=True)
         self._growth = _Rate(wrap=False)
         self._ranges.reset()
-        self._last_seen = None
+        self._seen.clear()
         self._last_height_px = box_px.h
         self.stop_orbit()
 
@@ -457,12 +467,14 @@ class Autopilot:
         azimuth_rad = -math.atan(right_tan)
         toward = toward_speed_m_s(telemetry, azimuth_rad, -below_axis_rad)
         self._ranges.observe_motion(time_s, box_height_px, toward)
-        self._last_seen = LastSeen(
-            time_s=time_s,
-            heading_rad=telemetry.yaw_rad,
-            elevation_rad=-below_horizon_rad,
-            altitude_m=telemetry.altitude_m,
-            range_m=self._ranges.range_m(box_height_px),
+        self._seen.append(
+            LastSeen(
+                time_s=time_s,
+                heading_rad=telemetry.yaw_rad,
+                elevation_rad=-below_horizon_rad,
+                altitude_m=telemetry.altitude_m,
+                range_m=self._ranges.range_m(box_height_px),
+            )
         )
 
     def _dt_s(self, time_s: float) -> float:

@@ -39,6 +39,9 @@ from sketchpilot.geometry import wrap_angle_rad
 # How much the box must grow before the framing trusts its distance: a little more than
 # the range fit's default `min_growth`.
 PROBE_GROWTH = 1.5
+# A heading step faster than this many times the drone's full yaw rate is a jump (a
+# gust, a collision, a reset), not the orbit's progress.
+JUMP_FACTOR = 1.5
 
 
 class OrbitPhase(enum.Enum):
@@ -350,7 +353,10 @@ class OrbitController:
         if yaw_rad is not None:
             if self._last_yaw_rad is not None:
                 step = wrap_angle_rad(yaw_rad - self._last_yaw_rad)
-                self._turned_rad += sign * step
+                # A jump no orbit flies between two frames (a gust, a collision) is
+                # not progress round the target.
+                if abs(step) <= JUMP_FACTOR * self._max_yaw_rate * max(step_s, 0.05):
+                    self._turned_rad += sign * step
                 if lateral_m_s is not None and step_s > 0:
                     self._ranges.observe_orbit(step_s, box_height_px, lateral_m_s, step / step_s)
             self._last_yaw_rad = yaw_rad
