@@ -261,15 +261,22 @@ class DefaultTracker:
         return _Candidate(px, py, confidence, similarity, features, pixels, (sx, sy), likelihood)
 
     def _search_centres(self) -> list[tuple[float, float]]:
-        """Where to look while lost: the last position and one ring around it."""
+        """Where to look while lost: the last position and part of one ring around it.
+
+        Each frame looks at `ring_windows` of a ring's 8 windows (evenly spread), the
+        next frames at the rest, then the next ring out: a lost frame costs at most
+        1 + ring_windows windows.
+        """
         centres = [(self._cx, self._cy)]
         p = self.params
         if p.search_rings == 0:
             return centres
-        ring = 1 + (self._lost_frames - 1) % p.search_rings
+        parts = 8 // p.ring_windows
+        turn = self._lost_frames - 1
+        ring = 1 + (turn // parts) % p.search_rings
         step_x = p.search_step * self._win_w * self._factor * ring
         step_y = p.search_step * self._win_h * self._factor * ring
-        for i in range(8):
+        for i in range(turn % parts, 8, parts):
             angle = i * math.pi / 4
             cx = self._cx + step_x * round(math.cos(angle), 6)
             cy = self._cy + step_y * round(math.sin(angle), 6)

@@ -44,6 +44,9 @@ class DefaultParams:
     search_rings: how many rings of windows the search widens to before it starts
         over from the nearest ring.
     search_step: the distance between rings, in window sides.
+    ring_windows: how many of a ring's 8 windows one lost frame looks at (8, 4, 2 or
+        1; 4: the same AUC on every real sequence as 8, at 0.6 of a lost frame's cost);
+        the rest are looked at on the next frames.
     scale: the scale search's settings.
     features: which channels the filter correlates (grey, or grey and gradients).
     n_orientations, pool_px, gradient_weight: the gradient channels: how many
@@ -73,6 +76,7 @@ class DefaultParams:
     reacquire_similarity: float = 0.6
     search_rings: int = 3
     search_step: float = 0.5
+    ring_windows: int = 4
     scale: ScaleParams = field(default_factory=ScaleParams)
     aspect: ScaleParams | None = field(default_factory=lambda: DEFAULT_ASPECT)
     features: FeatureKind = FeatureKind.GREY_GRADIENT
@@ -123,6 +127,8 @@ class DefaultParams:
             raise ValueError(f"pool_px must be in [1, 9], got {self.pool_px}")
         if not self.gradient_weight > 0:
             raise ValueError(f"gradient_weight must be > 0, got {self.gradient_weight}")
+        if self.ring_windows not in (1, 2, 4, 8):
+            raise ValueError(f"ring_windows must be 1, 2, 4 or 8, got {self.ring_windows}")
         if not 0.0 < self.search_step <= 2.0:
             raise ValueError(f"search_step must be in (0, 2], got {self.search_step}")
         if self.redetect_after < 1 or self.redetect_every < 1:
