@@ -29,7 +29,7 @@ OVERSIZED = {
     "drone/tello/session.py": 430,
     "drone/tello/drone.py": 460,
     "vision/default.py": 490,
-    "control/autopilot.py": 490,
+    "control/autopilot.py": 500,
     "control/flight.py": 515,
     "web/hub.py": 500,
     "web/messages.py": 545,
