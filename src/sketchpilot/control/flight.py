@@ -277,8 +277,10 @@ class Flight:
             )
 
     def stop_orbit(self, now_s: float) -> None:
-        """End an orbit and keep tracking the target (after a stop: go resumes TRACKING)."""
+        """End an orbit and keep tracking the target (after a stop: go resumes TRACKING).
+        A search for a target lost during the orbit ends too: the drone hovers."""
         self._autopilot.stop_orbit()
+        self._watch.search = None
         if self._state.mode is Mode.ORBIT:
             self._transition(ModeEvent.ORBIT_DONE, now_s)
         elif self._state.resume is Mode.ORBIT:
@@ -289,6 +291,7 @@ class Flight:
         self._tracker = None
         self._result = None
         self._autopilot.stop_orbit()
+        self._watch.search = None
         self._transition(ModeEvent.RELEASE, now_s)
 
     def start_collection(self, name: str, label: str) -> None:

@@ -443,3 +443,16 @@ def test_an_orbit_wider_than_the_limit_is_refused_and_the_mode_stays() -> None:
     with pytest.raises(CommandRejected, match="larger than the 1 m limit"):
         f.start_orbit(OrbitPlan(radius_m=3.0), clock.now_s())
     assert f.mode is Mode.TRACKING and f.autopilot.orbit is None
+
+
+def test_stopping_the_orbit_during_a_search_ends_the_search_and_hovers() -> None:
+    clock, camera, f, _ = orbiting((40, 300), search_s=5.0, frames=44)
+    assert f.mode is Mode.LOST and f.status().orbit is not None
+    feed_flying(f, camera, 1, yaw_rad=0.5)
+    searching = f.autopilot_command(clock.now_s())
+    assert searching is not None and searching.yaw_rate != 0.0
+    f.stop_orbit(clock.now_s())
+    command = f.autopilot_command(clock.now_s())
+    assert command is not None and command.as_tuple() == (0.0, 0.0, 0.0, 0.0)
+    assert f.status().orbit is None
+    assert not any("during the orbit" in w for w in f.status().warnings)
