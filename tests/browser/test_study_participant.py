@@ -136,4 +136,5 @@ def test_a_participant_flies_both_conditions_and_rates_them(hop: tuple[str, Path
     assert [r["difficulty"] for r in rows] == ["2", "5"]
     assert rows[0]["tlx_effort"] == "" and rows[1]["tlx_effort"] == "80.0"
     assert all(r["targets_reached"] == "2" and r["completed"] == "True" for r in rows)
-    assert all(r["log"].startswith("logs/") and (data / r["log"]).exists() for r in rows)
+    logs = [data / r["log"] for r in rows]
+    assert all(log.parent == data / "studies" / "hop" / "logs" and log.exists() for log in logs)

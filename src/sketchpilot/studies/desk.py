@@ -166,7 +166,12 @@ class StudyDesk:
         else:
             time_s = session.elapsed_s()
         metrics = session.metrics
-        log_name = "" if session.log_path is None else f"logs/{session.log_path.name}"
+        log_name = ""
+        if session.log_path is not None:
+            try:  # relative to the data folder, as the analysis reads it
+                log_name = session.log_path.relative_to(self._data_dir).as_posix()
+            except ValueError:
+                log_name = str(session.log_path)
         return ResultRow(
             study=self.study.name,
             participant=self.participant,

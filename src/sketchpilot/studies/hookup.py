@@ -143,8 +143,9 @@ def hook_up_study(
         raise ValueError(
             f"study {study.name!r} sets its own start: fly it with 'sketchpilot study run'"
         )
+    # The study's flight logs and reports stay beside its results table.
     logger = FlightLogger(
-        data_dir,
+        ResultsFile.of(data_dir, study.name).path.parent,
         clock,
         name=f"{study.name}-person",
         metadata={"study": study.name, "pilot": "person", "drone": "sim"},

@@ -144,4 +144,4 @@ def test_serve_refuses_a_study_it_cannot_run_before_starting_anything(
         hook_up_study(
             str(own_start), SimDrone(clock=FakeClock(), paced=False), FakeClock(), tmp_path
         )
-    assert not (tmp_path / "logs").exists()
+    assert not (tmp_path / "logs").exists() and not (tmp_path / "studies").exists()
