@@ -49,9 +49,6 @@ from sketchpilot.vision.tracker import Tracker, TrackResult
 log = logging.getLogger(__name__)
 
 _HOVER = PartialCommand(0.0, 0.0, 0.0, 0.0)
-# How far an orbit may go on past its angle while the photos miss some sides (the
-# first sides, flown while the strafe found its speed, are the likely gaps).
-ORBIT_EXTRA_DEG = 45.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -407,14 +404,14 @@ class Flight:
         if decision.too_close and not was_close and decision.warning is not None:
             self._emit(now_s, NoticeCode.TOO_CLOSE, decision.warning)
         if decision.orbit_framed:
-            self._emit(now_s, NoticeCode.ORBIT_CIRCLING, self._framed_text())
+            self._emit(now_s, NoticeCode.ORBIT_CIRCLING, self._watch.framed_text(self._autopilot))
         if decision.orbit_failed is not None:
             self._autopilot.stop_orbit()
             self._transition(ModeEvent.ORBIT_DONE, now_s)
             text = f"Orbit cancelled: {decision.orbit_failed}. Tracking the target."
             self._notice = (text, now_s + 3 * self._params.notice_s)
             self._emit(now_s, NoticeCode.ORBIT_FAILED, text)
-        if decision.orbit_done and self._orbit_may_end(decision.orbit_turned_deg):
+        if decision.orbit_done and self._watch.may_end(self._autopilot, self._keeper.active):
             self._autopilot.stop_orbit()
             self._transition(ModeEvent.ORBIT_DONE, now_s)
             collecting = self._keeper.active
@@ -496,21 +493,3 @@ class Flight:
         self._emit(
             self._clock.now_s(), NoticeCode.COLLECTION_FAILED, f"Collection stopped: {reason}"
         )
-
-    def _framed_text(self) -> str:
-        status = self._autopilot.orbit_status()
-        radius = (
-            ""
-            if status is None or status.radius_m is None
-            else (f", about {status.radius_m:.1f} m away")
-        )
-        return f"Target framed{radius}: circling it."
-
-    def _orbit_may_end(self, turned_deg: float) -> bool:
-        """An orbit that reached its angle ends, unless photos are still missing from some
-        sides: then it goes on for up to ORBIT_EXTRA_DEG more to fill them."""
-        if not self._keeper.active or self._watch.coverage.coverage >= 1.0:
-            return True
-        plan = self._autopilot.orbit
-        angle = plan.angle_deg if plan is not None and plan.angle_deg is not None else 0.0
-        return turned_deg >= angle + ORBIT_EXTRA_DEG

@@ -28,6 +28,9 @@ FOUND_FRAMES = 5
 # COAST_S seconds.
 REPEAT_LOSS_DEG = 15.0
 COAST_S = 4.0
+# How far an orbit may go on past its angle while the photos miss some sides (the
+# first sides, flown while the strafe found its speed, are the likely gaps).
+ORBIT_EXTRA_DEG = 45.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +181,22 @@ class OrbitWatch:
             "fly to where you can see it clearly, draw a box around it again and press "
             f"Orbit to go on.{photos}"
         )
+
+    def framed_text(self, autopilot: Autopilot) -> str:
+        """The orbit framed the target and starts circling."""
+        status = autopilot.orbit_status()
+        if status is None or status.radius_m is None:
+            return "Target framed: circling it."
+        return f"Target framed, about {status.radius_m:.1f} m away: circling it."
+
+    def may_end(self, autopilot: Autopilot, collecting: bool) -> bool:
+        """An orbit that reached its angle ends, unless photos are still missing from some
+        sides: then it goes on for up to ORBIT_EXTRA_DEG more to fill them."""
+        status = autopilot.orbit_status()
+        if status is None or not collecting or self.coverage.coverage >= 1.0:
+            return True
+        angle = status.angle_deg if status.angle_deg is not None else 0.0
+        return status.turned_deg >= angle + ORBIT_EXTRA_DEG
 
     def done_text(self, turned_deg: float, collecting: bool) -> str:
         """The orbit reached its angle."""
