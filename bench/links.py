@@ -109,6 +109,7 @@ async def _profile(
         back = dark + 3.0
         again = await page.wait(lambda: "link_restored" in page.events and page.flying(), 20)
         row["flying_again_s"] = None if again is None else again - back
+        row["after"] = page.state.get("drone_state")  # "landed": its watchdog came first
     return row
 
 
@@ -168,7 +169,8 @@ def _print_row(row: dict[str, Any]) -> None:
     print(
         f"| AR.Drone | {row['profile']:<12} | {row['commands_per_s']:6.1f} | "
         f"{row['video_fps']:5.1f} | {_fmt(row.get('lost_after_s'), ' s'):>7} | "
-        f"{_fmt(row.get('flying_again_s'), ' s'):>7} |",
+        f"{_fmt(row.get('flying_again_s'), ' s'):>7} |"
+        + (f" then {row['after']}" if row.get("after") not in (None, "hovering", "flying") else ""),
         flush=True,
     )
 

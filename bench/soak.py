@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import bisect
 import contextlib
 import multiprocessing as mp
 import os
@@ -69,6 +70,8 @@ async def _serve(conn: Connection, data_dir: Path) -> None:
     handle = build_drone(build_parser().parse_args(["serve", "--drone", "sim"]), clock)
     options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, data_dir)
     lateness_s: list[float] = []
+    times_s: list[float] = []  # when each sample was taken, from the first
+    began_s = time.monotonic()
 
     async def probe() -> None:
         next_s = time.monotonic()
@@ -76,14 +79,17 @@ async def _serve(conn: Connection, data_dir: Path) -> None:
             next_s += 0.01
             await asyncio.sleep(max(0.0, next_s - time.monotonic()))
             lateness_s.append(max(0.0, time.monotonic() - next_s))
+            times_s.append(time.monotonic() - began_s)
             if time.monotonic() - next_s > 0.01:
                 next_s = time.monotonic()
 
     async def report() -> None:
         while True:
             request = await asyncio.to_thread(conn.recv)
-            start, end = request
-            window = lateness_s[start:end] if end is not None else lateness_s[start:]
+            start_s, end_s = request  # a window of the run, in seconds from its start
+            first = bisect.bisect_left(times_s, start_s)
+            last = bisect.bisect_left(times_s, end_s) if end_s is not None else len(times_s)
+            window = lateness_s[first:last]
             conn.send(
                 {
                     "rss_mb": _proc_status("VmRSS") / 1024,
@@ -92,6 +98,7 @@ async def _serve(conn: Connection, data_dir: Path) -> None:
                     "threads": threading.active_count(),
                     "os_threads": _proc_status("Threads"),
                     "samples": len(lateness_s),
+                    "elapsed_s": time.monotonic() - began_s,
                     "p99_ms": 1000 * _percentile(window, 99) if window else 0.0,
                 }
             )
@@ -177,8 +184,8 @@ async def _pilot(http: aiohttp.ClientSession, base: str, latest: dict[str, Any])
         listener.cancel()
 
 
-def _ask(conn: Connection, start: int = 0, end: int | None = None) -> dict[str, Any]:
-    conn.send((start, end))
+def _ask(conn: Connection, start_s: float = 0.0, end_s: float | None = None) -> dict[str, Any]:
+    conn.send((start_s, end_s))
     answer: dict[str, Any] = conn.recv()
     return answer
 
@@ -240,10 +247,10 @@ def main() -> None:
             link = ours.recv()
             base = link.split("/?")[0]
             samples = asyncio.run(_crowd(ours, base, args.minutes))
-            total = samples[-1]["samples"]
-            span = min(5 * 60 * 100, total // 2)  # 100 probe samples a second
-            first = _ask(ours, 0, span)["p99_ms"]
-            last = _ask(ours, total - span, None)["p99_ms"]
+            total_s = _ask(ours)["elapsed_s"]
+            span_s = min(300.0, total_s / 2)
+            first = _ask(ours, 0.0, span_s)["p99_ms"]
+            last = _ask(ours, total_s - span_s, None)["p99_ms"]
             one = samples[1]
             print(
                 f"\nmemory growth after minute 1: {samples[-1]['rss_mb'] - one['rss_mb']:+.1f} MB "
@@ -252,8 +259,8 @@ def main() -> None:
                 f"{one['os_threads']} -> {samples[-1]['os_threads']} (goal: no growth)"
             )
             print(
-                f"loop p99 (100 Hz probe in the server's event loop), first {span / 6000:.1f} "
-                f"min: {first:.2f} ms, last {span / 6000:.1f} min: {last:.2f} ms, "
+                f"loop p99 (100 Hz probe in the server's event loop), first {span_s / 60:.1f} "
+                f"min: {first:.2f} ms, last {span_s / 60:.1f} min: {last:.2f} ms, "
                 f"ratio {last / first if first else float('nan'):.2f} (goal < 1.3)"
             )
             rss = [s["rss_mb"] for s in samples[1:]]
