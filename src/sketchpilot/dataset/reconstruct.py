@@ -211,6 +211,12 @@ def reconstruct(
         _swap_into_place(directory, work)
         report(Progress(Stage.EXPORT, 1, 1))
         return result
+    except RuntimeError as exc:
+        # COLMAP's own failures (its database, a photo it cannot read) come as these.
+        shutil.rmtree(work, ignore_errors=True)
+        raise ReconstructionError(
+            f"COLMAP stopped: {exc} (the collection is unchanged; try again)"
+        ) from exc
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
