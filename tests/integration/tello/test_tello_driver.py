@@ -76,7 +76,7 @@ FAST = TelloConfig(
 )
 
 
-async def connect(port: int, config: TelloConfig = FAST) -> TelloDrone:
+async def connect(port: int, config: TelloConfig = FAST, *, reconnect: bool = True) -> TelloDrone:
     return await open_tello(
         "127.0.0.1",
         command_port=port,
@@ -84,6 +84,7 @@ async def connect(port: int, config: TelloConfig = FAST) -> TelloDrone:
         video_port=0,
         clock=WallClock(),
         config=config,
+        reconnect=reconnect,
     )
 
 
@@ -91,12 +92,14 @@ def run(scenario: Callable[[], Awaitable[None]]) -> None:
     asyncio.run(asyncio.wait_for(scenario(), 30))  # type: ignore[arg-type]
 
 
-def fly(peer: ScriptedTello, body: Callable[[TelloDrone], Awaitable[None]]) -> None:
+def fly(
+    peer: ScriptedTello, body: Callable[[TelloDrone], Awaitable[None]], *, reconnect: bool = True
+) -> None:
     """Connect a driver to `peer`, run `body` on it, close it."""
 
     async def scenario() -> None:
         async with scripted_tello(peer) as port:
-            drone = await connect(port)
+            drone = await connect(port, reconnect=reconnect)
             try:
                 await body(drone)
             finally:
@@ -131,7 +134,7 @@ def test_connect_enters_sdk_mode_and_moves_the_ports_then_telemetry_flows() -> N
     fly(peer, body)
 
 
-def test_when_the_state_stops_the_streams_end_with_link_lost() -> None:
+def test_without_reconnect_the_streams_end_with_link_lost_when_the_state_stops() -> None:
     peer = ScriptedTello()
 
     async def body(drone: TelloDrone) -> None:
@@ -147,6 +150,38 @@ def test_when_the_state_stops_the_streams_end_with_link_lost() -> None:
             drone.send(Command.hover())
         with pytest.raises(LinkLost):
             await anext(drone.frames())
+
+    fly(peer, body, reconnect=False)
+
+
+def test_after_a_silence_the_driver_reconnects_by_itself_and_flies_no_stale_command() -> None:
+    peer = ScriptedTello()
+
+    async def body(drone: TelloDrone) -> None:
+        stream = drone.telemetry()
+        await take_off(drone, peer)
+        drone.send(Command(roll=0.0, pitch=0.5, vz=0.0, yaw_rate=0.0))
+        await asyncio.sleep(0.2)
+        assert any(t.startswith("rc 0 50 0 0") for t in peer.texts())
+        saved, peer.state = peer.state, None  # the Wi-Fi goes silent both ways
+        peer.answer = lambda text: None
+        while drone.link_lost is None:
+            await asyncio.sleep(0.02)
+        assert "no state" in str(drone.link_lost)
+        before = len(peer.texts())
+        drone.send(Command(roll=0.0, pitch=0.5, vz=0.0, yaw_rate=0.0))  # flown? no
+        await asyncio.sleep(0.3)
+        assert not any(t.startswith("rc") for t in peer.texts()[before:])
+        peer.state, peer.answer = saved, ScriptedTello().answer  # it is back
+        while drone.link_lost is not None:
+            await asyncio.sleep(0.02)
+        assert peer.texts().count("command") >= 2
+        await asyncio.wait_for(anext(stream), 2)  # the same stream goes on
+        after = len(peer.texts())
+        drone.send(Command.hover())
+        await asyncio.sleep(0.2)
+        assert any(t.startswith("rc 0 0 0 0") for t in peer.texts()[after:])
+        assert not any(t.startswith("rc 0 50") for t in peer.texts()[after:])
 
     fly(peer, body)
 

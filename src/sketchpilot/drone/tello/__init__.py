@@ -28,7 +28,8 @@ decoded images), `transport` (the asyncio sockets), `drone` (the `Drone` interfa
 
 from __future__ import annotations
 
-from sketchpilot.drone.tello.drone import TelloConfig, TelloDrone, open_tello
+from sketchpilot.drone.tello.drone import TelloDrone, open_tello
+from sketchpilot.drone.tello.mapping import TelloConfig
 from sketchpilot.drone.tello.session import TelloSessionConfig
 
 __all__ = ["TelloConfig", "TelloDrone", "TelloSessionConfig", "open_tello"]

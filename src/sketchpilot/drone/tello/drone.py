@@ -1,5 +1,7 @@
 """`TelloDrone`: the `Drone` interface over the Tello SDK.
 
+Commands become ``rc a b c d`` and the state becomes `Telemetry` as `mapping` says.
+
 Command -> ``rc a b c d`` (each -100..100, scaled by `TelloConfig.max_rc_pct`):
 
 ====== ============================ ===================== ===========================
@@ -16,6 +18,16 @@ does not spell out rc's signs). Telemetry goes the other way: the Tello's FRD at
 and velocities (see `state`) become FLU: roll as is, pitch, yaw and the y and z
 velocities negated; altitude is the state's ``h`` (height above the take-off point).
 
+A link that goes silent (no state for the session's link timeout) is reported in
+`link_lost` and, with `reconnect` (the default), the driver keeps its sockets and its
+streams open and starts a new session by itself: it sends ``command`` until the drone
+answers (a Tello stays in SDK mode, and answers ``ok`` again; one that rebooted enters
+it anew), then ``port`` and ``streamon`` as at the start. Meanwhile nothing is sent on
+the sticks, so no command from before the loss is flown when the link returns: the
+first ``rc`` after it is the control loop's command of that moment. The Tello itself
+lands after 15 s without a command (the SDK's safety); a blackout shorter than that
+leaves it hovering where the loss found it.
+
 The state string says nothing of flight phase, so the phase is tracked from the
 commands and their replies, and corrected by the heights: a drone that was flying or
 landing and reports h = 0 with the ground-distance sensor at its resting value for a
@@ -30,13 +42,18 @@ import contextlib
 import logging
 import math
 from collections.abc import AsyncIterator
-from dataclasses import dataclass, field
 
 from sketchpilot.clock import Clock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
 from sketchpilot.drone.tello import commands as cmds
-from sketchpilot.drone.tello.commands import RC_MAX, Reply, TelloCommand
+from sketchpilot.drone.tello.commands import Reply, TelloCommand, TelloCommandError
+from sketchpilot.drone.tello.mapping import (
+    TELLO_FPS,
+    TelloConfig,
+    rc_from_command,
+    telemetry_from_state,
+)
 from sketchpilot.drone.tello.session import (
     CommandDone,
     CommandFailed,
@@ -45,7 +62,6 @@ from sketchpilot.drone.tello.session import (
     SessionPhase,
     StateReceived,
     TelloSession,
-    TelloSessionConfig,
 )
 from sketchpilot.drone.tello.state import TelloState
 from sketchpilot.drone.tello.transport import TelloAddress, TelloTransport
@@ -55,15 +71,11 @@ from sketchpilot.drone.tello.video import (
     H264Decoder,
     VideoReassembler,
 )
-from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost
 from sketchpilot.latest import Latest
 
 logger = logging.getLogger(__name__)
 
-# The Tello's camera: 82.6 deg diagonal field of view (DJI spec) on a 4:3 sensor, which
-# is 70.2 deg horizontally; 30 frames a second.
-TELLO_HFOV_DEG = 70.2
-TELLO_FPS = 30.0
 # On the ground the downward distance sensor reads its minimum, 10 cm (SDK state notes).
 _ON_GROUND_TOF_M = 0.1
 # Heights that say "in the air" whatever the replies said; samples in a row to believe it.
@@ -71,65 +83,21 @@ _IN_AIR_HEIGHT_M = 0.3
 _PHASE_SAMPLES = 3
 
 
-@dataclass(frozen=True, slots=True)
-class TelloConfig:
-    """How sketchpilot flies a Tello.
-
-    max_rc_pct: the stick deflection that Command 1.0 maps to, 1..100 (a speed limit).
-    video: send ``streamon`` on connect and decode the stream.
-    hfov_deg: the camera's horizontal field of view.
-
-    Raises:
-        ValueError: max_rc_pct outside 1..100 or hfov_deg outside (0, 180).
-    """
-
-    session: TelloSessionConfig = field(default_factory=TelloSessionConfig)
-    max_rc_pct: int = RC_MAX
-    video: bool = True
-    hfov_deg: float = TELLO_HFOV_DEG
-
-    def __post_init__(self) -> None:
-        if isinstance(self.max_rc_pct, bool) or not isinstance(self.max_rc_pct, int):
-            raise ValueError(f"max_rc_pct must be an integer, got {self.max_rc_pct!r}")
-        if not 1 <= self.max_rc_pct <= RC_MAX:
-            raise ValueError(f"max_rc_pct must be in 1..{RC_MAX}, got {self.max_rc_pct}")
-        if not (math.isfinite(self.hfov_deg) and 0 < self.hfov_deg < 180):
-            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
-
-
-def rc_from_command(command: Command, max_rc_pct: int = RC_MAX) -> tuple[int, int, int, int]:
-    """The ``rc a b c d`` values for `command` (module docstring for the signs)."""
-    return (
-        round(-command.roll * max_rc_pct),
-        round(command.pitch * max_rc_pct),
-        round(command.vz * max_rc_pct),
-        round(-command.yaw_rate * max_rc_pct),
-    )
-
-
-def telemetry_from_state(state: TelloState, phase: DroneState, time_s: float) -> Telemetry:
-    """A Telemetry sample (FLU, SI) from one Tello state (FRD)."""
-    return Telemetry(
-        time_s=time_s,
-        state=phase,
-        battery_pct=state.battery_pct,
-        altitude_m=max(0.0, state.height_m),
-        roll_rad=state.roll_rad,
-        pitch_rad=-state.pitch_rad,
-        yaw_rad=-state.yaw_rad,
-        vx_m_s=state.vgx_m_s,
-        vy_m_s=-state.vgy_m_s,
-        vz_m_s=-state.vgz_m_s,
-    )
-
-
 class TelloDrone:
     """A Tello (or its emulator) behind the `Drone` interface; build it with `open_tello`."""
 
     def __init__(
-        self, address: TelloAddress, *, clock: Clock, config: TelloConfig | None = None
+        self,
+        address: TelloAddress,
+        *,
+        clock: Clock,
+        config: TelloConfig | None = None,
+        reconnect: bool = True,
     ) -> None:
         self.address = address
+        self.reconnect = reconnect
+        self._lost: LinkLost | None = None
+        self._reconnecting: asyncio.Task[None] | None = None
         self.config = config if config is not None else TelloConfig()
         self._clock = clock
         self._session = TelloSession(self.config.session)
@@ -166,6 +134,11 @@ class TelloDrone:
     def phase(self) -> DroneState:
         return self._phase
 
+    @property
+    def link_lost(self) -> LinkLost | None:
+        """Why the link is down while the driver reconnects (None while it is up)."""
+        return self._lost
+
     async def connect(self) -> None:
         """Open the sockets, enter SDK mode, and start the video if configured.
 
@@ -192,13 +165,7 @@ class TelloDrone:
             )
             self._timer = asyncio.create_task(self._run_timer(), name="tello-timer")
         try:
-            request_id = self._session.connect(self._clock.now_s())
-            await self._await_reply(request_id)
-            if not self.address.standard_ports:
-                transport = self._transport
-                await self.request(cmds.port(transport.state_port, transport.video_port))
-            if self.config.video:
-                await self.request(cmds.streamon())
+            await self._handshake()
         except BaseException:
             await self.close()
             raise
@@ -206,6 +173,11 @@ class TelloDrone:
     async def close(self) -> None:
         """Release the sockets (the drone is not landed first) and end the streams."""
         self._closed = True
+        if self._reconnecting is not None:
+            self._reconnecting.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._reconnecting
+            self._reconnecting = None
         if self._timer is not None:
             self._timer.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -270,6 +242,8 @@ class TelloDrone:
         """
         if not isinstance(command, Command):
             raise ValueError(f"send() takes a Command, got {type(command).__name__}")
+        if self._lost is not None:
+            return  # reconnecting: nothing flies until the drone answers again
         if self._session.phase is SessionPhase.LOST:
             raise LinkLost("the link to the Tello was lost")
         if not self._phase.airborne or self._phase is DroneState.TAKING_OFF:
@@ -375,8 +349,15 @@ class TelloDrone:
             elif isinstance(event, LinkDown):
                 logger.warning("Tello link lost: no state for %.1f s", event.silence_s)
                 error = LinkLost(f"no state from the Tello for {event.silence_s:.1f} s")
-                self._frames.close(error)
-                self._telemetry.close(error)
+                if self.reconnect and not self._closed:
+                    self._lost = error
+                    if self._reconnecting is None or self._reconnecting.done():
+                        self._reconnecting = asyncio.get_running_loop().create_task(
+                            self._reconnect(), name="tello-reconnect"
+                        )
+                else:
+                    self._frames.close(error)
+                    self._telemetry.close(error)
 
     def _on_state_event(self, state: TelloState, time_s: float) -> None:
         # The state string has no flight phase: the replies set it, and the heights
@@ -409,6 +390,31 @@ class TelloDrone:
             self._frames.publish(Frame(self._frame_id, self._clock.now_s(), image))
             self._frame_id += 1
 
+    async def _handshake(self) -> None:
+        """``command``, then ``port`` (non-standard ports) and ``streamon`` (video)."""
+        request_id = self._session.connect(self._clock.now_s())
+        await self._await_reply(request_id)
+        if not self.address.standard_ports:
+            assert self._transport is not None
+            transport = self._transport
+            await self.request(cmds.port(transport.state_port, transport.video_port))
+        if self.config.video:
+            await self.request(cmds.streamon())
+
+    async def _reconnect(self) -> None:
+        """A new session after a loss, until the drone answers (module docstring)."""
+        while not self._closed:
+            self._session = TelloSession(self.config.session)
+            self._wake.set()  # the timer follows the new session's deadlines
+            try:
+                await self._handshake()
+            except (CommandTimeout, TelloCommandError, CommandRejected, LinkLost) as exc:
+                logger.info("the Tello does not answer yet (%s): trying again", exc)
+                continue
+            logger.warning("Tello link restored")
+            self._lost = None
+            return
+
     async def _run_timer(self) -> None:
         while True:
             deadline_s = self._session.next_deadline_s()
@@ -439,18 +445,20 @@ async def open_tello(
     local_host: str = "0.0.0.0",
     clock: Clock,
     config: TelloConfig | None = None,
+    reconnect: bool = True,
 ) -> TelloDrone:
     """Connect to a Tello and return it as a `Drone`, connected and landed.
 
     host/command_port: the drone (192.168.10.1:8889 on the Tello's own Wi-Fi).
     state_port/video_port: local ports for its state (8890) and video (11111); 0 picks
     free ones and tells the drone with ``port`` (SDK 2.0+ or the emulator only).
+    reconnect: after a lost link, start again by itself (module docstring).
 
     Raises:
         ValueError: a port out of range or an empty host.
         LinkLost, CommandTimeout, TelloCommandError: as `TelloDrone.connect`.
     """
     address = TelloAddress(host, command_port, state_port, video_port, local_host)
-    drone = TelloDrone(address, clock=clock, config=config)
+    drone = TelloDrone(address, clock=clock, config=config, reconnect=reconnect)
     await drone.connect()
     return drone

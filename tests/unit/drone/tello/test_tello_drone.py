@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
-from sketchpilot.drone.tello.drone import TelloConfig, rc_from_command, telemetry_from_state
+from sketchpilot.drone.tello.mapping import TelloConfig, rc_from_command, telemetry_from_state
 from sketchpilot.drone.tello.state import STANDARD_GRAVITY_M_S2, format_state, parse_state
 from sketchpilot.sim.emulate.tello import state_from_telemetry
 

@@ -11,7 +11,7 @@ from typing import Any
 
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.tello.commands import CONTROL_UDP_PORT
-from sketchpilot.drone.tello.drone import TELLO_FPS, TELLO_HFOV_DEG
+from sketchpilot.drone.tello.mapping import TELLO_FPS, TELLO_HFOV_DEG
 from sketchpilot.errors import UsageError
 from sketchpilot.sim.config import CameraParams, SimConfig
 from sketchpilot.sim.emulate.tello.config import TelloEmulatorConfig
