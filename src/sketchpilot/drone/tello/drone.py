@@ -18,15 +18,10 @@ does not spell out rc's signs). Telemetry goes the other way: the Tello's FRD at
 and velocities (see `state`) become FLU: roll as is, pitch, yaw and the y and z
 velocities negated; altitude is the state's ``h`` (height above the take-off point).
 
-A link that goes silent (no state for the session's link timeout) is reported in
-`link_lost` and, with `reconnect` (the default), the driver keeps its sockets and its
-streams open and starts a new session by itself: it sends ``command`` until the drone
-answers (a Tello stays in SDK mode, and answers ``ok`` again; one that rebooted enters
-it anew), then ``port`` and ``streamon`` as at the start. Meanwhile nothing is sent on
-the sticks, so no command from before the loss is flown when the link returns: the
-first ``rc`` after it is the control loop's command of that moment. The Tello itself
-lands after 15 s without a command (the SDK's safety); a blackout shorter than that
-leaves it hovering where the loss found it.
+A silent link (no state for the link timeout) is reported in `link_lost`; with
+`reconnect` the streams stay open and a new session sends ``command``, then ``port`` and
+``streamon``, until the drone answers. Nothing goes on the sticks meanwhile, so the first
+``rc`` after the loss is the control loop's command of that moment, never an old one.
 
 The state string says nothing of flight phase, so the phase is tracked from the
 commands and their replies, and corrected by the heights: a drone that was flying or
