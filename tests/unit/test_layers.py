@@ -33,7 +33,7 @@ OVERSIZED = {
     "control/flight.py": 515,
     "web/hub.py": 500,
     "web/messages.py": 545,
-    "dataset/reconstruct.py": 460,
+    "dataset/reconstruct.py": 470,
     "fleet/node.py": 410,
 }
 

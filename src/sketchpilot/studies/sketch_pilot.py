@@ -48,7 +48,6 @@ class SketchPilot:
     """
 
     name = "sketch"
-    orbit_speed_deg_s = 12.0
 
     def __init__(self, eyes: Eyes, *, selection: bool = True) -> None:
         self._eyes = eyes
@@ -173,18 +172,16 @@ class SketchPilot:
         cockpit.release()
 
     async def _collect(self, cockpit: Cockpit, name: str, label: str) -> None:
-        """Come to about 1 m, start collecting and orbit the object, a quarter turn at
-        a time, correcting the distance in between as a person would."""
-        want = Target(TargetKind.FACE, name, distance_m=1.0)
-        await self._face(cockpit, want, None)
+        """Draw the box, start collecting and press Orbit, as the README's first flight
+        does: the orbit frames the object itself and circles it all round. When it ends,
+        orbit again; when the target was lost, draw the box again first."""
+        near = Target(TargetKind.FACE, name, distance_m=1.6, distance_tolerance_m=0.5)
+        await self._face(cockpit, near, None)
         cockpit.collect("start", label=label)
         while True:
-            cockpit.orbit("start", speed_deg_s=self.orbit_speed_deg_s, angle_deg=90.0)
+            cockpit.orbit("start")
             view = await cockpit.tick()
             while view.mode == "ORBIT":
-                seen = view.seen(name)
-                judged = None if seen is None else self._eyes.distance_m(seen.distance_m)
-                if judged is not None and not 0.7 < judged < 1.4:
-                    cockpit.orbit("stop")  # drifting: stop and fix the distance
                 view = await cockpit.tick()
-            await self._face(cockpit, want, None)
+            if view.mode != "TRACKING":
+                await self._face(cockpit, near, None)
