@@ -10,6 +10,7 @@ import asyncio
 import contextlib
 import io
 import math
+import re
 import socket
 import threading
 import time
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from playwright.sync_api import Browser, Page
+from playwright.sync_api import Browser, Page, expect
 from test_web_page import browser  # noqa: F401  (the page tests' Chromium, a fixture)
 
 from sketchpilot.clock import WallClock
@@ -152,6 +153,10 @@ def test_the_page_takes_off_flies_forward_and_lands_a_mavlink_vehicle(
                 and emulator.vehicle.landed_state == wire.LANDED_IN_AIR
             ),  # the take-off is over
             20,
+        )
+        # And the driver flies it: the page says so (on a loaded machine it lags).
+        expect(page.locator("#st-state")).to_have_text(
+            re.compile("hovering|flying"), timeout=20_000
         )
         assert fly_a_forward_stroke(page, station) > 0.2  # 0.4 m/s asked for 2 s
         height_m = station.pose().z_m
