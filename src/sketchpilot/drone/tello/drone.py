@@ -1,22 +1,7 @@
 """`TelloDrone`: the `Drone` interface over the Tello SDK.
 
-Commands become ``rc a b c d`` and the state becomes `Telemetry` as `mapping` says.
-
-Command -> ``rc a b c d`` (each -100..100, scaled by `TelloConfig.max_rc_pct`):
-
-====== ============================ ===================== ===========================
-rc     Tello meaning (SDK guide)    sketchpilot Command   mapping
-====== ============================ ===================== ===========================
-a      left/right, right positive   roll, left positive   a = -roll * max_rc_pct
-b      forward/back, fwd positive   pitch, fwd positive   b = +pitch * max_rc_pct
-c      up/down, up positive         vz, up positive       c = +vz * max_rc_pct
-d      yaw, clockwise positive      yaw_rate, ccw pos.    d = -yaw_rate * max_rc_pct
-====== ============================ ===================== ===========================
-
-The signs of a and d follow the SDK's own ``right x`` and ``cw x`` commands (the SDK
-does not spell out rc's signs). Telemetry goes the other way: the Tello's FRD attitude
-and velocities (see `state`) become FLU: roll as is, pitch, yaw and the y and z
-velocities negated; altitude is the state's ``h`` (height above the take-off point).
+Commands become ``rc a b c d`` and the state becomes `Telemetry` as `mapping` says (its
+docstring holds the sign table and the FRD -> FLU conversion).
 
 A silent link (no state for the link timeout) is reported in `link_lost`; with
 `reconnect` the streams stay open and a new session sends ``command``, then ``port`` and
