@@ -42,7 +42,8 @@ from aiohttp.test_utils import TestServer
 
 from sketchpilot.clock import WallClock
 from sketchpilot.command import Command
-from sketchpilot.control.flight import Flight, FlightParams
+from sketchpilot.control.flight import Flight
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import DroneState, DroneWrapper, Frame

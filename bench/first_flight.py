@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from sketchpilot.control.autopilot import AutopilotParams, OrbitPlan
-from sketchpilot.control.flight import FlightParams
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.headless import SimFlight
 from sketchpilot.control.modes import Mode
 from sketchpilot.control.orbit import OrbitParams

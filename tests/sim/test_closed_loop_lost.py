@@ -16,7 +16,7 @@ from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
 
 from sketchpilot.clock import SimClock
-from sketchpilot.control.flight import FlightParams
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
 from sketchpilot.drone.sim import SimDrone

@@ -30,8 +30,6 @@ OVERSIZED = {
     "drone/tello/drone.py": 460,
     "vision/default.py": 490,
     "control/autopilot.py": 500,
-    "control/flight.py": 515,
-    "web/hub.py": 500,
     "web/messages.py": 545,
     "dataset/reconstruct.py": 470,
     "fleet/node.py": 410,

@@ -1,14 +1,24 @@
-"""What the page tells the pilot about the flight: the warnings of the state message and
-the text of each mode change.
+"""What the page tells the pilot about the flight: the warnings of the state message,
+the text of each mode change, and the flight's notices.
 
 Pure: `flight_warnings` is given the facts (the mode, the orbit's search, the
 autopilot's own warning, the holds, the collection) and returns the texts, in the order
-the page shows them.
+the page shows them. `FlightNotices` sends each notice to the bus and keeps the newest
+ones, and a one-off text (an orbit's end, say) shown among the warnings for a while.
 """
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Callable
+
 from sketchpilot.control.modes import Mode
+from sketchpilot.events import Event, FlightNotice, NoticeCode
+
+log = logging.getLogger(__name__)
+
+# How many of the newest notices `FlightNotices.events` keeps.
+KEPT_NOTICES = 100
 
 MODE_TEXT = {
     Mode.MANUAL: "Manual flight.",
@@ -55,3 +65,35 @@ def flight_warnings(
     elif collecting and mode is Mode.LOST:
         warnings.append("Collection paused while the target is lost.")
     return warnings
+
+
+class FlightNotices:
+    """publish: the station's bus (None: the notices are only kept and logged)."""
+
+    def __init__(self, publish: Callable[[Event], None] | None) -> None:
+        self.publish = publish
+        self.events: list[FlightNotice] = []
+        self._shown: tuple[str, float] | None = None
+
+    def emit(self, now_s: float, code: NoticeCode, text: str) -> None:
+        """Tell the users (through the bus) and the log."""
+        event = FlightNotice(now_s, code, text)
+        self.events.append(event)
+        del self.events[:-KEPT_NOTICES]
+        log.info("%s: %s", code.value, text)
+        if self.publish is not None:
+            self.publish(event)
+
+    def show(self, text: str, until_s: float) -> None:
+        """Show `text` among the warnings until `until_s` (the flight's clock)."""
+        self._shown = (text, until_s)
+
+    def shown(self, now_s: float) -> str | None:
+        """The one-off text shown now, if any."""
+        if self._shown is None:
+            return None
+        text, until_s = self._shown
+        if now_s < until_s:
+            return text
+        self._shown = None
+        return None

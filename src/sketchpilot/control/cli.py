@@ -17,7 +17,7 @@ from typing import Any
 
 from sketchpilot.control.autopilot import AutopilotParams, OrbitDirection
 from sketchpilot.control.collect import CollectPlan, CollectReport, collect
-from sketchpilot.control.flight import FlightParams
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name

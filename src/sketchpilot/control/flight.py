@@ -1,7 +1,8 @@
 """`Flight`: semi-autonomous flight, composed for the control loop and the web server.
 
-It joins the tracker, the mode state machine, the autopilot and the dataset collector
-(and, when given, a flight log), and implements the loop's `Assist` seam
+It joins the target's tracker (`tracking.py`: the tracker, the thread hop), the mode
+machine (`flight_modes.py`), the autopilot and the dataset keeper (`keeper.py`), and
+implements the loop's `Assist` seam
 (`sketchpilot.control.loop`): the loop asks it for `autopilot_command(now_s)` and
 `pilot_axes()` every tick, the web server passes the user's selections and buttons and
 reads `status()`.
@@ -21,27 +22,28 @@ descends below its `min_altitude_m`.
 
 from __future__ import annotations
 
-import asyncio
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from sketchpilot.clock import Clock
 from sketchpilot.command import Axis, PartialCommand
-from sketchpilot.control.advice import MODE_TEXT, flight_warnings
-from sketchpilot.control.autopilot import Autopilot, AutopilotOutput, AutopilotParams, OrbitPlan
+from sketchpilot.control.advice import FlightNotices, flight_warnings
+from sketchpilot.control.autopilot import Autopilot, AutopilotOutput, OrbitPlan
+from sketchpilot.control.flight_modes import FlightModes
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.holds import Holds
 from sketchpilot.control.keeper import PhotoKeeper
-from sketchpilot.control.loop import AssistStatus, CollectionStatus, TrackStatus
+from sketchpilot.control.loop import AssistStatus, CollectionStatus
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
 from sketchpilot.control.orbit_watch import OrbitWatch
-from sketchpilot.control.selection import check_on_frame, matching_object
+from sketchpilot.control.selection import matching_object
+from sketchpilot.control.tracking import TargetTracker
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
-from sketchpilot.errors import CommandRejected, SketchpilotError
-from sketchpilot.events import Event, FlightNotice, ModeChanged, NoticeCode, Tracked
+from sketchpilot.errors import SketchpilotError
+from sketchpilot.events import Event, FlightNotice, NoticeCode, Tracked
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import Tracker, TrackResult
@@ -49,41 +51,6 @@ from sketchpilot.vision.tracker import Tracker, TrackResult
 log = logging.getLogger(__name__)
 
 _HOVER = PartialCommand(0.0, 0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True, slots=True)
-class FlightParams:
-    """lost_timeout_s: how long LOST searches before falling back to MANUAL (> 0).
-    command_timeout_s: an autopilot decision older than this flies hover (> 0).
-    min_target_px: the smallest selection side accepted, in pixels (>= 1).
-    notice_s: how long a one-off notice (orbit done, target given up) stays shown.
-    max_backoff_s: the distance guard backs off for at most this long at a time (> 0).
-    track_in_thread: run the tracker in a worker thread, so that the 100 Hz loop and
-    the server keep their timing while a frame is tracked (numpy and OpenCV release the
-    GIL), at the price of a thread hop in each frame's latency (`bench/autopilot.py`
-    measures both). Never on simulated time, where a frame must be tracked before time
-    moves on.
-    autopilot: the autopilot's tuning.
-
-    Raises:
-        ValueError: a value out of its range.
-    """
-
-    lost_timeout_s: float = 3.0
-    command_timeout_s: float = 0.5
-    min_target_px: float = 8.0
-    notice_s: float = 5.0
-    max_backoff_s: float = 2.0
-    track_in_thread: bool = False
-    autopilot: AutopilotParams = field(default_factory=AutopilotParams)
-
-    def __post_init__(self) -> None:
-        for name in ("lost_timeout_s", "command_timeout_s", "notice_s", "max_backoff_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
-        if not (math.isfinite(self.min_target_px) and self.min_target_px >= 1):
-            raise ValueError(f"min_target_px must be >= 1, got {self.min_target_px!r}")
 
 
 class Flight:
@@ -108,38 +75,45 @@ class Flight:
         camera: CameraInfo | None = None,
     ) -> None:
         self._params = params if params is not None else FlightParams()
-        self._tracker_factory = tracker_factory
         self._clock = clock
         self._publish = publish
         self._keeper = PhotoKeeper(
             collector, camera, on_saved=self._photo_kept, on_failed=self._collection_failed
         )
         self._autopilot = Autopilot(self._params.autopilot)
-        self._state = ModeState()
-        self._tracker: Tracker | None = None
-        self._frame: Frame | None = None
+        self._notices = FlightNotices(publish)
+        self._target = TargetTracker(tracker_factory, in_thread=self._params.track_in_thread)
+        # The simulator's ground truth of the newest frame (None: not that frame's).
         self._truth: GroundTruth | None = None
-        self._result: TrackResult | None = None
-        self._result_frame_id = -1
         self._decision: AutopilotOutput | None = None
         self._decision_s = -math.inf
-        self._lost_since_s: float | None = None
         self._target_name: str | None = None
-        self._notice: tuple[str, float] | None = None
         self._holds = Holds(self._params.max_backoff_s)
         self._telemetry: Telemetry | None = None
         self._watch = OrbitWatch()
-        self.events: list[FlightNotice] = []
+        self._modes = FlightModes(
+            self._autopilot,
+            self._watch,
+            self._notices,
+            publish,
+            lost_timeout_s=self._params.lost_timeout_s,
+            notice_s=self._params.notice_s,
+        )
 
     # --- what the loop and the server read ------------------------------------------
 
     @property
     def mode(self) -> Mode:
-        return self._state.mode
+        return self._modes.mode
 
     @property
     def mode_state(self) -> ModeState:
-        return self._state
+        return self._modes.state
+
+    @property
+    def events(self) -> list[FlightNotice]:
+        """The newest notices, oldest first."""
+        return self._notices.events
 
     @property
     def autopilot(self) -> Autopilot:
@@ -158,7 +132,7 @@ class Flight:
     def autopilot_command(self, now_s: float) -> PartialCommand | None:
         """The autopilot's axes for this tick; None in MANUAL."""
         self._check_lost_timeout(now_s)
-        mode = self._state.mode
+        mode = self._modes.mode
         if mode is Mode.MANUAL:
             return None
         if mode is Mode.LOST:
@@ -173,23 +147,19 @@ class Flight:
     @property
     def steering(self) -> bool:
         """The autopilot flies (TRACKING, ORBIT); in LOST its axes only hover."""
-        return self._state.mode in (Mode.TRACKING, Mode.ORBIT)
+        return self._modes.mode in (Mode.TRACKING, Mode.ORBIT)
 
     def pilot_axes(self) -> frozenset[Axis]:
         """The axes left to the pilot; the distance guard takes pitch while too close."""
-        axes = self._state.mode.pilot_axes
-        if self._state.mode is Mode.TRACKING and self._too_close():
+        axes = self._modes.mode.pilot_axes
+        if self._modes.mode is Mode.TRACKING and self._too_close():
             return axes - {Axis.PITCH}
         return axes
 
     def status(self) -> AssistStatus:
-        track = None
-        if self._result is not None and self._tracker is not None:
-            r = self._result
-            track = TrackStatus(self._result_frame_id, r.box_px, r.psr, r.ok)
         return AssistStatus(
-            mode=self._state.mode.name,
-            track=track,
+            mode=self._modes.mode.name,
+            track=self._target.status(),
             warnings=self._warnings(),
             collection=self._collection_status(),
             orbit=self._autopilot.orbit_status(self._watch.search_left_s(self._clock.now_s())),
@@ -206,44 +176,32 @@ class Flight:
             CommandRejected: no frame yet, a box outside the image or too small, or an
                 image size that is not the camera's.
         """
-        frame = self._frame
-        if frame is None:
-            raise CommandRejected("no camera image yet: wait for the video, then select")
-        check_on_frame(
-            box_px, image_size_px, (frame.width_px, frame.height_px), self._params.min_target_px
-        )
-        tracker = self._tracker_factory()
-        try:
-            result = tracker.init(frame.image, box_px)
-        except ValueError as exc:
-            raise CommandRejected(f"cannot track that selection: {exc}") from None
-        self._tracker = tracker
-        self._result, self._result_frame_id = result, frame.frame_id
+        frame, _ = self._target.select(box_px, image_size_px, self._params.min_target_px)
         self._autopilot.select(box_px)
         self._decision, self._decision_s = None, -math.inf
         self._holds.backing_off_since_s = None
         self._target_name = matching_object(self._truth, frame.frame_id, box_px)
-        self._lost_since_s = None
+        self._modes.lost_since_s = None
         if self._holds.stopped:
             # Stop wins: remember the target, track it for the overlay, fly on it at go.
             self._autopilot.stop_orbit()
-            self._state = ModeState(Mode.MANUAL, Mode.TRACKING)  # the warnings say "Go"
+            self._modes.state = ModeState(Mode.MANUAL, Mode.TRACKING)  # the warnings say "Go"
             return
-        self._transition(ModeEvent.SELECT, now_s)
+        self._modes.on(ModeEvent.SELECT, now_s)
 
     def stop(self, now_s: float) -> None:
         """Leave any autonomous mode at once (hover); only `go` resumes it."""
         self._holds.stopped = True
-        self._transition(ModeEvent.STOP, now_s)
+        self._modes.on(ModeEvent.STOP, now_s)
 
     def go(self, now_s: float) -> None:
         """Resume the mode that stop left (nothing to resume: nothing happens)."""
         self._holds.stopped = False
         self._decision, self._decision_s = None, -math.inf
-        self._transition(ModeEvent.GO, now_s)
-        if self._state.mode is Mode.LOST and self._lost_since_s is None:
-            self._lost_since_s = now_s
-        if self._state.mode is Mode.ORBIT:
+        self._modes.on(ModeEvent.GO, now_s)
+        if self._modes.mode is Mode.LOST and self._modes.lost_since_s is None:
+            self._modes.lost_since_s = now_s
+        if self._modes.mode is Mode.ORBIT:
             self._autopilot.resume_orbit()
 
     def start_orbit(self, plan: OrbitPlan, now_s: float) -> None:
@@ -253,20 +211,16 @@ class Flight:
             ModeRefused: no target is tracked (not in TRACKING or ORBIT).
             CommandRejected: the plan's radius is over the orbit's radius limit.
         """
-        frame = self._frame
-        if (
-            self._state.mode not in (Mode.TRACKING, Mode.ORBIT)
-            or self._result is None
-            or frame is None
-        ):
-            self._transition(ModeEvent.ORBIT, now_s)  # raises ModeRefused with the reason
+        frame, result = self._target.frame, self._target.result
+        if self._modes.mode not in (Mode.TRACKING, Mode.ORBIT) or result is None or frame is None:
+            self._modes.on(ModeEvent.ORBIT, now_s)  # raises ModeRefused with the reason
             return
-        self._autopilot.start_orbit(plan, self._result.box_px, frame.height_px)
+        self._autopilot.start_orbit(plan, result.box_px, frame.height_px)
         self._watch.search = None
-        self._transition(ModeEvent.ORBIT, now_s)
+        self._modes.on(ModeEvent.ORBIT, now_s)
         status = self._autopilot.orbit_status()
         if plan.frame and status is not None:
-            self._emit(
+            self._notices.emit(
                 now_s,
                 NoticeCode.ORBIT_FRAMING,
                 f"Framing the target first (its box {status.framing_frac:.0%} of the image "
@@ -278,18 +232,17 @@ class Flight:
         A search for a target lost during the orbit ends too: the drone hovers."""
         self._autopilot.stop_orbit()
         self._watch.search = None
-        if self._state.mode is Mode.ORBIT:
-            self._transition(ModeEvent.ORBIT_DONE, now_s)
-        elif self._state.resume is Mode.ORBIT:
-            self._state = ModeState(self._state.mode, Mode.TRACKING)
+        if self._modes.mode is Mode.ORBIT:
+            self._modes.on(ModeEvent.ORBIT_DONE, now_s)
+        elif self._modes.state.resume is Mode.ORBIT:
+            self._modes.state = ModeState(self._modes.mode, Mode.TRACKING)
 
     def release(self, now_s: float) -> None:
         """Forget the target (deselect, land, emergency): back to MANUAL."""
-        self._tracker = None
-        self._result = None
+        self._target.release()
         self._autopilot.stop_orbit()
         self._watch.search = None
-        self._transition(ModeEvent.RELEASE, now_s)
+        self._modes.on(ModeEvent.RELEASE, now_s)
 
     def start_collection(self, name: str, label: str) -> None:
         """Collect images of the target as collection `name`, labelled `label`.
@@ -312,7 +265,7 @@ class Flight:
         autopilot's axes hover) and tell the users why."""
         now_s = self._clock.now_s()
         self.release(now_s)
-        self._emit(now_s, code, text)
+        self._notices.emit(now_s, code, text)
 
     async def on_frame(
         self,
@@ -325,60 +278,35 @@ class Flight:
         Returns the tracker's result, or None when no target is selected. The image is
         written in a worker thread; this call never waits for the disk.
         """
-        self._frame = frame
+        # The one frame-id check: the truth given is this frame's, or none is kept.
+        self._truth = truth if truth is not None and truth.frame_id == frame.frame_id else None
         if telemetry is not None:
             self._telemetry = telemetry
-        if truth is not None and truth.frame_id == frame.frame_id:
-            self._truth = truth
-        if telemetry is not None:
             self._holds.airborne = telemetry.state.airborne
-        tracker = self._tracker
-        if tracker is None:
-            return None
         try:
-            if self._params.track_in_thread:
-                result = await asyncio.to_thread(tracker.update, frame.image)
-            else:
-                result = tracker.update(frame.image)
+            result = await self._target.track(frame)
         except (ValueError, SketchpilotError) as exc:
             # For example a camera that changed its image size: the target is gone.
             log.warning("tracking failed: %s", exc)
             now_s = self._clock.now_s()
             self.release(now_s)
-            self._emit(now_s, NoticeCode.TRACKING_FAILED, f"Tracking stopped: {exc}")
+            self._notices.emit(now_s, NoticeCode.TRACKING_FAILED, f"Tracking stopped: {exc}")
             return None
-        if tracker is not self._tracker:
-            return None  # a new selection (or a release) came in meanwhile
-        self._result, self._result_frame_id = result, frame.frame_id
+        if result is None:
+            return None  # no target, or a new selection (or a release) came in meanwhile
         now_s = self._clock.now_s()
-        mode = self._state.mode
-        found = self._watch.seen(result.ok)
-        if found and mode is Mode.LOST:
-            self._lost_since_s = None
-            self._transition(ModeEvent.REACQUIRED, now_s)
-            resumed = self._watch.found(self._autopilot)
-            if resumed is not None:
-                self._emit(now_s, NoticeCode.ORBIT_RESUMED, resumed)
-        elif not result.ok and mode in (Mode.TRACKING, Mode.ORBIT):
-            self._lost_since_s = now_s
-            last = None if self._decision is None else self._decision.command
-            searching = (
-                self._watch.lost(self._autopilot, now_s, last) if mode is Mode.ORBIT else None
-            )
+        last = None if self._decision is None else self._decision.command
+        if self._modes.on_result(result.ok, now_s, last):
             self._decision = None
-            self._transition(ModeEvent.TARGET_LOST, now_s)
-            if searching is not None:
-                self._emit(now_s, NoticeCode.ORBIT_SEARCH, searching)
         self._check_lost_timeout(now_s)
         if self._publish is not None:
-            self._publish(Tracked(frame, result, self._state.mode))
+            self._publish(Tracked(frame, result, self._modes.mode))
         if self._holds.grounded:
             self._decision = None  # nothing is flown on the ground, not even the last one
-        elif self._state.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
+        elif self._modes.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
             self._decide(frame, result, telemetry, now_s)
-        if self._state.mode.collecting:
-            truth = self._truth if self._truth and self._truth.frame_id == frame.frame_id else None
-            self._keeper.offer(frame, result, telemetry, truth, self._target_name)
+        if self._modes.mode.collecting:
+            self._keeper.offer(frame, result, telemetry, self._truth, self._target_name)
         return result
 
     async def flush(self) -> None:
@@ -402,66 +330,34 @@ class Flight:
         self._decision, self._decision_s = decision, now_s
         self._holds.on_decision(decision.too_close, now_s)
         if decision.too_close and not was_close and decision.warning is not None:
-            self._emit(now_s, NoticeCode.TOO_CLOSE, decision.warning)
+            self._notices.emit(now_s, NoticeCode.TOO_CLOSE, decision.warning)
         if decision.orbit_framed:
-            self._emit(now_s, NoticeCode.ORBIT_CIRCLING, self._watch.framed_text(self._autopilot))
+            self._notices.emit(
+                now_s, NoticeCode.ORBIT_CIRCLING, self._watch.framed_text(self._autopilot)
+            )
         if decision.orbit_failed is not None:
             self._autopilot.stop_orbit()
-            self._transition(ModeEvent.ORBIT_DONE, now_s)
+            self._modes.on(ModeEvent.ORBIT_DONE, now_s)
             text = f"Orbit cancelled: {decision.orbit_failed}. Tracking the target."
-            self._notice = (text, now_s + 3 * self._params.notice_s)
-            self._emit(now_s, NoticeCode.ORBIT_FAILED, text)
+            self._notices.show(text, now_s + 3 * self._params.notice_s)
+            self._notices.emit(now_s, NoticeCode.ORBIT_FAILED, text)
         if decision.orbit_done and self._watch.may_end(self._autopilot, self._keeper.active):
             self._autopilot.stop_orbit()
-            self._transition(ModeEvent.ORBIT_DONE, now_s)
+            self._modes.on(ModeEvent.ORBIT_DONE, now_s)
             collecting = self._keeper.active
             text = self._watch.done_text(decision.orbit_turned_deg, collecting)
-            self._notice = (text, now_s + self._params.notice_s)
-            self._emit(now_s, NoticeCode.ORBIT_DONE, text)
+            self._notices.show(text, now_s + self._params.notice_s)
+            self._notices.emit(now_s, NoticeCode.ORBIT_DONE, text)
 
     def _too_close(self) -> bool:
         return self._decision is not None and self._decision.too_close
 
     def _check_lost_timeout(self, now_s: float) -> None:
-        since = self._lost_since_s
-        if self._state.mode is not Mode.LOST or since is None:
-            return
-        search = self._watch.search
-        timeout_s = self._params.lost_timeout_s if search is None else search.total_s
-        if now_s - since >= timeout_s:
-            self._lost_since_s = None
-            self._tracker, self._result = None, None
-            status = self._autopilot.orbit_status()
-            self._autopilot.stop_orbit()
-            self._transition(ModeEvent.LOST_TIMEOUT, now_s)
-            text = "Target not found again: back to manual flight. Select it again to track."
-            if search is not None and status is not None:
-                text = self._watch.gave_up(status.turned_deg, search.total_s)
-                self._emit(now_s, NoticeCode.ORBIT_GAVE_UP, text)
-            # Long enough to read what to try.
-            self._notice = (text, now_s + 3 * self._params.notice_s)
-
-    def _transition(self, event: ModeEvent, now_s: float) -> None:
-        before = self._state
-        self._state = before.on(event)
-        mode = self._state.mode
-        if mode is Mode.TRACKING and self._autopilot.orbit is not None:
-            self._autopilot.stop_orbit()
-        if mode is not before.mode:
-            if self._publish is not None:
-                self._publish(ModeChanged(now_s, mode))
-            self._emit(now_s, NoticeCode.MODE, MODE_TEXT[mode])
-
-    def _emit(self, now_s: float, code: NoticeCode, text: str) -> None:
-        event = FlightNotice(now_s, code, text)
-        self.events.append(event)
-        del self.events[:-100]
-        log.info("%s: %s", code.value, text)
-        if self._publish is not None:
-            self._publish(event)
+        if self._modes.give_up(now_s):
+            self._target.release()
 
     def _warnings(self) -> tuple[str, ...]:
-        now_s, mode = self._clock.now_s(), self._state.mode
+        now_s, mode = self._clock.now_s(), self._modes.mode
         search = self._watch.search
         decision = self._decision
         warnings = flight_warnings(
@@ -469,16 +365,14 @@ class Flight:
             lost_timeout_s=self._params.lost_timeout_s,
             search_left_s=None if search is None else search.left_s(now_s),
             autopilot_warning=None if decision is None else decision.warning,
-            holds=self._holds.warnings(mode.autonomous, self._state.resume is not None, now_s),
+            holds=self._holds.warnings(
+                mode.autonomous, self._modes.state.resume is not None, now_s
+            ),
             collection_failure=self._keeper.failure,
             collecting=self._keeper.active,
         )
-        if self._notice is not None:
-            text, until_s = self._notice
-            if self._clock.now_s() < until_s:
-                warnings.append(text)
-            else:
-                self._notice = None
+        if (shown := self._notices.shown(now_s)) is not None:
+            warnings.append(shown)
         return tuple(warnings)
 
     def _collection_status(self) -> CollectionStatus | None:
@@ -487,9 +381,9 @@ class Flight:
     def _photo_kept(self, sample: DatasetSample) -> None:
         all_round = self._watch.photo_kept(sample.view_azimuth_rad)
         if all_round is not None:
-            self._emit(self._clock.now_s(), NoticeCode.ALL_ROUND, all_round)
+            self._notices.emit(self._clock.now_s(), NoticeCode.ALL_ROUND, all_round)
 
     def _collection_failed(self, reason: str) -> None:
-        self._emit(
+        self._notices.emit(
             self._clock.now_s(), NoticeCode.COLLECTION_FAILED, f"Collection stopped: {reason}"
         )

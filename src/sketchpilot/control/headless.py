@@ -25,7 +25,8 @@ import numpy.typing as npt
 
 from sketchpilot.clock import SimClock
 from sketchpilot.command import Command
-from sketchpilot.control.flight import Flight, FlightParams
+from sketchpilot.control.flight import Flight
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.modes import Mode
 from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector

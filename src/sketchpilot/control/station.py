@@ -36,7 +36,8 @@ import numpy as np
 from sketchpilot.clock import Clock
 from sketchpilot.control.arbiter import Arbiter, ArbiterParams
 from sketchpilot.control.autopilot import OrbitPlan
-from sketchpilot.control.flight import Flight, FlightParams
+from sketchpilot.control.flight import Flight
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.loop import Assist, AssistExtras, ControlLoop
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.drone.api import Drone, Frame, Telemetry

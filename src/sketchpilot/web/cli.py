@@ -19,7 +19,7 @@ from aiohttp import web
 
 from sketchpilot.clock import Clock, WallClock
 from sketchpilot.control.autopilot import AutopilotParams
-from sketchpilot.control.flight import FlightParams
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.orbit import OrbitParams
 from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone

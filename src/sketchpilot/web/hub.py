@@ -1,13 +1,14 @@
-"""The hub: every connected browser, what its messages do, and the shared state.
+"""The hub: every connected browser, the flood policy, and the dispatch of messages.
 
-One `ClientSession` per WebSocket. Its messages are parsed and validated
-(`messages.parse_client_message`), rate-limited (a token bucket; stop, land and
-emergency get through even when the bucket is empty), and dispatched: strokes to the
-`Arbiter` through the sketch mapping; buttons, target selections (checked against the
-camera image), orbits and collections to the `Station`; settings to the hub. Anything
-wrong comes back to that client as an `event` message and changes nothing. The state
-goes to every client `state_rate_hz` times a second and at once on every change (a
-button, a new pilot, a client joining or leaving, a drone state change).
+One `ClientSession` per WebSocket. Its messages are rate-limited (a token bucket; stop,
+land and emergency get through even when the bucket is empty, and a client far over its
+budget for long is flooding), parsed and validated (`messages.parse_client_message`),
+and dispatched through a table from message type to handler: the page's controls
+(`controls.py`: strokes, sticks, buttons, targets, orbits, collections, settings) act on
+the `Station`. Anything wrong comes back to that client as an `event` message and
+changes nothing. The state (`state.py`) goes to every client `state_rate_hz` times a
+second and at once on every change (a button, a new pilot, a client joining or leaving,
+a drone state change); the drone's own notices (`notices.py`) go to everyone.
 """
 
 from __future__ import annotations
@@ -18,22 +19,20 @@ import itertools
 import logging
 import math
 import secrets
-import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
+from typing import Any
 
-from sketchpilot.command import Command
 from sketchpilot.control.arbiter import PilotBusy, StrokeClosed
-from sketchpilot.control.selection import check_selection
 from sketchpilot.control.station import Station
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.events import Event, FlightNotice, Tracked
 from sketchpilot.geometry import BoxPx
 from sketchpilot.sim.truth import GroundTruth
-from sketchpilot.sketch import Pad, SketchParams, stroke_command
+from sketchpilot.sketch import SketchParams
+from sketchpilot.web.controls import Controls
 from sketchpilot.web.link import LinkNotices
 from sketchpilot.web.messages import (
-    Action,
     ButtonMsg,
     ClientInfo,
     ClientMessage,
@@ -53,7 +52,6 @@ from sketchpilot.web.messages import (
     StrokeMsg,
     StrokePhase,
     TargetMsg,
-    Toggle,
     encode,
     parse_client_message,
 )
@@ -69,17 +67,12 @@ _RULED = (StrokeMsg, StickMsg, TargetMsg, OrbitMsg)
 
 BROADCAST_GROUP = 16  # the periodic state goes to this many clients at a time
 
-
-def collection_name(label: str, when: time.struct_time) -> str:
-    """A folder name for a collection of `label` started at `when` (e.g. ball-20260114-093000)."""
-    # The collection folder takes ASCII letters and digits only (dataset/store.py).
-    stem = "".join(c if c.isascii() and c.isalnum() else "-" for c in label.strip().lower())
-    stem = "-".join(part for part in stem.split("-") if part)[:60] or "object"
-    return f"{stem}-{time.strftime('%Y%m%d-%H%M%S', when)}"
+# A handler of one client message type (its argument is that type).
+_Handler = Callable[[ClientSession, Any], Awaitable[None]]
 
 
 class Hub:
-    """Clients, message dispatch and shared state; see the module docstring."""
+    """Clients, flood policy and message dispatch; see the module docstring."""
 
     def __init__(
         self,
@@ -102,12 +95,24 @@ class Hub:
         self._video = video
         self._truth = truth
         self._params = params or HubParams()
-        self._sketch = sketch_params or SketchParams()
         self._sessions: dict[str, ClientSession] = {}
         self._guest_numbers = itertools.count(1)
         self._dirty = asyncio.Event()
-        self.speed_limit = self._params.speed_limit
-        self.target_box_px: BoxPx | None = None
+        self._controls = Controls(
+            station, self, speed_limit=self._params.speed_limit, sketch_params=sketch_params
+        )
+        controls = self._controls
+        # The dispatch: each client message type to its handler.
+        self._handlers: dict[type[ClientMessage], _Handler] = {
+            StrokeMsg: controls.stroke,
+            StickMsg: controls.stick,
+            ButtonMsg: controls.button,
+            TargetMsg: controls.target,
+            OrbitMsg: controls.orbit,
+            CollectMsg: controls.collect,
+            SettingsMsg: controls.settings,
+            PingMsg: self._ping,
+        }
         self._last_pilot: str | None = None
         self._drone_notices = DroneNotices(self._params.low_battery_pct)
         # Invalid messages are logged once a minute per client address, at most.
@@ -121,6 +126,16 @@ class Hub:
     @property
     def sessions(self) -> tuple[ClientSession, ...]:
         return tuple(self._sessions.values())
+
+    @property
+    def speed_limit(self) -> float:
+        """The page's speed limit now, a fraction in [0, 1]."""
+        return self._controls.speed_limit
+
+    @property
+    def target_box_px(self) -> BoxPx | None:
+        """The newest target selection drawn on the page (None before one)."""
+        return self._controls.target_box_px
 
     # --- clients ----------------------------------------------------------------------
 
@@ -175,12 +190,16 @@ class Hub:
             r = event.result
             self.broadcast(OverlayMsg(event.frame.frame_id, r.box_px, r.psr, r.ok))
 
+    def show(self, session: ClientSession) -> None:
+        """Send the state to one client now (ahead of the next broadcast)."""
+        session.send(self.state())
+
     def broadcast(self, message: ServerMessage) -> None:
         text = encode(message)  # once, not once per client
         for session in self._sessions.values():
             session.send_text(text)
 
-    def _notice(
+    def notice(
         self,
         session: ClientSession,
         level: EventLevel,
@@ -214,7 +233,7 @@ class Hub:
             session.drops += 1
             if session.drops > self._params.flood_drops:
                 session.flooding = True
-            self._notice(
+            self.notice(
                 session,
                 EventLevel.WARNING,
                 "rate_limited",
@@ -232,7 +251,7 @@ class Hub:
         except PilotBusy as exc:
             pilot = self._sessions.get(exc.pilot_id)
             name = pilot.info.name if pilot else "another user"
-            self._notice(
+            self.notice(
                 session,
                 EventLevel.WARNING,
                 "pilot_busy",
@@ -242,21 +261,21 @@ class Hub:
             )
         except StrokeClosed as exc:  # a held stroke is resent 10 times a second: say it once
             key = f"stroke_closed:{exc.pad.value}"
-            self._notice(session, EventLevel.ERROR, "stroke_closed", str(exc), 1.0, key)
+            self.notice(session, EventLevel.ERROR, "stroke_closed", str(exc), 1.0, key)
         except CommandRejected as exc:
-            self._notice(session, EventLevel.ERROR, "rejected", str(exc))
+            self.notice(session, EventLevel.ERROR, "rejected", str(exc))
         except InvalidMessage as exc:
             self._invalid(session, exc)
         except LinkLost as exc:
-            self._notice(
+            self.notice(
                 session, EventLevel.ERROR, "link_lost", f"The drone is not answering: {exc}"
             )
         except SketchpilotError as exc:
-            self._notice(session, EventLevel.ERROR, "failed", str(exc))
+            self.notice(session, EventLevel.ERROR, "failed", str(exc))
         except Exception:
             # A bug below (a driver, the assist) must not cost the user the connection.
             log.exception("handling a %s message failed", type(message).__name__)
-            self._notice(
+            self.notice(
                 session,
                 EventLevel.ERROR,
                 "internal_error",
@@ -267,7 +286,7 @@ class Hub:
 
     def _invalid(self, session: ClientSession, exc: InvalidMessage) -> None:
         """Tell the client; log one line per client address a minute, whatever it sends."""
-        self._notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
+        self.notice(session, EventLevel.ERROR, "invalid_message", f"Ignored a message: {exc}")
         peer = session.peer or session.info.client_id
         if not self._invalid_log.allows(peer, self._clock.now_s()):
             return
@@ -300,143 +319,12 @@ class Hub:
             why = self._refusal(message.TYPE)
             ending = isinstance(message, StrokeMsg) and message.phase is StrokePhase.END
             if why is not None and not ending:
-                self._notice(session, EventLevel.ERROR, "refused", f"Refused: {why}.", 1.0)
+                self.notice(session, EventLevel.ERROR, "refused", f"Refused: {why}.", 1.0)
                 return
-        if isinstance(message, StrokeMsg):
-            self._stroke(session, message)
-        elif isinstance(message, ButtonMsg):
-            await self._button(session, message.action)
-        elif isinstance(message, TargetMsg):
-            self._target(session, message)
-        elif isinstance(message, SettingsMsg):
-            self._settings(session, message)
-        elif isinstance(message, PingMsg):
-            session.send(PongMsg(message.t_ms))
-        elif isinstance(message, OrbitMsg):
-            self._orbit(session, message)
-        elif isinstance(message, CollectMsg):
-            self._collect(session, message)
-        elif isinstance(message, StickMsg):
-            self._stick(session, message)
+        await self._handlers[type(message)](session, message)
 
-    def _stroke(self, session: ClientSession, message: StrokeMsg) -> None:
-        now_s = self._clock.now_s()
-        client_id = session.info.client_id
-        if message.phase is StrokePhase.END:
-            self._arbiter.end_stroke(client_id, message.pad, now_s)
-            return
-        try:
-            command = stroke_command(
-                message.pad, message.points[0], message.points[-1], self.speed_limit, self._sketch
-            )
-        except ValueError as exc:
-            raise InvalidMessage(str(exc)) from None
-        start = message.phase is StrokePhase.START
-        self._arbiter.stroke(client_id, message.pad, command, now_s, start=start)
-        telemetry = self._drone.last_telemetry
-        if start and (telemetry is None or not telemetry.state.airborne):
-            self._notice(
-                session,
-                EventLevel.INFO,
-                "not_flying",
-                "The drone is not flying: press Take off first.",
-                every_s=5.0,
-            )
-
-    def _stick(self, session: ClientSession, message: StickMsg) -> None:
-        """Sticks hold all three pads at once (zero on a pad lets go of it)."""
-        now_s = self._clock.now_s()
-        client_id = session.info.client_id
-        limit = self.speed_limit
-        axes = {a: limit * getattr(message, a) for a in ("roll", "pitch", "vz", "yaw_rate")}
-        for pad in Pad:
-            values = {a: v for a, v in axes.items() if a in pad.axes}
-            if all(v == 0.0 for v in values.values()):
-                self._arbiter.end_stroke(client_id, pad, now_s)
-            else:
-                # A stick held through a stop stays dead until it is centred.
-                self._arbiter.stick(client_id, pad, Command(**values), now_s)
-
-    def _claim_free(self, session: ClientSession) -> None:
-        pilot = self._arbiter.pilot(self._clock.now_s())
-        if pilot is not None and pilot != session.info.client_id:
-            raise PilotBusy(pilot)
-
-    async def _button(self, session: ClientSession, action: Action) -> None:
-        station, name = self._station, session.info.name
-        if action.safety:
-            # The station hovers at once, then asks the drone to land or cut its motors;
-            # the one who pressed sees it first (everyone else with the broadcast).
-            def shown() -> None:
-                session.send(self.state())
-
-            self.changed()
-            if action is Action.EMERGENCY:
-                await station.emergency(name, held=shown)
-            elif action is Action.LAND:
-                await station.land(name, held=shown)
-            else:
-                station.stop(name)
-                shown()
-            pressed = f"{name} pressed {action.value}."
-            self.broadcast(EventMsg(EventLevel.INFO, action.value, pressed))
-            return
-        self._claim_free(session)
-        if action is Action.TAKEOFF:
-            await station.takeoff(name)
-        elif action is Action.RESET:
-            await station.reset(name)
-        elif action is Action.GO:
-            station.go(name)
-        self.changed()
-
-    def _target(self, session: ClientSession, message: TargetMsg) -> None:
-        camera = self._drone.camera
-        # May refuse (CommandRejected): then nothing changes.
-        box = check_selection(message.enclosing_box(), camera.width_px, camera.height_px)
-        # While stopped the flight remembers the target and waits for Go: a selection
-        # never ends a stop, whoever makes it.
-        self._station.select_target(box, (camera.width_px, camera.height_px), session.info.name)
-        if self._arbiter.stopped:
-            self._notice(
-                session,
-                EventLevel.INFO,
-                "selected_while_stopped",
-                "Target selected. The drone stays stopped: press Go to track it.",
-            )
-        self.target_box_px = box
-        self.changed()
-
-    def _orbit(self, session: ClientSession, message: OrbitMsg) -> None:
-        if message.action is Toggle.STOP:
-            self._station.stop_orbit()
-        else:
-            self._claim_free(session)
-            self._station.start_orbit(message.plan())
-        self.changed()
-
-    def _collect(self, session: ClientSession, message: CollectMsg) -> None:
-        if message.action is Toggle.STOP:
-            self._station.stop_collection()
-        else:
-            assert message.label is not None
-            name = message.name or collection_name(message.label, time.localtime())
-            try:
-                self._station.start_collection(name, message.label)
-            except ValueError as exc:
-                raise InvalidMessage(str(exc)) from None
-        self.changed()
-
-    def _settings(self, session: ClientSession, message: SettingsMsg) -> None:
-        if message.speed_limit is not None:
-            if message.speed_limit > self.speed_limit:
-                # Anyone may slow the drone down; only the pilot (or anyone, when nobody
-                # pilots) may speed it up.
-                self._claim_free(session)
-            self.speed_limit = message.speed_limit
-        if message.name is not None:
-            session.info = ClientInfo(session.info.client_id, message.name)
-        self.changed()
+    async def _ping(self, session: ClientSession, message: PingMsg) -> None:
+        session.send(PongMsg(message.t_ms))
 
     # --- state ------------------------------------------------------------------------
 

@@ -17,7 +17,8 @@ from sketchpilot.clock import FakeClock
 from sketchpilot.command import Command
 from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.autopilot import AutopilotParams, OrbitPlan
-from sketchpilot.control.flight import Flight, FlightParams
+from sketchpilot.control.flight import Flight
+from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.modes import Mode, ModeRefused
 from sketchpilot.control.orbit import OrbitParams, OrbitPhase
 from sketchpilot.control.station import Station

@@ -7,7 +7,7 @@ import time
 import pytest
 
 from sketchpilot.dataset.store import check_collection_name
-from sketchpilot.web.hub import collection_name
+from sketchpilot.web.controls import collection_name
 from sketchpilot.web.session import HubParams, TokenBucket
 
 
