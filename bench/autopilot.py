@@ -145,12 +145,11 @@ async def run(seconds: float, in_thread: bool) -> None:
         StationParams(flight=FlightParams(track_in_thread=in_thread)),
         tracker_factory=lambda: TimedTracker(make_tracker("default", rng), tracking_ms),
         collector=DatasetCollector(data_dir),
-        truth_of_frame=sim.truth_for,
     )
     flight = core.flight
     assert flight is not None
     drone.flight = flight
-    station = compose(core, Auth(TOKEN), truth=lambda: sim.last_truth)
+    station = compose(core, Auth(TOKEN))
     server = TestServer(station.app, host="127.0.0.1", port=0)
     await server.start_server()
     headers = {"Authorization": f"Bearer {TOKEN}"}

@@ -165,9 +165,9 @@ SIM_PATHS = (
 def sim_sequences() -> Iterator[Sequence]:
     """The drone flies scripted paths around the ball; ground truth from the simulator."""
     try:
+        from sketchpilot.geometry import Pose
         from sketchpilot.sim.config import SimConfig
         from sketchpilot.sim.engine import SimWorld
-        from sketchpilot.sim.truth import Pose
     except ImportError as exc:  # the simulator is optional for this benchmark
         print(f"skipping simulator sequences: {exc}", file=sys.stderr)
         return

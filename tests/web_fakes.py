@@ -9,7 +9,7 @@ integrates the newest command into a pose (1 m/s at full pitch or roll, 1 m/s cl
 from __future__ import annotations
 
 import math
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 
 import numpy as np
 
@@ -19,11 +19,11 @@ from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.loop import Assist, AssistExtras
 from sketchpilot.control.station import Station
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
-from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.errors import CommandRejected
 from sketchpilot.events import EventBus
+from sketchpilot.geometry import Pose
 from sketchpilot.latest import Latest
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 
 
 class FakeDrone:
@@ -116,8 +116,8 @@ class FakeDrone:
         self._frame_id += 1
         image = np.zeros((self._camera.height_px, self._camera.width_px, 3), np.uint8)
         image[:, :, 1] = self._frame_id % 256
-        self._frames.publish(Frame(self._frame_id, now_s, image))
         self.last_truth = GroundTruth(self._frame_id, now_s, self.pose, ())
+        self._frames.publish(Frame(self._frame_id, now_s, image, self.last_truth))
 
     def frames(self) -> AsyncIterator[Frame]:
         return self._frames.__aiter__()
@@ -136,8 +136,3 @@ def bare_station(
 ) -> Station:
     """A station over `drone` with no flight of its own (the given fakes, if any)."""
     return Station(drone, clock, Arbiter(), bus or EventBus(), assist=assist, extras=extras)
-
-
-def truth_of_newest(drone: FakeDrone) -> Callable[[int], GroundTruth | None]:
-    """The drone's ground truth of a frame while it is the newest."""
-    return DroneHandle(drone, lambda: drone.last_truth).truth_of_frame

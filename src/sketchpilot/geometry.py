@@ -6,6 +6,8 @@
 - Image frame: pixels, origin at the top-left corner, x right, y down. A box is
   (x, y, w, h): its top-left corner and size, floats, in pixels of the image it was
   measured in.
+- A pose (`Pose`): a position in the world frame and an attitude (the simulator's
+  truth, a camera's pose in a dataset, a position reckoned from telemetry).
 """
 
 from __future__ import annotations
@@ -98,3 +100,15 @@ class BoxPx:
 def wrap_angle_rad(angle_rad: float) -> float:
     """The same angle in [-pi, pi)."""
     return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """The drone's pose in the world frame: position in metres, attitude in radians."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0

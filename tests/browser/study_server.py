@@ -38,7 +38,7 @@ def study_server(study: str, data_dir: Path, token: str) -> Iterator[str]:
             ready.set()
 
         task.append(loop.create_task(serve(
-            DroneHandle(drone, lambda: drone.last_truth), options, clock, out=io.StringIO(),
+            DroneHandle(drone), options, clock, out=io.StringIO(),
             on_ready=on_ready, flight_logger=hookup.flight_logger, tasks=hookup.tasks,
             routes=hookup.routes, posts=hookup.posts, refusal=hookup.refusal,
         )))  # fmt: skip

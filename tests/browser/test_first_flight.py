@@ -43,8 +43,8 @@ from sketchpilot.clock import SimClock
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import CameraParams, SimConfig
-from sketchpilot.sim.truth import Pose
 from sketchpilot.sim.world import Material, Part, Shape, WorldObject, default_world
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
@@ -124,7 +124,7 @@ class SteppedServer:
         ticker = asyncio.create_task(clock.run())
         try:
             await serve(
-                DroneHandle(drone, lambda: drone.last_truth),
+                DroneHandle(drone),
                 options,
                 clock,
                 out=io.StringIO(),

@@ -66,7 +66,7 @@ class Server:
         asyncio.set_event_loop(self._loop)
         clock = WallClock()
         drone = SimDrone(SimConfig(), clock=clock, paced=True)
-        handle = DroneHandle(drone, lambda: drone.last_truth)
+        handle = DroneHandle(drone)
         options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, self._data_dir)
 
         def ready(link: str) -> None:

@@ -20,7 +20,7 @@ from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
 from sketchpilot.drone.sim import SimDrone
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import Pose
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
@@ -53,11 +53,10 @@ def test_a_target_taken_out_of_view_is_lost_collection_pauses_and_the_browser_is
             StationParams(flight=FlightParams(lost_timeout_s=3.0, track_in_thread=False)),
             tracker_factory=lambda: make_tracker("default", rng),
             collector=collector,
-            truth_of_frame=drone.truth_for,
         )
         flight = core.flight
         assert flight is not None
-        station = compose(core, Auth(TOKEN), truth=lambda: drone.last_truth)
+        station = compose(core, Auth(TOKEN))
         core.bus.subscribe(station.hub.hear)
         client = TestClient(TestServer(station.app, host="127.0.0.1", port=0))
         await client.start_server()

@@ -16,8 +16,8 @@ from sketchpilot.control.collect import CollectPlan, CollectReport, collect
 from sketchpilot.control.headless import SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import read_collection
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import SimConfig
-from sketchpilot.sim.truth import Pose
 
 pytestmark = pytest.mark.slow
 

@@ -16,9 +16,9 @@ import pytest
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState
 from sketchpilot.errors import CommandRejected
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.engine import SimWorld
-from sketchpilot.sim.truth import Pose
 
 CONTROL_DT_S = 0.01
 # A clear lane across the default room: nothing within 1 m of y = 1.5 between the walls.

@@ -17,8 +17,8 @@ from sketchpilot.command import Command
 from sketchpilot.drone.api import Drone, DroneState, Frame, Telemetry
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import SimConfig
-from sketchpilot.sim.truth import Pose
 
 
 def small_camera() -> SimConfig:

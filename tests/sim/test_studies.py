@@ -179,7 +179,7 @@ def test_serve_writes_a_log_per_flight_that_the_report_reads(tmp_path: Path) -> 
         clock.set_advance(drone.advance_to)
         options = ServeOptions("127.0.0.1", 0, Auth("serve-log-token"), 0.5, tmp_path)
         ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
-        handle = DroneHandle(drone, lambda: drone.last_truth)
+        handle = DroneHandle(drone)
         server = asyncio.create_task(
             serve(handle, options, clock, out=io.StringIO(), on_ready=ready.set_result)
         )

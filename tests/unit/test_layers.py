@@ -2,7 +2,8 @@
 
 The core (control, vision, dataset, drone, sim) knows nothing of its front ends (web,
 studies, fleet); the flight log only listens, so it knows nothing of control; no module
-imports `sketchpilot.cli`, the composition root.
+imports `sketchpilot.cli`, the composition root; the simulator's ground truth reaches
+only the few places that evaluate a run, on the frames themselves.
 """
 
 from __future__ import annotations
@@ -15,6 +16,17 @@ import sketchpilot
 PACKAGE = Path(sketchpilot.__file__).parent
 FRONT_ENDS = ("web", "studies", "fleet")
 CORE = ("control", "vision", "dataset", "drone", "sim")
+# The simulator's ground truth types. Outside sim/ (which makes them) they travel on each
+# frame (`Frame.truth`, None from every real driver), and only these may name them:
+TRUTH = "sketchpilot.sim.truth"
+TRUTH_READERS = (
+    "drone/api.py",  # the frame's optional field
+    "drone/sim.py",  # the simulated drone fills it
+    "control/headless.py",  # scripted runs on the simulator: select by name, trace
+    "dataset/",  # a simulated run's true boxes and poses in the annotations
+    "log/",  # recorded beside each frame, for the studies' reports
+    "studies/",  # the studies' scoring
+)
 # A module over this many lines is doing more than one job (STYLE.md: about 400).
 MAX_LINES = 400
 # Modules still over the limit, with the line count they may not grow beyond. Shrink
@@ -32,7 +44,6 @@ OVERSIZED = {
     "control/autopilot.py": 500,
     "web/messages.py": 545,
     "dataset/reconstruct.py": 470,
-    "fleet/node.py": 410,
 }
 
 
@@ -102,6 +113,17 @@ def test_nothing_imports_the_composition_root() -> None:
         if module not in ("sketchpilot.cli", "sketchpilot.__main__")
         and "sketchpilot.cli" in _imports(module, path)
     ]
+    assert offences == []
+
+
+def test_ground_truth_reaches_only_the_places_that_evaluate_a_run() -> None:
+    offences = []
+    for module, path in sorted(_modules().items()):
+        name = path.relative_to(PACKAGE).as_posix()
+        if _area(module) == "sim" or name.startswith(TRUTH_READERS):
+            continue
+        if TRUTH in _imports(module, path):
+            offences.append(f"{module} imports {TRUTH}")
     assert offences == []
 
 

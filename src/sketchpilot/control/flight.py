@@ -45,7 +45,6 @@ from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.errors import SketchpilotError
 from sketchpilot.events import Event, FlightNotice, NoticeCode, Tracked
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 log = logging.getLogger(__name__)
@@ -83,8 +82,6 @@ class Flight:
         self._autopilot = Autopilot(self._params.autopilot)
         self._notices = FlightNotices(publish)
         self._target = TargetTracker(tracker_factory, in_thread=self._params.track_in_thread)
-        # The simulator's ground truth of the newest frame (None: not that frame's).
-        self._truth: GroundTruth | None = None
         self._decision: AutopilotOutput | None = None
         self._decision_s = -math.inf
         self._target_name: str | None = None
@@ -180,7 +177,7 @@ class Flight:
         self._autopilot.select(box_px)
         self._decision, self._decision_s = None, -math.inf
         self._holds.backing_off_since_s = None
-        self._target_name = matching_object(self._truth, frame.frame_id, box_px)
+        self._target_name = matching_object(frame, box_px)
         self._modes.lost_since_s = None
         if self._holds.stopped:
             # Stop wins: remember the target, track it for the overlay, fly on it at go.
@@ -268,18 +265,13 @@ class Flight:
         self._notices.emit(now_s, code, text)
 
     async def on_frame(
-        self,
-        frame: Frame,
-        truth: GroundTruth | None = None,
-        telemetry: Telemetry | None = None,
+        self, frame: Frame, telemetry: Telemetry | None = None
     ) -> TrackResult | None:
         """Track one frame, decide its command, and maybe keep it for the dataset.
 
         Returns the tracker's result, or None when no target is selected. The image is
         written in a worker thread; this call never waits for the disk.
         """
-        # The one frame-id check: the truth given is this frame's, or none is kept.
-        self._truth = truth if truth is not None and truth.frame_id == frame.frame_id else None
         if telemetry is not None:
             self._telemetry = telemetry
             self._holds.airborne = telemetry.state.airborne
@@ -306,7 +298,7 @@ class Flight:
         elif self._modes.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
             self._decide(frame, result, telemetry, now_s)
         if self._modes.mode.collecting:
-            self._keeper.offer(frame, result, telemetry, self._truth, self._target_name)
+            self._keeper.offer(frame, result, telemetry, self._target_name)
         return result
 
     async def flush(self) -> None:

@@ -137,7 +137,6 @@ class SimFlight:
                 self.clock,
                 name="collect",
                 metadata={"drone": "sim", "tracker": tracker},
-                truth_for=self.drone.truth_for,
             )
             bus.subscribe(self.flight_logger.on_event)
             collector = self.flight_logger.collector(collector_params)
@@ -156,7 +155,6 @@ class SimFlight:
             bus=bus,
             tracker_factory=new_tracker,
             collector=collector,
-            truth_of_frame=self.drone.truth_for,
             after_frame=self._record,
         )
         flight = self.station.flight
@@ -308,7 +306,7 @@ class SimFlight:
                 raise SketchpilotError(f"the flight stopped: {task.exception()}")
 
     def _record(self, frame: Frame) -> None:
-        truth = self.drone.truth_for(frame.frame_id)
+        truth = frame.truth
         if truth is None:
             return
         name = self.flight.target_name

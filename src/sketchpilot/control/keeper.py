@@ -19,7 +19,6 @@ from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.errors import CollectionError
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import TrackResult
 
 log = logging.getLogger(__name__)
@@ -75,10 +74,9 @@ class PhotoKeeper:
         frame: Frame,
         result: TrackResult,
         telemetry: Telemetry | None,
-        truth: GroundTruth | None,
         target_name: str | None,
     ) -> None:
-        """Maybe keep `frame` (truth: the simulator's, of this very frame, or None)."""
+        """Maybe keep `frame` (with its ground truth, `frame.truth`, on the simulator)."""
         collector = self.collector
         if collector is None or not collector.active:
             return
@@ -94,9 +92,9 @@ class PhotoKeeper:
             return
         if box is None:
             return
-        target = target_name if truth is not None else None
+        target = target_name if frame.truth is not None else None
         self._saving = asyncio.get_running_loop().create_task(
-            self._save(collector, frame, box, result, telemetry, truth, target)
+            self._save(collector, frame, box, result, telemetry, target)
         )
 
     async def flush(self) -> None:
@@ -126,7 +124,6 @@ class PhotoKeeper:
         box: BoxPx,
         result: TrackResult,
         telemetry: Telemetry | None,
-        truth: GroundTruth | None,
         target: str | None,
     ) -> None:
         try:
@@ -136,7 +133,7 @@ class PhotoKeeper:
                 box,
                 result,
                 telemetry=telemetry,
-                truth=truth,
+                truth=frame.truth,
                 target_name=target,
             )
         except CollectionError as exc:

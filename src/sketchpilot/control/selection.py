@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sketchpilot.drone.api import Frame
 from sketchpilot.errors import CommandRejected
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,9 +117,11 @@ def box_text(box: BoxPx) -> str:
     return f"({box.x:.0f}, {box.y:.0f}, {box.w:.0f} x {box.h:.0f} px)"
 
 
-def matching_object(truth: GroundTruth | None, frame_id: int, box_px: BoxPx) -> str | None:
-    """The simulator object whose true box best overlaps the selection (IoU >= 0.3)."""
-    if truth is None or truth.frame_id != frame_id:
+def matching_object(frame: Frame, box_px: BoxPx) -> str | None:
+    """The simulator object whose true box in `frame` best overlaps the selection (IoU
+    >= 0.3); None on a real drone (no ground truth)."""
+    truth = frame.truth
+    if truth is None:
         return None
     best, best_iou = None, 0.3
     for obj in truth.objects:

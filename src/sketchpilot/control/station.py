@@ -51,14 +51,10 @@ from sketchpilot.events import (
     UserAction,
 )
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 log = logging.getLogger(__name__)
-
-# The simulator's ground truth of a frame id (None on a real drone, or when not kept).
-TruthOfFrame = Callable[[int], GroundTruth | None]
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,10 +83,10 @@ class Station:
 
     drone: the drone the loop sends to. flight: tracks the frames and decides for the
     autopilot; None flies MANUAL only. assist, extras: what the loop and the buttons
-    use of it (default: the flight itself; tests pass small fakes). truth_of_frame:
-    the simulator's ground truth beside each frame (for the flight's object names and
-    the dataset's true boxes). after_frame: called with each frame once it has been
-    tracked and flown (the headless runner's trace).
+    use of it (default: the flight itself; tests pass small fakes). after_frame:
+    called with each frame once it has been tracked and flown (the headless runner's
+    trace). The simulator's ground truth, where there is one, travels on each frame
+    (`Frame.truth`).
     """
 
     def __init__(
@@ -104,7 +100,6 @@ class Station:
         assist: Assist | None = None,
         extras: AssistExtras | None = None,
         control_rate_hz: float = 100.0,
-        truth_of_frame: TruthOfFrame | None = None,
         after_frame: Callable[[Frame], None] | None = None,
     ) -> None:
         self.drone = drone
@@ -122,8 +117,8 @@ class Station:
             assist=self.assist,
             on_decision=bus.publish,
         )
-        self._truth_of_frame = truth_of_frame
         self._after_frame = after_frame
+        self._last_frame: Frame | None = None
 
     # --- the command -----------------------------------------------------------------
 
@@ -136,25 +131,29 @@ class Station:
     def last_decision(self) -> Decision:
         return self.loop.last_decision
 
+    @property
+    def last_frame(self) -> Frame | None:
+        """The newest frame the pump took (None before the first)."""
+        return self._last_frame
+
     async def run(self) -> None:
-        """The loop on its grid and, with a flight, the frame pump (cancel to stop)."""
+        """The loop on its grid and the frame pump (cancel to stop)."""
         if self.flight is not None:
             self.bus.publish(ModeChanged(self.clock.now_s(), self.flight.mode))
         async with asyncio.TaskGroup() as group:
             group.create_task(self.loop.run(), name="control loop")
-            if self.flight is not None or self._after_frame is not None:
-                group.create_task(self.track_frames(), name="frames")
+            group.create_task(self.track_frames(), name="frames")
 
     async def on_frame(
         self, frame: Frame, telemetry: Telemetry | None = None
     ) -> TrackResult | None:
         """Track `frame`; a new autopilot decision is flown at once."""
         result = None
+        self._last_frame = frame
         flight = self.flight
         if flight is not None:
-            truth = self._truth_of_frame(frame.frame_id) if self._truth_of_frame else None
             before = flight.last_decision
-            result = await flight.on_frame(frame, truth, telemetry)
+            result = await flight.on_frame(frame, telemetry)
             if flight.last_decision is not before and flight.last_decision is not None:
                 self.tick(self.clock.now_s())
         if self._after_frame is not None:
@@ -321,7 +320,6 @@ def build_station(
     bus: EventBus | None = None,
     tracker_factory: Callable[[], Tracker] | None = None,
     collector: DatasetCollector | None = None,
-    truth_of_frame: TruthOfFrame | None = None,
     after_frame: Callable[[Frame], None] | None = None,
     tracker_seed: int | None = None,
 ) -> Station:
@@ -358,6 +356,5 @@ def build_station(
         bus,
         flight=flight,
         control_rate_hz=params.control_rate_hz,
-        truth_of_frame=truth_of_frame,
         after_frame=after_frame,
     )

@@ -14,8 +14,8 @@ from typing import Any
 
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth, ObjectTruth, Pose
+from sketchpilot.geometry import BoxPx, Pose
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 
 JsonObject = dict[str, Any]
 

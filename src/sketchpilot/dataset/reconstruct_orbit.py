@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sketchpilot.drone.api import DroneState, Telemetry
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.engine import SimWorld
-from sketchpilot.sim.truth import Pose
 
 from .camera import write_camera
 from .store import CollectionWriter

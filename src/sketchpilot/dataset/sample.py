@@ -26,8 +26,7 @@ from sketchpilot.dataset.codec import (
     telemetry_to_json,
 )
 from sketchpilot.drone.api import Telemetry
-from sketchpilot.geometry import BoxPx, wrap_angle_rad
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import BoxPx, Pose, wrap_angle_rad
 
 SAMPLE_FORMAT_VERSION = 1
 IMAGE_NAME_DIGITS = 6

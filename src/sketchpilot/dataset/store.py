@@ -33,8 +33,7 @@ import numpy.typing as npt
 
 from sketchpilot.drone.api import Telemetry
 from sketchpilot.errors import CollectionError
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import BoxPx, Pose
 
 from .sample import DatasetSample, image_file_name, index_of_image_file
 

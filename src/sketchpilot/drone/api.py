@@ -12,12 +12,15 @@ import enum
 import math
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.command import Command
+
+if TYPE_CHECKING:  # only the simulator fills it (and it pulls in no MuJoCo)
+    from sketchpilot.sim.truth import GroundTruth
 
 
 class DroneState(enum.Enum):
@@ -81,11 +84,15 @@ class Frame:
     frame_id: increases by one per frame from the drone's camera (gaps mean drops).
     time_s: capture time, on the same clock as Telemetry.time_s.
     image: (height, width, 3) uint8 BGR, C-contiguous. Treat it as read-only.
+    truth: the simulator's ground truth of this very frame, for evaluation only (the
+    dataset's true boxes, the studies' scoring, benchmarks, tests); every real driver
+    leaves it None, and nothing that flies may read it.
     """
 
     frame_id: int
     time_s: float
     image: npt.NDArray[np.uint8]
+    truth: GroundTruth | None = None
 
     def __post_init__(self) -> None:
         img = self.image

@@ -1,8 +1,8 @@
 """Build the drone that `--drone` names, from parsed command-line arguments.
 
 `add_drone_arguments(parser)` adds `--drone` (and each drone's own options);
-`build_drone(args, clock)` returns a `DroneHandle`: the `Drone`, not yet connected, and,
-for the simulator only, a way to read its ground truth (`/api/state`'s `sim_pose`).
+`build_drone(args, clock)` returns a `DroneHandle`: the `Drone`, not yet connected (the
+simulator's ground truth, where there is one, comes on its frames: `Frame.truth`).
 Each driver adds its branch here: its options in `add_drone_arguments`, its
 construction in `_BUILDERS`.
 """
@@ -15,22 +15,15 @@ from dataclasses import dataclass
 
 from sketchpilot.clock import Clock
 from sketchpilot.drone.api import Drone
-from sketchpilot.sim.truth import GroundTruth
 
 DRONE_KINDS = ("sim", "ardrone", "tello", "mavlink")
 
 
 @dataclass(frozen=True, slots=True)
 class DroneHandle:
-    """A drone, and its ground truth when it is the simulator (else None)."""
+    """The drone `--drone` names, not yet connected."""
 
     drone: Drone
-    truth: Callable[[], GroundTruth | None] | None = None
-
-    def truth_of_frame(self, frame_id: int) -> GroundTruth | None:
-        """The ground truth of frame `frame_id` while it is the newest (else None)."""
-        newest = self.truth() if self.truth is not None else None
-        return newest if newest is not None and newest.frame_id == frame_id else None
 
 
 def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
@@ -108,12 +101,7 @@ def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     camera = CameraParams.load()
     if getattr(args, "sim_quick", False):
         camera = dataclasses.replace(camera, width_px=320, height_px=180, fps=15.0)
-    drone = SimDrone(SimConfig(camera=camera, seed=seed), clock=clock, paced=True)
-
-    def truth() -> GroundTruth | None:
-        return drone.last_truth
-
-    return DroneHandle(drone, truth)
+    return DroneHandle(SimDrone(SimConfig(camera=camera, seed=seed), clock=clock, paced=True))
 
 
 def _build_tello(args: argparse.Namespace, clock: Clock) -> DroneHandle:

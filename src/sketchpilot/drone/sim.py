@@ -19,8 +19,9 @@ Two ways to run it:
 Frame and telemetry times are on the given clock: the clock's time at `connect()` is the
 simulator's time 0.
 
-Ground truth (`last_truth`, `truth_for(frame_id)`, `world`) is for evaluation and is not
-part of the `Drone` interface.
+Ground truth is for evaluation: each frame carries its own (`Frame.truth`, which real
+drivers leave None); `last_truth`, `truth_for(frame_id)` and `world` are the simulated
+drone's own, outside the `Drone` interface.
 
 The simulator process is started through multiprocessing (a fork server, or 'spawn'),
 which imports the main script again in the child: a script that builds a SimDrone must
@@ -41,10 +42,11 @@ from sketchpilot.clock import Clock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.geometry import Pose
 from sketchpilot.latest import Latest
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.process import SimProcess
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -164,7 +166,7 @@ class SimDrone:
         while len(self._truths) > TRUTH_HISTORY:
             self._truths.popitem(last=False)
         self._last_truth = truth
-        self._frames.publish(Frame(frame_id, t, image))
+        self._frames.publish(Frame(frame_id, t, image, truth))
 
     def _on_telemetry(self, telemetry: Telemetry) -> None:
         self._sim_time_s = telemetry.time_s

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import os
 import sys
 from collections.abc import Callable
@@ -16,7 +15,7 @@ from aiohttp import web
 from sketchpilot import __version__
 from sketchpilot.clock import Clock, WallClock
 from sketchpilot.drone.factory import add_drone_arguments, build_drone
-from sketchpilot.errors import SketchpilotError, UsageError
+from sketchpilot.errors import UsageError
 from sketchpilot.fleet.bus import DEFAULT_PORT, BusConfig, BusMode, check_endpoint, open_session
 from sketchpilot.fleet.core import LocalFlight
 from sketchpilot.fleet.gallery import GalleryServer
@@ -27,7 +26,7 @@ from sketchpilot.fleet.node import FleetNode, NodeParams
 from sketchpilot.fleet.safety import DEFAULT_LAND_AFTER_S, GroundWatchParams
 from sketchpilot.fleet.site import build_fleet_app
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.web.cli import ServeOptions
+from sketchpilot.web.cli import ServeOptions, listen, until_cancelled
 from sketchpilot.web.cli import _options as serve_options
 
 LOCAL_GROUND = f"tcp/127.0.0.1:{DEFAULT_PORT}"
@@ -218,18 +217,7 @@ async def ground(
         runner = web.AppRunner(build_fleet_app(station, options.auth, clock), access_log=None)
         await runner.setup()
         try:
-            site = web.TCPSite(runner, options.host, options.port)
-            try:
-                await site.start()
-            except OSError as exc:
-                raise SketchpilotError(
-                    f"cannot listen on {options.host}:{options.port}: {exc.strerror or exc}"
-                ) from None
-            port = options.port
-            if port == 0 and runner.addresses:
-                port = int(runner.addresses[0][1])
-            host = "127.0.0.1" if options.host in ("0.0.0.0", "") else options.host
-            link = f"http://{host}:{port}/?token={options.auth.token}"
+            link = await listen(runner, options)
             print("sketchpilot ground station is running. Open this link in a browser:", file=out)
             print(f"    {link}", file=out)
             print(f"Drone nodes connect to Zenoh at {', '.join(bus.listen)}.", file=out)
@@ -238,10 +226,7 @@ async def ground(
                 file=out,
                 flush=True,
             )
-            if on_ready is not None:
-                on_ready(link)
-            with contextlib.suppress(asyncio.CancelledError):
-                await asyncio.Event().wait()
+            await until_cancelled(link, on_ready)
         finally:
             await runner.cleanup()
     finally:

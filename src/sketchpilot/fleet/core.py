@@ -12,7 +12,7 @@ without touching the adapter.
   (`PilotBusy` when one of them holds the lease);
 - the drone's requests: `takeoff`, `land`, `emergency`, `reset`, and `stop` (hover now,
   autopilot suspended), as the page's buttons do them;
-- what the node publishes: `drone`, `truth`, `target_box`.
+- what the node publishes: `drone`, `sim_pose`, `target_box`.
 """
 
 from __future__ import annotations
@@ -30,9 +30,8 @@ from sketchpilot.control.station import build_station
 from sketchpilot.drone.api import Drone
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.events import EventBus
-from sketchpilot.geometry import BoxPx
+from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.log.live import FlightLogger
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import Pad
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
@@ -66,7 +65,6 @@ class LocalFlight:
             data_dir,
             clock,
             metadata={"drone": kind, "node": "fleet"},
-            truth_for=handle.truth_of_frame,
         )
         bus = EventBus()
         bus.subscribe(self.logger.on_event)
@@ -75,7 +73,6 @@ class LocalFlight:
             clock,
             bus=bus,
             collector=self.logger.collector(),
-            truth_of_frame=handle.truth_of_frame,
             tracker_seed=tracker_seed,
         )
         assert self.station.flight is not None  # assisted
@@ -84,7 +81,6 @@ class LocalFlight:
         page = compose(
             self.station,
             Auth(new_token()),
-            truth=handle.truth,
             params=HubParams(speed_limit=speed_limit),
             data_dir=data_dir,
         )
@@ -122,8 +118,11 @@ class LocalFlight:
 
     # --- what the node publishes --------------------------------------------------
 
-    def truth(self) -> GroundTruth | None:
-        return self._handle.truth() if self._handle.truth is not None else None
+    def sim_pose(self) -> Pose | None:
+        """The simulator's true pose at the newest frame (None on a real drone)."""
+        frame = self.station.last_frame
+        truth = None if frame is None else frame.truth
+        return None if truth is None else truth.pose
 
     def target_box(self) -> BoxPx | None:
         track = self.flight.status().track

@@ -248,11 +248,10 @@ class FleetNode:
                 if now_s - last_s < gap_s:
                     continue
                 last_s = now_s
-                truth = self._flight.truth()
+                p = self._flight.sim_pose()
                 pose = reckoned
-                if truth is not None:
+                if p is not None:
                     # The simulator knows where the drone is: odometry without drift.
-                    p = truth.pose
                     pose = OdomPose(p.x_m, p.y_m, p.z_m, p.yaw_rad)
                 stamp = self._stamp_ns()
                 self._pub["odom"].put(self._codec.encode_odometry(pose, telemetry, stamp))

@@ -23,8 +23,7 @@ from aiohttp import WSMsgType, web
 from sketchpilot.clock import Clock
 from sketchpilot.fleet.ground import FLEET_ACTIONS, GroundStation, PageLink
 from sketchpilot.fleet.registry import Link
-from sketchpilot.web.app import _SECURITY_HEADERS as SECURITY_HEADERS
-from sketchpilot.web.app import WS_HARD_LIMIT_BYTES, static_dir
+from sketchpilot.web.app import SECURITY_HEADERS, WS_HARD_LIMIT_BYTES, run_beside, static_dir
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.messages import EventLevel, EventMsg, encode
 
@@ -231,18 +230,5 @@ def build_fleet_app(station: GroundStation, auth: Auth, clock: Clock) -> web.App
     app.router.add_get("/d/{name}/api/collections/{tail:.*}", site.drone_gallery)
     app.router.add_get("/d/{name}/data/{tail:.*}", site.drone_gallery)
     app.router.add_static("/static/", static_dir(), append_version=False)
-    tasks: list[asyncio.Task[None]] = []
-
-    async def start(app: web.Application) -> None:
-        tasks.append(asyncio.create_task(station.run(), name="ground station"))
-
-    async def stop(app: web.Application) -> None:
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-
-    app.on_startup.append(start)
-    app.on_cleanup.append(stop)
+    run_beside(app, [("ground station", station.run)])
     return app

@@ -48,7 +48,6 @@ from sketchpilot.events import (
     UserAction,
 )
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.vision.tracker import TrackResult
 
 from .mcap import FlightLog, flight_log_path
@@ -91,8 +90,8 @@ class FlightLogger:
 
     data_dir: the data folder (logs go to ``data_dir/logs``). clock: the flight's clock.
     name: the log names' suffix (letters, digits, '.', '_', '-'). metadata: stored in
-    every log. truth_for: the simulator's ground truth of a frame id (None on a real
-    drone). wall_clock: the wall-clock start of each log, for its file name.
+    every log. wall_clock: the wall-clock start of each log, for its file name. The
+    simulator's ground truth, recorded beside each frame, comes on the frame itself.
 
     Raises:
         ValueError: a name that cannot be part of a file name.
@@ -105,7 +104,6 @@ class FlightLogger:
         *,
         name: str = "flight",
         metadata: dict[str, str] | None = None,
-        truth_for: Callable[[int], GroundTruth | None] | None = None,
         wall_clock: Callable[[], datetime] = utc_now,
     ) -> None:
         flight_log_path(Path(data_dir), datetime(2000, 1, 1, tzinfo=UTC), name)  # checks name
@@ -113,7 +111,6 @@ class FlightLogger:
         self._clock = clock
         self._name = name
         self.metadata = dict(metadata or {})
-        self._truth_for = truth_for
         self._wall_clock = wall_clock
         self.marks: list[TargetMark] = []
         self.paths: list[Path] = []
@@ -249,7 +246,7 @@ class FlightLogger:
             return
         now_s = self._clock.now_s()
         recorder.record_frame(now_s, frame)
-        truth = self._truth_for(frame.frame_id) if self._truth_for is not None else None
+        truth = frame.truth
         if truth is not None:
             recorder.record_truth(frame.time_s if frame.time_s >= 0 else now_s, truth)
 

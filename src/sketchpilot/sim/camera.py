@@ -20,10 +20,10 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from sketchpilot.geometry import BoxPx
+from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.sim.config import CameraParams
 from sketchpilot.sim.gl import mujoco
-from sketchpilot.sim.truth import ObjectTruth, Pose
+from sketchpilot.sim.truth import ObjectTruth
 from sketchpilot.sim.world import World
 
 # Points closer than this in front of the camera are projected as if at this depth.

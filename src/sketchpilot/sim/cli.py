@@ -15,9 +15,9 @@ from sketchpilot.clock import Clock, SimClock, WallClock
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.errors import UsageError
-from sketchpilot.geometry import wrap_angle_rad
+from sketchpilot.geometry import Pose, wrap_angle_rad
 from sketchpilot.sim.config import SimConfig
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 

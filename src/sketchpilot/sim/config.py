@@ -17,7 +17,7 @@ from typing import Any
 
 from sketchpilot.checks import check_positive
 from sketchpilot.drone.api import CameraInfo
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.world import World, default_world
 
 GRAVITY_M_S2 = 9.81

@@ -41,11 +41,12 @@ import numpy.typing as npt
 from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, DroneState, Telemetry
 from sketchpilot.errors import CommandRejected
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.camera import FrontCamera
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.dynamics import FlightModel
 from sketchpilot.sim.gl import mujoco
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sim.world import to_mjcf
 
 # A pose this high above the floor starts the drone hovering rather than landed.

@@ -39,8 +39,9 @@ import numpy.typing as npt
 from sketchpilot.command import Command
 from sketchpilot.drone.api import Telemetry
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import SimConfig
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 
 log = logging.getLogger(__name__)
 

@@ -10,19 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sketchpilot.geometry import BoxPx
-
-
-@dataclass(frozen=True, slots=True)
-class Pose:
-    """The drone's pose in the world frame: position in metres, attitude in radians."""
-
-    x_m: float
-    y_m: float
-    z_m: float
-    yaw_rad: float
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
+from sketchpilot.geometry import BoxPx, Pose
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,8 +22,8 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.textures import material_textures, png
-from sketchpilot.sim.truth import Pose
 
 
 class Shape(Enum):

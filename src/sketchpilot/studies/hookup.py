@@ -149,7 +149,6 @@ def hook_up_study(
         clock,
         name=f"{study.name}-person",
         metadata={"study": study.name, "pilot": "person", "drone": "sim"},
-        truth_for=drone.truth_for,
     )
     logger.marks = target_marks(study, config)
     pad = config.start_pose or config.world.pad_pose
@@ -159,7 +158,6 @@ def hook_up_study(
             study,
             clock,
             logger,
-            truth_for=drone.truth_for,
             start_xy_m=(pad.x_m, pad.y_m),
             image_size_px=(config.camera.width_px, config.camera.height_px),
             report=report,

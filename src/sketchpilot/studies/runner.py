@@ -27,9 +27,9 @@ from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import SketchpilotError
+from sketchpilot.geometry import Pose
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.config import SimConfig
-from sketchpilot.sim.truth import Pose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.cli import ServeOptions, serve
 
@@ -162,7 +162,6 @@ async def run_study(
             "condition": chosen.name,
             "drone": "sim",
         },
-        truth_for=drone.truth_for,
     )
     logger.marks = target_marks(study, config)
     pad = config.start_pose or config.world.pad_pose
@@ -171,7 +170,6 @@ async def run_study(
         study,
         clock,
         logger,
-        truth_for=drone.truth_for,
         start_xy_m=start_xy,
         image_size_px=(config.camera.width_px, config.camera.height_px),
         report=report,
@@ -180,7 +178,7 @@ async def run_study(
     ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(
         serve(
-            DroneHandle(drone, lambda: drone.last_truth),
+            DroneHandle(drone),
             options,
             clock,
             out=io.StringIO(),

@@ -18,7 +18,6 @@ import asyncio
 import contextlib
 import json
 import logging
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +33,6 @@ from sketchpilot.log.messages import EventKind, FlightEvent, TargetMark
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import FlightMetrics, flight_metrics, write_report
 from sketchpilot.sim.config import SimConfig
-from sketchpilot.sim.truth import GroundTruth
 
 from .study import Study, StudyJudge, TargetKind
 
@@ -65,8 +63,8 @@ def target_marks(study: Study, config: SimConfig) -> list[TargetMark]:
 class StudySession:
     """One run of a study on a running drone (see the module docstring).
 
-    truth_for: the simulator's ground truth of a frame id. start_xy_m: where the run
-    starts. image_size_px: the camera's (width, height). report: write the report
+    The simulator's ground truth comes on each frame (`Frame.truth`). start_xy_m:
+    where the run starts. image_size_px: the camera's (width, height). report: write the report
     once the run's flight has landed.
     """
 
@@ -76,7 +74,6 @@ class StudySession:
         clock: Clock,
         logger: FlightLogger,
         *,
-        truth_for: Callable[[int], GroundTruth | None],
         start_xy_m: tuple[float, float],
         image_size_px: tuple[int, int],
         report: bool = True,
@@ -84,7 +81,6 @@ class StudySession:
         self.study = study
         self._clock = clock
         self._logger = logger
-        self._truth_for = truth_for
         self._report = report
         self.judge = StudyJudge(study, start_xy_m, image_size_px)
         self.start_s: float | None = None
@@ -149,7 +145,7 @@ class StudySession:
     async def _frames(self, drone: Drone) -> None:
         with contextlib.suppress(LinkLost):
             async for frame in drone.frames():
-                truth = self._truth_for(frame.frame_id)
+                truth = frame.truth
                 if truth is None or not self.running:
                     continue
                 event = self.judge.update(truth)

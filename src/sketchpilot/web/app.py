@@ -33,7 +33,6 @@ from aiohttp import WSCloseCode, WSMsgType, web
 from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.loop import ControlLoop
 from sketchpilot.control.station import Station
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.gallery import Gallery
 from sketchpilot.web.hub import Hub
@@ -48,7 +47,7 @@ MJPEG_TYPE = f"multipart/x-mixed-replace; boundary={BOUNDARY}"
 # Frames above this are refused by aiohttp itself (the connection closes); between
 # MAX_MESSAGE_BYTES and this, the hub answers with an error event and goes on.
 WS_HARD_LIMIT_BYTES = 1024 * 1024
-_SECURITY_HEADERS = {
+SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "X-Frame-Options": "DENY",
     "Referrer-Policy": "no-referrer",
@@ -70,7 +69,7 @@ class _Routes:
 
     async def index(self, request: web.Request) -> web.StreamResponse:
         return web.FileResponse(
-            self._index, headers={**_SECURITY_HEADERS, "Cache-Control": "no-store"}
+            self._index, headers={**SECURITY_HEADERS, "Cache-Control": "no-store"}
         )
 
     async def healthz(self, request: web.Request) -> web.StreamResponse:
@@ -135,12 +134,45 @@ def _log_failure(task: asyncio.Task[None]) -> None:
         log.error("the %s task stopped", task.get_name(), exc_info=task.exception())
 
 
+# A task the application runs from its start-up to its clean-up: (name, coroutine function).
+Background = tuple[str, Callable[[], Coroutine[Any, Any, None]]]
+
+
+def run_beside(
+    app: web.Application,
+    runs: Sequence[Background],
+    *,
+    before_stop: Callable[[], None] | None = None,
+) -> None:
+    """Run each of `runs` from `app`'s start-up (a failure is logged) and cancel them
+    at its clean-up, after `before_stop` (if given) has been called."""
+    tasks: list[asyncio.Task[None]] = []
+
+    async def start(app: web.Application) -> None:
+        for name, run in runs:
+            task = asyncio.create_task(run(), name=name)
+            task.add_done_callback(_log_failure)
+            tasks.append(task)
+
+    async def stop(app: web.Application) -> None:
+        if before_stop is not None:
+            before_stop()
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+
+    app.on_startup.append(start)
+    app.on_cleanup.append(stop)
+
+
 def build_app(
     hub: Hub,
     video: MjpegBroadcaster,
     run_station: Callable[[], Coroutine[Any, Any, None]],
     auth: Auth,
-    background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+    background: Sequence[Background] = (),
     data_dir: Path | None = None,
 ) -> web.Application:
     """The application; its startup runs the station, `video`, `hub` and each `background`
@@ -158,26 +190,13 @@ def build_app(
     app.router.add_static("/static/", static_dir(), append_version=False)
     if data_dir is not None:
         Gallery(data_dir).add_routes(app)
-    tasks: list[asyncio.Task[None]] = []
 
-    async def start(app: web.Application) -> None:
-        runs = (("station", run_station), ("video", video.run), ("hub", hub.run), *background)
-        for name, run in runs:
-            task = asyncio.create_task(run(), name=name)
-            task.add_done_callback(_log_failure)
-            tasks.append(task)
-
-    async def stop(app: web.Application) -> None:
+    def close_sessions() -> None:
         for session in hub.sessions:
             session.close()
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
 
-    app.on_startup.append(start)
-    app.on_cleanup.append(stop)
+    runs = (("station", run_station), ("video", video.run), ("hub", hub.run), *background)
+    run_beside(app, runs, before_stop=close_sessions)
     return app
 
 
@@ -203,9 +222,8 @@ def compose(
     station: Station,
     auth: Auth,
     *,
-    truth: Callable[[], GroundTruth | None] | None = None,
     params: HubParams | None = None,
-    background: Sequence[tuple[str, Callable[[], Coroutine[Any, Any, None]]]] = (),
+    background: Sequence[Background] = (),
     data_dir: Path | None = None,
     refusal: Callable[[str], str | None] | None = None,
 ) -> WebStation:
@@ -214,6 +232,6 @@ def compose(
 
     refusal: a front end's rule for the page's controls (see `Hub`)."""
     video = MjpegBroadcaster(station.drone, station.clock)
-    hub = Hub(station, video, truth=truth, params=params, refusal=refusal)
+    hub = Hub(station, video, params=params, refusal=refusal)
     app = build_app(hub, video, station.run, auth, background, data_dir)
     return WebStation(station, video, hub, app)

@@ -151,6 +151,37 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
     return ServeOptions(args.host, args.port, auth, speed_limit, args.data, args.orbit_max_radius)
 
 
+async def listen(runner: web.AppRunner, options: ServeOptions) -> str:
+    """Serve `runner`'s application on the options' host and port (0: any free port);
+    returns the link to open, its token included.
+
+    Raises:
+        SketchpilotError: the address is in use or not this computer's.
+    """
+    site = web.TCPSite(runner, options.host, options.port)
+    try:
+        await site.start()
+    except OSError as exc:
+        raise SketchpilotError(
+            f"cannot listen on {options.host}:{options.port}: {exc.strerror or exc}"
+        ) from None
+    port = options.port
+    if port == 0 and runner.addresses:
+        port = int(runner.addresses[0][1])
+    shown_host = "127.0.0.1" if options.host in ("0.0.0.0", "") else options.host
+    if ":" in shown_host:
+        shown_host = f"[{shown_host}]"
+    return f"http://{shown_host}:{port}/?token={options.auth.token}"
+
+
+async def until_cancelled(link: str, on_ready: Callable[[str], None] | None) -> None:
+    """Tell `on_ready` the link (if given), then wait until cancelled (Ctrl-C)."""
+    if on_ready is not None:
+        on_ready(link)
+    with contextlib.suppress(asyncio.CancelledError):
+        await asyncio.Event().wait()
+
+
 def _is_loopback(host: str) -> bool:
     if host == "localhost":
         return True
@@ -246,7 +277,6 @@ async def serve(
         options.data_dir,
         clock,
         metadata={"drone": type(drone).__name__},
-        truth_for=handle.truth_of_frame,
     )
     bus = EventBus()
     # The flight log hears everything first, then the pages hear the flight's notices.
@@ -260,13 +290,11 @@ async def serve(
         ),
         bus=bus,
         collector=logger.collector(),
-        truth_of_frame=handle.truth_of_frame,
         tracker_seed=tracker_seed,
     )
     page = compose(
         station,
         options.auth,
-        truth=handle.truth,
         params=HubParams(speed_limit=options.speed_limit),
         background=[("flight log", lambda: logger.run(drone)), *tasks],
         data_dir=options.data_dir,
@@ -281,20 +309,7 @@ async def serve(
     runner = web.AppRunner(app, access_log=None)
     await runner.setup()
     try:
-        site = web.TCPSite(runner, options.host, options.port)
-        try:
-            await site.start()
-        except OSError as exc:
-            raise SketchpilotError(
-                f"cannot listen on {options.host}:{options.port}: {exc.strerror or exc}"
-            ) from None
-        port = options.port
-        if port == 0 and runner.addresses:
-            port = int(runner.addresses[0][1])
-        shown_host = "127.0.0.1" if options.host in ("0.0.0.0", "") else options.host
-        if ":" in shown_host:
-            shown_host = f"[{shown_host}]"
-        link = f"http://{shown_host}:{port}/?token={options.auth.token}"
+        link = await listen(runner, options)
         print("sketchpilot is running. Open this link in a browser:", file=out)
         print(f"    {link}", file=out)
         if not _is_loopback(options.host):
@@ -304,10 +319,7 @@ async def serve(
                 file=out,
             )
         print("Press Ctrl-C to land and stop.", file=out, flush=True)
-        if on_ready is not None:
-            on_ready(link)
-        with contextlib.suppress(asyncio.CancelledError):
-            await asyncio.Event().wait()
+        await until_cancelled(link, on_ready)
     finally:
         await station.land_if_flying()
         await runner.cleanup()

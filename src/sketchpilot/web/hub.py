@@ -28,7 +28,6 @@ from sketchpilot.control.station import Station
 from sketchpilot.errors import CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.events import Event, FlightNotice, Tracked
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import SketchParams
 from sketchpilot.web.controls import Controls
 from sketchpilot.web.link import LinkNotices
@@ -79,7 +78,6 @@ class Hub:
         station: Station,
         video: MjpegBroadcaster,
         *,
-        truth: Callable[[], GroundTruth | None] | None = None,
         params: HubParams | None = None,
         sketch_params: SketchParams | None = None,
         refusal: Callable[[str], str | None] | None = None,
@@ -93,7 +91,6 @@ class Hub:
         self._loop = station.loop
         self._clock = station.clock
         self._video = video
-        self._truth = truth
         self._params = params or HubParams()
         self._sessions: dict[str, ClientSession] = {}
         self._guest_numbers = itertools.count(1)
@@ -337,7 +334,6 @@ class Hub:
             speed_limit=self.speed_limit,
             target_box_px=self.target_box_px,
             link_warning=self._drone_notices.link_warning or self._links.warning,
-            truth=self._truth,
         )
 
     async def run(self) -> None:

@@ -8,12 +8,11 @@ link warning), and builds one `StateMsg`. It reads and never changes anything.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 from sketchpilot.control.loop import AssistStatus
 from sketchpilot.control.station import Station
 from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.web.messages import ClientInfo, SimPose, StateMsg
 from sketchpilot.web.video import MjpegBroadcaster
 
@@ -26,7 +25,6 @@ def state_message(
     speed_limit: float,
     target_box_px: BoxPx | None,
     link_warning: str | None,
-    truth: Callable[[], GroundTruth | None] | None,
 ) -> StateMsg:
     """The shared state now. clients: each connected page's info by client id."""
     now_s = station.clock.now_s()
@@ -35,7 +33,8 @@ def state_message(
     status = assist.status() if assist is not None else AssistStatus()
     pilot_id = station.arbiter.pilot(now_s)
     pilot = clients.get(pilot_id) if pilot_id is not None else None
-    newest = truth() if truth is not None else None
+    frame = station.last_frame
+    newest = None if frame is None else frame.truth  # the simulator's, beside its frame
     warnings = status.warnings
     if link_warning is not None:
         warnings = (link_warning, *warnings)

@@ -21,7 +21,7 @@ from sketchpilot.cli import build_parser
 from sketchpilot.clock import Clock
 from sketchpilot.drone.factory import build_drone
 from sketchpilot.drone.sim import SimDrone
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import Pose
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
 

@@ -27,11 +27,10 @@ from sketchpilot.dataset.reconstruct_export import ReconstructionReport
 from sketchpilot.dataset.reconstruct_orbit import OrbitShot, render_orbit
 from sketchpilot.dataset.store import CollectionWriter, read_collection
 from sketchpilot.errors import ReconstructionError
-from sketchpilot.geometry import BoxPx
+from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.engine import SimWorld
 from sketchpilot.sim.gl import mujoco
-from sketchpilot.sim.truth import Pose
 from sketchpilot.web.gallery import Gallery
 from sketchpilot.web.reconstruction import ReconstructionJobs
 

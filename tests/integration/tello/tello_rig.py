@@ -8,8 +8,8 @@ from contextlib import asynccontextmanager
 
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.sim import SimDrone
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.emulate.tello import TelloEmulator, TelloEmulatorConfig, tello_sim_config
-from sketchpilot.sim.truth import Pose
 
 
 @asynccontextmanager

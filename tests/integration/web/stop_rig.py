@@ -31,7 +31,7 @@ from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.hub import Hub
 from sketchpilot.web.session import HubParams
-from web_fakes import FakeDrone, truth_of_newest
+from web_fakes import FakeDrone
 
 TOKEN = "stop-rig-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -99,13 +99,10 @@ async def stop_rig(
     await drone.connect()
     tracker = SayingTracker()
     flight = Flight(lambda: tracker, clock)
-    core = Station(
-        drone, clock, Arbiter(), EventBus(), flight=flight, truth_of_frame=truth_of_newest(drone)
-    )
+    core = Station(drone, clock, Arbiter(), EventBus(), flight=flight)
     station = compose(
         core,
         auth or Auth(TOKEN),
-        truth=lambda: drone.last_truth,
         params=params,
         data_dir=data_dir,
     )

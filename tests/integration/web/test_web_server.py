@@ -79,7 +79,6 @@ async def rig(
     station = compose(
         bare_station(drone, clock, assist=assist, extras=extras, bus=bus),
         Auth(TOKEN),
-        truth=lambda: drone.last_truth,
         params=params,
     )
     app = station.app

@@ -26,7 +26,8 @@ from sketchpilot.dataset.collector import CollectorParams, DatasetCollector
 from sketchpilot.drone.api import DroneState, Frame, Telemetry
 from sketchpilot.errors import CollectionError, CommandRejected
 from sketchpilot.events import Event, EventBus, FlightNotice, NoticeCode, Tracked
-from sketchpilot.geometry import BoxPx
+from sketchpilot.geometry import BoxPx, Pose
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
@@ -80,6 +81,23 @@ def feed(f: Flight, camera: Camera, n: int) -> None:
 def start(f: Flight, camera: Camera) -> None:
     feed(f, camera, 1)
     f.select_target(camera.scene.box(camera.index - 1), SIZE, camera.clock.now_s())
+
+
+def test_the_ground_truth_on_a_frame_names_the_selected_object_and_a_real_frame_none() -> None:
+    clock = FakeClock()
+    camera = Camera(clock)
+    box = camera.scene.box(0)
+    ball = ObjectTruth("ball", "ball", box, True, (2.0, 0.0, 1.0), 2.0, 0.0)
+    far = ObjectTruth("box", "box", BoxPx(250, 10, 30, 30), True, (2.0, 1.0, 1.0), 2.2, 0.4)
+    image = camera.scene.frame(0)
+    truth = GroundTruth(0, 0.0, Pose(0.0, 0.0, 1.0, 0.0), (far, ball))
+    names = []
+    for frame in (Frame(0, 0.0, image, truth), Frame(0, 0.0, image)):
+        f = flight(clock)
+        asyncio.run(f.on_frame(frame))
+        f.select_target(box, SIZE, clock.now_s())
+        names.append(f.target_name)
+    assert names == ["ball", None]
 
 
 def test_selecting_a_target_enters_tracking_and_the_autopilot_takes_yaw_and_altitude() -> None:
@@ -374,7 +392,7 @@ def feed_flying(f: Flight, camera: Camera, n: int, yaw_rad: float = 0.2) -> None
         for _ in range(n):
             now_s = camera.clock.now_s()
             telemetry = Telemetry(now_s, DroneState.FLYING, 80.0, 1.0, yaw_rad=yaw_rad)
-            await f.on_frame(camera.next(), None, telemetry)
+            await f.on_frame(camera.next(), telemetry)
             await f.flush()
 
     asyncio.run(go())

@@ -10,8 +10,7 @@ import numpy as np
 
 from sketchpilot.dataset.store import CollectionWriter
 from sketchpilot.drone.api import DroneState, Frame, Telemetry
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.vision.tracker import TrackResult
 
 WIDTH_PX, HEIGHT_PX = 160, 120

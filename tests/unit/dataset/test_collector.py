@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from sketchpilot.dataset.collector import CollectionGate, CollectorParams, DatasetCollector
 from sketchpilot.dataset.store import read_collection
 from sketchpilot.errors import CollectionError
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth, ObjectTruth, Pose
+from sketchpilot.geometry import BoxPx, Pose
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 
 
 def kept_times(gate: CollectionGate, times: list[float], psr: float = 20.0) -> list[float]:

@@ -9,8 +9,7 @@ from dataset_fakes import fill_collection, telemetry
 from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.dataset.stats import azimuth_bin, collection_stats, view_coverage
 from sketchpilot.dataset.store import read_collection
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import BoxPx, Pose
 
 
 def test_azimuth_bins_are_ten_degrees_counter_clockwise_from_zero() -> None:

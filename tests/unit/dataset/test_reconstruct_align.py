@@ -20,8 +20,7 @@ from sketchpilot.dataset.reconstruct_align import (
 )
 from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.drone.api import DroneState, Telemetry
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import BoxPx, Pose
 
 
 def _rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:

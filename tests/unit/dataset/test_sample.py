@@ -8,8 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sketchpilot.dataset.sample import DatasetSample, image_file_name, index_of_image_file
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import BoxPx, Pose
 
 
 def full_sample() -> DatasetSample:

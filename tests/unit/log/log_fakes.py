@@ -10,10 +10,10 @@ import numpy as np
 from sketchpilot.command import Command
 from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.drone.api import DroneState, Frame, Telemetry
-from sketchpilot.geometry import BoxPx
+from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.log.mcap import FlightLog
 from sketchpilot.log.messages import CommandSource, EventKind, FlightEvent, TargetMark
-from sketchpilot.sim.truth import GroundTruth, ObjectTruth, Pose
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.vision.tracker import TrackResult
 
 SQUARE_M = 2.0

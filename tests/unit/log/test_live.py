@@ -18,11 +18,12 @@ from sketchpilot.control.modes import Mode
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
 from sketchpilot.errors import LinkLost
 from sketchpilot.events import ActionCode, Decision, FlightNotice, NoticeCode, Source, UserAction
+from sketchpilot.geometry import Pose
 from sketchpilot.latest import Latest
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.messages import CommandSource, EventKind, TargetMark
 from sketchpilot.log.reader import read_flight_log
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.sketch import Pad
 
 
@@ -100,7 +101,7 @@ def fly_once(logger: FlightLogger, clock: FakeClock, drone: FakeDrone, *, steps:
         command = Command(pitch=0.3 if i % 2 else 0.2)
         fly(logger, drone, Decision(clock.now_s(), command, (Source.PILOT,) * 4, Source.PILOT))
         logger.on_telemetry(telemetry(clock, DroneState.FLYING))
-        logger.on_frame(Frame(i, clock.now_s(), image))
+        logger.on_frame(Frame(i, clock.now_s(), image, truth(i)))
     request(logger, drone, clock, ActionCode.LAND)
     clock.advance(0.1)
     logger.on_telemetry(telemetry(clock, DroneState.LANDED))
@@ -109,7 +110,7 @@ def fly_once(logger: FlightLogger, clock: FakeClock, drone: FakeDrone, *, steps:
 def test_each_flight_gets_its_own_complete_log_with_every_channel(tmp_path: Path) -> None:
     clock = FakeClock()
     drone = FakeDrone()
-    logger = FlightLogger(tmp_path, clock, name="test", truth_for=truth, wall_clock=wall_clock)
+    logger = FlightLogger(tmp_path, clock, name="test", wall_clock=wall_clock)
     logger.marks = [TargetMark("ball", 2.5, 0.6, 1.1)]
     logger.on_telemetry(telemetry(clock, DroneState.LANDED))
     assert logger.paths == [] and logger.path is None  # nothing before the first take-off

@@ -86,7 +86,8 @@ def test_an_empty_log_has_nothing_to_report(tmp_path: Path) -> None:
 
 
 def test_a_reset_jump_back_to_the_start_is_not_distance_flown(tmp_path: Path) -> None:
-    from sketchpilot.sim.truth import GroundTruth, Pose
+    from sketchpilot.geometry import Pose
+    from sketchpilot.sim.truth import GroundTruth
 
     log = tmp_path / "f.mcap"
     with FlightLog(log) as flight:

@@ -11,13 +11,13 @@ import pytest
 from sketchpilot.command import Command
 from sketchpilot.dataset.store import CollectionWriter
 from sketchpilot.drone.api import Frame
+from sketchpilot.geometry import Pose
 from sketchpilot.log.mcap import FlightLog
 from sketchpilot.log.messages import CommandSource, EventKind, FlightEvent, TargetMark
 from sketchpilot.log.reader import read_flight_log
 from sketchpilot.log.report import flight_metrics, write_report
 from sketchpilot.sim.config import CameraParams, SimConfig
 from sketchpilot.sim.engine import SimWorld
-from sketchpilot.sim.truth import Pose
 from sketchpilot.vision.tracker import TrackResult
 
 CONTROL_DT_S = 0.01

@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from sketchpilot.errors import CommandRejected
-from sketchpilot.geometry import BoxPx
+from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.engine import SimWorld
 from sketchpilot.sim.gl import mujoco
-from sketchpilot.sim.truth import Pose
 from sketchpilot.sim.world import Material, Part, Shape, World, WorldObject
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import AirframeParams, CameraParams, SimConfig
-from sketchpilot.sim.truth import Pose
 
 
 def test_defaults_are_the_ardrone_indoor_limits_and_the_issue_camera() -> None:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.world import Material, Part, Shape, World, WorldObject, default_world, to_mjcf
 
 

@@ -40,7 +40,7 @@ def make_desk(tmp_path: Path) -> tuple[StudyDesk, GroundedDrone, FakeClock, Resu
 
     def new_session() -> StudySession:
         return StudySession(
-            study, clock, logger, truth_for=lambda _: None, start_xy_m=(-2.0, 0.0),
+            study, clock, logger, start_xy_m=(-2.0, 0.0),
             image_size_px=(640, 360), report=False,
         )  # fmt: skip
 

@@ -16,7 +16,6 @@ from sketchpilot.drone.sim import SimDrone
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.log.messages import EventKind
 from sketchpilot.log.reader import read_flight_log
-from sketchpilot.sim.truth import GroundTruth
 from sketchpilot.studies.hookup import hook_up_study
 from sketchpilot.studies.session import STUDY_JSON, StudySession
 from sketchpilot.studies.study import parse_study
@@ -42,13 +41,9 @@ def session_for(
     clock = FakeClock()
     drone = FakeDrone(clock)
 
-    def truth_for(frame_id: int) -> GroundTruth | None:
-        truth = drone.last_truth
-        return truth if truth is not None and truth.frame_id == frame_id else None
-
-    logger = FlightLogger(tmp_path, clock, name="home", truth_for=truth_for)
+    logger = FlightLogger(tmp_path, clock, name="home")
     session = StudySession(
-        parse_study(study), clock, logger, truth_for=truth_for, start_xy_m=(0.0, 0.0),
+        parse_study(study), clock, logger, start_xy_m=(0.0, 0.0),
         image_size_px=(320, 180),
     )  # fmt: skip
     return clock, drone, logger, session

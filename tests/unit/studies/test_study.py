@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from sketchpilot.geometry import BoxPx
-from sketchpilot.sim.truth import GroundTruth, ObjectTruth, Pose
+from sketchpilot.geometry import BoxPx, Pose
+from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.studies.study import (
     StudyError,
     StudyJudge,

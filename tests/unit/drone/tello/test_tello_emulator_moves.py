@@ -7,9 +7,8 @@ import math
 import pytest
 
 from sketchpilot.command import Command
-from sketchpilot.geometry import wrap_angle_rad
+from sketchpilot.geometry import Pose, wrap_angle_rad
 from sketchpilot.sim.emulate.tello.moves import MoveRequest, RelativeMove, parse_move
-from sketchpilot.sim.truth import Pose
 
 
 def step(pose: Pose, command: Command, dt_s: float = 0.02) -> Pose:

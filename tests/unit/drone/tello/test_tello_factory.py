@@ -20,7 +20,6 @@ def test_drone_tello_builds_an_unconnected_driver_for_the_tellos_own_address() -
     handle = build_drone(parse(["--drone", "tello"]), WallClock())
     assert isinstance(handle.drone, TelloDrone)
     assert handle.drone.address == TelloAddress("192.168.10.1", 8889, 8890, 11111)
-    assert handle.truth is None
 
 
 def test_a_port_base_moves_all_three_ports_as_the_emulator_does() -> None:

@@ -19,9 +19,10 @@ from sketchpilot.drone.tello.session import (
     StateReceived,
     TelloSession,
 )
+from sketchpilot.geometry import Pose
 from sketchpilot.sim.emulate.tello.config import TelloEmulatorConfig
 from sketchpilot.sim.emulate.tello.peer import Ask, PeerOutput, TelloPeer
-from sketchpilot.sim.truth import GroundTruth, Pose
+from sketchpilot.sim.truth import GroundTruth
 
 TAKEOFF_S = 2.0  # how long the fake drone takes to climb (or to land)
 

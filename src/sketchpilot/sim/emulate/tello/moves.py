@@ -10,8 +10,7 @@ import math
 from dataclasses import dataclass
 
 from sketchpilot.command import Command
-from sketchpilot.geometry import wrap_angle_rad
-from sketchpilot.sim.truth import Pose
+from sketchpilot.geometry import Pose, wrap_angle_rad
 
 # SDK 2.0 ranges: distances 20-500 cm, turns 1-360 degrees.
 MOVE_MIN_CM, MOVE_MAX_CM = 20, 500
