@@ -42,7 +42,6 @@ OVERSIZED = {
     "drone/tello/drone.py": 460,
     "vision/default.py": 490,
     "control/autopilot.py": 500,
-    "web/messages.py": 545,
     "dataset/reconstruct.py": 470,
 }
 
