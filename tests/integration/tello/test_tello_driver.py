@@ -264,11 +264,13 @@ def test_a_lost_takeoff_reply_is_made_good_by_the_height_in_the_state() -> None:
         await asyncio.sleep(0.2)
         assert drone.phase is DroneState.TAKING_OFF
         peer.state = FLYING_STATE  # it took off; only the ok was lost
-        while drone.phase is DroneState.TAKING_OFF:  # the 1 s take-off deadline passes
+        # At its next send time (a third of its 1 s deadline) the heights say it is up:
+        # done, without waiting out the deadline, and not sent again.
+        while drone.phase is DroneState.TAKING_OFF:
             await asyncio.sleep(0.02)
-        assert isinstance(drone.last_error, CommandTimeout)
-        await asyncio.sleep(0.3)
-        assert drone.phase is DroneState.HOVERING
+        assert drone.phase is DroneState.HOVERING and drone.last_error is None
+        await asyncio.sleep(1.0)
+        assert drone.phase is DroneState.HOVERING and drone.last_error is None
 
     fly(peer, body)
 

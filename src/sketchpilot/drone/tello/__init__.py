@@ -30,6 +30,6 @@ from __future__ import annotations
 
 from sketchpilot.drone.tello.drone import TelloDrone, open_tello
 from sketchpilot.drone.tello.mapping import TelloConfig
-from sketchpilot.drone.tello.session import TelloSessionConfig
+from sketchpilot.drone.tello.timing import TelloSessionConfig
 
 __all__ = ["TelloConfig", "TelloDrone", "TelloSessionConfig", "open_tello"]

@@ -119,7 +119,8 @@ class TelloCommand:
     @property
     def repeatable(self) -> bool:
         """False for ``takeoff`` and ``land``: they run for seconds before their reply,
-        and a copy sent meanwhile is answered ``error`` (taken for the first's reply)."""
+        and a copy sent meanwhile is answered ``error`` (taken for the first's reply),
+        so the session sends them again only when the heights say the first was lost."""
         return self.verb not in (Verb.TAKEOFF, Verb.LAND)
 
 

@@ -4,15 +4,13 @@ Commands become ``rc a b c d`` and the state becomes `Telemetry` as `mapping` sa
 docstring holds the sign table and the FRD -> FLU conversion).
 
 A silent link (no state for the link timeout) is reported in `link_lost`; with
-`reconnect` the streams stay open and a new session sends ``command``, then ``port`` and
+`reconnect` the streams stay open and the session sends ``command``, then ``port`` and
 ``streamon``, until the drone answers. Nothing goes on the sticks meanwhile, so the first
 ``rc`` after the loss is the control loop's command of that moment, never an old one.
 
-The state string says nothing of flight phase, so the phase is tracked from the
-commands and their replies, and corrected by the heights: a drone that was flying or
-landing and reports h = 0 with the ground-distance sensor at its resting value for a
-few samples has landed (by itself, or its ``ok`` was lost); a landed one that reports
-30 cm or more is in the air (its take-off reply was lost).
+The protocol and the flight phase are the sans-I/O `TelloSession`'s (`phases.py` says
+how the phase follows the commands and the heights); this module only does the I/O:
+sockets, a timer, futures for replies, decoding the video.
 """
 
 from __future__ import annotations
@@ -28,22 +26,22 @@ from sketchpilot.command import Command
 from sketchpilot.drone.api import CameraInfo, DroneState, Frame, Telemetry
 from sketchpilot.drone.tello import commands as cmds
 from sketchpilot.drone.tello.commands import Reply, TelloCommand, TelloCommandError
+from sketchpilot.drone.tello.events import (
+    CommandDone,
+    CommandFailed,
+    Event,
+    LinkDown,
+    PhaseChanged,
+    SessionPhase,
+    StateReceived,
+)
 from sketchpilot.drone.tello.mapping import (
     TELLO_FPS,
     TelloConfig,
     rc_from_command,
     telemetry_from_state,
 )
-from sketchpilot.drone.tello.session import (
-    CommandDone,
-    CommandFailed,
-    Event,
-    LinkDown,
-    SessionPhase,
-    StateReceived,
-    TelloSession,
-)
-from sketchpilot.drone.tello.state import TelloState
+from sketchpilot.drone.tello.session import TelloSession
 from sketchpilot.drone.tello.transport import TelloAddress, TelloTransport
 from sketchpilot.drone.tello.video import (
     FRAME_HEIGHT_PX,
@@ -55,12 +53,6 @@ from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost
 from sketchpilot.latest import Latest
 
 logger = logging.getLogger(__name__)
-
-# On the ground the downward distance sensor reads its minimum, 10 cm (SDK state notes).
-_ON_GROUND_TOF_M = 0.1
-# Heights that say "in the air" whatever the replies said; samples in a row to believe it.
-_IN_AIR_HEIGHT_M = 0.3
-_PHASE_SAMPLES = 3
 
 
 class TelloDrone:
@@ -87,9 +79,6 @@ class TelloDrone:
         # When the timer task will next wake by itself (it is woken early when needed).
         self._timer_deadline_s = math.inf
         self._waiters: dict[int, asyncio.Future[Reply]] = {}
-        self._phase = DroneState.LANDED
-        self._ground_samples = 0
-        self._air_samples = 0
         self._frames: Latest[Frame] = Latest()
         self._telemetry: Latest[Telemetry] = Latest()
         self._reassembler = VideoReassembler()
@@ -112,7 +101,7 @@ class TelloDrone:
 
     @property
     def phase(self) -> DroneState:
-        return self._phase
+        return self._session.flight_phase
 
     @property
     def link_lost(self) -> LinkLost | None:
@@ -180,12 +169,8 @@ class TelloDrone:
             CommandRejected: already in the air, or not connected.
             LinkLost: the link was lost.
         """
-        if self._phase.airborne or self._phase is DroneState.LANDING:
-            raise CommandRejected(f"cannot take off while {self._phase.value}")
-        future = self._submit(cmds.takeoff())
-        self._phase = DroneState.TAKING_OFF
-        self._ground_samples = 0
-        future.add_done_callback(self._after_takeoff)
+        self._session.takeoff(self._clock.now_s())
+        self._flush()
 
     async def land(self) -> None:
         """Stop the sticks and send ``land``; the phase is LANDING until the drone's ``ok``.
@@ -196,23 +181,17 @@ class TelloDrone:
         Raises:
             LinkLost: the link was lost.
         """
-        if not self._phase.airborne:
-            return
-        self._session.stop_rc()
-        future = self._submit(cmds.land())
-        self._phase = DroneState.LANDING
-        future.add_done_callback(self._after_land)
+        self._session.land(self._clock.now_s())
+        self._flush()
 
     async def emergency(self) -> None:
         """Stop the motors now (``emergency`` goes ahead of every queued command)."""
         self._dispatch(self._session.emergency(self._clock.now_s()))
-        self._phase = DroneState.EMERGENCY
         self._flush()
 
     async def reset(self) -> None:
         """Leave the emergency state (a Tello needs nothing sent for it)."""
-        if self._phase in (DroneState.EMERGENCY, DroneState.CRASHED):
-            self._phase = DroneState.LANDED
+        self._session.reset()
 
     def send(self, command: Command) -> None:
         """Fly `command` (sent as ``rc`` at once); ignored unless flying or hovering.
@@ -226,14 +205,9 @@ class TelloDrone:
             return  # reconnecting: nothing flies until the drone answers again
         if self._session.phase is SessionPhase.LOST:
             raise LinkLost("the link to the Tello was lost")
-        if not self._phase.airborne or self._phase is DroneState.TAKING_OFF:
-            return
-        if self._session.phase is not SessionPhase.CONNECTED:
-            return
         values = rc_from_command(command, self.config.max_rc_pct)
-        self._session.rc(*values, now_s=self._clock.now_s())
-        self._phase = DroneState.HOVERING if command.is_hover else DroneState.FLYING
-        self._flush()
+        if self._session.fly(values, self._clock.now_s()):
+            self._flush()
 
     def frames(self) -> AsyncIterator[Frame]:
         return self._frames.__aiter__()
@@ -279,28 +253,6 @@ class TelloDrone:
         self._flush()
         return await future
 
-    def _after_takeoff(self, future: asyncio.Future[Reply]) -> None:
-        if future.cancelled() or self._phase is not DroneState.TAKING_OFF:
-            return
-        error = future.exception()
-        if error is None:
-            self._phase = DroneState.HOVERING
-        else:
-            self.last_error = error if isinstance(error, Exception) else None
-            logger.warning("take-off failed: %s", error)
-            self._phase = DroneState.LANDED
-
-    def _after_land(self, future: asyncio.Future[Reply]) -> None:
-        if future.cancelled() or self._phase is not DroneState.LANDING:
-            return
-        error = future.exception()
-        if error is None:
-            self._phase = DroneState.LANDED
-        else:
-            self.last_error = error if isinstance(error, Exception) else None
-            logger.warning("landing failed: %s", error)
-            self._phase = DroneState.HOVERING
-
     def _flush(self) -> None:
         """Send what the session has queued; wake the timer if it must wake earlier."""
         self._send_out()
@@ -325,7 +277,12 @@ class TelloDrone:
                 if future is not None and not future.done():
                     future.set_exception(event.error)
             elif isinstance(event, StateReceived):
-                self._on_state_event(event.state, event.time_s)
+                telemetry = telemetry_from_state(event.state, event.phase, event.time_s)
+                self._telemetry.publish(telemetry)
+            elif isinstance(event, PhaseChanged):
+                logger.log(logging.INFO if event.error is None else logging.WARNING, event.why)
+                if event.error is not None:
+                    self.last_error = event.error
             elif isinstance(event, LinkDown):
                 logger.warning("Tello link lost: no state for %.1f s", event.silence_s)
                 error = LinkLost(f"no state from the Tello for {event.silence_s:.1f} s")
@@ -338,22 +295,6 @@ class TelloDrone:
                 else:
                     self._frames.close(error)
                     self._telemetry.close(error)
-
-    def _on_state_event(self, state: TelloState, time_s: float) -> None:
-        # The state string has no flight phase: the replies set it, and the heights
-        # correct it when a reply was lost or the drone acted on its own (auto-land).
-        on_ground = state.height_m <= 0.0 and state.tof_m <= _ON_GROUND_TOF_M
-        in_air = state.height_m >= _IN_AIR_HEIGHT_M
-        self._ground_samples = self._ground_samples + 1 if on_ground else 0
-        self._air_samples = self._air_samples + 1 if in_air else 0
-        flying = (DroneState.FLYING, DroneState.HOVERING, DroneState.LANDING)
-        if self._phase in flying and self._ground_samples >= _PHASE_SAMPLES:
-            logger.info("the Tello is on the ground")
-            self._phase = DroneState.LANDED
-        elif self._phase is DroneState.LANDED and self._air_samples >= _PHASE_SAMPLES:
-            logger.info("the Tello is in the air (its take-off reply was lost?)")
-            self._phase = DroneState.HOVERING
-        self._telemetry.publish(telemetry_from_state(state, self._phase, time_s))
 
     def _on_reply(self, data: bytes) -> None:
         self._dispatch(self._session.on_reply(data, self._clock.now_s()))
@@ -384,8 +325,7 @@ class TelloDrone:
     async def _reconnect(self) -> None:
         """A new session after a loss, until the drone answers (module docstring)."""
         while not self._closed:
-            self._session = TelloSession(self.config.session)
-            self._wake.set()  # the timer follows the new session's deadlines
+            self._wake.set()  # the timer follows the reconnecting session's deadlines
             try:
                 await self._handshake()
             except (CommandTimeout, TelloCommandError, CommandRejected, LinkLost) as exc:

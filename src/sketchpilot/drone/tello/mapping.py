@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from sketchpilot.command import Command
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.drone.tello.commands import RC_MAX
-from sketchpilot.drone.tello.session import TelloSessionConfig
 from sketchpilot.drone.tello.state import TelloState
+from sketchpilot.drone.tello.timing import TelloSessionConfig
 
 # The Tello's camera: 82.6 deg diagonal field of view (DJI spec) on a 4:3 sensor, which
 # is 70.2 deg horizontally; 30 frames a second.

@@ -9,8 +9,10 @@ keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros
 - Each command has a deadline, 7 s (20 s for ``takeoff``, whose reply comes once the
   drone is up); within it the command is sent `attempts` times, evenly spaced, so a lost
   datagram costs a fraction of the deadline rather than all of it. ``takeoff`` and
-  ``land`` are sent once: they take seconds before their reply, and a copy sent
-  meanwhile would be answered ``error``, which would pass for the first one's reply.
+  ``land`` take seconds before their reply, and a copy would be answered ``error``
+  (taken for the first one's reply): at their send times the heights decide whether
+  they were lost (sent again), are done (their ``ok`` lost: waiting on would hold the
+  keep-alive back until the auto-land) or under way (`FlightPhases.unanswered`).
 - ``rc`` goes out at once, never queued and never waiting for a reply, at the caller's
   rate (capped at `rc_max_rate_hz`); the newest setpoint is resent every
   `rc_resend_interval_s`, and when the caller stops refreshing it for `rc_expiry_s` the
@@ -25,116 +27,33 @@ keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros
 - ``emergency`` jumps the queue: it is sent at once, the command in flight and the
   queued ones are cancelled, and replies that arrive in the next `emergency_quiet_s`
   are not taken for a later command's.
+- The flight phase is the session's (`flight_phase`, `phases.py`): `takeoff`, `land`,
+  `fly` and `emergency` move it, their outcomes and the heights in the state correct
+  it (`PhaseChanged`). A session that lost its link can `connect` again and keeps it.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 from collections import deque
 from dataclasses import dataclass
 
-from sketchpilot.checks import check_positive
+from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.tello import commands as cmds
-from sketchpilot.drone.tello.commands import Reply, TelloCommand, TelloReplyError, Verb
-from sketchpilot.drone.tello.state import TelloState, TelloStateError, parse_state
+from sketchpilot.drone.tello.commands import Reply, ReplyKind, TelloCommand, TelloReplyError
+from sketchpilot.drone.tello.events import (
+    CommandDone,
+    CommandFailed,
+    Event,
+    LinkDown,
+    SessionPhase,
+    StateReceived,
+)
+from sketchpilot.drone.tello.phases import FlightPhases, Unanswered
+from sketchpilot.drone.tello.state import TelloStateError, parse_state
+from sketchpilot.drone.tello.timing import TelloSessionConfig
+from sketchpilot.drone.tello.timing import due as _due
 from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost, SketchpilotError
-
-# Times that differ by less than this are the same time (float sums of ticks).
-_TIME_EPSILON_S = 1e-6
-
-
-def _due(deadline_s: float, now_s: float) -> bool:
-    """True when `deadline_s` has come; the same test `next_deadline_s` callers use."""
-    return now_s >= deadline_s - _TIME_EPSILON_S
-
-
-@dataclass(frozen=True, slots=True)
-class TelloSessionConfig:
-    """Timing of the command channel; defaults from the SDK guide and DJITelloPy.
-
-    Raises:
-        ValueError: a time is not positive, attempts < 1, or the keep-alive interval is
-            not shorter than the drone's 15 s auto-land time.
-    """
-
-    reply_timeout_s: float = 7.0
-    takeoff_timeout_s: float = 20.0
-    attempts: int = 3
-    rc_max_rate_hz: float = 100.0
-    rc_resend_interval_s: float = 0.1
-    rc_expiry_s: float = 0.5
-    keepalive_interval_s: float = 5.0
-    link_timeout_s: float = 2.0
-    emergency_quiet_s: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in (
-            "reply_timeout_s",
-            "takeoff_timeout_s",
-            "rc_max_rate_hz",
-            "rc_resend_interval_s",
-            "rc_expiry_s",
-            "keepalive_interval_s",
-            "link_timeout_s",
-            "emergency_quiet_s",
-        ):
-            check_positive(name, getattr(self, name), "seconds")
-        if isinstance(self.attempts, bool) or not isinstance(self.attempts, int):
-            raise ValueError(f"attempts must be an integer, got {self.attempts!r}")
-        if self.attempts < 1:
-            raise ValueError(f"attempts must be at least 1, got {self.attempts}")
-        if self.keepalive_interval_s >= 15.0:
-            raise ValueError(
-                "keepalive_interval_s must be under the Tello's 15 s auto-land time, "
-                f"got {self.keepalive_interval_s}"
-            )
-
-    def timeout_s(self, command: TelloCommand) -> float:
-        return self.takeoff_timeout_s if command.verb is Verb.TAKEOFF else self.reply_timeout_s
-
-
-class SessionPhase(enum.Enum):
-    IDLE = "idle"
-    CONNECTING = "connecting"
-    CONNECTED = "connected"
-    LOST = "lost"
-
-
-@dataclass(frozen=True, slots=True)
-class CommandDone:
-    """The drone answered ``ok`` or a value to request `request_id`."""
-
-    request_id: int
-    command: TelloCommand
-    reply: Reply
-
-
-@dataclass(frozen=True, slots=True)
-class CommandFailed:
-    """Request `request_id` failed: refused (`TelloCommandError`), unanswered
-    (`CommandTimeout`), garbled (`TelloReplyError`), cancelled (`CommandRejected`) or
-    cut off (`LinkLost`)."""
-
-    request_id: int
-    command: TelloCommand
-    error: SketchpilotError
-
-
-@dataclass(frozen=True, slots=True)
-class StateReceived:
-    state: TelloState
-    time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class LinkDown:
-    """No state for `silence_s`: the session is over."""
-
-    silence_s: float
-
-
-Event = CommandDone | CommandFailed | StateReceived | LinkDown
 
 
 @dataclass(slots=True)
@@ -145,6 +64,7 @@ class _Pending:
     deadline_s: float = math.inf
     next_send_s: float = math.inf
     sends_left: int = 0
+    sent_height_m: float = 0.0
 
 
 class TelloSession:
@@ -166,12 +86,17 @@ class TelloSession:
         self._rc_dirty = False
         self._rc_set_s = -math.inf
         self._rc_sent_s = -math.inf
+        self._flight = FlightPhases()
         self.ignored_datagrams = 0
         """Datagrams dropped: state that did not parse, replies nobody waited for."""
 
     @property
     def phase(self) -> SessionPhase:
         return self._phase
+
+    @property
+    def flight_phase(self) -> DroneState:
+        return self._flight.phase
 
     @property
     def busy(self) -> bool:
@@ -191,11 +116,12 @@ class TelloSession:
 
     def connect(self, now_s: float) -> int:
         """Send ``command`` (enter SDK mode); the session is connected on its ``ok``.
+        After a lost link this starts again, the flight phase kept.
 
         Raises:
-            CommandRejected: connect was already called.
+            CommandRejected: already connecting or connected.
         """
-        if self._phase is not SessionPhase.IDLE:
+        if self._phase not in (SessionPhase.IDLE, SessionPhase.LOST):
             raise CommandRejected(f"the session is already {self._phase.value}")
         self._phase = SessionPhase.CONNECTING
         self._connect_id = self._enqueue(cmds.command(), now_s)
@@ -238,6 +164,49 @@ class TelloSession:
         self._rc_dirty = True
         self._send_rc_if_due(now_s)
 
+    def takeoff(self, now_s: float) -> int:
+        """Queue ``takeoff``: TAKING_OFF until its outcome. Returns its request id.
+
+        Raises:
+            CommandRejected: in the air or landing, or not connected. LinkLost: lost.
+        """
+        self._flight.check_takeoff()
+        request_id = self.request(cmds.takeoff(), now_s)
+        self._flight.takeoff_sent()
+        return request_id
+
+    def land(self, now_s: float) -> int | None:
+        """Stop the sticks and queue ``land``: LANDING until its outcome. Returns its
+        request id, or None when not in the air (nothing is sent).
+
+        Raises:
+            CommandRejected, LinkLost: as for `request`.
+        """
+        if not self._flight.can_land():
+            return None
+        self._check_connected()
+        self.stop_rc()
+        request_id = self.request(cmds.land(), now_s)
+        self._flight.land_sent()
+        return request_id
+
+    def fly(self, values: tuple[int, int, int, int], now_s: float) -> bool:
+        """The sticks as `rc`, when connected and flying or hovering; else nothing is
+        sent and False is returned. All zero is hovering, anything else flying.
+
+        Raises:
+            ValueError: a value is out of range.
+        """
+        if self._phase is not SessionPhase.CONNECTED or not self._flight.can_fly():
+            return False
+        self.rc(*values, now_s=now_s)
+        self._flight.flown(hover=not any(values))
+        return True
+
+    def reset(self) -> None:
+        """Out of an emergency stop or a crash: LANDED (a Tello needs nothing sent)."""
+        self._flight.reset()
+
     def stop_rc(self) -> None:
         """Stop streaming the stick setpoint, sending nothing (before ``land``: the
         drone ignores sticks while landing, and no rc then overlaps its reply)."""
@@ -251,6 +220,7 @@ class TelloSession:
         Allowed in every phase: stopping the motors is always worth a try.
         """
         self._send(cmds.emergency().encode(), now_s)
+        self._flight.emergency()
         self.stop_rc()
         self._quiet_until_s = now_s + self.config.emergency_quiet_s
         cancelled = CommandRejected("cancelled by an emergency stop")
@@ -279,7 +249,7 @@ class TelloSession:
         if pending.request_id == self._connect_id:
             self._on_connect_outcome(events[0], now_s)
         self._pump(now_s)
-        return events
+        return self._with_phases(events)
 
     def on_state(self, data: bytes, now_s: float) -> list[Event]:
         """A datagram on the state port; ones that do not parse are counted and dropped
@@ -292,7 +262,9 @@ class TelloSession:
         if self._phase is SessionPhase.LOST:
             return []
         self._last_state_s = now_s
-        return [StateReceived(state, now_s)]
+        change = self._flight.on_state(state)
+        received = StateReceived(state, now_s, self._flight.phase)
+        return [received] if change is None else [change, received]
 
     # -- time ----------------------------------------------------------------------
 
@@ -330,7 +302,7 @@ class TelloSession:
             self._rc_streaming = False
             events += self._fail_all(LinkLost(f"no state from the Tello for {silence_s:.1f} s"))
             events.append(LinkDown(silence_s))
-            return events
+            return self._with_phases(events)
         pending = self._inflight
         if pending is not None:
             if _due(pending.deadline_s, now_s):
@@ -340,10 +312,14 @@ class TelloSession:
                 if pending.request_id == self._connect_id:
                     self._phase = SessionPhase.IDLE
             elif _due(pending.next_send_s, now_s) and pending.sends_left > 0:
-                self._send_attempt(pending, now_s)
+                if pending.command.repeatable:
+                    self._send_attempt(pending, now_s)
+                else:
+                    events += self._unanswered(pending, now_s)
         if self._rc_streaming:
             if _due(self._rc_set_s + self.config.rc_expiry_s, now_s):
                 # Not refreshed: hover, and stop streaming (safety first).
+                self._flight.flown(hover=True)
                 self.stop_rc()
                 self._send(self._rc.encode(), now_s)
                 self._rc_sent_s = now_s
@@ -357,7 +333,7 @@ class TelloSession:
         ):
             self._enqueue(cmds.battery(), now_s)
         self._pump(now_s)
-        return events
+        return self._with_phases(events)
 
     # -- internals -------------------------------------------------------------------
 
@@ -379,10 +355,22 @@ class TelloSession:
             return
         pending = self._queue.popleft()
         pending.deadline_s = now_s + pending.timeout_s
-        pending.sends_left = self.config.attempts if pending.command.repeatable else 1
+        pending.sends_left = self.config.attempts
+        pending.sent_height_m = self._flight.height_m
         pending.next_send_s = now_s
         self._inflight = pending
         self._send_attempt(pending, now_s)
+
+    def _unanswered(self, pending: _Pending, now_s: float) -> list[Event]:
+        verdict = self._flight.unanswered(pending.command.verb, pending.sent_height_m)
+        if verdict is Unanswered.DONE:
+            self._inflight = None
+            return [CommandDone(pending.request_id, pending.command, Reply(ReplyKind.OK))]
+        if verdict is Unanswered.LOST:
+            self._send_attempt(pending, now_s)
+        else:
+            pending.next_send_s += pending.timeout_s / self.config.attempts
+        return []
 
     def _send_attempt(self, pending: _Pending, now_s: float) -> None:
         self._send(pending.command.encode(), now_s)
@@ -414,6 +402,18 @@ class TelloSession:
         if self._phase is SessionPhase.CONNECTING:
             self._phase = SessionPhase.IDLE
         return events
+
+    def _with_phases(self, events: list[Event]) -> list[Event]:
+        """`events`, each take-off or landing outcome followed by its phase change."""
+        out: list[Event] = []
+        for event in events:
+            out.append(event)
+            if isinstance(event, CommandDone | CommandFailed):
+                error = event.error if isinstance(event, CommandFailed) else None
+                change = self._flight.on_outcome(event.command.verb, error)
+                if change is not None:
+                    out.append(change)
+        return out
 
     def _on_connect_outcome(self, event: Event, now_s: float) -> None:
         self._connect_id = None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sketchpilot.drone.tello.session import CommandDone, CommandFailed, Event
+from sketchpilot.drone.tello.events import CommandDone, CommandFailed, Event
 
 
 def outcome(events: Sequence[Event], request_id: int) -> CommandDone | CommandFailed:

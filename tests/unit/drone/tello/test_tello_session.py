@@ -165,12 +165,15 @@ def test_a_lost_command_is_retried_then_times_out_after_7_s() -> None:
     assert battery_at - t0 == pytest.approx(7.0, abs=0.011)
 
 
-def test_takeoff_has_a_20_s_deadline_and_is_sent_once() -> None:
+def test_takeoff_has_a_20_s_deadline_and_is_sent_again_only_while_on_the_ground() -> None:
     pair = make_pair(lambda text: None if text == "takeoff" else b"ok")
     pair.connect()
     takeoff_id = pair.request(cmds.takeoff())
     pair.run(19.9)
-    assert pair.tello.texts().count("takeoff") == 1
+    # The fake reports the ground all along: the take-off was lost, at a third and two
+    # thirds of its deadline it goes again (a drone in the air would get none).
+    sent = [t for t, text in pair.tello.received if text == "takeoff"]
+    assert sent == pytest.approx([0.0, 20 / 3, 40 / 3], abs=0.011)
     assert not any(e for e in pair.events if isinstance(e, CommandFailed))
     pair.run(0.2)
     failed = pair.outcome(takeoff_id)
@@ -189,14 +192,14 @@ def test_a_retry_that_gets_through_completes_the_command() -> None:
     assert pair.tello.texts() == ["command", "sdk?", "sdk?"]
 
 
-def test_land_is_not_repeated_while_the_drone_is_landing() -> None:
+def test_an_unanswered_land_is_done_when_the_drone_reports_the_ground() -> None:
     pair = make_pair(lambda text: None if text == "land" else b"ok")
     pair.connect()
     land_id = pair.request(cmds.land())
     pair.run(7.5)
+    # Its ok was lost: sent once, done at its next send time (a third of 7 s).
     assert pair.tello.texts().count("land") == 1
-    failed = pair.outcome(land_id)
-    assert isinstance(failed, CommandFailed) and isinstance(failed.error, CommandTimeout)
+    assert isinstance(pair.outcome(land_id), CommandDone)
 
 
 def test_an_error_reply_fails_the_command_with_its_reason() -> None:
