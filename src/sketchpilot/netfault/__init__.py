@@ -13,7 +13,12 @@ from sketchpilot.netfault.faults import (
     FaultProfile,
     LinkFaults,
 )
-from sketchpilot.netfault.links import open_ardrone_link
+from sketchpilot.netfault.links import (
+    TelloLink,
+    open_ardrone_link,
+    open_tello_link,
+    steer_port_command,
+)
 from sketchpilot.netfault.relay import FaultyLink, TcpRelay, UdpRelay
 
 __all__ = [
@@ -25,6 +30,9 @@ __all__ = [
     "FaultyLink",
     "LinkFaults",
     "TcpRelay",
+    "TelloLink",
     "UdpRelay",
     "open_ardrone_link",
+    "open_tello_link",
+    "steer_port_command",
 ]

@@ -34,6 +34,8 @@ _log = logging.getLogger(__name__)
 
 _READ_BYTES = 65536
 Address = tuple[str, int]
+# What a relay may do to a client's datagram before it goes on (see `UdpRelay`).
+Rewrite = Callable[[bytes, Address], bytes]
 
 
 def _schedule(clock: Clock, at_s: float, send: Callable[[], None]) -> None:
@@ -77,10 +79,12 @@ class UdpRelay:
         clock: Clock,
         host: str = "127.0.0.1",
         port: int = 0,
+        rewrite: Rewrite | None = None,
     ) -> None:
         self.target = target
         self.forward, self.backward = forward, backward
         self._clock = clock
+        self._rewrite = rewrite
         self._sock = _udp_socket(host, port)
         self._upstream: dict[Address, socket.socket] = {}
         self._closed = False
@@ -89,6 +93,13 @@ class UdpRelay:
     @property
     def port(self) -> int:
         return int(self._sock.getsockname()[1])
+
+    def retarget(self, target: Address) -> None:
+        """Forward to `target` from now on (new upstream sockets; the old ones close)."""
+        if target == self.target:
+            return
+        self.target = target
+        self._close_upstreams()
 
     def _on_client(self) -> None:
         while not self._closed:
@@ -99,6 +110,8 @@ class UdpRelay:
             except OSError:
                 continue
             addr = (str(raw_addr[0]), int(raw_addr[1]))
+            if self._rewrite is not None:
+                data = self._rewrite(data, addr)
             upstream = self._upstream.get(addr) or self._open_upstream(addr)
             for at_s in self.forward.plan(self._clock.now_s()):
                 self.forward.counts.bytes_delivered += len(data)
@@ -134,15 +147,20 @@ class UdpRelay:
         if not self._closed:
             _send(self._sock, data, client)
 
+    def _close_upstreams(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sock in self._upstream.values():
+            loop.remove_reader(sock.fileno())
+            sock.close()
+        self._upstream.clear()
+
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        loop = asyncio.get_running_loop()
-        for sock in (self._sock, *self._upstream.values()):
-            loop.remove_reader(sock.fileno())
-            sock.close()
-        self._upstream.clear()
+        self._close_upstreams()
+        asyncio.get_running_loop().remove_reader(self._sock.fileno())
+        self._sock.close()
 
 
 class TcpRelay:
@@ -257,10 +275,18 @@ class FaultyLink:
         self._models.append((direction, model))
         return model
 
-    def udp(self, target: Address, *, port: int = 0, towards_drone: bool = True) -> UdpRelay:
+    def udp(
+        self,
+        target: Address,
+        *,
+        port: int = 0,
+        towards_drone: bool = True,
+        rewrite: Rewrite | None = None,
+    ) -> UdpRelay:
         """A UDP relay to `target`. towards_drone: the listening side is the client (AT
         commands, navdata wakes); False for a drone that sends to a client's fixed port
-        (Tello state and video): the listening side is then the drone.
+        (Tello state and video): the listening side is then the drone. rewrite: applied
+        to each datagram from the listening side before the faults.
 
         Raises:
             OSError: the port is taken.
@@ -272,6 +298,7 @@ class FaultyLink:
             backward=self._model(second),
             clock=self._clock,
             port=port,
+            rewrite=rewrite,
         )
         self._relays.udp.append(relay)
         return relay

@@ -8,7 +8,13 @@ import time
 from typing import cast
 
 from sketchpilot.clock import WallClock
-from sketchpilot.netfault import FaultProfile, FaultyLink, LinkFaults
+from sketchpilot.netfault import (
+    FaultProfile,
+    FaultyLink,
+    LinkFaults,
+    open_tello_link,
+    steer_port_command,
+)
 
 
 class Echo(asyncio.DatagramProtocol):
@@ -99,3 +105,64 @@ def test_tcp_through_a_lossy_relay_keeps_every_byte_in_order() -> None:
         server.close()
 
     asyncio.run(main())
+
+
+class FakeTello(asyncio.DatagramProtocol):
+    """Answers ok to its client and sends its state to the client's host at `state_port`
+    (changed by ``port``), from its command socket, as a Tello does."""
+
+    def __init__(self, state_port: int) -> None:
+        self.state_port = state_port
+        self.heard: list[bytes] = []
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = cast(asyncio.DatagramTransport, transport)
+
+    def datagram_received(self, data: bytes, addr: tuple[str | object, ...]) -> None:
+        self.heard.append(data)
+        if data.startswith(b"port "):
+            self.state_port = int(data.split()[1])
+        self.transport.sendto(b"ok", addr)
+        self.transport.sendto(b"h:42;", (str(addr[0]), self.state_port))
+
+
+def test_a_tello_link_carries_commands_and_steers_the_state_through_the_port_command() -> None:
+    async def main() -> None:
+        loop = asyncio.get_running_loop()
+        state_at_first, state_asked = client_socket(), client_socket()
+        link = await open_tello_link(
+            LinkFaults(), clock=WallClock(), client_state_port=state_at_first.getsockname()[1]
+        )
+        tello = FakeTello(link.state_port)  # the drone sends to the link
+        drone, _ = await loop.create_datagram_endpoint(lambda: tello, local_addr=("127.0.0.1", 0))
+        command_port = link.relay_commands(drone.get_extra_info("sockname")[:2])
+        commands = client_socket()
+        try:
+            commands.sendto(b"command", ("127.0.0.1", command_port))
+            assert await receive_all(commands, 0.2) == [b"ok"]
+            assert await receive_all(state_at_first, 0.05) == [b"h:42;"]
+            asked = state_asked.getsockname()[1]
+            commands.sendto(b"port %d 11111" % asked, ("127.0.0.1", command_port))
+            assert await receive_all(commands, 0.2) == [b"ok"]
+            # The drone was told the link's ports; the state follows to the asked one.
+            assert tello.heard[-1] == b"port %d %d" % (link.state_port, link.video_port)
+            assert await receive_all(state_asked, 0.05) == [b"h:42;"]
+            assert await receive_all(state_at_first, 0.05) == []
+            link.black_out(0.2)
+            drone.sendto(b"h:43;", ("127.0.0.1", link.state_port))
+            assert await receive_all(state_asked, 0.25) == []  # the state is blacked out too
+            drone.sendto(b"h:44;", ("127.0.0.1", link.state_port))
+            assert await receive_all(state_asked, 0.2) == [b"h:44;"]
+        finally:
+            for sock in (commands, state_at_first, state_asked):
+                sock.close()
+            drone.close()
+            await link.close()
+
+    asyncio.run(main())
+
+
+def test_only_a_well_formed_port_command_is_steered() -> None:
+    assert steer_port_command(b"port 9000 9001\r\n", 1, 2) == (b"port 1 2", (9000, 9001))
+    for data in (b"port 0 9001", b"port 9000", b"port a b", b"rc 0 0 0 0", b"\xff\xfe"):
+        assert steer_port_command(data, 1, 2) == (data, None)
