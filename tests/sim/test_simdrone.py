@@ -69,7 +69,7 @@ def test_a_stepped_flight_streams_frames_with_matching_ground_truth_on_the_sim_c
         assert ids == sorted(ids) and len(set(ids)) == len(ids)
         assert ids[-1] - ids[0] >= 115
         last = frames[-1]
-        truth = drone.truth_for(last.frame_id)
+        truth = last.truth  # on the frame itself
         assert truth is not None and truth.frame_id == last.frame_id
         assert truth.time_s == pytest.approx(last.time_s)
         assert 100.0 <= frames[0].time_s < last.time_s <= clock.now_s() + 1e-9

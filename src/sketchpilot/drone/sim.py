@@ -20,7 +20,7 @@ Frame and telemetry times are on the given clock: the clock's time at `connect()
 simulator's time 0.
 
 Ground truth is for evaluation: each frame carries its own (`Frame.truth`, which real
-drivers leave None); `last_truth`, `truth_for(frame_id)` and `world` are the simulated
+drivers leave None); `last_truth` (the newest frame's) and `world` are the simulated
 drone's own, outside the `Drone` interface.
 
 The simulator process is started through multiprocessing (a fork server, or 'spawn'),
@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections import OrderedDict
 from collections.abc import AsyncIterator
 
 import numpy as np
@@ -51,9 +50,6 @@ from sketchpilot.sim.world import World
 
 log = logging.getLogger(__name__)
 
-# How many recent frames `truth_for` remembers.
-TRUTH_HISTORY = 256
-
 
 class SimDrone:
     """The simulated AR.Drone-like quadcopter (see the module docstring).
@@ -71,7 +67,6 @@ class SimDrone:
         self._paced = bool(paced)
         self._frames: Latest[Frame] = Latest()
         self._telemetry: Latest[Telemetry] = Latest()
-        self._truths: OrderedDict[int, GroundTruth] = OrderedDict()
         self._last_truth: GroundTruth | None = None
         self._offset_s = 0.0
         self._sim_time_s = 0.0
@@ -105,10 +100,6 @@ class SimDrone:
     def last_truth(self) -> GroundTruth | None:
         """Ground truth of the newest frame (same frame_id), or None before the first."""
         return self._last_truth
-
-    def truth_for(self, frame_id: int) -> GroundTruth | None:
-        """Ground truth of a recent frame (the last 256), or None."""
-        return self._truths.get(frame_id)
 
     @property
     def child_pid(self) -> int | None:
@@ -162,9 +153,6 @@ class SimDrone:
     ) -> None:
         t = self._offset_s + time_s
         truth = dataclasses.replace(truth, time_s=t)
-        self._truths[frame_id] = truth
-        while len(self._truths) > TRUTH_HISTORY:
-            self._truths.popitem(last=False)
         self._last_truth = truth
         self._frames.publish(Frame(frame_id, t, image, truth))
 
