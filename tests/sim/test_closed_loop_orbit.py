@@ -1,23 +1,29 @@
 """ORBIT on the real simulator: once round the ball, collecting as it goes.
 
 The flight is judged twice: with the simulator's ground-truth box as the "tracker"
-(the orbit and the collection alone), and with the real default tracker.
+(the orbit and the collection alone), and with the real default tracker. And once past
+a vase that hides the ball for a moment (the obstacle scene), with the ground truth.
 """
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from pathlib import Path
 
 import pytest
 
-from sketchpilot.control.autopilot import OrbitDirection
+from sketchpilot.control.autopilot import OrbitDirection, OrbitPlan
 from sketchpilot.control.collect import CollectPlan, CollectReport, collect
 from sketchpilot.control.headless import SimFlight
+from sketchpilot.control.modes import Mode
 from sketchpilot.dataset.collector import CollectorParams
+from sketchpilot.dataset.stats import collection_stats
 from sketchpilot.dataset.store import read_collection
+from sketchpilot.events import FlightNotice
 from sketchpilot.geometry import Pose
-from sketchpilot.sim.config import SimConfig
+from sketchpilot.sim.config import CameraParams, SimConfig
+from sketchpilot.sim.scenes import obstacle_world
 
 pytestmark = pytest.mark.slow
 
@@ -69,3 +75,50 @@ def test_an_orbit_of_360_degrees_collects_30_images_covering_90_percent_of_views
 
 def test_an_orbit_with_the_default_tracker_also_goes_all_the_way_round(tmp_path: Path) -> None:
     check(orbit_once(tmp_path, "default"))
+
+
+def test_an_orbit_past_a_vase_that_hides_the_ball_searches_finds_it_again_and_goes_round(
+    tmp_path: Path,
+) -> None:
+    # The orbit's own part of the ball going behind something: with the ground-truth
+    # "tracker" (lost exactly while the ball is fully hidden) in the obstacle scene.
+    camera = dataclasses.replace(CameraParams.load(), width_px=320, height_px=180, fps=15.0)
+    # Hovering 1.2 m west of the ball, facing it: the vase is a quarter of the way round.
+    config = SimConfig(camera=camera, world=obstacle_world(), start_pose=Pose(1.3, 0.6, 1.1, 0.0))
+
+    async def fly() -> tuple[int, list[Mode], list[str]]:
+        rate = CollectorParams(rate_hz=2.0)
+        async with SimFlight(
+            config, tracker="truth", data_dir=tmp_path, collector_params=rate
+        ) as sim:
+            said: list[str] = []
+
+            def hear(event: object) -> None:
+                if isinstance(event, FlightNotice):
+                    said.append(event.text)
+
+            sim.station.bus.subscribe(hear)
+            await sim.takeoff()
+            sim.select("ball")
+            await sim.wait(0.5)
+            sim.flight.start_collection("ball", "soccer ball")
+            sim.flight.start_orbit(OrbitPlan(speed_deg_s=16.0), sim.now_s())
+            modes = []
+            start_s = sim.now_s()
+            while sim.now_s() - start_s < 90.0 and not sim.crashes:
+                await sim.wait(0.25)
+                modes.append(sim.flight.mode)
+                if sim.flight.mode in (Mode.TRACKING, Mode.MANUAL):
+                    break
+            await sim.flight.flush()
+            sim.flight.stop_collection()
+            return sim.crashes, modes, said
+
+    crashes, modes, said = asyncio.run(fly())
+    assert crashes == 0
+    assert Mode.LOST in modes, "the vase never hid the ball: the test proves nothing"
+    assert modes[-1] is Mode.TRACKING, said
+    assert any("Found the target again" in text for text in said), said
+    stats = collection_stats(read_collection(tmp_path / "ball").samples)
+    assert stats.images >= 30
+    assert stats.coverage >= 0.9

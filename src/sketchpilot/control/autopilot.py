@@ -33,7 +33,6 @@ the distance from the box's scale, vz the altitude.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 from sketchpilot.checks import check_range
@@ -46,14 +45,12 @@ from sketchpilot.control.orbit_plan import DEFAULT_ORBIT_SPEED_DEG_S as DEFAULT_
 from sketchpilot.control.orbit_plan import OrbitDirection as OrbitDirection
 from sketchpilot.control.orbit_plan import OrbitPlan as OrbitPlan
 from sketchpilot.control.orbit_range import RangeEstimator, toward_speed_m_s
-from sketchpilot.control.orbit_search import LastSeen
+from sketchpilot.control.orbit_search import LastSeen, Odometer, Sightings
 from sketchpilot.control.pd import PdController, PdGains
 from sketchpilot.drone.api import Telemetry
 from sketchpilot.geometry import BoxPx, wrap_angle_rad
 from sketchpilot.vision.tracker import TrackResult
 
-# How long before the newest tracked frame the search trusts where the target was.
-SEEN_BEFORE_LOSS_S = 0.3
 TOO_CLOSE_WARNING = "too close to the target: forward motion is blocked, backing off"
 
 
@@ -220,7 +217,7 @@ class Autopilot:
         self._orbit: OrbitPlan | None = None
         self._orbit_ctl: OrbitController | None = None
         self._ranges = RangeEstimator()
-        self._seen: deque[LastSeen] = deque(maxlen=120)
+        self._seen = Sightings()
         self._last_height_px = 0.0
         self._last_output: AutopilotOutput | None = None
         self._bearing = _Rate(wrap=True)
@@ -240,15 +237,13 @@ class Autopilot:
 
     @property
     def last_seen(self) -> LastSeen | None:
-        """Where the target was when last seen for sure (for a search after a loss): the
-        tracked frame SEEN_BEFORE_LOSS_S before the newest, or the oldest one kept."""
-        # A tracker slips for a few frames before it says lost (onto whatever took
-        # the target's place): trust the frame SEEN_BEFORE_LOSS_S before the newest.
-        newest = self._seen[-1] if self._seen else None
-        for seen in reversed(self._seen):
-            if newest is not None and newest.time_s - seen.time_s >= SEEN_BEFORE_LOSS_S:
-                return seen
-        return self._seen[0] if self._seen else None
+        """Where the target was when last seen for sure (for a search after a loss)."""
+        return self._seen.last
+
+    @property
+    def odometer(self) -> Odometer:
+        """Where the drone is, from its telemetry (a search goes on integrating it)."""
+        return self._seen.odometer
 
     @property
     def ranges(self) -> RangeEstimator:
@@ -325,12 +320,16 @@ class Autopilot:
             self._orbit_ctl.pause()
             self._last_output = None
 
-    def resume_orbit(self) -> None:
-        """Go on with the orbit from where it stopped (after a search, or a stop)."""
+    def resume_orbit(self, passed_rad: float = 0.0) -> None:
+        """Go on with the orbit from where it stopped (after a search, or a stop), or
+        from passed_rad further round (a search that circled on past an obstacle)."""
         if self._orbit_ctl is not None:
-            self._orbit_ctl.resume()
+            self._orbit_ctl.resume(passed_rad)
             self._last_output = None
             self._last_time_s = None
+            # What the search flew, no tracked frame saw: the range's dead reckoning
+            # must count it (a return towards the target, a back-off).
+            self._ranges.add_travel(self._seen.toward_since_newest_m())
 
     def stop_orbit(self) -> None:
         self._orbit = None
@@ -467,15 +466,7 @@ class Autopilot:
         azimuth_rad = -math.atan(right_tan)
         toward = toward_speed_m_s(telemetry, azimuth_rad, -below_axis_rad)
         self._ranges.observe_motion(time_s, box_height_px, toward)
-        self._seen.append(
-            LastSeen(
-                time_s=time_s,
-                heading_rad=telemetry.yaw_rad,
-                elevation_rad=-below_horizon_rad,
-                altitude_m=telemetry.altitude_m,
-                range_m=self._ranges.range_m(box_height_px),
-            )
-        )
+        self._seen.add(time_s, telemetry, -below_horizon_rad, self._ranges.range_m(box_height_px))
 
     def _dt_s(self, time_s: float) -> float:
         """Seconds since the last tracked frame; 0 for the first after a selection."""

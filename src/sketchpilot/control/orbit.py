@@ -255,10 +255,13 @@ class OrbitController:
             self._resume_phase = self.phase
         self.phase = OrbitPhase.SEARCHING
 
-    def resume(self) -> None:
-        """Go on from where the orbit stopped (after a search, or stop and go)."""
+    def resume(self, passed_rad: float = 0.0) -> None:
+        """Go on from where the orbit stopped (after a search, or stop and go), or from
+        passed_rad further round (a heading turn; only one in the orbit's way counts)."""
         if self.phase is OrbitPhase.SEARCHING:
             self.phase = self._resume_phase
+            if self.phase is OrbitPhase.CIRCLING:
+                self._turned_rad += max(0.0, self._sign * passed_rad)
         self._last_yaw_rad = None
         self._elapsed_s = 0.0
         self._strafe = self._start_roll

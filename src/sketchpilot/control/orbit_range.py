@@ -12,6 +12,7 @@ ways to learn it, neither needing to know the object:
   grown or shrunk enough and the drone has moved far enough to make it well posed.
   Once the fit is known, the distance flown also gives the distance without the box
   (`dead_reckoned_m`): a check on a box that stops growing while the drone closes in.
+  What the drone flies while no frame is tracked (a search) is added by `add_travel`.
 - Circling the target: the drone slides sideways at v and its heading (which follows
   the target) turns at w, so the radius is v / w, and K = radius * h.
 
@@ -173,6 +174,12 @@ class RangeEstimator:
         if self._fit_k is None:
             return None
         return self._fit_d0_m - self._travel_m
+
+    def add_travel(self, toward_m: float) -> None:
+        """The drone flew toward_m metres towards the target (negative: away) while no
+        frame was tracked (during a search after a loss, from its odometer)."""
+        if math.isfinite(toward_m):
+            self._travel_m += toward_m
 
     def restart_orbit(self) -> None:
         """The circling starts (again): its filters start from zero."""

@@ -4,18 +4,24 @@ When the tracker loses the target mid-orbit (it went behind something, or the tr
 slipped), circling on would carry the drone away from where the target is. The search
 stops circling and, for `OrbitParams.search_s` seconds:
 
+- flies back to where the drone was when it last saw the target, and from there backs
+  off `search_backoff_m` (0.3 m), which widens the view around the target. Where the
+  drone is comes from its telemetry alone (`Odometer`: the body velocity turned by the
+  heading, integrated), good over the few seconds of a search. A drone that stopped
+  behind something (a vase beside the ball, a pole) would otherwise hover there, blind,
+  until the search runs out: going back is what brings the target into view again;
 - turns back to the heading of the last frame that saw the target, so that the target,
   if still there, is where its last box was: exactly where the tracker's re-detection
   looks first;
-- backs off `search_backoff_m` (0.3 m), which widens the view around the target;
 - climbs or descends towards the target's last elevation (its height from the last
   frame's angle above the horizon and its estimated distance; the drone's own height
   when the distance is unknown).
 
 A target lost again within a few degrees of where the orbit last went on after a search
-has something in the way that the search cannot see round (a pole, a lamp): then the
-search first *passes* it, circling on blind for `coast_s` with the orbit's last command,
-and looks for the target on the other side.
+has something in the way that the search cannot see round: then the search first
+*passes* it, circling on blind for `coast_s` with the orbit's circling command, and looks
+for the target on the other side: it turns towards where the target should be (from
+the odometer and the target's last distance), hovering where the pass ended.
 
 Each frame meanwhile goes to the tracker, whose re-detection decides when the target is
 found again (the flight then resumes the orbit); it is a pure function of the time and
@@ -25,6 +31,7 @@ the telemetry, like the autopilot.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from sketchpilot.command import PartialCommand
@@ -36,6 +43,50 @@ _YAW_MAX = 0.35
 _CLIMB_GAIN = 1.0  # vz command per metre of height error
 _CLIMB_MAX = 0.3
 _BACKOFF_PITCH = 0.1
+# Flying back to a point: command per metre of distance, less per m/s of speed (so that
+# the drone stops there rather than overshoots), at most _MOVE_MAX (0.24 m/s on the
+# AR.Drone); within _ARRIVED_M the drone's own hover holds it.
+_MOVE_GAIN = 0.5
+_MOVE_DAMPING = 0.3
+_MOVE_MAX = 0.12
+_ARRIVED_M = 0.05
+# How long before the newest tracked frame the search trusts where the target was, and
+# goes back to: a tracker slips for a few frames (0.3 s) before it says lost, and a
+# drone circling at 8 deg/s coasts on into what hides the target for a moment more; a
+# second back, it saw the target for sure, from 0.13 m back along a 0.9 m orbit.
+SEEN_BEFORE_LOSS_S = 1.0
+
+
+class Odometer:
+    """Where the drone is in the plane, from its telemetry alone: the body-frame velocity
+    turned by the heading, integrated (metres, in a frame of its own, origin where it
+    started). It drifts with the velocity's errors: trust it over seconds, not minutes.
+
+    max_gap_s: a longer gap between two samples is not integrated across.
+    """
+
+    def __init__(self, max_gap_s: float = 0.5) -> None:
+        self.x_m = 0.0
+        self.y_m = 0.0
+        self._max_gap_s = max_gap_s
+        self._last_s: float | None = None
+
+    @property
+    def position_m(self) -> tuple[float, float]:
+        return (self.x_m, self.y_m)
+
+    def update(self, telemetry: Telemetry) -> tuple[float, float]:
+        """Integrate up to this sample (an older or repeated sample adds nothing)."""
+        last = self._last_s
+        if last is not None and telemetry.time_s <= last:
+            return self.position_m
+        self._last_s = telemetry.time_s
+        if last is not None and telemetry.time_s - last <= self._max_gap_s:
+            dt_s = telemetry.time_s - last
+            c, s = math.cos(telemetry.yaw_rad), math.sin(telemetry.yaw_rad)
+            self.x_m += (c * telemetry.vx_m_s - s * telemetry.vy_m_s) * dt_s
+            self.y_m += (s * telemetry.vx_m_s + c * telemetry.vy_m_s) * dt_s
+        return self.position_m
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,7 +95,8 @@ class LastSeen:
 
     time_s: its time. heading_rad: the drone's heading then. elevation_rad: the
     target's angle above the horizon. altitude_m: the drone's height. range_m: the
-    target's estimated distance (None when unknown).
+    target's estimated distance (None when unknown). position_m: the drone's (x, y)
+    then, by its `Odometer` (None without one).
     """
 
     time_s: float
@@ -52,6 +104,7 @@ class LastSeen:
     elevation_rad: float
     altitude_m: float
     range_m: float | None
+    position_m: tuple[float, float] | None = None
 
     @property
     def target_altitude_m(self) -> float:
@@ -59,9 +112,65 @@ class LastSeen:
             return self.altitude_m
         return self.altitude_m + self.range_m * math.tan(self.elevation_rad)
 
+    @property
+    def target_position_m(self) -> tuple[float, float] | None:
+        """Where the target is in the odometer's plane (None: distance or position
+        unknown); the target was centred, so it lay along the heading."""
+        if self.position_m is None or self.range_m is None:
+            return None
+        ahead_m = self.range_m * math.cos(self.elevation_rad)
+        x, y = self.position_m
+        return (x + ahead_m * math.cos(self.heading_rad), y + ahead_m * math.sin(self.heading_rad))
+
+
+class Sightings:
+    """The tracked frames of the last seconds: where the target was, and where the drone
+    was (its odometer), for a search after a loss."""
+
+    def __init__(self, keep: int = 120) -> None:
+        self._seen: deque[LastSeen] = deque(maxlen=keep)
+        self.odometer = Odometer()
+
+    def clear(self) -> None:
+        """A new target: nothing seen yet (the odometer goes on: it has no target)."""
+        self._seen.clear()
+
+    def add(
+        self, time_s: float, telemetry: Telemetry, elevation_rad: float, range_m: float | None
+    ) -> None:
+        position = self.odometer.update(telemetry)
+        seen = LastSeen(
+            time_s, telemetry.yaw_rad, elevation_rad, telemetry.altitude_m, range_m, position
+        )
+        self._seen.append(seen)
+
+    def toward_since_newest_m(self) -> float:
+        """How far the drone has flown towards the target (along the heading of the
+        newest sighting, where the centred target lay) since that sighting, metres."""
+        newest = self._seen[-1] if self._seen else None
+        if newest is None or newest.position_m is None:
+            return 0.0
+        x, y = self.odometer.position_m
+        dx, dy = x - newest.position_m[0], y - newest.position_m[1]
+        return dx * math.cos(newest.heading_rad) + dy * math.sin(newest.heading_rad)
+
+    @property
+    def last(self) -> LastSeen | None:
+        """Where the target was when last seen for sure: the frame SEEN_BEFORE_LOSS_S
+        before the newest, or the oldest one kept."""
+        newest = self._seen[-1] if self._seen else None
+        for seen in reversed(self._seen):
+            if newest is not None and newest.time_s - seen.time_s >= SEEN_BEFORE_LOSS_S:
+                return seen
+        return self._seen[0] if self._seen else None
+
 
 class OrbitSearch:
-    """The search's commands, from its start until `search_s` has passed."""
+    """The search's commands, from its start until `search_s` has passed.
+
+    odometer: the drone's (the autopilot's `Sightings.odometer`, which the search goes
+    on integrating); None: the search backs off without knowing where it is.
+    """
 
     def __init__(
         self,
@@ -74,6 +183,7 @@ class OrbitSearch:
         max_altitude_m: float,
         coast: PartialCommand | None = None,
         coast_s: float = 0.0,
+        odometer: Odometer | None = None,
     ) -> None:
         self.last = last
         self.start_s = start_s
@@ -84,6 +194,10 @@ class OrbitSearch:
         self._goal_altitude_m = min(max(last.target_altitude_m, min_altitude_m), max_altitude_m)
         self._backed_m = 0.0
         self._last_time_s: float | None = None
+        self._odometer = odometer if last.position_m is not None else None
+        self.goal_m: tuple[float, float] | None = None
+        self._start_yaw_rad: float | None = None
+        self.coasted_rad = 0.0
 
     @property
     def total_s(self) -> float:
@@ -104,14 +218,56 @@ class OrbitSearch:
         """The search's command on every axis; hover until there is telemetry."""
         if telemetry is None:
             return PartialCommand(0.0, 0.0, 0.0, 0.0)
+        here = None if self._odometer is None else self._odometer.update(telemetry)
         if self.coast is not None and telemetry.time_s < self.start_s + self.coast_s:
+            if self._start_yaw_rad is None:
+                self._start_yaw_rad = telemetry.yaw_rad
+            # How far round the pass went: the orbit goes on from there.
+            self.coasted_rad = wrap_angle_rad(telemetry.yaw_rad - self._start_yaw_rad)
             return self.coast
+        climb = _CLIMB_GAIN * (self._goal_altitude_m - telemetry.altitude_m)
+        vz = min(max(climb, -_CLIMB_MAX), _CLIMB_MAX)
+        heading_rad = self.last.heading_rad
+        target = self.last.target_position_m
+        if here is not None and target is not None and self.coast is not None:
+            # Past the obstacle the heading of the last sighting is out of date.
+            heading_rad = math.atan2(target[1] - here[1], target[0] - here[0])
+        heading_error = wrap_angle_rad(heading_rad - telemetry.yaw_rad)
+        yaw_rate = min(max(_YAW_GAIN * heading_error, -_YAW_MAX), _YAW_MAX)
+        if here is None:
+            return PartialCommand(0.0, self._back_off(telemetry), vz, yaw_rate)
+        if self.goal_m is None:
+            self.goal_m = self._goal(here, heading_rad)
+        roll, pitch = self._fly_to(self.goal_m, here, telemetry)
+        return PartialCommand(roll, pitch, vz, yaw_rate)
+
+    def _goal(self, here: tuple[float, float], heading_rad: float) -> tuple[float, float]:
+        """Where the search hovers: where the target was last seen from (or, after a
+        pass, where the pass ended), backed off from the target."""
+        x, y = here if self.coast is not None else (self.last.position_m or here)
+        back = self._backoff_m
+        return (x - back * math.cos(heading_rad), y - back * math.sin(heading_rad))
+
+    def _back_off(self, telemetry: Telemetry) -> float:
+        """Without an odometer: pitch back until backoff_m has been flown."""
         last, self._last_time_s = self._last_time_s, telemetry.time_s
         if last is not None and 0 < telemetry.time_s - last < 0.5:
             self._backed_m += -telemetry.vx_m_s * (telemetry.time_s - last)
-        heading_error = wrap_angle_rad(self.last.heading_rad - telemetry.yaw_rad)
-        yaw_rate = min(max(_YAW_GAIN * heading_error, -_YAW_MAX), _YAW_MAX)
-        pitch = -_BACKOFF_PITCH if self._backed_m < self._backoff_m else 0.0
-        climb = _CLIMB_GAIN * (self._goal_altitude_m - telemetry.altitude_m)
-        vz = min(max(climb, -_CLIMB_MAX), _CLIMB_MAX)
-        return PartialCommand(0.0, pitch, vz, yaw_rate)
+        return -_BACKOFF_PITCH if self._backed_m < self._backoff_m else 0.0
+
+    @staticmethod
+    def _fly_to(
+        goal: tuple[float, float], here: tuple[float, float], telemetry: Telemetry
+    ) -> tuple[float, float]:
+        """(roll, pitch) towards goal: roll > 0 flies left, pitch > 0 forward."""
+        ex, ey = goal[0] - here[0], goal[1] - here[1]
+        if math.hypot(ex, ey) < _ARRIVED_M:
+            return 0.0, 0.0
+        c, s = math.cos(telemetry.yaw_rad), math.sin(telemetry.yaw_rad)
+        forward_m, left_m = c * ex + s * ey, -s * ex + c * ey
+
+        def axis(error_m: float, speed_m_s: float) -> float:
+            value = _MOVE_GAIN * error_m - _MOVE_DAMPING * speed_m_s
+            return min(max(value, -_MOVE_MAX), _MOVE_MAX)
+
+        return axis(left_m, telemetry.vy_m_s), axis(forward_m, telemetry.vx_m_s)

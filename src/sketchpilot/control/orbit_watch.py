@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from sketchpilot.command import PartialCommand
 from sketchpilot.control.autopilot import Autopilot
+from sketchpilot.control.orbit import OrbitPhase
 from sketchpilot.control.orbit_search import OrbitSearch
 from sketchpilot.dataset.stats import COVERAGE_BINS, azimuth_bin
 from sketchpilot.drone.api import Telemetry
@@ -62,6 +63,7 @@ class OrbitWatch:
         self._said_all_round = False
         self._ok_frames = 0
         self._resumed_at_deg: float | None = None
+        self._circling: PartialCommand | None = None
         self.search: OrbitSearch | None = None
 
     # --- coverage --------------------------------------------------------------------
@@ -100,7 +102,9 @@ class OrbitWatch:
     ) -> str | None:
         """The target was lost: start a search if an orbit was on. Returns what to say.
 
-        last_command: the orbit's last command, to circle on with past an obstacle.
+        last_command: the orbit's last command. At a first loss it is kept: a repeated
+        loss circles on past the obstacle with it (the command of the orbit found again
+        is still ramping up its turn, too slow to get past).
         """
         last = autopilot.last_seen
         status = autopilot.orbit_status()
@@ -113,12 +117,12 @@ class OrbitWatch:
         room_m = 0.0 if status.radius_m is None else status.max_radius_m - status.radius_m
         resumed = self._resumed_at_deg
         coast = None
-        if (
-            resumed is not None
-            and last_command is not None
-            and abs(status.turned_deg - resumed) < REPEAT_LOSS_DEG
-        ):
-            coast = PartialCommand(last_command.roll, 0.0, 0.0, last_command.yaw_rate)
+        if resumed is not None and abs(status.turned_deg - resumed) < REPEAT_LOSS_DEG:
+            circling = self._circling or last_command
+            if circling is not None:
+                coast = PartialCommand(circling.roll, 0.0, 0.0, circling.yaw_rate)
+        else:
+            self._circling = last_command if status.phase is OrbitPhase.CIRCLING else None
         self._resumed_at_deg = None
         self.search = OrbitSearch(
             last,
@@ -129,6 +133,7 @@ class OrbitWatch:
             max_altitude_m=p.max_altitude_m,
             coast=coast,
             coast_s=COAST_S,
+            odometer=autopilot.odometer,
         )
         if coast is not None:
             return (
@@ -159,8 +164,9 @@ class OrbitWatch:
         """The tracker found the target again: the orbit resumes. Returns what to say."""
         if self.search is None:
             return None
+        passed_rad = self.search.coasted_rad
         self.search = None
-        autopilot.resume_orbit()
+        autopilot.resume_orbit(passed_rad)
         status = autopilot.orbit_status()
         turned = 0.0 if status is None else status.turned_deg
         self._resumed_at_deg = turned

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from sketchpilot.clock import Clock
 from sketchpilot.drone.api import Drone
+from sketchpilot.sim.scenes import Scene
 
 DRONE_KINDS = ("sim", "ardrone", "tello", "mavlink")
 
@@ -86,6 +87,13 @@ def add_drone_arguments(parser: argparse.ArgumentParser) -> None:
         help="simulator only: a 320 x 180 camera at 15 fps instead of 640 x 360 at 30 fps "
         "(several times less CPU, for many drones on one computer)",
     )
+    group.add_argument(
+        "--sim-scene",
+        choices=[scene.value for scene in Scene],
+        default="lab",
+        help="simulator only: the room; lab (default) or obstacle, the same lab with a vase "
+        "beside the ball that hides it for a moment as an orbit passes behind it",
+    )
 
 
 def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
@@ -94,6 +102,7 @@ def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
 
     from sketchpilot.drone.sim import SimDrone
     from sketchpilot.sim.config import CameraParams, SimConfig
+    from sketchpilot.sim.scenes import scene_world
 
     seed = int(getattr(args, "sim_seed", 0))
     if seed < 0:
@@ -101,7 +110,9 @@ def _build_sim(args: argparse.Namespace, clock: Clock) -> DroneHandle:
     camera = CameraParams.load()
     if getattr(args, "sim_quick", False):
         camera = dataclasses.replace(camera, width_px=320, height_px=180, fps=15.0)
-    return DroneHandle(SimDrone(SimConfig(camera=camera, seed=seed), clock=clock, paced=True))
+    world = scene_world(Scene(getattr(args, "sim_scene", "lab")))
+    config = SimConfig(camera=camera, world=world, seed=seed)
+    return DroneHandle(SimDrone(config, clock=clock, paced=True))
 
 
 def _build_tello(args: argparse.Namespace, clock: Clock) -> DroneHandle:

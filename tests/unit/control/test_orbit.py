@@ -1,5 +1,6 @@
 """The orbit: framing from far away, then circling, the radius limit, the range estimate
-and the search after a loss, on a small kinematic model with velocity telemetry."""
+and the search after a loss (an obstacle that hides the target for part of the circle
+included), on a small kinematic model with velocity telemetry."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from sketchpilot.command import PartialCommand
 from sketchpilot.control.autopilot import Autopilot, AutopilotParams, OrbitPlan
 from sketchpilot.control.orbit import OrbitParams, OrbitPhase, check_framing
 from sketchpilot.control.orbit_range import RangeEstimator
-from sketchpilot.control.orbit_search import LastSeen, OrbitSearch
+from sketchpilot.control.orbit_search import LastSeen, Odometer, OrbitSearch
 from sketchpilot.control.orbit_watch import COAST_S, OrbitWatch
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.errors import CommandRejected
@@ -273,3 +274,141 @@ def test_a_second_loss_where_the_orbit_went_on_passes_the_obstacle_before_search
     assert (coast.roll, coast.pitch, coast.vz, coast.yaw_rate) == (-0.1, 0.0, 0.0, 0.12)
     after = search.command(Room(x_m=-0.8).telemetry(2.0 + COAST_S + 0.1))
     assert after.roll == 0.0  # then it stops circling and searches
+
+
+def test_the_odometer_turns_the_body_velocity_by_the_heading_and_integrates_it() -> None:
+    odometer = Odometer()
+    heading = math.pi / 2  # facing north: forward is +y, left is -x
+    for i in range(11):
+        odometer.update(
+            Telemetry(i / 10, DroneState.FLYING, 80.0, 1.0, yaw_rad=heading, vx_m_s=1.0, vy_m_s=0.5)
+        )
+    assert odometer.position_m == pytest.approx((-0.5, 1.0))
+    # A repeated or older sample adds nothing; a gap over 0.5 s is not integrated across.
+    odometer.update(Telemetry(0.5, DroneState.FLYING, 80.0, 1.0, yaw_rad=heading, vx_m_s=9.0))
+    odometer.update(Telemetry(3.0, DroneState.FLYING, 80.0, 1.0, yaw_rad=heading, vx_m_s=9.0))
+    assert odometer.position_m == pytest.approx((-0.5, 1.0))
+
+
+def test_the_search_flies_back_to_where_the_target_was_seen_and_backs_off_from_there() -> None:
+    # The drone saw the target due east (heading 0) from (-0.9, -0.3); it has slid on to
+    # (-0.9, 0.1) and turned 0.4 rad, where something hides the target.
+    room = Room(x_m=-0.9, y_m=0.1, heading_rad=0.4)
+    odometer = Odometer()
+    start = (room.x_m, room.y_m)
+    odometer.x_m, odometer.y_m = start
+    last = LastSeen(0.0, 0.0, 0.0, 1.0, 0.9, position_m=(-0.9, -0.3))
+    search = OrbitSearch(
+        last,
+        0.0,
+        search_s=10.0,
+        backoff_m=0.3,
+        min_altitude_m=0.3,
+        max_altitude_m=3.0,
+        odometer=odometer,
+    )
+    t_s = 0.0
+    while t_s < 8.0:
+        command = search.command(room.telemetry(t_s))
+        room.fly(command.roll or 0.0, command.pitch or 0.0, command.yaw_rate or 0.0, 1 / 30)
+        t_s += 1 / 30
+    # Back where it saw the target, 0.3 m further from it, facing it again.
+    assert search.goal_m == pytest.approx((-1.2, -0.3))
+    assert math.hypot(room.x_m + 1.2, room.y_m + 0.3) < 0.08
+    assert abs(wrap_angle_rad(room.heading_rad)) < 0.05
+    # The odometer followed the drone (the room's velocities are exact).
+    assert odometer.position_m == pytest.approx((room.x_m, room.y_m), abs=0.03)
+
+
+def fly_orbit_past_an_obstacle(
+    hidden_deg: tuple[float, float], seconds: float = 120.0
+) -> tuple[Autopilot, OrbitWatch, Room, list[str], float]:
+    """An orbit from far away, as the flight runs it with its watch, while the target is
+    hidden from the drone between these two azimuths round it (degrees, counter-
+    clockwise, 0 east). Returns the autopilot, the watch, the room, what the watch said
+    and how close the drone came to the middle of the hidden arc's near edge."""
+    room = Room()
+    autopilot = Autopilot()
+    watch = OrbitWatch()
+    autopilot.select(room.box())
+    autopilot.start_orbit(OrbitPlan(speed_deg_s=15), room.box(), H)
+    said: list[str] = []
+    lost = False
+    last_command: PartialCommand | None = None
+    low, high = (math.radians(a) for a in hidden_deg)
+    middle = (low + high) / 2
+    # Something standing 0.3 m from the target in the middle of the hidden arc.
+    obstacle = (0.3 * math.cos(middle), 0.3 * math.sin(middle))
+    nearest_m = math.inf
+    t_s, dt_s = 0.0, 1 / 30
+    while t_s < seconds:
+        azimuth = math.atan2(room.y_m, room.x_m)
+        hidden = abs(wrap_angle_rad(azimuth - middle)) < (high - low) / 2
+        box = room.box()
+        found = watch.seen(not hidden)
+        telemetry = room.telemetry(t_s)
+        if lost and found:
+            lost = False
+            said.append(watch.found(autopilot) or "")
+        elif hidden and not lost:
+            lost = True
+            said.append(watch.lost(autopilot, t_s, last_command) or "")
+        if lost:
+            search = watch.search
+            assert search is not None and not search.over(t_s), f"gave up: {said}"
+            command = watch.command(telemetry)
+            assert command is not None
+        else:
+            out = autopilot.update(
+                TrackResult(box, 30.0, True, (box.cx, box.cy)), telemetry, W, H, t_s
+            )
+            if out.orbit_done:
+                break
+            command = last_command = out.command
+        nearest_m = min(nearest_m, math.dist((room.x_m, room.y_m), obstacle))
+        room.fly(command.roll or 0.0, command.pitch or 0.0, command.yaw_rate or 0.0, dt_s)
+        t_s += dt_s
+    return autopilot, watch, room, said, nearest_m
+
+
+def test_an_obstacle_that_hides_the_target_for_a_moment_is_searched_past_and_the_orbit_ends() -> (
+    None
+):
+    # Counter-clockwise from the west, the target is hidden a quarter of the way round.
+    autopilot, _, room, said, nearest_m = fly_orbit_past_an_obstacle((-100.0, -80.0))
+    assert autopilot.orbit is not None and autopilot.orbit_status() is not None
+    status = autopilot.orbit_status()
+    assert status is not None and status.turned_deg >= 360.0, said
+    assert any("stopped circling" in text for text in said), said
+    assert any("something is in the way" in text for text in said), said
+    assert sum("Found the target again" in text for text in said) >= 2, said
+    # It never flew into what hid the target, nor left the orbit's radius.
+    want_m = FOCAL_PX * 0.22 / (OrbitParams().framing_frac * H)
+    assert nearest_m > want_m - 0.3 - 0.1
+    assert 0.8 * want_m < room.distance_m < 1.2 * want_m
+    # The range still knows where the target is after the searches' flying.
+    reckoned = autopilot.ranges.dead_reckoned_m()
+    assert reckoned is not None and reckoned == pytest.approx(room.distance_m, abs=0.1)
+
+
+def test_what_a_search_flew_is_added_to_the_distance_flown() -> None:
+    autopilot = Autopilot()
+    room = Room(x_m=-3.0)
+    autopilot.select(room.box())
+    for i in range(90):  # towards the target at 0.5 m/s: the range fit is well posed
+        room.vx_m_s = 0.5
+        room.x_m += 0.5 / 30
+        box = room.box()
+        result = TrackResult(box, 30.0, True, (box.cx, box.cy))
+        autopilot.update(result, room.telemetry(i / 30), W, H, i / 30)
+    autopilot.ranges.freeze_fit()
+    before = autopilot.ranges.dead_reckoned_m()
+    assert before == pytest.approx(room.distance_m, abs=0.05)
+    # An orbit's search backs off 0.4 m, unseen by any tracked frame (the odometer
+    # sees it).
+    autopilot.start_orbit(OrbitPlan(frame=False), room.box(), H)
+    autopilot.pause_orbit()
+    autopilot.odometer.x_m -= 0.4
+    autopilot.resume_orbit()
+    after = autopilot.ranges.dead_reckoned_m()
+    assert after is not None and before is not None and after - before == pytest.approx(0.4)

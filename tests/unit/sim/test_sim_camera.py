@@ -182,3 +182,23 @@ def test_a_rotated_box_is_drawn_and_boxed_with_the_same_rotation() -> None:
     assert truth.box_px is not None
     assert truth.box_px.iou(seen_box(sim, "crate/0")) > 0.9
     sim.close()
+
+
+def test_the_obstacle_scenes_vase_hides_the_ball_from_the_orbit_behind_it_only() -> None:
+    from sketchpilot.sim.scenes import Scene, scene_world
+
+    camera = dataclasses.replace(SimConfig().camera, width_px=160, height_px=90)
+    sim = SimWorld(SimConfig(camera=camera, world=scene_world(Scene.OBSTACLE)))
+    try:
+        seen = {}
+        # 0.9 m from the ball at its height: due south (behind the vase), south-west, west.
+        for azimuth_deg in (-90.0, -125.0, 180.0):
+            a = math.radians(azimuth_deg)
+            sim.place(facing(sim, "ball", 2.5 + 0.9 * math.cos(a), 0.6 + 0.9 * math.sin(a), 1.11))
+            truth = sim.render().truth
+            seen[azimuth_deg] = truth.object("ball").visible
+            assert truth.object("vase").visible
+    finally:
+        sim.close()
+    assert seen == {-90.0: False, -125.0: True, 180.0: True}
+    assert scene_world(Scene.LAB).names == SimConfig().world.names
