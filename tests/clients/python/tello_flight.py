@@ -44,6 +44,10 @@ def main() -> int:
         while True:
             time.sleep(1.0)
     tello.move_forward(50)
+    # The picture, once one has come through (on a lossy link it may take a keyframe).
+    deadline = time.monotonic() + 15.0
+    while reader.frame.std() <= 5 and time.monotonic() < deadline:
+        time.sleep(0.1)
     frame = reader.frame
     say(
         "forward_done",

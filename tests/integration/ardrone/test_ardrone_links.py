@@ -5,7 +5,6 @@ the page live through without a restart."""
 from __future__ import annotations
 
 import asyncio
-import time
 from collections.abc import Callable
 from contextlib import AbstractAsyncContextManager
 from pathlib import Path
@@ -23,6 +22,7 @@ from ardrone_rig import (
     sketch_forward,
 )
 
+from page_rig import live_through_a_blackout
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.netfault import FaultyLink, LinkFaults, open_ardrone_link
 
@@ -59,33 +59,9 @@ async def fly_it(sim: SimDrone, link: FaultyLink, page: Page) -> None:
     assert state["video_fps"] > 0.5, state  # video comes through too (fps: bench/links.py)
     assert link.counts("up").dropped > 0 and link.counts("down").dropped > 0
 
-    # The radio goes silent for 3 s while the pilot still holds the stroke forward.
-    link.set_faults(LinkFaults())
-    link.black_out(3.0)
-    dark = time.monotonic()
-    lost = await next_message(ws, lambda m: m.get("code") == "link_lost", 10)
-    assert "lost" in lost["text"].lower()
-    assert time.monotonic() - dark < 3.0  # the driver's 2 s link timeout
-    await end_stroke(ws)
-    state = await page.state()
-    assert any("lost" in w.lower() for w in state["warnings"]), state
-    # The drone's own watchdog holds it in the air, hovering.
-    while time.monotonic() - dark < 2.9:
-        await asyncio.sleep(0.1)
-    assert pose_of(sim).z_m > 0.5
-    held = pose_of(sim)
-
-    # The link returns: the driver reconnects by itself, the page hears of it, the
-    # drone is flying, and the forward command from before the blackout is not flown.
-    await next_message(ws, lambda m: m.get("code") == "link_restored", 10)
-    back = pose_of(sim)
-    await next_message(ws, flying, 5)
-    await asyncio.sleep(1.0)
-    assert abs(forward_m(held, pose_of(sim))) < 0.3
-    assert abs(forward_m(back, pose_of(sim))) < 0.15
-    state = await page.state()
-    assert not any("lost" in w.lower() for w in state["warnings"]), state
-    assert state["video_fps"] > 0, state
+    # The radio goes silent for 3 s while the pilot still holds the stroke forward;
+    # the drone's own watchdog holds it in the air, hovering.
+    await live_through_a_blackout(sim, link, page, in_the_dark=end_stroke)
 
     # It obeys again: it lands.
     await ws.send_json({"type": "button", "action": "land"})

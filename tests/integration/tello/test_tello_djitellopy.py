@@ -1,7 +1,9 @@
 """djitellopy (PyPI 2.5.0, installed by `make test`) flies the Tello emulator the way its
 users do, in the orders users start things in: the client first, the drone first, a
 second run after the first quit, a client that dies in flight (the drone's auto-land
-brings it down) and a new one that takes over.
+brings it down) and a new one that takes over, that one through a bad Wi-Fi link (20%
+loss each way, 40 +- 20 ms; the netfault relays are in front of the drone throughout,
+clean before).
 
 Each run is a process of its own (tests/clients/python/tello_flight.py): djitellopy
 keeps its sockets and threads at module level. Ground truth is the simulator's.
@@ -24,6 +26,7 @@ from tello_rig import pose_of, running_emulator
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.sim import SimDrone
+from sketchpilot.netfault import LinkFaults, open_tello_link
 
 pytestmark = pytest.mark.slow
 
@@ -109,7 +112,11 @@ async def full_flight(client: Client, sim: SimDrone) -> None:
 def test_djitellopy_flies_the_emulator_in_every_order_users_start_things() -> None:
     async def scenario() -> None:
         clock = WallClock()
-        command_port, *ports = free_udp_ports(4)
+        drone_port, *ports = free_udp_ports(4)
+        link = await open_tello_link(
+            LinkFaults(), clock=clock, client_state_port=ports[1], client_video_port=ports[2]
+        )
+        command_port = link.relay_commands(("127.0.0.1", drone_port))
         # 1. The client first: its `command` goes out before the drone is up.
         first = await Client.start(command_port, ports, "flight")
         clients = [first]
@@ -117,9 +124,9 @@ def test_djitellopy_flies_the_emulator_in_every_order_users_start_things() -> No
         await asyncio.sleep(1.0)
         async with running_emulator(
             clock,
-            command_port=command_port,
-            state_port=ports[1],
-            video_port=ports[2],
+            command_port=drone_port,
+            state_port=link.state_port,
+            video_port=link.video_port,
             auto_land_s=3.0,  # the Tello's 15 s, shorter for a shorter test
         ) as (emulator, sim):
             try:
@@ -137,12 +144,15 @@ def test_djitellopy_flies_the_emulator_in_every_order_users_start_things() -> No
                     assert time.monotonic() - killed < 20, "the drone did not land by itself"
                     await asyncio.sleep(0.05)
                 assert emulator.auto_landings >= 1
-                # 3. A new client takes over and flies.
+                # 3. A new client takes over and flies, through a lossy link.
+                link.set_faults(LinkFaults.wifi(loss=0.2, delay_s=0.04, jitter_s=0.02))
                 taker = await Client.start(command_port, ports, "flight")
                 clients.append(taker)
                 await full_flight(taker, sim)
+                assert link.counts("up").dropped > 0 and link.counts("down").dropped > 0
             finally:
                 for client in clients:
                     client.kill()
+                await link.close()
 
     asyncio.run(asyncio.wait_for(scenario(), 170))
