@@ -1,33 +1,35 @@
-"""The AR.Drone link under bad Wi-Fi: `serve` flying the emulator through the netfault
-relays, one fault profile after another.
+"""The drone links under bad Wi-Fi: `serve` flying the AR.Drone emulator and the Tello
+emulator through the netfault relays, one fault profile after another.
 
 For each profile (clean; 5%, 20% and 40% loss each way; 100 ms delay each way; a 3 s
 blackout) the drone hovers for `--seconds` under it, then, printed per profile:
 
-- commands/s: AT datagrams (REF + PCMD, every 30 ms) that reached the drone per second
-  (clean: about 33);
+- commands/s: command datagrams that reached the drone per second (AR.Drone: AT
+  REF + PCMD every 30 ms, about 33 on a clean link; Tello: ``rc`` as the control loop
+  sends it, capped at 100 a second, plus the keep-alive);
 - video fps: frames the server decoded per second (the page's `video_fps`);
 - lost after: for the blackout, time from its start to the page's `link_lost` event
   (the driver's link timeout is 2 s);
 - flying again: from the link's return to the page's `link_restored` event with the
   drone reported flying again (the driver reconnects by itself).
 
-One simulator, one emulator and one `serve` for the whole run; the relay's faults are
-changed between profiles. The Tello link is not measured here: its driver does not yet
-reconnect by itself after a loss.
+For each protocol one simulator, one emulator and one `serve` for the whole run; the
+relays' faults are changed between profiles.
 
-    python bench/links.py [--seconds S] [--seed N]
+    python bench/links.py [--seconds S] [--seed N] [--drone ardrone|tello|both]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import io
 import json
 import sys
 import tempfile
 import time
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -36,10 +38,19 @@ import aiohttp
 
 from sketchpilot.cli import build_parser
 from sketchpilot.clock import WallClock
-from sketchpilot.drone.factory import build_drone
+from sketchpilot.drone.factory import DroneHandle, build_drone
 from sketchpilot.drone.sim import SimDrone
-from sketchpilot.netfault import FaultProfile, FaultyLink, LinkFaults, open_ardrone_link
+from sketchpilot.drone.tello import TelloDrone
+from sketchpilot.drone.tello.transport import TelloAddress
+from sketchpilot.netfault import (
+    FaultProfile,
+    FaultyLink,
+    LinkFaults,
+    open_ardrone_link,
+    open_tello_link,
+)
 from sketchpilot.sim.emulate.ardrone import ArdroneEmulator, EmulatorConfig
+from sketchpilot.sim.emulate.tello import TelloEmulator, TelloEmulatorConfig, tello_sim_config
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
 
@@ -113,8 +124,9 @@ async def _profile(
     return row
 
 
-async def main_async(seconds: float, seed: int) -> list[dict[str, Any]]:
-    clock = WallClock()
+@contextlib.asynccontextmanager
+async def ardrone_rig(clock: WallClock, seed: int) -> AsyncIterator[tuple[DroneHandle, FaultyLink]]:
+    """The AR.Drone emulator on the simulator, the relays in front, and its driver."""
     sim = SimDrone(clock=clock, paced=True)
     await sim.connect()
     emulator = ArdroneEmulator(sim, clock=clock, config=EmulatorConfig(port_base=0))
@@ -124,40 +136,77 @@ async def main_async(seconds: float, seed: int) -> list[dict[str, Any]]:
         ["serve", "--drone", "ardrone", "--ardrone-host", "127.0.0.1",
          "--ardrone-port-base", str(ports.port_base)]
     )  # fmt: skip
+    try:
+        yield build_drone(args, clock), link
+    finally:
+        await link.close()
+        await emulator.close()
+        await sim.close()
+
+
+@contextlib.asynccontextmanager
+async def tello_rig(clock: WallClock, seed: int) -> AsyncIterator[tuple[DroneHandle, FaultyLink]]:
+    """The Tello emulator on the simulator (as `emulate tello` runs it), the relays on
+    its three channels, and its driver on free local ports."""
+    sim = SimDrone(tello_sim_config(), clock=clock, paced=True)
+    link = await open_tello_link(LinkFaults(), clock=clock, seed=seed)
+    config = TelloEmulatorConfig(
+        command_port=0, state_port=link.state_port, video_port=link.video_port
+    )
+    emulator = TelloEmulator(sim, clock=clock, config=config, truth=lambda: sim.last_truth)
+    await emulator.start()
+    command_port = link.relay_commands(("127.0.0.1", emulator.port))
+    drone = TelloDrone(TelloAddress("127.0.0.1", command_port, 0, 0), clock=clock)
+    try:
+        yield DroneHandle(drone), link
+    finally:
+        await link.close()
+        await emulator.close()
+
+
+async def run_protocol(name: str, seconds: float, seed: int) -> list[dict[str, Any]]:
+    clock = WallClock()
+    rig = ardrone_rig if name == "AR.Drone" else tello_rig
     ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="links-") as data_dir:
-        options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, Path(data_dir))
-        server = asyncio.create_task(
-            serve(build_drone(args, clock), options, clock, out=io.StringIO(),
-                  on_ready=ready.set_result)
-        )  # fmt: skip
-        try:
-            base = f"http://{urlsplit(await asyncio.wait_for(ready, 90)).netloc}"
-            headers = {"Authorization": f"Bearer {TOKEN}"}
-            async with (
-                aiohttp.ClientSession(headers=headers) as http,
-                http.ws_connect(f"{base}/ws", headers={"Origin": base}) as ws,
-            ):
-                page = Page(ws)
-                listener = asyncio.create_task(page.listen())
-                await ws.send_json({"type": "button", "action": "takeoff"})
-                if await page.wait(page.flying, 60) is None:
-                    raise SystemExit("the drone did not take off")
-                for name, faults in PROFILES:
-                    row = await _profile(name, faults, link, page, seconds)
-                    rows.append(row)
-                    _print_row(row)
-                link.set_faults(LinkFaults())
-                await ws.send_json({"type": "button", "action": "land"})
-                await page.wait(lambda: page.state.get("drone_state") == "landed", 30)
-                listener.cancel()
-        finally:
-            server.cancel()
-            await asyncio.gather(server, return_exceptions=True)
-            await link.close()
-            await emulator.close()
-            await sim.close()
+        async with rig(clock, seed) as (handle, link):
+            options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, Path(data_dir))
+            server = asyncio.create_task(
+                serve(handle, options, clock, out=io.StringIO(), on_ready=ready.set_result)
+            )
+            try:
+                base = f"http://{urlsplit(await asyncio.wait_for(ready, 90)).netloc}"
+                headers = {"Authorization": f"Bearer {TOKEN}"}
+                async with (
+                    aiohttp.ClientSession(headers=headers) as http,
+                    http.ws_connect(f"{base}/ws", headers={"Origin": base}) as ws,
+                ):
+                    page = Page(ws)
+                    listener = asyncio.create_task(page.listen())
+                    await page.wait(lambda: page.state.get("drone_state") == "landed", 60)
+                    await ws.send_json({"type": "button", "action": "takeoff"})
+                    if await page.wait(page.flying, 60) is None:
+                        raise SystemExit(f"the {name} did not take off")
+                    for profile, faults in PROFILES:
+                        row = await _profile(profile, faults, link, page, seconds)
+                        row["protocol"] = name
+                        rows.append(row)
+                        _print_row(row)
+                    link.set_faults(LinkFaults())
+                    await ws.send_json({"type": "button", "action": "land"})
+                    await page.wait(lambda: page.state.get("drone_state") == "landed", 30)
+                    listener.cancel()
+            finally:
+                server.cancel()
+                await asyncio.gather(server, return_exceptions=True)
+    return rows
+
+
+async def main_async(seconds: float, seed: int, drones: list[str]) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    for name in drones:
+        rows += await run_protocol(name, seconds, seed)
     return rows
 
 
@@ -167,7 +216,7 @@ def _fmt(value: float | None, unit: str = "") -> str:
 
 def _print_row(row: dict[str, Any]) -> None:
     print(
-        f"| AR.Drone | {row['profile']:<12} | {row['commands_per_s']:6.1f} | "
+        f"| {row['protocol']:<8} | {row['profile']:<12} | {row['commands_per_s']:6.1f} | "
         f"{row['video_fps']:5.1f} | {_fmt(row.get('lost_after_s'), ' s'):>7} | "
         f"{_fmt(row.get('flying_again_s'), ' s'):>7} |"
         + (f" then {row['after']}" if row.get("after") not in (None, "hovering", "flying") else ""),
@@ -179,10 +228,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="per profile (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="the relays' random seed")
+    parser.add_argument(
+        "--drone",
+        choices=("ardrone", "tello", "both"),
+        default="both",
+        help="which emulator to fly (default both, the AR.Drone first)",
+    )
     args = parser.parse_args()
+    drones = {"ardrone": ["AR.Drone"], "tello": ["Tello"]}.get(args.drone, ["AR.Drone", "Tello"])
     print("| protocol | profile      | cmd/s  |  fps  | lost after | flying again |")
     print("|---|---|---|---|---|---|")
-    asyncio.run(main_async(args.seconds, args.seed))
+    asyncio.run(main_async(args.seconds, args.seed, drones))
     sys.stdout.flush()
 
 
