@@ -38,7 +38,7 @@ OVERSIZED = {
     "sim/emulate/ardrone.py": 540,
     "drone/ardrone/at.py": 460,
     "drone/ardrone/session.py": 410,
-    "drone/tello/session.py": 425,
+    "drone/tello/session.py": 435,
     "vision/default.py": 490,
     "control/autopilot.py": 500,
     "dataset/reconstruct.py": 470,

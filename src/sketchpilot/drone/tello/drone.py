@@ -176,10 +176,8 @@ class TelloDrone:
         """Stop the sticks and send ``land``; the phase is LANDING until the drone's ``ok``.
 
         Does nothing unless taking off, flying or hovering (after an emergency stop the
-        motors are already off).
-
-        Raises:
-            LinkLost: the link was lost.
+        motors are already off). While the link is down it goes first once the drone
+        answers again.
         """
         self._session.land(self._clock.now_s())
         self._flush()

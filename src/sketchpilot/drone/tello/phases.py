@@ -64,6 +64,9 @@ class FlightPhases:
         self.phase = phase
         self.height_m = 0.0
         """The newest height reported (0 before any)."""
+        self.owed: Verb | None = None
+        """A landing or emergency stop asked while the drone could not be reached: the
+        session sends it first once the drone answers again."""
         self._ground_samples = 0
         self._air_samples = 0
 

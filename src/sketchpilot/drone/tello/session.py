@@ -29,7 +29,8 @@ keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros
   are not taken for a later command's.
 - The flight phase is the session's (`flight_phase`, `phases.py`): `takeoff`, `land`,
   `fly` and `emergency` move it, their outcomes and the heights in the state correct
-  it (`PhaseChanged`). A session that lost its link can `connect` again and keeps it.
+  it (`PhaseChanged`). A session that lost its link can `connect` again and keeps it;
+  a ``land`` or ``emergency`` asked meanwhile goes first once the drone answers.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from dataclasses import dataclass
 
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.tello import commands as cmds
-from sketchpilot.drone.tello.commands import Reply, ReplyKind, TelloCommand, TelloReplyError
+from sketchpilot.drone.tello.commands import Reply, ReplyKind, TelloCommand, TelloReplyError, Verb
 from sketchpilot.drone.tello.events import (
     CommandDone,
     CommandFailed,
@@ -177,18 +178,16 @@ class TelloSession:
 
     def land(self, now_s: float) -> int | None:
         """Stop the sticks and queue ``land``: LANDING until its outcome. Returns its
-        request id, or None when not in the air (nothing is sent).
-
-        Raises:
-            CommandRejected, LinkLost: as for `request`.
-        """
+        request id, or None when not in the air or not connected (after a lost link it
+        goes first once the drone answers again)."""
         if not self._flight.can_land():
             return None
-        self._check_connected()
         self.stop_rc()
-        request_id = self.request(cmds.land(), now_s)
         self._flight.land_sent()
-        return request_id
+        if self._phase is not SessionPhase.CONNECTED:
+            self._flight.owed = Verb.LAND
+            return None
+        return self.request(cmds.land(), now_s)
 
     def fly(self, values: tuple[int, int, int, int], now_s: float) -> bool:
         """The sticks as `rc`, when connected and flying or hovering; else nothing is
@@ -217,10 +216,13 @@ class TelloSession:
     def emergency(self, now_s: float) -> list[Event]:
         """Send ``emergency`` now, ahead of everything; cancel the pending commands.
 
-        Allowed in every phase: stopping the motors is always worth a try.
+        Allowed in every phase: stopping the motors is always worth a try (and it is
+        sent again once a lost link is back).
         """
         self._send(cmds.emergency().encode(), now_s)
         self._flight.emergency()
+        if self._phase is not SessionPhase.CONNECTED:
+            self._flight.owed = Verb.EMERGENCY
         self.stop_rc()
         self._quiet_until_s = now_s + self.config.emergency_quiet_s
         cancelled = CommandRejected("cancelled by an emergency stop")
@@ -421,5 +423,10 @@ class TelloSession:
             self._phase = SessionPhase.CONNECTED
             # The state stream starts after `command` succeeds: the link clock starts now.
             self._last_state_s = max(self._last_state_s, now_s)
+            owed, self._flight.owed = self._flight.owed, None
+            if owed is Verb.EMERGENCY:
+                self._send(cmds.emergency().encode(), now_s)
+            elif owed is Verb.LAND and self._flight.phase is DroneState.LANDING:
+                self._enqueue(cmds.land(), now_s)
         else:
             self._phase = SessionPhase.IDLE

@@ -180,11 +180,7 @@ def test_after_a_blackout_the_session_reconnects_keeps_the_phase_and_flies_nothi
     assert air.session.phase is SessionPhase.LOST
     assert air.session.flight_phase is DroneState.HOVERING  # kept while nothing is known
     assert air.session.fly((0, 60, 0, 0), air.now_s) is False
-    # The driver's reconnect: `command` again until it is answered.
-    while air.session.phase is not SessionPhase.CONNECTED:
-        if air.session.phase in (SessionPhase.IDLE, SessionPhase.LOST):
-            air.session.connect(air.now_s)
-        air.run(0.05)
+    reconnect(air)  # as the driver does
     assert air.now_s - dark_s > 3.0
     air.run(1.0)
     assert air.peer.rc == Command(pitch=0.0)  # the forward sent into the dark is not flown
@@ -222,3 +218,40 @@ def test_an_unanswered_landing_is_waited_on_while_the_drone_comes_down() -> None
         phases.on_state(TelloState(0.0, 0.0, 0.0, 0.0, 80.0, tof_m=0.1))
     assert phases.unanswered(Verb.LAND, 1.0) is Unanswered.DONE
     assert phases.unanswered(Verb.TAKEOFF, 0.0) is Unanswered.LOST
+
+
+def reconnect(air: Air) -> None:
+    """What the driver does after a loss: `command` until it is answered."""
+    while air.session.phase is not SessionPhase.CONNECTED:
+        if air.session.phase in (SessionPhase.IDLE, SessionPhase.LOST):
+            air.session.connect(air.now_s)
+        air.run(0.05)
+
+
+@pytest.mark.parametrize("button", ["land", "emergency"])
+def test_a_land_or_emergency_pressed_while_the_link_is_down_goes_first_when_it_is_back(
+    button: str,
+) -> None:
+    air = Air()
+    air.connect()
+    air.session.takeoff(air.now_s)
+    air.until(lambda: air.session.flight_phase is DroneState.HOVERING, 5)
+    air.blackout.start(air.now_s, 3.0)
+    air.until(lambda: air.session.phase is SessionPhase.LOST, 3)
+    if button == "land":
+        assert air.session.land(air.now_s) is None  # nothing to send it to: owed
+        assert air.session.flight_phase is DroneState.LANDING
+    else:
+        air.session.emergency(air.now_s)  # sent into the dark, and owed
+        assert air.session.flight_phase is DroneState.EMERGENCY
+    air.run(0.5)
+    assert air.phase is DroneState.HOVERING  # the drone heard nothing
+    reconnect(air)
+    air.run(CLIMB_S + 0.5)
+    if button == "land":
+        assert air.asks == [Ask.TAKEOFF, Ask.LAND] and air.phase is DroneState.LANDED
+        assert air.session.flight_phase is DroneState.LANDED
+    else:
+        assert air.asks == [Ask.TAKEOFF, Ask.EMERGENCY] and air.phase is DroneState.EMERGENCY
+    air.run(5.0)
+    assert len(air.asks) == 2  # owed once, not again
