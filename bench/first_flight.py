@@ -11,10 +11,15 @@ Two parts:
 - `--browser`: the Chromium first flight of tests/browser/test_first_flight.py for the
   same seeds, with its figures, and its case of a gust that turns the drone away from
   the ball mid-orbit (seed: the first).
+- `--obstacle`: the same flights in the obstacle scene (`serve --sim-scene obstacle`: a
+  vase beside the ball hides it for a moment a quarter of the way round): the framing
+  orbit with the default tracker and with the simulator's ground-truth box as the
+  tracker (the orbit's own part, apart from the tracker's), and with `--browser` the
+  Chromium first flight past the vase for each seed.
 
-Both use the quick camera (320 x 180 at 15 fps) with sensor noise, seeded.
+All use the quick camera (320 x 180 at 15 fps) with sensor noise, seeded.
 
-    python bench/first_flight.py [--seeds 0,1,2,3] [--browser]
+    python bench/first_flight.py [--seeds 0,1,2,3] [--browser] [--obstacle]
 """
 
 from __future__ import annotations
@@ -39,25 +44,29 @@ from sketchpilot.control.orbit import OrbitParams
 from sketchpilot.dataset.stats import collection_stats
 from sketchpilot.dataset.store import read_collection
 from sketchpilot.sim.config import CameraParams, SimConfig
+from sketchpilot.sim.scenes import Scene, scene_world
 
 ORBIT_LIMIT_S = 150.0
 
 
-def quick_noisy(seed: int) -> SimConfig:
+def quick_noisy(seed: int, scene: Scene) -> SimConfig:
     camera = dataclasses.replace(
         CameraParams.load(), width_px=320, height_px=180, fps=15.0, image_noise_std=3.0
     )
-    return SimConfig(camera=camera, seed=seed)
+    return SimConfig(camera=camera, world=scene_world(scene), seed=seed)
 
 
-async def fly(seed: int, framing: bool) -> dict[str, Any]:
+async def fly(
+    seed: int, framing: bool, scene: Scene = Scene.LAB, tracker: str = "default"
+) -> dict[str, Any]:
     """One first flight; framing False is the baseline (circle where selected)."""
     orbit = OrbitParams() if framing else OrbitParams(max_radius_m=20.0)
     params = FlightParams(autopilot=AutopilotParams(orbit=orbit))
     wall = time.monotonic()
     with tempfile.TemporaryDirectory() as data:
+        config = quick_noisy(seed, scene)
         async with SimFlight(
-            quick_noisy(seed), seed=seed, flight_params=params, data_dir=Path(data)
+            config, seed=seed, tracker=tracker, flight_params=params, data_dir=Path(data)
         ) as sim:
             await sim.takeoff()
             await sim.wait(2.0)
@@ -65,11 +74,12 @@ async def fly(seed: int, framing: bool) -> dict[str, Any]:
             await sim.wait(0.5)
             sim.flight.start_collection("ball", "soccer ball")
             sim.flight.start_orbit(OrbitPlan(frame=framing), sim.now_s())
-            start_s, lost = sim.now_s(), False
+            start_s, lost, searches = sim.now_s(), False, 0
             while sim.now_s() - start_s < ORBIT_LIMIT_S and not sim.crashes:
                 await sim.wait(0.25)
                 mode = sim.flight.mode_state.mode
-                lost = lost or mode is Mode.LOST
+                searches += mode is Mode.LOST and not lost
+                lost = mode is Mode.LOST
                 if mode in (Mode.TRACKING, Mode.MANUAL):
                     break
             orbit_s = sim.now_s() - start_s
@@ -78,18 +88,19 @@ async def fly(seed: int, framing: bool) -> dict[str, Any]:
             stats = collection_stats(read_collection(Path(data) / "ball").samples)
             return {
                 "seed": seed,
-                "orbit": "framing" if framing else "baseline",
+                "orbit": ("framing" if framing else "baseline")
+                + ("" if scene is Scene.LAB else f", {scene.value}, {tracker} tracker"),
                 "photos": stats.images,
                 "coverage": round(stats.coverage, 3),
                 "crashes": sim.crashes,
-                "lost": lost,
+                "searches": searches,
                 "end": sim.flight.mode_state.mode.name,
                 "orbit_sim_s": round(orbit_s, 1),
                 "wall_s": round(time.monotonic() - wall, 1),
             }
 
 
-def browser(seeds: list[int]) -> list[dict[str, Any]]:
+def browser(seeds: list[int], obstacle: bool) -> list[dict[str, Any]]:
     """The Chromium test for these seeds; its figures, one dict per run."""
     with tempfile.TemporaryDirectory() as scratch:
         figures = Path(scratch) / "figures.jsonl"
@@ -97,6 +108,8 @@ def browser(seeds: list[int]) -> list[dict[str, Any]]:
         env["SKETCHPILOT_FIRST_FLIGHT_SEEDS"] = ",".join(map(str, seeds))
         env["SKETCHPILOT_FIRST_FLIGHT_FIGURES"] = str(figures)
         env["SKETCHPILOT_FIRST_FLIGHT_GUST"] = "1"
+        if obstacle:
+            env["SKETCHPILOT_FIRST_FLIGHT_OBSTACLE"] = "1"
         test = Path(__file__).parent.parent / "tests" / "browser" / "test_first_flight.py"
         command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)]
         subprocess.run(command, env=env, check=False)
@@ -115,19 +128,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0,1,2,3", help="comma-separated (default 0,1,2,3)")
     parser.add_argument("--browser", action="store_true", help="also the Chromium first flight")
+    parser.add_argument(
+        "--obstacle", action="store_true", help="also past a vase that hides the ball a moment"
+    )
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = [asyncio.run(fly(seed, framing)) for seed in seeds for framing in (False, True)]
-    keys = ["seed", "orbit", "photos", "coverage", "crashes", "lost", "end", "orbit_sim_s"]
+    if args.obstacle:
+        rows += [
+            asyncio.run(fly(seed, True, Scene.OBSTACLE, tracker))
+            for seed in seeds
+            for tracker in ("default", "truth")
+        ]
+    keys = ["seed", "orbit", "photos", "coverage", "crashes", "searches", "end", "orbit_sim_s"]
     table(rows, [*keys, "wall_s"])
-    for name in ("baseline", "framing"):
+    for name in sorted({row["orbit"] for row in rows}):
         mine = [r for r in rows if r["orbit"] == name]
         good = sum(r["photos"] >= 30 and r["coverage"] >= 0.9 and not r["crashes"] for r in mine)
         print(f"{name}: {good} of {len(mine)} seeds with >= 30 photos, coverage >= 0.9, no crash")
     if args.browser:
         print("\nChromium first flight (tests/browser/test_first_flight.py):")
         keys = ["case", "seed", "photos", "coverage", "crashes", "end_mode", "searched"]
-        table(browser(seeds), [*keys, "orbit_sim_s", "orbit_wall_s"])
+        table(browser(seeds, args.obstacle), [*keys, "orbit_sim_s", "orbit_wall_s"])
 
 
 if __name__ == "__main__":

@@ -45,7 +45,7 @@ from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import CameraParams, SimConfig
-from sketchpilot.sim.world import Material, Part, Shape, WorldObject, default_world
+from sketchpilot.sim.scenes import Scene, scene_world
 from sketchpilot.web.auth import Auth
 from sketchpilot.web.cli import ServeOptions, serve
 
@@ -59,18 +59,13 @@ ORBIT_LIMIT_S = 150.0  # simulated seconds from Orbit to the end
 
 
 def room(obstacle: bool) -> SimConfig:
-    """The default room and the quick camera with sensor noise; with a pole standing
-    between the orbit and the ball, south of it (the orbit passes it a quarter round)."""
+    """The default room and the quick camera with sensor noise; with the obstacle scene's
+    vase beside the ball (`serve --sim-scene obstacle`: the orbit passes behind it a
+    quarter of the way round, and the ball is hidden for about 20 degrees)."""
     camera = dataclasses.replace(
         CameraParams.load(), width_px=320, height_px=180, fps=15.0, image_noise_std=3.0
     )
-    world = default_world()
-    if obstacle:
-        pole = WorldObject(
-            "pole", "pole", (Part(Shape.CYLINDER, (0.07, 0.8), (2.5, 0.06, 0.8), Material.METAL),)
-        )
-        world = dataclasses.replace(world, objects=(*world.objects, pole))
-    return SimConfig(camera=camera, world=world)
+    return SimConfig(camera=camera, world=scene_world(Scene.OBSTACLE if obstacle else Scene.LAB))
 
 
 class SteppedServer:
@@ -324,6 +319,27 @@ def test_the_first_flight_photographs_the_ball_all_round(
     finally:
         server.stop()
     report("open room", figures)
+    check(figures)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.skipif(
+    os.environ.get("SKETCHPILOT_FIRST_FLIGHT_OBSTACLE") != "1",
+    reason="bench/first_flight.py --browser --obstacle runs it (the default tracker still "
+    "reports the vase as the ball while the ball is hidden)",
+)
+def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_again(
+    browser: Browser, tmp_path: Path, capsys: Any, seed: int
+) -> None:
+    server = SteppedServer(room(obstacle=True), seed, tmp_path)
+    server.start()
+    try:
+        figures = first_flight(browser, server, capsys)
+    finally:
+        server.stop()
+    report("vase", figures)
+    assert figures["searched"], "the vase never hid the ball: the test proves nothing"
+    assert "Found the target again" in figures["messages"]
     check(figures)
 
 

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from sketchpilot.checks import check_range
 from sketchpilot.command import PartialCommand
 from sketchpilot.control.orbit import OrbitController, OrbitParams, OrbitPhase, OrbitStatus
+from sketchpilot.control.orbit_fence import OrbitFence
 
 # The plan lives with the orbit; it is imported from here too (the page's messages,
 # the command line).
@@ -46,9 +47,9 @@ from sketchpilot.control.orbit_plan import OrbitDirection as OrbitDirection
 from sketchpilot.control.orbit_plan import OrbitPlan as OrbitPlan
 from sketchpilot.control.orbit_range import RangeEstimator, toward_speed_m_s
 from sketchpilot.control.orbit_search import LastSeen, Odometer, Sightings
-from sketchpilot.control.pd import PdController, PdGains
+from sketchpilot.control.pd import PdController, PdGains, RateFilter
 from sketchpilot.drone.api import Telemetry
-from sketchpilot.geometry import BoxPx, wrap_angle_rad
+from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.tracker import TrackResult
 
 TOO_CLOSE_WARNING = "too close to the target: forward motion is blocked, backing off"
@@ -167,27 +168,6 @@ class AutopilotOutput:
     orbit_failed: str | None = None
 
 
-class _Rate:
-    """The low-pass filtered rate of change of a measurement (an angle when `wrap`)."""
-
-    __slots__ = ("_last", "_wrap", "rate")
-
-    def __init__(self, *, wrap: bool) -> None:
-        self._wrap = wrap
-        self._last: float | None = None
-        self.rate = 0.0
-
-    def update(self, value: float, dt_s: float, max_gap_s: float, cutoff_hz: float) -> float:
-        last, self._last = self._last, value
-        if last is None or dt_s <= 0 or dt_s > max_gap_s:
-            self.rate = 0.0
-            return 0.0
-        step = wrap_angle_rad(value - last) if self._wrap else value - last
-        alpha = 1.0 - math.exp(-dt_s * 2.0 * math.pi * cutoff_hz)
-        self.rate += alpha * (step / dt_s - self.rate)
-        return self.rate
-
-
 def centroid_errors(box_px: BoxPx, width_px: int, height_px: int) -> tuple[float, float]:
     """The paper's (error_x, error_y) of a box in a width x height image.
 
@@ -220,8 +200,8 @@ class Autopilot:
         self._seen = Sightings()
         self._last_height_px = 0.0
         self._last_output: AutopilotOutput | None = None
-        self._bearing = _Rate(wrap=True)
-        self._growth = _Rate(wrap=False)
+        self._bearing = RateFilter(wrap=True)
+        self._growth = RateFilter(wrap=False)
 
     @property
     def params(self) -> AutopilotParams:
@@ -241,6 +221,11 @@ class Autopilot:
         return self._seen.last
 
     @property
+    def fence(self) -> OrbitFence | None:
+        """The orbit's fence round the target (None outside an orbit)."""
+        return None if self._orbit_ctl is None else self._orbit_ctl.fence
+
+    @property
     def odometer(self) -> Odometer:
         """Where the drone is, from its telemetry (a search goes on integrating it)."""
         return self._seen.odometer
@@ -256,6 +241,16 @@ class Autopilot:
             return None
         return self._orbit_ctl.status(self._last_height_px, search_left_s)
 
+    def plausible(self, box_px: BoxPx, telemetry: Telemetry | None, width_px: int) -> bool:
+        """Whether a tracked box can be the target: False only for a box seen away from
+        where an orbit's fence placed the target (`orbit_fence`)."""
+        fence = self.fence
+        if fence is None or telemetry is None or width_px <= 0:
+            return True
+        focal_px = width_px / 2 / math.tan(math.radians(self._params.camera_hfov_deg) / 2)
+        bearing_rad = telemetry.yaw_rad - math.atan((box_px.cx - width_px / 2) / focal_px)
+        return fence.plausible(self.odometer.position_m, bearing_rad)
+
     def select(self, box_px: BoxPx) -> None:
         """A new target, selected with this box: forget everything about the last."""
         self._yaw.reset()
@@ -264,8 +259,8 @@ class Autopilot:
         self._last_time_s = None
         self._last_output = None
         self._too_close = False
-        self._bearing = _Rate(wrap=True)
-        self._growth = _Rate(wrap=False)
+        self._bearing = RateFilter(wrap=True)
+        self._growth = RateFilter(wrap=False)
         self._ranges.reset()
         self._seen.clear()
         self._last_height_px = box_px.h
@@ -385,6 +380,7 @@ class Autopilot:
         pd_dt_s = dt_s if dt_s > 0 else 1.0
         focal_px = width_px / 2 / math.tan(math.radians(p.camera_hfov_deg) / 2)
         yaw_rate = -self._yaw.update(error_x, pd_dt_s)
+        bearing_rad = None
         if telemetry is not None:
             # The target's world bearing: the heading less its angle right of the axis.
             bearing_rad = telemetry.yaw_rad - math.atan(error_x * width_px / focal_px)
@@ -436,6 +432,8 @@ class Autopilot:
             yaw_rate=yaw_rate,
             yaw_rad=None if telemetry is None else telemetry.yaw_rad,
             lateral_m_s=None if telemetry is None else telemetry.vy_m_s,
+            here_m=None if telemetry is None else self.odometer.position_m,
+            bearing_rad=bearing_rad,
         )
         # The guard's growth reference follows the orbit's goal (tightened to fit the
         # radius limit once the distance is known).

@@ -22,6 +22,7 @@ descends below its `min_altitude_m`.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -286,6 +287,9 @@ class Flight:
             return None
         if result is None:
             return None  # no target, or a new selection (or a release) came in meanwhile
+        if result.ok and not self._autopilot.plausible(result.box_px, telemetry, frame.width_px):
+            # On something where the orbit knows the target is not (what hid it): lost.
+            result = dataclasses.replace(result, ok=False)
         now_s = self._clock.now_s()
         last = None if self._decision is None else self._decision.command
         if self._modes.on_result(result.ok, now_s, last):

@@ -25,11 +25,13 @@ Signs as in `autopilot`: ORBIT RIGHT slides right (roll < 0) and turns left (yaw
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass, field
 
 from sketchpilot.checks import check_range
+from sketchpilot.control.orbit_fence import FenceParams, OrbitFence
 from sketchpilot.control.orbit_plan import check_framing
 from sketchpilot.control.orbit_range import RangeEstimator
 from sketchpilot.control.pd import PdController, PdGains
@@ -70,6 +72,8 @@ class OrbitParams:
     search_s: how long a target lost during an orbit is searched for, > 0 (10 s);
     search_backoff_m: how far the search backs off, >= 0 (0.3 m; never beyond
     max_radius_m).
+    fence: how the circling keeps to its radius round the target's place whatever the
+    box says, and which boxes can be the target (`orbit_fence`).
 
     Raises:
         ValueError: a value out of its range.
@@ -86,6 +90,7 @@ class OrbitParams:
     distance: PdGains = field(default_factory=lambda: PdGains(kp=0.6, kd=0.6))
     search_s: float = 10.0
     search_backoff_m: float = 0.3
+    fence: FenceParams = field(default_factory=FenceParams)
 
     def __post_init__(self) -> None:
         check_framing(self.framing_frac)
@@ -201,6 +206,7 @@ class OrbitController:
         self._turned_rad = 0.0
         self._last_yaw_rad: float | None = None
         self._resume_phase = OrbitPhase.FRAMING
+        self.fence = OrbitFence(params.fence, params.max_radius_m)
 
     @property
     def turned_deg(self) -> float:
@@ -278,12 +284,15 @@ class OrbitController:
         yaw_rate: float,
         yaw_rad: float | None,
         lateral_m_s: float | None,
+        here_m: tuple[float, float] | None = None,
+        bearing_rad: float | None = None,
     ) -> OrbitDecision:
         """The orbit's roll, pitch and yaw rate for one tracked frame.
 
         dt_s: since the last tracked frame (0 for the first). yaw_rate: the autopilot's
         centring PD output. yaw_rad, lateral_m_s: the telemetry's heading and sideways
-        speed (None without telemetry).
+        speed; here_m: the drone's place by its odometer, bearing_rad: the target's
+        bearing (None without telemetry).
         """
         if self.phase is OrbitPhase.SEARCHING:
             self.resume()
@@ -294,7 +303,18 @@ class OrbitController:
         pitch = self._distance.update(error, pd_dt_s)
         if self.phase is OrbitPhase.FRAMING:
             return self._frame(step_s, pitch, error, error_x, yaw_rate, goal_px)
-        return self._circle(step_s, pitch, error_x, yaw_rate, yaw_rad, lateral_m_s, box_height_px)
+        decision = self._circle(
+            step_s, pitch, error_x, yaw_rate, yaw_rad, lateral_m_s, box_height_px
+        )
+        if here_m is None or bearing_rad is None or yaw_rad is None:
+            return decision
+        self.fence.learn(step_s, here_m, bearing_rad, self._ranges.orbit_radius_m)
+        push = self.fence.push(here_m, yaw_rad)
+        if push is None:
+            return decision
+        # Outside the band: back towards it, whatever the box says.
+        roll = min(max(decision.roll + push[0], -self._max_roll), self._max_roll)
+        return dataclasses.replace(decision, roll=roll, pitch=push[1])
 
     def _distance_error(self, goal_px: float, box_height_px: float) -> float:
         """goal / distance - 1 from the box, or from the distance flown where that says

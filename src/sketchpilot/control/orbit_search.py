@@ -35,6 +35,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from sketchpilot.command import PartialCommand
+from sketchpilot.control.orbit_fence import OrbitFence
 from sketchpilot.drone.api import Telemetry
 from sketchpilot.geometry import wrap_angle_rad
 
@@ -169,7 +170,8 @@ class OrbitSearch:
     """The search's commands, from its start until `search_s` has passed.
 
     odometer: the drone's (the autopilot's `Sightings.odometer`, which the search goes
-    on integrating); None: the search backs off without knowing where it is.
+    on integrating); None: the search backs off without knowing where it is. fence: the
+    orbit's (`orbit_fence`), which bounds the blind pass too.
     """
 
     def __init__(
@@ -184,6 +186,7 @@ class OrbitSearch:
         coast: PartialCommand | None = None,
         coast_s: float = 0.0,
         odometer: Odometer | None = None,
+        fence: OrbitFence | None = None,
     ) -> None:
         self.last = last
         self.start_s = start_s
@@ -195,6 +198,7 @@ class OrbitSearch:
         self._backed_m = 0.0
         self._last_time_s: float | None = None
         self._odometer = odometer if last.position_m is not None else None
+        self._fence = fence
         self.goal_m: tuple[float, float] | None = None
         self._start_yaw_rad: float | None = None
         self.coasted_rad = 0.0
@@ -224,7 +228,13 @@ class OrbitSearch:
                 self._start_yaw_rad = telemetry.yaw_rad
             # How far round the pass went: the orbit goes on from there.
             self.coasted_rad = wrap_angle_rad(telemetry.yaw_rad - self._start_yaw_rad)
-            return self.coast
+            push = None
+            if here is not None and self._fence is not None:
+                push = self._fence.push(here, telemetry.yaw_rad)
+            if push is None:
+                return self.coast
+            roll = (self.coast.roll or 0.0) + push[0]
+            return PartialCommand(roll, push[1], self.coast.vz, self.coast.yaw_rate)
         climb = _CLIMB_GAIN * (self._goal_altitude_m - telemetry.altitude_m)
         vz = min(max(climb, -_CLIMB_MAX), _CLIMB_MAX)
         heading_rad = self.last.heading_rad

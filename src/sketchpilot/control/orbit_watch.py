@@ -29,6 +29,9 @@ FOUND_FRAMES = 5
 # COAST_S seconds.
 REPEAT_LOSS_DEG = 15.0
 COAST_S = 4.0
+# The blind pass strafes at most this (0.3 m/s on the AR.Drone: 1.2 m in COAST_S): a
+# circling command taken while the tracker was sliding off the target can be far more.
+COAST_MAX_ROLL = 0.15
 # How far an orbit may go on past its angle while the photos miss some sides (the
 # first sides, flown while the strafe found its speed, are the likely gaps).
 ORBIT_EXTRA_DEG = 45.0
@@ -119,8 +122,9 @@ class OrbitWatch:
         coast = None
         if resumed is not None and abs(status.turned_deg - resumed) < REPEAT_LOSS_DEG:
             circling = self._circling or last_command
-            if circling is not None:
-                coast = PartialCommand(circling.roll, 0.0, 0.0, circling.yaw_rate)
+            if circling is not None and circling.roll is not None:
+                roll = min(max(circling.roll, -COAST_MAX_ROLL), COAST_MAX_ROLL)
+                coast = PartialCommand(roll, 0.0, 0.0, circling.yaw_rate)
         else:
             self._circling = last_command if status.phase is OrbitPhase.CIRCLING else None
         self._resumed_at_deg = None
@@ -134,6 +138,7 @@ class OrbitWatch:
             coast=coast,
             coast_s=COAST_S,
             odometer=autopilot.odometer,
+            fence=autopilot.fence,
         )
         if coast is not None:
             return (

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sketchpilot.geometry import wrap_angle_rad
+
 
 def _check_finite(name: str, value: float) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -103,3 +105,25 @@ class PdController:
             self._derivative += alpha * (raw - self._derivative)
         u = g.kp * error + g.kd * self._derivative
         return -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
+
+
+class RateFilter:
+    """The low-pass filtered rate of change of a measurement (an angle when `wrap`):
+    `update(value, dt_s, max_gap_s, cutoff_hz)` per sample, 0 after a gap."""
+
+    __slots__ = ("_last", "_wrap", "rate")
+
+    def __init__(self, *, wrap: bool) -> None:
+        self._wrap = wrap
+        self._last: float | None = None
+        self.rate = 0.0
+
+    def update(self, value: float, dt_s: float, max_gap_s: float, cutoff_hz: float) -> float:
+        last, self._last = self._last, value
+        if last is None or dt_s <= 0 or dt_s > max_gap_s:
+            self.rate = 0.0
+            return 0.0
+        step = wrap_angle_rad(value - last) if self._wrap else value - last
+        alpha = 1.0 - math.exp(-dt_s * 2.0 * math.pi * cutoff_hz)
+        self.rate += alpha * (step / dt_s - self.rate)
+        return self.rate

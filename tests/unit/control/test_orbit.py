@@ -12,6 +12,7 @@ import pytest
 from sketchpilot.command import PartialCommand
 from sketchpilot.control.autopilot import Autopilot, AutopilotParams, OrbitPlan
 from sketchpilot.control.orbit import OrbitParams, OrbitPhase, check_framing
+from sketchpilot.control.orbit_fence import FenceParams, OrbitFence
 from sketchpilot.control.orbit_range import RangeEstimator
 from sketchpilot.control.orbit_search import LastSeen, Odometer, OrbitSearch
 from sketchpilot.control.orbit_watch import COAST_S, OrbitWatch
@@ -389,6 +390,11 @@ def test_an_obstacle_that_hides_the_target_for_a_moment_is_searched_past_and_the
     # The range still knows where the target is after the searches' flying.
     reckoned = autopilot.ranges.dead_reckoned_m()
     assert reckoned is not None and reckoned == pytest.approx(room.distance_m, abs=0.1)
+    # And where it stands: a box on it can be the target, one 30 degrees off cannot.
+    box = room.box()
+    off = BoxPx.from_center(box.cx + FOCAL_PX * math.tan(math.radians(30)), box.cy, box.w, box.h)
+    assert autopilot.plausible(box, room.telemetry(0.0), W)
+    assert not autopilot.plausible(off, room.telemetry(0.0), W)
 
 
 def test_what_a_search_flew_is_added_to_the_distance_flown() -> None:
@@ -412,3 +418,63 @@ def test_what_a_search_flew_is_added_to_the_distance_flown() -> None:
     autopilot.resume_orbit()
     after = autopilot.ranges.dead_reckoned_m()
     assert after is not None and before is not None and after - before == pytest.approx(0.4)
+
+
+def test_the_fence_places_the_target_from_the_circling_and_keeps_the_drone_in_its_band() -> None:
+    fence = OrbitFence(FenceParams(learn_s=1.0, band_m=0.25), max_radius_m=1.0)
+    # Circling 0.8 m round a target at (2, 1), facing it: placed after learn_s.
+    for i in range(40):
+        a = i * 0.02
+        here = (2.0 + 0.8 * math.cos(a), 1.0 + 0.8 * math.sin(a))
+        fence.learn(1 / 30, here, a + math.pi, 0.8)
+    assert fence.target_m == pytest.approx((2.0, 1.0), abs=1e-6)
+    assert fence.radius_m == pytest.approx(0.8)
+    assert fence.push((2.8, 1.0), math.pi) is None  # on the circle
+    # Drawn 0.4 m too far east, facing north (a tracker off the target): back west,
+    # which is to the drone's left (roll > 0), nothing forward.
+    roll, pitch = fence.push((3.2, 1.0), math.pi / 2) or (0.0, 0.0)
+    assert roll > 0 and pitch == pytest.approx(0.0, abs=1e-9)
+    # Drawn in, facing the target: back off.
+    roll, pitch = fence.push((2.3, 1.0), math.pi) or (0.0, 0.0)
+    assert pitch < 0 and roll == pytest.approx(0.0, abs=1e-9)
+    # Never past the radius limit, even where the learnt band would allow it.
+    wide = OrbitFence(FenceParams(learn_s=0.1, band_m=0.5), max_radius_m=1.0)
+    for _ in range(4):
+        wide.learn(1 / 30, (2.9, 1.0), math.pi, 0.9)
+    assert wide.push((3.1, 1.0), math.pi) is not None
+    # A box seen 30 degrees off the target's bearing is something else.
+    assert fence.plausible((2.8, 1.0), math.pi + math.radians(5))
+    assert not fence.plausible((2.8, 1.0), math.pi + math.radians(30))
+    assert OrbitFence(FenceParams(), 1.0).plausible((0.0, 0.0), 1.0)  # not placed yet
+    with pytest.raises(ValueError, match="band_m"):
+        FenceParams(band_m=0.0)
+
+
+@pytest.mark.parametrize("scale", [1.8, 0.5])
+def test_a_tracker_whose_box_goes_wrong_mid_orbit_is_held_inside_the_fence(scale: float) -> None:
+    # From 12 s on the box is `scale` times the target's (a loose box that grows onto
+    # the background, or shrinks onto a patch of it): the distance hold alone would fly
+    # the drone out to a wall or into the target.
+    room = Room(x_m=-0.7)
+    autopilot = Autopilot()
+    autopilot.select(room.box())
+    autopilot.start_orbit(OrbitPlan(frame=False, speed_deg_s=15), room.box(), H)
+    t_s, dt_s, farthest_m, nearest_m = 0.0, 1 / 30, 0.0, math.inf
+    while t_s < 40.0:
+        box = room.box()
+        if t_s > 12.0:
+            box = BoxPx.from_center(box.cx, box.cy, box.w * scale, box.h * scale)
+        result = TrackResult(box, 30.0, True, (box.cx, box.cy))
+        out = autopilot.update(result, room.telemetry(t_s), W, H, t_s)
+        cmd = out.command
+        room.fly(cmd.roll or 0.0, cmd.pitch or 0.0, cmd.yaw_rate or 0.0, dt_s)
+        farthest_m = max(farthest_m, room.distance_m)
+        nearest_m = min(nearest_m, room.distance_m)
+        t_s += dt_s
+    fence = autopilot.fence
+    assert fence is not None and fence.target_m is not None
+    # The target, at the room's origin, is 0.7 m east of where the odometer started.
+    assert fence.target_m == pytest.approx((0.7, 0.0), abs=0.1)
+    # Within the band (0.25 m) round the radius it learnt, and the radius limit.
+    assert farthest_m < min(1.0, 0.7 + 0.25) + 0.1
+    assert nearest_m > 0.7 - 0.25 - 0.1
