@@ -15,11 +15,12 @@ thread, on:
 The trackers take turns on each frame, so that they share the machine's load alike.
 It prints per sequence and frame-weighted per group: success AUC (21 IoU thresholds),
 precision at 20 px, fps of `update` alone and its p99 time, the share of frames
-reported lost; success AUC and fps by box-size class (longer side under 16 px, 16-48,
-over 48); the default tracker against the better of CSRT and NanoTrack (the goals:
-AUC ratio, fps ratio against CSRT, p99, no size class below CSRT); the default
-tracker's PSR on frames with IoU >= 0.5 against frames below; its update time by box
-size.
+reported lost, and `ok-off`: the frames reported ok with the box off the target (IoU
+under 0.3, or the target hidden) out of those reported ok; success AUC and fps by
+box-size class (longer side under 16 px, 16-48, over 48); the default tracker
+against the better of CSRT and NanoTrack (the goals: AUC ratio, fps ratio against
+CSRT, p99, no size class below CSRT); the default tracker's PSR on frames with IoU
+>= 0.5 against frames below; its update time by box size.
 OTB conventions: the first frame is not scored; a tracker that reports lost keeps its
 last box.
 
@@ -45,7 +46,12 @@ from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score, success_auc
-from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+from sketchpilot.vision.synthetic import (
+    CrossingParams,
+    CrossingScene,
+    SyntheticParams,
+    SyntheticScene,
+)
 from sketchpilot.vision.tracker import Tracker
 
 Image = npt.NDArray[np.uint8]
@@ -142,6 +148,15 @@ SYNTHETIC = {
 }
 
 
+# A target passing slowly behind a textured bar (a post), hidden for about 30 frames.
+CROSSINGS = {
+    "synth-behind-bar": CrossingParams(speed_px_per_frame=1.0, n_frames=160),
+    "synth-behind-post": CrossingParams(
+        speed_px_per_frame=1.0, n_frames=160, radius_px=25, start_x_px=40, bar_width_px=70
+    ),
+}
+
+
 def synthetic_sequences(seed: int) -> Iterator[Sequence]:
     for i, (name, params) in enumerate(SYNTHETIC.items()):
         scene = SyntheticScene(params, np.random.default_rng([seed, i]))
@@ -152,6 +167,12 @@ def synthetic_sequences(seed: int) -> Iterator[Sequence]:
             # Under the card there is nothing to find: leave those frames unscored.
             for k in range(occluded[0], occluded[1]):
                 truth[k] = None
+        yield Sequence(name, "synthetic", frames, truth)
+    for i, (name, crossing) in enumerate(CROSSINGS.items()):
+        scene = CrossingScene(crossing, np.random.default_rng([seed, 100 + i]))
+        frames = [scene.frame(k) for k in range(scene.n_frames)]
+        # Wholly behind the bar there is nothing to find: unscored, and ok there is off.
+        truth = [scene.box(k) if scene.visible_share(k) > 0 else None for k in range(len(frames))]
         yield Sequence(name, "synthetic", frames, truth)
 
 
@@ -289,12 +310,26 @@ class Timing:
         return float(np.median(self.samples)) * 1e3 if self.samples else math.nan
 
 
-def _row(name: str, s: Score, timing: Timing, lost: float) -> str:
+def _row(name: str, s: Score, timing: Timing, lost: float, wrong: tuple[int, int]) -> str:
     return (
         f"  {name:<10} AUC {s.success_auc:5.3f}  P@20 {s.precision_20px:5.3f}  "
         f"fps {timing.fps:7.0f}  median {timing.median_ms:6.2f} ms  p99 {timing.p99_ms:6.2f} ms  "
-        f"lost {lost:5.1%}"
+        f"lost {lost:5.1%}  ok-off {wrong[0]:4d}/{wrong[1]:4d}"
     )
+
+
+# An ok frame whose box overlaps the truth by less than this (or with the target
+# absent) is one the dataset collector would keep with the background in it.
+OFF_TARGET_IOU = 0.3
+
+
+def wrong_ok(seq: Sequence, run: Run) -> tuple[int, int]:
+    """(frames reported ok but off the target, frames reported ok)."""
+    wrong = sum(
+        ok and (truth is None or box.iou(truth) < OFF_TARGET_IOU)
+        for box, truth, ok in zip(run.boxes, seq.truth[1:], run.ok, strict=True)
+    )
+    return wrong, sum(run.ok)
 
 
 def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
@@ -461,6 +496,7 @@ def main(argv: list[str] | None = None) -> int:
     timings: dict[tuple[str, str], Timing] = {}
     tallies: dict[tuple[str, str], Tally] = {}
     lost: dict[tuple[str, str], list[bool]] = {}
+    off_target: dict[tuple[str, str], tuple[int, int]] = {}
     psr_pairs: dict[str, list[tuple[float, float]]] = {}
     for source in sources:
         for seq in source:
@@ -478,8 +514,11 @@ def main(argv: list[str] | None = None) -> int:
                 s = seq_score(seq, run)
                 timing = Timing()
                 timing.add(run)
-                print(_row(name, s, timing, 1.0 - float(np.mean(run.ok))))
+                off = wrong_ok(seq, run)
+                print(_row(name, s, timing, 1.0 - float(np.mean(run.ok)), off))
                 for group in (seq.group, "all"):
+                    tally = off_target.setdefault((group, name), (0, 0))
+                    off_target[(group, name)] = (tally[0] + off[0], tally[1] + off[1])
                     scores.setdefault((group, name), []).append(s)
                     timings.setdefault((group, name), Timing()).add(run)
                     tallies.setdefault((group, name), Tally()).add(seq, run)
@@ -498,7 +537,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nframe-weighted, {group}:")
         for name in names:
             s = pooled(scores[(group, name)])
-            print(_row(name, s, timings[(group, name)], 1.0 - float(np.mean(lost[(group, name)]))))
+            lost_share = 1.0 - float(np.mean(lost[(group, name)]))
+            print(_row(name, s, timings[(group, name)], lost_share, off_target[(group, name)]))
         report_classes(group, names, tallies)
     for group in groups:
         report_goals(group, names, scores, timings, tallies)

@@ -33,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.baseline import PsrBaseline
 from sketchpilot.vision.colour import ColourModel, Silhouette
 from sketchpilot.vision.default_params import DEFAULT_ASPECT, DEFAULT_MOSSE, DefaultParams
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
@@ -134,6 +135,9 @@ class DefaultTracker:
         self._template = np.zeros(1, np.float32)
         self._redetector: NanoRedetector | None = None
         self._seated = False
+        self._baseline = PsrBaseline(
+            params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
+        )
 
     # -- geometry ---------------------------------------------------------------
 
@@ -229,6 +233,7 @@ class DefaultTracker:
         self._lost_frames = 0
         self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
         self._seated = False
+        self._baseline.reset()
         self._frame_shape = (views.grey.height_px, views.grey.width_px)
         self._started = True
         response = self._filter.respond(self._channels(raw))
@@ -361,6 +366,7 @@ class DefaultTracker:
         p = self.params
         views = self._views(image)
         silhouette = None
+        vouched = False
         if self._lost_frames == 0:
             best = self._locate(views, self._cx, self._cy)
             if self._colour is not None:
@@ -370,24 +376,46 @@ class DefaultTracker:
             looks_alike = best.similarity >= p.min_similarity or (
                 silhouette is not None and silhouette.contrast >= p.colour.full_contrast
             )
-            ok = best.psr >= p.mosse.psr_threshold and looks_alike
+            # A PSR far under its running mean: something covers the target, even
+            # where the cover's own texture makes a peak clear enough for the threshold.
+            # A clear colour silhouette vouches here too (a turning ball's PSR falls).
+            vouched = silhouette is not None and silhouette.contrast >= p.colour.full_contrast
+            usual = vouched or self._baseline.usual(best.psr, p.ok_psr_ratio)
+            ok = best.psr >= p.mosse.psr_threshold and looks_alike and usual
         else:
             candidates = [self._locate(views, cx, cy) for cx, cy in self._search_centres()]
             best = max(candidates, key=lambda c: c.psr)
-            ok = best.psr >= p.reacquire_psr and best.similarity >= p.reacquire_similarity
+            # The cover the target went behind may have a clear peak of its own: a
+            # find must also reach what the target's PSR usually is.
+            ok = (
+                best.psr >= p.reacquire_psr
+                and best.similarity >= p.reacquire_similarity
+                and self._baseline.usual(best.psr, p.ok_psr_ratio)
+            )
             if not ok and self._redetector is not None:
                 found = self._redetect(views)
                 if found is not None:
                     best, ok = found, True
+                    # The re-detector vouches for the find: the filter learns it
+                    # afresh, its PSR's mean with it.
+                    vouched = True
+                    self._baseline.reset()
         if not ok:
             self._lost_frames += 1
             return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))
         self._lost_frames = 0
         self._seated = False
+        learn = vouched or self._baseline.usual(best.psr, p.learn_psr_ratio)
+        if learn:
+            self._baseline.learnt(best.psr)
         cx, cy, size_change = self._silhouette_correction(best, silhouette)
         # The centre stays inside the frame, whatever the filter says.
         self._cx = min(max(cx, 0.0), float(self._frame_shape[1]))
         self._cy = min(max(cy, 0.0), float(self._frame_shape[0]))
+        if not learn:
+            # A target going behind something: follow where it is, but neither its
+            # size (what shows of it shrinks) nor anything of the cover is learnt.
+            return TrackResult(self.box_px, best.psr, True, (best.cx, best.cy))
         w, h = self._base_w * self._factor, self._base_h * self._factor
         change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
         if silhouette is not None and silhouette.weight > 0:

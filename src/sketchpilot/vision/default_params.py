@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from sketchpilot.vision.baseline import PsrBaseline
 from sketchpilot.vision.colour import ColourParams
 from sketchpilot.vision.features import FeatureKind
 from sketchpilot.vision.mosse import MosseParams
@@ -63,6 +64,24 @@ class DefaultParams:
     handover_similarity: what the appearance at the find must reach (normalised
         correlation with the target's appearance model) before the filter takes over
         there: as strict as re-acquisition by the ring search.
+
+    The PSR against its own running mean (bench/tracker.py's `ok-off` count, and the
+    target passing behind a post in `sketchpilot.vision.synthetic.CrossingScene`): a
+    textured cover gives a clear peak of its own, so a fixed PSR threshold keeps
+    saying ok on it, and a filter that goes on learning learns the cover.
+    ok_psr_ratio: below this share of the running mean the frame is not ok (nor is
+        a find by the search).
+    learn_psr_ratio: below this share the box follows the peak but nothing learns
+        (the filter, the scale and aspect searches, the colour and appearance
+        models), and the box keeps its size: what shows of a target going behind
+        something shrinks. A clear colour silhouette under the box, or a find the
+        re-detector hands over, counts as usual.
+    psr_warmup_frames: frames tracked before either check starts; the mean starts
+        halfway through (the first frames' PSR is high: the filter knows only the
+        first frame).
+    psr_rise_rate, psr_fall_rate: how fast the mean follows a PSR above it and below
+        it (learnt frames only); it falls slowly so that a cover sliding over the
+        target over many frames does not drag the mean down with it.
     """
 
     mosse: MosseParams = field(default_factory=lambda: DEFAULT_MOSSE)
@@ -89,6 +108,11 @@ class DefaultParams:
     redetect_every: int = 2
     redetect_score: float = 0.8
     handover_similarity: float = 0.6
+    ok_psr_ratio: float = 0.2
+    learn_psr_ratio: float = 0.35
+    psr_warmup_frames: int = 20
+    psr_rise_rate: float = 0.05
+    psr_fall_rate: float = 0.01
 
     def __post_init__(self) -> None:
         if not isinstance(self.mosse, MosseParams):
@@ -138,6 +162,13 @@ class DefaultParams:
             )
         if not 0.0 <= self.redetect_score <= 1.0:
             raise ValueError(f"redetect_score must be in [0, 1], got {self.redetect_score}")
+        if not 0.0 <= self.ok_psr_ratio <= self.learn_psr_ratio <= 1.0:
+            raise ValueError(
+                "need 0 <= ok_psr_ratio <= learn_psr_ratio <= 1, "
+                f"got {self.ok_psr_ratio}, {self.learn_psr_ratio}"
+            )
+        # The baseline checks its own settings.
+        PsrBaseline(self.psr_warmup_frames, self.psr_rise_rate, self.psr_fall_rate)
         if not -1.0 <= self.handover_similarity < 1.0:
             raise ValueError(
                 f"handover_similarity must be in [-1, 1), got {self.handover_similarity}"

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+from sketchpilot.vision.synthetic import (
+    CrossingParams,
+    CrossingScene,
+    SyntheticParams,
+    SyntheticScene,
+)
 
 SMALL = SyntheticParams(width_px=160, height_px=120, n_frames=20, radius_px=12, path_px=(30, 20))
 
@@ -94,3 +99,35 @@ def test_a_frame_index_outside_the_sequence_is_a_clear_error() -> None:
         scene.frame(20)
     with pytest.raises(ValueError, match="frame index"):
         scene.box(-1)
+
+
+def test_a_crossing_hides_the_disc_behind_the_bar_and_shows_it_again() -> None:
+    params = CrossingParams(
+        width_px=160,
+        height_px=80,
+        n_frames=50,
+        radius_px=8,
+        start_x_px=30,
+        speed_px_per_frame=2.0,
+        bar_x_px=80,
+        bar_width_px=30,
+        noise_std=0.0,
+    )
+    scene = CrossingScene(params, np.random.default_rng(5))
+    shares = [scene.visible_share(k) for k in range(scene.n_frames)]
+    assert shares[0] == 1.0 and shares[-1] == 1.0
+    hidden = [k for k, s in enumerate(shares) if s == 0.0]
+    # Wholly hidden while the disc's centre is within 15 - 8 px of the bar's.
+    assert hidden == list(range(22, 29))
+    assert shares[17] == pytest.approx(9 / 16)  # the disc at 56-72 px, the bar from 65 px
+    # The bar is drawn over the disc: the frame there is the same whether it is behind or not.
+    bar = slice(66, 94)
+    assert np.array_equal(scene.frame(25)[:, bar], scene.frame(0)[:, bar])
+    box = scene.box(0)
+    patch = scene.frame(0)[int(box.y) : int(box.y_max), int(box.x) : int(box.x_max)]
+    later = scene.frame(40)[int(box.y) : int(box.y_max), int(box.x) : int(box.x_max)]
+    assert np.abs(patch.astype(int) - later.astype(int)).mean() > 5  # the disc has moved on
+    with pytest.raises(ValueError, match="bar_width_px"):
+        CrossingParams(bar_width_px=0.0)
+    with pytest.raises(ValueError, match="frame index"):
+        scene.frame(50)
