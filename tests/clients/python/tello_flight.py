@@ -4,8 +4,9 @@ its own (djitellopy keeps module-level sockets and threads). Prints JSON lines.
     python tello_flight.py HOST COMMAND_PORT LOCAL_PORT STATE_PORT VIDEO_PORT MODE
 
 MODE flight: connect, stream, take off, forward 50 cm, read height, battery and a
-video frame with djitellopy's own parsers, land. MODE hover: connect, take off, then
-hover until killed (a client that dies in flight).
+video frame with djitellopy's own parsers, land. MODE blind: the same without the
+video. MODE hover: connect, take off, then hover until killed (a client that dies in
+flight).
 
 The drone's ports differ from the SDK's own on a test machine, so the class-level port
 settings djitellopy documents are set before the first `Tello()`, and the command
@@ -44,23 +45,26 @@ def main() -> int:
         while True:
             time.sleep(1.0)
     tello.move_forward(50)
-    # The picture, once one has come through (on a lossy link it may take a keyframe).
-    deadline = time.monotonic() + 15.0
-    while reader.frame.std() <= 5 and time.monotonic() < deadline:
-        time.sleep(0.1)
-    frame = reader.frame
+    picture: dict[str, object] = {}
+    if mode == "flight":
+        # Give the first picture a moment on a loaded machine (well under the drone's
+        # 15 s auto-land: nothing is sent meanwhile).
+        deadline = time.monotonic() + 3.0
+        while reader.frame.std() <= 5 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        picture = {"frame_shape": list(reader.frame.shape), "frame_std": float(reader.frame.std())}
     say(
         "forward_done",
         height_cm=tello.get_height(),
         battery=tello.get_battery(),
-        frame_shape=list(frame.shape),
-        frame_std=float(frame.std()),
         pitch=tello.get_pitch(),
+        **picture,
     )
     tello.land()
     say("landed", height_cm=tello.get_height())
-    tello.streamoff()
-    reader.stop()
+    if mode == "flight":
+        tello.streamoff()
+        reader.stop()
     return 0
 
 
