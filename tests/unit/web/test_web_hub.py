@@ -1,14 +1,23 @@
-"""The hub's pure parts: the message budget, parameters, and collection names."""
+"""The hub's pure parts: the message budget, parameters, collection names, and the
+dispatch table (on a fake clock, no sockets)."""
 
 from __future__ import annotations
 
+import asyncio
+import json
 import time
 
 import pytest
+from test_web_messages import CLIENT_MESSAGES
 
+from sketchpilot.clock import FakeClock
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.web.controls import collection_name
+from sketchpilot.web.hub import Hub
+from sketchpilot.web.messages import StickMsg, encode
 from sketchpilot.web.session import HubParams, TokenBucket
+from sketchpilot.web.video import MjpegBroadcaster
+from web_fakes import FakeDrone, bare_station
 
 
 def test_bucket_spends_its_burst_then_refills_at_its_rate() -> None:
@@ -56,3 +65,26 @@ def test_collection_names_are_safe_folder_names_from_the_label_and_time() -> Non
 def test_collection_names_pass_the_dataset_stores_own_check(label: str) -> None:
     name = collection_name(label, time.localtime(0))
     assert check_collection_name(name) == name
+
+
+def test_every_client_message_type_is_dispatched_to_a_handler() -> None:
+    async def scenario() -> list[list[str]]:
+        clock = FakeClock()
+        drone = FakeDrone(clock)
+        await drone.connect()
+        hub = Hub(bare_station(drone, clock), MjpegBroadcaster(drone, clock))
+        codes = []
+        for message in [*CLIENT_MESSAGES, StickMsg(0.1, 0.0, 0.0, 0.0)]:
+            session = hub.connect()
+            session.outbox.clear()
+            assert await hub.handle_text(session, encode(message))
+            sent = [json.loads(text) for text in session.outbox]
+            codes.append([m.get("code", m["type"]) for m in sent if m["type"] != "state"])
+            hub.disconnect(session)
+        return codes
+
+    codes = asyncio.run(scenario())
+    # Each got its handler's answer (a pong, a refusal for want of tracking, ...),
+    # none the catch-all of a message nothing handles.
+    assert all("internal_error" not in c and "invalid_message" not in c for c in codes), codes
+    assert ["pong"] in codes and any("rejected" in c for c in codes)
