@@ -1,11 +1,14 @@
-"""`PsrBaseline`: the PSR a tracked target usually has, to tell it from a cover.
+"""`Baseline`: what a tracked target's PSR (or colour contrast) usually is, to tell it
+from a cover.
 
 A correlation filter's PSR says how clear its peak is, not what made the peak: when the
 target goes behind something textured (a post, a tree, a sofa), the cover makes a clear
 peak of its own, and a fixed threshold (the paper's 7) keeps saying the target is
 there. Measured against the target's own running PSR, the fall shows: the PSR of a
 covered target is a small share of what it usually is (bench/tracker.py, `ok-off`;
-`sketchpilot.vision.synthetic.CrossingScene`).
+`sketchpilot.vision.synthetic.CrossingScene`). The same holds for the colour
+model's foreground/background contrast under the box where the target's colours stand
+out (a black-and-white ball, 0.8; a terracotta vase in front of it, 0.0).
 
 The first frames' PSR is high (the filter has seen only the first frame), so the
 checks wait for a warm-up, and the mean starts halfway through it. The mean follows
@@ -17,8 +20,8 @@ a mean that followed it as fast would never see the fall.
 from __future__ import annotations
 
 
-class PsrBaseline:
-    """The running mean of a target's PSR over the frames learnt from.
+class Baseline:
+    """The running mean of a confidence measure over the frames learnt from.
 
     warmup_frames: learnt frames before `usual` starts to judge (>= 2).
     rise_rate, fall_rate: how fast the mean follows a PSR above it and below it, in
@@ -51,17 +54,17 @@ class PsrBaseline:
         self._learnt = 0
         self._mean = 0.0
 
-    def usual(self, psr: float, ratio: float) -> bool:
-        """Whether `psr` is at least `ratio` times the mean; always, while warming up."""
+    def usual(self, value: float, ratio: float) -> bool:
+        """Whether `value` is at least `ratio` times the mean; always, while warming up."""
         if self._learnt <= self._warmup:
             return True
-        return psr >= ratio * self._mean
+        return value >= ratio * self._mean
 
-    def learnt(self, psr: float) -> None:
-        """Fold the PSR of a frame the tracker learnt from into the mean."""
+    def learnt(self, value: float) -> None:
+        """Fold the value on a frame the tracker learnt from into the mean."""
         self._learnt += 1
         n = self._learnt - self._warmup // 2
         if n > 0:
             # The plain average of the frames so far, then a running mean.
-            rate = max(1.0 / n, self._rise if psr >= self._mean else self._fall)
-            self._mean += rate * (psr - self._mean)
+            rate = max(1.0 / n, self._rise if value >= self._mean else self._fall)
+            self._mean += rate * (value - self._mean)

@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.baseline import PsrBaseline
+from sketchpilot.vision.baseline import Baseline
 from sketchpilot.vision.colour import ColourModel, Silhouette
 from sketchpilot.vision.default_params import DEFAULT_ASPECT, DEFAULT_MOSSE, DefaultParams
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
@@ -135,7 +135,11 @@ class DefaultTracker:
         self._template = np.zeros(1, np.float32)
         self._redetector: NanoRedetector | None = None
         self._seated = False
-        self._baseline = PsrBaseline(
+        self._baseline = Baseline(
+            params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
+        )
+        # The colour silhouette's contrast, the same way.
+        self._contrast = Baseline(
             params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
         )
 
@@ -234,6 +238,7 @@ class DefaultTracker:
         self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
         self._seated = False
         self._baseline.reset()
+        self._contrast.reset()
         self._frame_shape = (views.grey.height_px, views.grey.width_px)
         self._started = True
         response = self._filter.respond(self._channels(raw))
@@ -352,6 +357,16 @@ class DefaultTracker:
             box.cx, box.cy, candidate.psr, similarity, candidate.features, candidate.pixels, (0, 0)
         )
 
+    def _colour_usual(self, silhouette: Silhouette | None, ratio: float) -> bool:
+        """Whether the silhouette's colour contrast is at least `ratio` times its mean.
+
+        Always true for a target whose colours do not stand out from its surroundings
+        (a mean under the colour model's min_contrast): a fall means nothing there.
+        """
+        if silhouette is None or self._contrast.mean < self.params.colour.min_contrast:
+            return True
+        return self._contrast.usual(silhouette.contrast, ratio)
+
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
         """Find the target in this frame.
 
@@ -371,43 +386,56 @@ class DefaultTracker:
             best = self._locate(views, self._cx, self._cy)
             if self._colour is not None:
                 silhouette = self._colour.silhouette(best.pixels, best.shift_cells, best.likelihood)
+            judged = silhouette
+            clear = silhouette is not None and silhouette.contrast >= p.colour.full_contrast
             # A texture that turns in view stops looking like the target's first
             # appearance; a clear colour silhouette under the box still vouches for it.
-            looks_alike = best.similarity >= p.min_similarity or (
-                silhouette is not None and silhouette.contrast >= p.colour.full_contrast
-            )
+            looks_alike = best.similarity >= p.min_similarity or clear
             # A PSR far under its running mean: something covers the target, even
             # where the cover's own texture makes a peak clear enough for the threshold.
             # A clear colour silhouette vouches here too (a turning ball's PSR falls).
-            vouched = silhouette is not None and silhouette.contrast >= p.colour.full_contrast
+            colour_ok = self._colour_usual(silhouette, p.ok_contrast_ratio)
+            vouched = clear and colour_ok
             usual = vouched or self._baseline.usual(best.psr, p.ok_psr_ratio)
-            ok = best.psr >= p.mosse.psr_threshold and looks_alike and usual
+            ok = best.psr >= p.mosse.psr_threshold and looks_alike and usual and colour_ok
         else:
             candidates = [self._locate(views, cx, cy) for cx, cy in self._search_centres()]
             best = max(candidates, key=lambda c: c.psr)
+            judged = None
+            if self._colour is not None:
+                judged = self._colour.silhouette(best.pixels, best.shift_cells, best.likelihood)
             # The cover the target went behind may have a clear peak of its own: a
-            # find must also reach what the target's PSR usually is.
+            # find must also reach what the target's PSR and colours usually are. A
+            # turned texture may no longer look like the target; a clear silhouette
+            # of its colours vouches for it instead, as while tracking.
+            clear = judged is not None and judged.contrast >= p.colour.full_contrast
             ok = (
                 best.psr >= p.reacquire_psr
-                and best.similarity >= p.reacquire_similarity
+                and (best.similarity >= p.reacquire_similarity or clear)
                 and self._baseline.usual(best.psr, p.ok_psr_ratio)
+                and self._colour_usual(judged, p.ok_contrast_ratio)
             )
             if not ok and self._redetector is not None:
                 found = self._redetect(views)
                 if found is not None:
-                    best, ok = found, True
+                    best, ok, judged = found, True, None
                     # The re-detector vouches for the find: the filter learns it
-                    # afresh, its PSR's mean with it.
+                    # afresh, the means with it.
                     vouched = True
                     self._baseline.reset()
+                    self._contrast.reset()
         if not ok:
             self._lost_frames += 1
             return TrackResult(self.box_px, best.psr, False, (best.cx, best.cy))
         self._lost_frames = 0
         self._seated = False
-        learn = vouched or self._baseline.usual(best.psr, p.learn_psr_ratio)
+        learn = (
+            vouched or self._baseline.usual(best.psr, p.learn_psr_ratio)
+        ) and self._colour_usual(judged, p.learn_contrast_ratio)
         if learn:
             self._baseline.learnt(best.psr)
+            if judged is not None:
+                self._contrast.learnt(judged.contrast)
         cx, cy, size_change = self._silhouette_correction(best, silhouette)
         # The centre stays inside the frame, whatever the filter says.
         self._cx = min(max(cx, 0.0), float(self._frame_shape[1]))

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sketchpilot.vision.baseline import PsrBaseline
+from sketchpilot.vision.baseline import Baseline
 from sketchpilot.vision.colour import ColourParams
 from sketchpilot.vision.features import FeatureKind
 from sketchpilot.vision.mosse import MosseParams
@@ -82,6 +82,11 @@ class DefaultParams:
     psr_rise_rate, psr_fall_rate: how fast the mean follows a PSR above it and below
         it (learnt frames only); it falls slowly so that a cover sliding over the
         target over many frames does not drag the mean down with it.
+    ok_contrast_ratio, learn_contrast_ratio: the same two checks on the colour
+        silhouette's contrast against its running mean (same warm-up and rates),
+        where the target's colours stand out (a mean at least the colour model's
+        min_contrast): a vase in front of a black-and-white ball has none of its
+        colours, though its texture may make a PSR peak.
     """
 
     mosse: MosseParams = field(default_factory=lambda: DEFAULT_MOSSE)
@@ -113,6 +118,8 @@ class DefaultParams:
     psr_warmup_frames: int = 20
     psr_rise_rate: float = 0.05
     psr_fall_rate: float = 0.01
+    ok_contrast_ratio: float = 0.5
+    learn_contrast_ratio: float = 0.6
 
     def __post_init__(self) -> None:
         if not isinstance(self.mosse, MosseParams):
@@ -162,13 +169,14 @@ class DefaultParams:
             )
         if not 0.0 <= self.redetect_score <= 1.0:
             raise ValueError(f"redetect_score must be in [0, 1], got {self.redetect_score}")
-        if not 0.0 <= self.ok_psr_ratio <= self.learn_psr_ratio <= 1.0:
-            raise ValueError(
-                "need 0 <= ok_psr_ratio <= learn_psr_ratio <= 1, "
-                f"got {self.ok_psr_ratio}, {self.learn_psr_ratio}"
-            )
+        for what in ("psr", "contrast"):
+            ok, learn = getattr(self, f"ok_{what}_ratio"), getattr(self, f"learn_{what}_ratio")
+            if not 0.0 <= ok <= learn <= 1.0:
+                raise ValueError(
+                    f"need 0 <= ok_{what}_ratio <= learn_{what}_ratio <= 1, got {ok}, {learn}"
+                )
         # The baseline checks its own settings.
-        PsrBaseline(self.psr_warmup_frames, self.psr_rise_rate, self.psr_fall_rate)
+        Baseline(self.psr_warmup_frames, self.psr_rise_rate, self.psr_fall_rate)
         if not -1.0 <= self.handover_similarity < 1.0:
             raise ValueError(
                 f"handover_similarity must be in [-1, 1), got {self.handover_similarity}"

@@ -11,8 +11,10 @@ import math
 
 import numpy as np
 import pytest
+from vision_images import textured_frame, turning_ball
 
-from sketchpilot.vision.baseline import PsrBaseline
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.baseline import Baseline
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.synthetic import CrossingParams, CrossingScene
 
@@ -66,8 +68,36 @@ def test_a_target_behind_a_bar_is_reported_lost_and_found_again_when_it_comes_ou
     assert all(tail_ok)
 
 
-def test_the_psr_baseline_waits_out_the_warm_up_and_falls_slower_than_it_rises() -> None:
-    baseline = PsrBaseline(warmup_frames=4, rise_rate=0.5, fall_rate=0.1)
+def test_a_ball_is_not_taken_for_the_bar_of_other_colours_that_hides_it() -> None:
+    """A black-and-white ball whose texture turns (its PSR falls as it turns, so the
+    PSR alone says little) is passed by a terracotta bar sliding across the view, as a
+    vase passes in front of the ball while the drone circles it."""
+    rng = np.random.default_rng(2)
+    frames, balls = turning_ball(rng, 100)
+    bar_w = 80
+    bar = 0.4 * textured_frame(rng, 240, bar_w, blur=3.0) + 0.6 * np.array([60, 110, 190])
+    tracker = DefaultTracker(DefaultParams(), np.random.default_rng(0))
+    cx, cy, r = balls[0]
+    tracker.init(frames[0], BoxPx.from_center(cx, cy, 2 * r, 2 * r))
+    hidden = 0
+    for k in range(1, len(frames)):
+        image = frames[k].copy()
+        x0 = 320 - 2 * k  # the bar's left edge, moving left 2 px a frame
+        lo, hi = max(0, x0), min(320, x0 + bar_w)
+        if hi > lo:
+            image[:, lo:hi] = bar[:, lo - x0 : hi - x0].astype(np.uint8)
+        result = tracker.update(image)
+        cx, cy, r = balls[k]
+        covered = lo <= cx - r and cx + r <= hi
+        hidden = hidden + 1 if covered else 0
+        if result.ok:
+            assert hidden <= GRACE_FRAMES, k
+            off = math.hypot(result.box_px.cx - cx, result.box_px.cy - cy) > r
+            assert not (off and lo <= result.box_px.cx <= hi), k  # never on the bar
+
+
+def test_the_baseline_waits_out_the_warm_up_and_falls_slower_than_it_rises() -> None:
+    baseline = Baseline(warmup_frames=4, rise_rate=0.5, fall_rate=0.1)
     for psr in (60.0, 50.0, 20.0, 20.0):
         assert baseline.usual(1.0, 0.9)  # no judgement while warming up
         baseline.learnt(psr)
@@ -93,8 +123,9 @@ def test_the_psr_baseline_waits_out_the_warm_up_and_falls_slower_than_it_rises()
         {"learn_psr_ratio": 1.5},
         {"psr_warmup_frames": 1},
         {"psr_fall_rate": 0.0},
+        {"ok_contrast_ratio": 0.9},
     ],
 )
-def test_bad_psr_baseline_settings_are_refused(bad: dict[str, object]) -> None:
+def test_bad_baseline_settings_are_refused(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=r"ratio|warmup|rate"):
         DefaultParams(**bad)  # type: ignore[arg-type]
