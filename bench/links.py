@@ -6,7 +6,8 @@ blackout) the drone hovers for `--seconds` under it, then, printed per profile:
 
 - commands/s: command datagrams that reached the drone per second (AR.Drone: AT
   REF + PCMD every 30 ms, about 33 on a clean link; Tello: ``rc`` as the control loop
-  sends it, capped at 100 a second, plus the keep-alive);
+  sends it, capped at 100 a second, plus the keep-alive), and which share of those
+  sent that is;
 - video fps: frames the server decoded per second (the page's `video_fps`);
 - lost after: for the blackout, time from its start to the page's `link_lost` event
   (the driver's link timeout is 2 s);
@@ -100,7 +101,7 @@ async def _profile(
 ) -> dict[str, Any]:
     row: dict[str, Any] = {"profile": name}
     link.set_faults(faults if faults is not None else LinkFaults())
-    up0 = link.counts("up").delivered
+    up0 = link.counts("up")
     fps: list[float] = []
     start = time.monotonic()
     while time.monotonic() - start < seconds:
@@ -108,7 +109,9 @@ async def _profile(
         fps.append(float(page.state.get("video_fps") or 0.0))
     # Delivered datagrams on the AT and navdata-wake relays; wakes are rare once
     # navdata flows, so this is the AT commands' rate.
-    row["commands_per_s"] = (link.counts("up").delivered - up0) / (time.monotonic() - start)
+    up = link.counts("up")
+    row["commands_per_s"] = (up.delivered - up0.delivered) / (time.monotonic() - start)
+    row["delivered_pct"] = 100 * (up.delivered - up0.delivered) / max(1, up.received - up0.received)
     row["video_fps"] = sum(fps[len(fps) // 2 :]) / max(1, len(fps) - len(fps) // 2)
     if faults is None:
         page.events.pop("link_lost", None)
@@ -217,6 +220,7 @@ def _fmt(value: float | None, unit: str = "") -> str:
 def _print_row(row: dict[str, Any]) -> None:
     print(
         f"| {row['protocol']:<8} | {row['profile']:<12} | {row['commands_per_s']:6.1f} | "
+        f"{row['delivered_pct']:5.1f}% | "
         f"{row['video_fps']:5.1f} | {_fmt(row.get('lost_after_s'), ' s'):>7} | "
         f"{_fmt(row.get('flying_again_s'), ' s'):>7} |"
         + (f" then {row['after']}" if row.get("after") not in (None, "hovering", "flying") else ""),
@@ -236,8 +240,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     drones = {"ardrone": ["AR.Drone"], "tello": ["Tello"]}.get(args.drone, ["AR.Drone", "Tello"])
-    print("| protocol | profile      | cmd/s  |  fps  | lost after | flying again |")
-    print("|---|---|---|---|---|---|")
+    print("| protocol | profile      | cmd/s  | of sent |  fps  | lost after | flying again |")
+    print("|---|---|---|---|---|---|---|")
     asyncio.run(main_async(args.seconds, args.seed, drones))
     sys.stdout.flush()
 
