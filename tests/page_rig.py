@@ -91,11 +91,20 @@ def forward_m(start: Pose, end: Pose) -> float:
     return dx * math.cos(start.yaw_rad) + dy * math.sin(start.yaw_rad)
 
 
-async def sketch_forward(ws: aiohttp.ClientWebSocketResponse, hold_s: float) -> None:
-    """A forward stroke on the translation pad, refreshed as the page does."""
+async def sketch_forward(
+    ws: aiohttp.ClientWebSocketResponse,
+    hold_s: float,
+    *,
+    until: Callable[[], bool] | None = None,
+    max_s: float = 0.0,
+) -> None:
+    """A forward stroke on the translation pad, refreshed as the page does, for
+    `hold_s`, then on while `until` is false, up to `max_s` in all."""
     stroke = {"type": "stroke", "pad": "translate", "points": [[0.5, 0.5], [0.5, 0.1]]}
     await ws.send_json({**stroke, "phase": "start"})
-    for _ in range(round(hold_s / 0.1)):
+    for refresh in range(round(max(hold_s, max_s) / 0.1)):
+        if refresh >= round(hold_s / 0.1) and (until is None or until()):
+            return
         await asyncio.sleep(0.1)
         await ws.send_json({**stroke, "phase": "move"})
 

@@ -70,7 +70,10 @@ async def fly_it(sim: SimDrone, link: TelloLink, page: Page) -> None:
     while pose_of(sim).z_m < 0.5:
         await asyncio.sleep(0.05)
     start = pose_of(sim)
-    await sketch_forward(ws, 1.5)
+    # Held as the page holds it, until the drone has gone 30 cm (1.5 s on a quiet
+    # machine; a busy one may stall this process's loop, which also runs the emulator).
+    gone = lambda: forward_m(start, pose_of(sim)) > 0.3  # noqa: E731
+    await sketch_forward(ws, 1.5, until=gone, max_s=5.0)
     await end_stroke(ws)
     assert forward_m(start, pose_of(sim)) > 0.2
     state = await page.state()
