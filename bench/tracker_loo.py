@@ -1,7 +1,8 @@
 """Leave-one-sequence-out validation of the default tracker's settings on real video.
 
 For a small grid of settings (the ones that matter on drone video: the aspect search,
-the learned re-detector, the smallest window and the padding), it runs the
+the PSR share under which nothing learns, or with --learned the learned re-detector,
+the smallest window and the padding), it runs the
 default tracker on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
 Then, for each sequence in turn, it picks a setting on the *other* sequences (the
 cheapest whose frame-weighted success AUC there is within 0.005 of the best) and scores
@@ -11,7 +12,7 @@ and CSRT's and NanoTrack's AUC on the same frames; then the frame-weighted total
 ratio of the left-out total to the better of CSRT and NanoTrack, and the fps ratio to
 CSRT. Every OpenCV tracker runs on one thread.
 
-    python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
+    python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME] [--learned]
 
 Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
 exist, and does nothing (exit 0) when none does. Slow: about a minute per setting on a
@@ -43,25 +44,35 @@ DEFAULT_ROOTS = (Path("../shared/data/uav123"), Path("../shared/data/uav-extra")
 BASE = DefaultParams()
 
 
-def grid() -> dict[str, DefaultParams]:
-    """The settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`)."""
+def grid(learned: bool) -> dict[str, DefaultParams]:
+    """The settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`).
+
+    learned: the second axis is the learned re-detector (off, on) instead of the PSR
+    share under which nothing learns (0.35, 0.5; see `DefaultParams.learn_psr_ratio`).
+    """
     out: dict[str, DefaultParams] = {}
-    for learned in (False, True):
+    for second in (False, True):
         for aspect in (False, True):
             for min_window in (48.0, 64.0):
                 for padding in (2.0, 2.5):
-                    name = (
-                        f"aspect={'on' if aspect else 'off'} "
-                        f"learned={'on' if learned else 'off'} "
-                        f"minwin={min_window:.0f} pad={padding}"
-                    )
-                    out[name] = dataclasses.replace(
+                    params = dataclasses.replace(
                         BASE,
                         aspect=DEFAULT_ASPECT if aspect else None,
-                        redetect=learned,
                         min_window_px=min_window,
                         padding=padding,
                     )
+                    if learned:
+                        label = f"learned={'on' if second else 'off'}"
+                        params = dataclasses.replace(params, redetect=second)
+                    else:
+                        ratio = 0.5 if second else BASE.learn_psr_ratio
+                        label = f"learn<{ratio:.2f}psr"
+                        params = dataclasses.replace(params, learn_psr_ratio=ratio)
+                    name = (
+                        f"aspect={'on' if aspect else 'off'} {label} "
+                        f"minwin={min_window:.0f} pad={padding}"
+                    )
+                    out[name] = params
     return out
 
 
@@ -114,6 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seq-root", type=Path, action="append", default=[])
     parser.add_argument("--scale", type=float, default=0.5)
     parser.add_argument("--only", action="append", default=[], help="only these settings")
+    parser.add_argument(
+        "--learned",
+        action="store_true",
+        help="vary the learned re-detector (off, on) instead of the PSR share under which "
+        "nothing learns (slower: NanoTrack runs while the filter is lost)",
+    )
     args = parser.parse_args(argv)
     roots = args.seq_root or [r for r in DEFAULT_ROOTS if r.is_dir()]
     if not roots:
@@ -123,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     # NanoTrack logs a harmless warning on each start on this OpenCV build.
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     seqs = [s for root in roots for s in real_sequences(root, args.scale)]
-    settings = grid()
+    settings = grid(args.learned)
     if args.only:
         settings = {k: v for k, v in settings.items() if any(o in k for o in args.only)}
     names = [s.name for s in seqs]
