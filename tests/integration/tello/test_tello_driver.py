@@ -249,7 +249,7 @@ def test_commands_stream_as_rc_and_expire_to_hover_when_not_refreshed() -> None:
         moving = [t for t, text in rc if text == "rc 0 50 0 -20"]
         assert len(moving) >= 15  # about one per send()
         hover = [t for t, text in rc if text == "rc 0 0 0 0"]
-        assert len(hover) == 1
+        assert 3 <= len(hover) <= 6  # streamed for another rc_expiry_s, every 0.1 s
         assert 0.3 < hover[0] - stopped < 1.0  # rc_expiry_s = 0.5 (plus timer lateness)
         assert rc[-1][1] == "rc 0 0 0 0"
 

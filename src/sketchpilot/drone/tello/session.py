@@ -16,7 +16,7 @@ keeps the rules a Tello client must keep (Tello SDK guide; DJITelloPy; tello_ros
 - ``rc`` goes out at once, never queued and never waiting for a reply, at the caller's
   rate (capped at `rc_max_rate_hz`); the newest setpoint is resent every
   `rc_resend_interval_s`, and when the caller stops refreshing it for `rc_expiry_s` the
-  session sends ``rc 0 0 0 0`` (hover) and stops streaming.
+  session streams ``rc 0 0 0 0`` (hover) for as long again, then stops streaming.
 - A Tello lands by itself after 15 s without a command: when nothing was sent for
   `keepalive_interval_s` (5 s) and no command waits for its reply, the session sends
   ``battery?`` (a drone busy with a command does not count the time).
@@ -55,6 +55,8 @@ from sketchpilot.drone.tello.state import TelloStateError, parse_state
 from sketchpilot.drone.tello.timing import TelloSessionConfig
 from sketchpilot.drone.tello.timing import due as _due
 from sketchpilot.errors import CommandRejected, CommandTimeout, LinkLost, SketchpilotError
+
+_HOVER = cmds.rc(0, 0, 0, 0)
 
 
 @dataclass(slots=True)
@@ -167,10 +169,7 @@ class TelloSession:
 
     def takeoff(self, now_s: float) -> int:
         """Queue ``takeoff``: TAKING_OFF until its outcome. Returns its request id.
-
-        Raises:
-            CommandRejected: in the air or landing, or not connected. LinkLost: lost.
-        """
+        Raises CommandRejected (in the air, landing, not connected) or LinkLost."""
         self._flight.check_takeoff()
         request_id = self.request(cmds.takeoff(), now_s)
         self._flight.takeoff_sent()
@@ -190,12 +189,9 @@ class TelloSession:
         return self.request(cmds.land(), now_s)
 
     def fly(self, values: tuple[int, int, int, int], now_s: float) -> bool:
-        """The sticks as `rc`, when connected and flying or hovering; else nothing is
-        sent and False is returned. All zero is hovering, anything else flying.
-
-        Raises:
-            ValueError: a value is out of range.
-        """
+        """The sticks as `rc`, when connected and flying or hovering (else nothing is
+        sent: False). All zero is hovering, anything else flying. Raises ValueError: a
+        value out of range."""
         if self._phase is not SessionPhase.CONNECTED or not self._flight.can_fly():
             return False
         self.rc(*values, now_s=now_s)
@@ -209,7 +205,7 @@ class TelloSession:
     def stop_rc(self) -> None:
         """Stop streaming the stick setpoint, sending nothing (before ``land``: the
         drone ignores sticks while landing, and no rc then overlaps its reply)."""
-        self._rc = cmds.rc(0, 0, 0, 0)
+        self._rc = _HOVER
         self._rc_streaming = False
         self._rc_dirty = False
 
@@ -320,11 +316,15 @@ class TelloSession:
                     events += self._unanswered(pending, now_s)
         if self._rc_streaming:
             if _due(self._rc_set_s + self.config.rc_expiry_s, now_s):
-                # Not refreshed: hover, and stop streaming (safety first).
+                # Not refreshed: hover, streamed one more expiry time (a Tello flies its
+                # last rc on, so one lost hover would leave it flying), then stop.
                 self._flight.flown(hover=True)
-                self.stop_rc()
-                self._send(self._rc.encode(), now_s)
-                self._rc_sent_s = now_s
+                if self._rc == _HOVER:
+                    self.stop_rc()
+                else:
+                    self._rc, self._rc_set_s = _HOVER, now_s
+                    self._send(self._rc.encode(), now_s)
+                    self._rc_sent_s = now_s
             elif _due(self._rc_sent_s + self.config.rc_resend_interval_s, now_s):
                 self._rc_dirty = True
             self._send_rc_if_due(now_s)

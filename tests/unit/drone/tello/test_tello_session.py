@@ -264,7 +264,9 @@ def test_an_rc_setpoint_is_resent_and_expires_to_hover_when_not_refreshed() -> N
     moving = [t for t, text in rc_sent if text == "rc -20 40 0 10"]
     hover = [t for t, text in rc_sent if text == "rc 0 0 0 0"]
     assert len(moving) == 5  # at 0.0, 0.1, 0.2, 0.3 and 0.4 s
-    assert hover == pytest.approx([0.5], abs=0.011)
+    # Hover from 0.5 s, resent for as long again (one lost on a bad link would leave a
+    # Tello flying its last sticks), then nothing.
+    assert hover == pytest.approx([0.5, 0.6, 0.7, 0.8, 0.9], abs=0.011)
     assert rc_sent[-1][1] == "rc 0 0 0 0"
 
 
