@@ -55,19 +55,27 @@ def _proc_status(field: str) -> int:
     return 0
 
 
-def _serve_child(conn: Connection, data_dir: str) -> None:
-    asyncio.run(_serve(conn, Path(data_dir)))
+def _serve_child(conn: Connection, data_dir: str, minutes: float) -> None:
+    asyncio.run(_serve(conn, Path(data_dir), minutes))
 
 
-async def _serve(conn: Connection, data_dir: Path) -> None:
-    from sketchpilot.cli import build_parser
+async def _serve(conn: Connection, data_dir: Path, minutes: float) -> None:
+    import dataclasses
+
     from sketchpilot.clock import WallClock
-    from sketchpilot.drone.factory import build_drone
+    from sketchpilot.drone.factory import DroneHandle
+    from sketchpilot.drone.sim import SimDrone
+    from sketchpilot.sim.config import AirframeParams, SimConfig
     from sketchpilot.web.auth import Auth
     from sketchpilot.web.cli import ServeOptions, serve
 
     clock = WallClock()
-    handle = build_drone(build_parser().parse_args(["serve", "--drone", "sim"]), clock)
+    # The simulated battery lasts 12 minutes, as an AR.Drone's does; a long flight gets
+    # one that outlasts the run, so the whole run is spent flying and tracking.
+    airframe = AirframeParams.load()
+    battery_s = max(airframe.battery_life_s, 60.0 * (minutes + 5.0))
+    config = SimConfig(airframe=dataclasses.replace(airframe, battery_life_s=battery_s))
+    handle = DroneHandle(SimDrone(config, clock=clock, paced=True))
     options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, data_dir)
     lateness_s: list[float] = []
     times_s: list[float] = []  # when each sample was taken, from the first
@@ -241,7 +249,7 @@ def main() -> None:
     ctx = mp.get_context("spawn")
     ours, theirs = ctx.Pipe()
     with tempfile.TemporaryDirectory(prefix="soak-") as data_dir:
-        child = ctx.Process(target=_serve_child, args=(theirs, data_dir))
+        child = ctx.Process(target=_serve_child, args=(theirs, data_dir, args.minutes))
         child.start()
         try:
             link = ours.recv()

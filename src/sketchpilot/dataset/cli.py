@@ -11,9 +11,8 @@ from sketchpilot.errors import CollectionError, UsageError
 
 from .archive import write_zip
 from .coco import write_coco
-from .reconstruct import RECONSTRUCTION_DIR
 from .reconstruct_cli import add_reconstruct_parser
-from .reconstruct_export import read_registration
+from .reconstruct_layout import RECONSTRUCTION_DIR, read_registration
 from .stats import COVERAGE_BINS, collection_stats, registration_stats
 from .store import Collection, read_collection
 from .yolo import write_yolo

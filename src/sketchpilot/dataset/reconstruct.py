@@ -48,13 +48,13 @@ from .reconstruct_align import (
     drone_positions,
 )
 from .reconstruct_export import Fit, ReconstructionReport, align_model, export
+from .reconstruct_layout import RECONSTRUCTION_DIR, Matcher
 from .reconstruct_pairs import camera_pose, consistent_matches, fundamental_from_poses
 from .sample import DatasetSample
 from .store import IMAGES_DIR, SAMPLES_FILE, read_collection
 
 log = logging.getLogger(__name__)
 
-RECONSTRUCTION_DIR = "reconstruction"
 _WORK_DIR = ".reconstruction.partial"
 _OLD_DIR = ".reconstruction.old"
 # Prior position uncertainty, 1 sigma in metres, per source: the simulator's truth is
@@ -67,13 +67,6 @@ _FIT_INLIER_M = {PositionSource.TRUTH: 0.1, PositionSource.TELEMETRY: 0.75}
 # a model within 0.3 cm of the truth's shape, 24 px let folded pairs through (42 cm).
 _PAIR_CHECK_SCALE = {PositionSource.TRUTH: 1.0, PositionSource.TELEMETRY: 2.0}
 _EXTRACT_CHUNK = 8
-
-
-class Matcher(enum.Enum):
-    """Which photo pairs are matched: every pair, or each with its next few."""
-
-    EXHAUSTIVE = "exhaustive"
-    SEQUENTIAL = "sequential"
 
 
 class Stage(enum.Enum):

@@ -13,14 +13,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import IO, Any
-
-import pycolmap
+from typing import IO, TYPE_CHECKING, Any
 
 from sketchpilot.errors import ReconstructionError, SketchpilotError
 
-from .reconstruct import Matcher, Progress, ReconstructOptions, reconstruct
-from .reconstruct_export import ReconstructionReport
+from .reconstruct_layout import Matcher
+
+if TYPE_CHECKING:
+    from .reconstruct import Progress
+    from .reconstruct_export import ReconstructionReport
 
 _STAGE_NAMES = {
     "check": "checking",
@@ -88,6 +89,11 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _reconstruct(args: argparse.Namespace) -> int:
+    # COLMAP (pycolmap) loads only here: every other command starts without it.
+    import pycolmap
+
+    from .reconstruct import ReconstructOptions, reconstruct
+
     # (Not UsageError: importing sketchpilot.cli would load every command's modules.)
     if not args.directory.is_dir():
         raise ReconstructionError(f"{args.directory} is not a folder")

@@ -34,13 +34,10 @@ from matplotlib.figure import Figure
 from sketchpilot.drone.api import CameraInfo
 
 from .reconstruct_align import Array, DronePositions, fit_similarity_ransac
+from .reconstruct_layout import POINTS_FILE, PREVIEW_FILE, REPORT_FILE, TRANSFORMS_FILE
 from .sample import DatasetSample
 from .store import IMAGES_DIR, write_atomic
 
-REPORT_FILE = "report.json"
-TRANSFORMS_FILE = "transforms.json"
-POINTS_FILE = "points.ply"
-PREVIEW_FILE = "preview.png"
 REPORT_FORMAT_VERSION = 1
 # OpenCV camera axes (x right, y down, z forward) to OpenGL's (x right, y up, z back).
 _CV_TO_GL = np.diag([1.0, -1.0, -1.0])
@@ -293,13 +290,3 @@ def preview_png(model: pycolmap.Reconstruction, *, metric: bool) -> bytes:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     return buffer.getvalue()
-
-
-def read_registration(reconstruction: Path) -> dict[int, bool] | None:
-    """Which sample indices registered, from a reconstruction folder's report.json, or
-    None when there is no readable report."""
-    try:
-        value = json.loads((reconstruction / REPORT_FILE).read_text())
-        return {int(p["index"]): bool(p["registered"]) for p in value["photos"]}
-    except (OSError, ValueError, KeyError, TypeError):
-        return None

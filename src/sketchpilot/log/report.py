@@ -18,15 +18,16 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from sketchpilot.dataset.stats import view_coverage
 from sketchpilot.dataset.store import write_atomic
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 from sketchpilot.drone.api import DroneState
 from sketchpilot.errors import CollectionError, FlightLogError
 
@@ -175,12 +176,16 @@ def flight_metrics(record: FlightRecord) -> FlightMetrics:
 
 
 def _save(figure: Figure, path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     FigureCanvasAgg(figure)
     figure.savefig(path, dpi=_DPI, format="png")
 
 
 def draw_flight_path(record: FlightRecord, path: Path) -> None:
     """Write the top-down path figure (FLIGHT_PATH_SIZE_PX) to `path`."""
+    from matplotlib.figure import Figure  # loaded when a figure is drawn
+
     points, source = flight_path(record)
     figure = Figure(figsize=(FLIGHT_PATH_SIZE_PX[0] / _DPI, FLIGHT_PATH_SIZE_PX[1] / _DPI))
     ax = figure.add_subplot()
@@ -236,6 +241,8 @@ def draw_flight_path(record: FlightRecord, path: Path) -> None:
 
 def draw_timeline(record: FlightRecord, path: Path) -> None:
     """Write the timeline figure (TIMELINE_SIZE_PX) to `path`."""
+    from matplotlib.figure import Figure  # loaded when a figure is drawn
+
     start = record.start_s or 0.0
     figure = Figure(figsize=(TIMELINE_SIZE_PX[0] / _DPI, TIMELINE_SIZE_PX[1] / _DPI))
     alt, cmd, psr, mode = figure.subplots(4, 1, sharex=True)

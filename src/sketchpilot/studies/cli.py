@@ -8,7 +8,7 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sketchpilot.clock import Clock
 from sketchpilot.drone.factory import DroneHandle
@@ -17,14 +17,16 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.sim.config import CameraParams, SimConfig
 from sketchpilot.web.cli import STUDY_ADD_ON, ServeAddOn
 
-from .analysis import analyze, format_analysis
-from .figures import write_figures
 from .hookup import hook_up_study
-from .paper import paper_table
 from .pilots import PILOTS, pilot_for
 from .results import ResultRow, ResultsFile
-from .runner import StudyResult, run_study_sync
 from .study import BUILTIN_STUDIES, Study, StudyError, load_study
+
+if TYPE_CHECKING:
+    from .runner import StudyResult
+
+# The statistics (SciPy), figures (Matplotlib) and the runner load when a command needs
+# them, so that `sketchpilot --help` and the other commands start quickly.
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -194,6 +196,8 @@ def quick_config() -> SimConfig:
 def _one(
     study: Study, pilot: str, seed: int, args: argparse.Namespace, condition: str | None = None
 ) -> StudyResult:
+    from .runner import run_study_sync
+
     config = quick_config() if args.quick else None
     try:
         return run_study_sync(
@@ -260,6 +264,9 @@ def simulated_row(study: Study, result: StudyResult, position: int, data_dir: Pa
 
 
 def _compare(args: argparse.Namespace) -> int:
+    from .analysis import analyze, format_analysis
+    from .paper import paper_table
+
     if not 1 <= args.runs <= 100:
         raise UsageError(f"--runs must be 1-100, got {args.runs}")
     study = _study(args)
@@ -305,6 +312,9 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
+    from .analysis import analyze, format_analysis
+    from .figures import write_figures
+
     study = _study(args)
     results = ResultsFile.of(args.data, study.name, simulated=args.simulated)
     rows = results.read()

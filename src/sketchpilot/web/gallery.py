@@ -27,8 +27,7 @@ from typing import Any
 from aiohttp import web
 
 from sketchpilot.dataset.archive import write_zip
-from sketchpilot.dataset.reconstruct import RECONSTRUCTION_DIR
-from sketchpilot.dataset.reconstruct_export import read_registration
+from sketchpilot.dataset.reconstruct_layout import RECONSTRUCTION_DIR, read_registration
 from sketchpilot.dataset.sample import index_of_image_file
 from sketchpilot.dataset.store import (
     IMAGES_DIR,

@@ -32,8 +32,7 @@ from typing import Any
 
 from aiohttp import web
 
-from sketchpilot.dataset.reconstruct import RECONSTRUCTION_DIR
-from sketchpilot.dataset.reconstruct_export import PREVIEW_FILE, REPORT_FILE
+from sketchpilot.dataset.reconstruct_layout import PREVIEW_FILE, RECONSTRUCTION_DIR, REPORT_FILE
 from sketchpilot.dataset.store import IMAGES_DIR
 from sketchpilot.web.download import send_zip
 
