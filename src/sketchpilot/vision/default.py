@@ -339,6 +339,9 @@ class DefaultTracker:
         lost = self._lost_frames
         if lost < p.redetect_after or (lost - p.redetect_after) % p.redetect_every:
             return None
+        box = self.box_px
+        if max(box.w, box.h) < p.redetect_min_side_px:
+            return None
         if not self._seated:
             self._redetector.seat(self.box_px)
             self._seated = True

@@ -61,6 +61,9 @@ class DefaultParams:
     redetect_after, redetect_every: the first try after this many lost frames, then
         one try every this many frames.
     redetect_score: the network's score (0-1) a find must reach.
+    redetect_min_side_px: the re-detector is asked only for a box at least this long
+        a side (16): on a smaller one its template is mostly background, and on the
+        benchmark it handed a distant car over to another one (UAVDT S0601).
     handover_similarity: what the appearance at the find must reach (normalised
         correlation with the target's appearance model) before the filter takes over
         there: as strict as re-acquisition by the ring search.
@@ -112,6 +115,7 @@ class DefaultParams:
     redetect_after: int = 1
     redetect_every: int = 2
     redetect_score: float = 0.8
+    redetect_min_side_px: float = 16.0
     handover_similarity: float = 0.6
     ok_psr_ratio: float = 0.2
     learn_psr_ratio: float = 0.35
@@ -167,6 +171,8 @@ class DefaultParams:
                 "redetect_after and redetect_every must be >= 1, "
                 f"got {self.redetect_after}, {self.redetect_every}"
             )
+        if not self.redetect_min_side_px >= 0:
+            raise ValueError(f"redetect_min_side_px must be >= 0, got {self.redetect_min_side_px}")
         if not 0.0 <= self.redetect_score <= 1.0:
             raise ValueError(f"redetect_score must be in [0, 1], got {self.redetect_score}")
         for what in ("psr", "contrast"):

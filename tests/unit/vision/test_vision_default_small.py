@@ -128,6 +128,7 @@ def test_the_re_detector_hands_a_lost_target_back_to_the_filter() -> None:
         {"redetect_after": 0},
         {"redetect_every": 0},
         {"redetect_score": 1.5},
+        {"redetect_min_side_px": -1.0},
         {"handover_similarity": 1.0},
         {"aspect": "wide"},
     ],
