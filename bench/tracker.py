@@ -1,9 +1,9 @@
 """Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
 
-Runs, in one process and on the same frames, `paper` and `default` (sketchpilot),
-OpenCV's legacy MOSSE, KCF and CSRT, and NanoTrack v2 (a small learned Siamese tracker,
-`cv2.TrackerNano` on the model files sketchpilot ships), every OpenCV tracker on one
-thread, on:
+Runs, in one process and on the same frames, `paper`, `default` and `default+nano` (the
+default with its learned re-detector on) from sketchpilot, OpenCV's legacy MOSSE, KCF
+and CSRT, and NanoTrack v2 (a small learned Siamese tracker, `cv2.TrackerNano` on the
+model files sketchpilot ships), every OpenCV tracker on one thread, on:
 
 (a) synthetic sequences rendered by `sketchpilot.vision.synthetic`;
 (b) sequences rendered by the simulator (`sketchpilot.sim.engine.SimWorld`) as the
@@ -43,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score, success_auc
@@ -55,7 +56,7 @@ from sketchpilot.vision.synthetic import (
 from sketchpilot.vision.tracker import Tracker
 
 Image = npt.NDArray[np.uint8]
-ALL_TRACKERS = ("paper", "default", "cv-mosse", "cv-kcf", "cv-csrt", "nano")
+ALL_TRACKERS = ("paper", "default", "default+nano", "cv-mosse", "cv-kcf", "cv-csrt", "nano")
 # The goals compare the default tracker with the better of these two.
 RIVALS = ("cv-csrt", "nano")
 SIZE_CLASSES = ("<16", "16-48", ">48")
@@ -102,12 +103,21 @@ class OpenCvTracker:
 
 
 class OurTracker:
+    """One of sketchpilot's trackers by name; "default+nano" is the default with its
+    learned re-detector on (`DefaultParams.redetect`)."""
+
     def __init__(self, kind: str, seed: int) -> None:
         self._kind, self._seed = kind, seed
-        self._tracker: Tracker = make_tracker(kind, np.random.default_rng(seed))
+        self._tracker: Tracker = self._make()
+
+    def _make(self) -> Tracker:
+        rng = np.random.default_rng(self._seed)
+        if self._kind == "default+nano":
+            return DefaultTracker(DefaultParams(redetect=True), rng)
+        return make_tracker(self._kind, rng)
 
     def init(self, image: Image, box: BoxPx) -> None:
-        self._tracker = make_tracker(self._kind, np.random.default_rng(self._seed))
+        self._tracker = self._make()
         self._tracker.init(image, box)
 
     def update(self, image: Image) -> tuple[BoxPx, bool, float]:
@@ -119,6 +129,7 @@ def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCv
     makers: dict[str, Callable[[], OurTracker | OpenCvTracker]] = {
         "paper": lambda: OurTracker("paper", seed),
         "default": lambda: OurTracker("default", seed),
+        "default+nano": lambda: OurTracker("default+nano", seed),
         "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
         "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
         "cv-csrt": lambda: OpenCvTracker(cv2.TrackerCSRT_create),
@@ -312,7 +323,7 @@ class Timing:
 
 def _row(name: str, s: Score, timing: Timing, lost: float, wrong: tuple[int, int]) -> str:
     return (
-        f"  {name:<10} AUC {s.success_auc:5.3f}  P@20 {s.precision_20px:5.3f}  "
+        f"  {name:<12} AUC {s.success_auc:5.3f}  P@20 {s.precision_20px:5.3f}  "
         f"fps {timing.fps:7.0f}  median {timing.median_ms:6.2f} ms  p99 {timing.p99_ms:6.2f} ms  "
         f"lost {lost:5.1%}  ok-off {wrong[0]:4d}/{wrong[1]:4d}"
     )
