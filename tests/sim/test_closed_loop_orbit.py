@@ -121,4 +121,4 @@ def test_an_orbit_past_a_vase_that_hides_the_ball_searches_finds_it_again_and_go
     assert any("Found the target again" in text for text in said), said
     stats = collection_stats(read_collection(tmp_path / "ball").samples)
     assert stats.images >= 30
-    assert stats.coverage >= 0.9
+    assert stats.coverage >= 0.9, "\n".join(said)

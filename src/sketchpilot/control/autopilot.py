@@ -317,7 +317,7 @@ class Autopilot:
 
     def resume_orbit(self, passed_rad: float = 0.0) -> None:
         """Go on with the orbit from where it stopped (after a search, or a stop), or
-        from passed_rad further round (a search that circled on past an obstacle)."""
+        from passed_rad further round (what a search flew round the target)."""
         if self._orbit_ctl is not None:
             self._orbit_ctl.resume(passed_rad)
             self._last_output = None
@@ -398,7 +398,7 @@ class Autopilot:
             angle_rad = below_axis_rad + telemetry.pitch_rad
             level_error_y = math.tan(_clamp(angle_rad, 1.2)) * focal_px / height_px
             self._observe(
-                result.box_px.h,
+                result.box_px,
                 telemetry,
                 time_s,
                 error_x * width_px / focal_px,
@@ -453,7 +453,7 @@ class Autopilot:
 
     def _observe(
         self,
-        box_height_px: float,
+        box_px: BoxPx,
         telemetry: Telemetry,
         time_s: float,
         right_tan: float,
@@ -463,8 +463,9 @@ class Autopilot:
         """Feed the range estimate and remember where the target is (for a search)."""
         azimuth_rad = -math.atan(right_tan)
         toward = toward_speed_m_s(telemetry, azimuth_rad, -below_axis_rad)
-        self._ranges.observe_motion(time_s, box_height_px, toward)
-        self._seen.add(time_s, telemetry, -below_horizon_rad, self._ranges.range_m(box_height_px))
+        self._ranges.observe_motion(time_s, box_px.h, toward)
+        range_m = self._ranges.range_m(box_px.h)
+        self._seen.add(time_s, telemetry, -below_horizon_rad, range_m, box_px)
 
     def _dt_s(self, time_s: float) -> float:
         """Seconds since the last tracked frame; 0 for the first after a selection."""

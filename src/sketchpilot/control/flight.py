@@ -22,6 +22,7 @@ descends below its `min_altitude_m`.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -43,7 +44,7 @@ from sketchpilot.control.tracking import TargetTracker
 from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
-from sketchpilot.errors import SketchpilotError
+from sketchpilot.errors import CommandRejected, SketchpilotError
 from sketchpilot.events import Event, FlightNotice, NoticeCode, Tracked
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.tracker import Tracker, TrackResult
@@ -294,6 +295,7 @@ class Flight:
         last = None if self._decision is None else self._decision.command
         if self._modes.on_result(result.ok, now_s, last):
             self._decision = None
+        self._reselect(frame)
         self._check_lost_timeout(now_s)
         if self._publish is not None:
             self._publish(Tracked(frame, result, self._modes.mode))
@@ -344,6 +346,15 @@ class Flight:
             text = self._watch.done_text(decision.orbit_turned_deg, collecting)
             self._notices.show(text, now_s + self._params.notice_s)
             self._notices.emit(now_s, NoticeCode.ORBIT_DONE, text)
+
+    def _reselect(self, frame: Frame) -> None:
+        """During an orbit's search, start the tracker afresh where the orbit says the
+        target is, once (`OrbitWatch.reselect`); the search still wants it held 5 frames."""
+        size = (frame.width_px, frame.height_px)
+        box = self._watch.reselect(self._autopilot, self._telemetry, size)
+        if box is not None:
+            with contextlib.suppress(CommandRejected):
+                self._target.select(box, size, self._params.min_target_px)
 
     def _too_close(self) -> bool:
         return self._decision is not None and self._decision.too_close

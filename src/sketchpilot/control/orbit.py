@@ -263,11 +263,12 @@ class OrbitController:
 
     def resume(self, passed_rad: float = 0.0) -> None:
         """Go on from where the orbit stopped (after a search, or stop and go), or from
-        passed_rad further round (a heading turn; only one in the orbit's way counts)."""
+        passed_rad further round (the heading's turn during a search: back to where the
+        target was seen, or on past an obstacle), so that the angle says where it is."""
         if self.phase is OrbitPhase.SEARCHING:
             self.phase = self._resume_phase
             if self.phase is OrbitPhase.CIRCLING:
-                self._turned_rad += max(0.0, self._sign * passed_rad)
+                self._turned_rad += self._sign * passed_rad
         self._last_yaw_rad = None
         self._elapsed_s = 0.0
         self._strafe = self._start_roll
@@ -308,7 +309,7 @@ class OrbitController:
         )
         if here_m is None or bearing_rad is None or yaw_rad is None:
             return decision
-        self.fence.learn(step_s, here_m, bearing_rad, self._ranges.orbit_radius_m)
+        self.fence.learn(step_s, here_m, bearing_rad, self._ranges.orbit_radius_m, box_height_px)
         push = self.fence.push(here_m, yaw_rad)
         if push is None:
             return decision

@@ -13,8 +13,10 @@ the box says: outside the band the fence flies the drone straight back towards i
 
 It also says whether a tracked box can be the target at all (`plausible`): a box whose
 bearing points more than `max_bearing_error_deg` away from where the target stands is
-on something else. Pure, like the rest of the orbit; the odometer drifts on a real
-drone, so the band and the bearing limit are loose (a quarter metre, 15 degrees).
+on something else; and where in the image the target should be now (`expected_box`),
+for a search past an obstacle whose tracker cannot find it again by itself. Pure, like
+the rest of the orbit; the odometer drifts on a real drone, so the band and the bearing
+limit are loose (a quarter metre, 15 degrees).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import math
 from dataclasses import dataclass
 
 from sketchpilot.checks import check_range
-from sketchpilot.geometry import wrap_angle_rad
+from sketchpilot.geometry import BoxPx, wrap_angle_rad
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,25 +63,33 @@ class OrbitFence:
     def __init__(self, params: FenceParams, max_radius_m: float) -> None:
         self.params = params
         self._max_radius_m = max_radius_m
-        self._sum_x = self._sum_y = self._sum_r = self._learnt_s = 0.0
+        self._sum_x = self._sum_y = self._sum_r = self._sum_h = self._learnt_s = 0.0
         self.target_m: tuple[float, float] | None = None
         self.radius_m: float | None = None
+        self.box_height_px = 0.0
 
     def learn(
-        self, dt_s: float, here_m: tuple[float, float], bearing_rad: float, radius_m: float | None
+        self,
+        dt_s: float,
+        here_m: tuple[float, float],
+        bearing_rad: float,
+        radius_m: float | None,
+        box_height_px: float = 0.0,
     ) -> None:
         """One tracked frame of circling: the drone's place, the target's bearing from
-        it, and the radius the circling measures (None: not yet)."""
+        it, the radius the circling measures (None: not yet) and the box's height."""
         if self.target_m is not None or radius_m is None or dt_s <= 0:
             return
         self._sum_x += dt_s * (here_m[0] + radius_m * math.cos(bearing_rad))
         self._sum_y += dt_s * (here_m[1] + radius_m * math.sin(bearing_rad))
         self._sum_r += dt_s * radius_m
+        self._sum_h += dt_s * box_height_px
         self._learnt_s += dt_s
         if self._learnt_s >= self.params.learn_s:
             n = self._learnt_s
             self.target_m = (self._sum_x / n, self._sum_y / n)
             self.radius_m = self._sum_r / n
+            self.box_height_px = self._sum_h / n
 
     def distance_m(self, here_m: tuple[float, float]) -> float | None:
         """The drone centre's distance from the target's place (None: not placed)."""
@@ -117,3 +127,33 @@ class OrbitFence:
         towards = math.atan2(target[1] - here_m[1], target[0] - here_m[0])
         limit = math.radians(self.params.max_bearing_error_deg)
         return abs(wrap_angle_rad(bearing_rad - towards)) <= limit
+
+    def expected_box(
+        self,
+        here_m: tuple[float, float],
+        yaw_rad: float,
+        above_axis_rad: float,
+        focal_px: float,
+        image_size_px: tuple[int, int],
+    ) -> BoxPx | None:
+        """Where the target should be in the image now: along its bearing from here,
+        above_axis_rad above the camera's axis, as tall as it was while the fence learnt
+        (scaled by the distance), square. None: not placed yet, or out of the image."""
+        target, radius = self.target_m, self.radius_m
+        if target is None or radius is None or self.box_height_px <= 0:
+            return None
+        distance = math.dist(here_m, target)
+        if distance <= 1e-6:
+            return None
+        width_px, height_px = image_size_px
+        left_rad = wrap_angle_rad(
+            math.atan2(target[1] - here_m[1], target[0] - here_m[0]) - yaw_rad
+        )
+        if abs(left_rad) >= math.pi / 2 or abs(above_axis_rad) >= math.pi / 2:
+            return None
+        size = self.box_height_px * radius / distance
+        cx = width_px / 2 - focal_px * math.tan(left_rad)
+        cy = height_px / 2 - focal_px * math.tan(above_axis_rad)
+        box = BoxPx.from_center(cx, cy, size, size)
+        inside = box.x >= 0 and box.y >= 0 and box.x_max <= width_px and box.y_max <= height_px
+        return box if inside else None

@@ -24,8 +24,11 @@ for the target on the other side: it turns towards where the target should be (f
 the odometer and the target's last distance), hovering where the pass ended.
 
 Each frame meanwhile goes to the tracker, whose re-detection decides when the target is
-found again (the flight then resumes the orbit); it is a pure function of the time and
-the telemetry, like the autopilot.
+found again (the flight then resumes the orbit); a search it has not ended by the time
+the drone hovers where the search goes starts it afresh (`OrbitWatch.reselect`): on the
+box it saw the target in there, or, past an obstacle, where the orbit's fence says the
+target stands.
+The search is a pure function of the time and the telemetry, like the autopilot.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from dataclasses import dataclass
 from sketchpilot.command import PartialCommand
 from sketchpilot.control.orbit_fence import OrbitFence
 from sketchpilot.drone.api import Telemetry
-from sketchpilot.geometry import wrap_angle_rad
+from sketchpilot.geometry import BoxPx, wrap_angle_rad
 
 _YAW_GAIN = 1.2  # yaw command per radian of heading error
 _YAW_MAX = 0.35
@@ -51,11 +54,13 @@ _MOVE_GAIN = 0.5
 _MOVE_DAMPING = 0.3
 _MOVE_MAX = 0.12
 _ARRIVED_M = 0.05
+_SETTLED_RAD = math.radians(5.0)
 # How long before the newest tracked frame the search trusts where the target was, and
-# goes back to: a tracker slips for a few frames (0.3 s) before it says lost, and a
-# drone circling at 8 deg/s coasts on into what hides the target for a moment more; a
-# second back, it saw the target for sure, from 0.13 m back along a 0.9 m orbit.
-SEEN_BEFORE_LOSS_S = 1.0
+# goes back to: a tracker holds on for up to a second after the target went behind
+# something before it says lost (the default tracker in the obstacle scene), and a drone
+# circling at 8 deg/s coasts on a moment more; two seconds back, it saw the target for
+# sure, from 0.25 m back along a 0.9 m orbit.
+SEEN_BEFORE_LOSS_S = 2.0
 
 
 class Odometer:
@@ -97,7 +102,7 @@ class LastSeen:
     time_s: its time. heading_rad: the drone's heading then. elevation_rad: the
     target's angle above the horizon. altitude_m: the drone's height. range_m: the
     target's estimated distance (None when unknown). position_m: the drone's (x, y)
-    then, by its `Odometer` (None without one).
+    then, by its `Odometer` (None without one). box_px: the target's box in that frame.
     """
 
     time_s: float
@@ -106,6 +111,7 @@ class LastSeen:
     altitude_m: float
     range_m: float | None
     position_m: tuple[float, float] | None = None
+    box_px: BoxPx | None = None
 
     @property
     def target_altitude_m(self) -> float:
@@ -137,11 +143,22 @@ class Sightings:
         self._seen.clear()
 
     def add(
-        self, time_s: float, telemetry: Telemetry, elevation_rad: float, range_m: float | None
+        self,
+        time_s: float,
+        telemetry: Telemetry,
+        elevation_rad: float,
+        range_m: float | None,
+        box_px: BoxPx | None = None,
     ) -> None:
         position = self.odometer.update(telemetry)
         seen = LastSeen(
-            time_s, telemetry.yaw_rad, elevation_rad, telemetry.altitude_m, range_m, position
+            time_s,
+            telemetry.yaw_rad,
+            elevation_rad,
+            telemetry.altitude_m,
+            range_m,
+            position,
+            box_px,
         )
         self._seen.append(seen)
 
@@ -200,8 +217,12 @@ class OrbitSearch:
         self._odometer = odometer if last.position_m is not None else None
         self._fence = fence
         self.goal_m: tuple[float, float] | None = None
-        self._start_yaw_rad: float | None = None
-        self.coasted_rad = 0.0
+        self._start_angle_rad: float | None = None
+        # The angle round the target flown since the search began (back to where it was
+        # seen: negative; past an obstacle: positive), in the heading's sense.
+        self.turned_rad = 0.0
+        self.reselected = False  # the tracker was started afresh (`OrbitWatch.reselect`)
+        self._heading_goal_rad: float | None = None
 
     @property
     def total_s(self) -> float:
@@ -218,16 +239,27 @@ class OrbitSearch:
     def backed_off_m(self) -> float:
         return self._backed_m
 
+    @property
+    def backoff_m(self) -> float:
+        """How far from where it saw the target the search hovers, metres."""
+        return self._backoff_m
+
+    def settled(self, telemetry: Telemetry) -> bool:
+        """Where the search hovers, facing the way it turns to: back where the target
+        was last seen from (the drone sees what it saw then), or past the obstacle."""
+        if self.goal_m is None or self._odometer is None or self._heading_goal_rad is None:
+            return False
+        here = self._odometer.position_m
+        heading_error = wrap_angle_rad(self._heading_goal_rad - telemetry.yaw_rad)
+        return math.dist(here, self.goal_m) < 2 * _ARRIVED_M and abs(heading_error) < _SETTLED_RAD
+
     def command(self, telemetry: Telemetry | None) -> PartialCommand:
         """The search's command on every axis; hover until there is telemetry."""
         if telemetry is None:
             return PartialCommand(0.0, 0.0, 0.0, 0.0)
         here = None if self._odometer is None else self._odometer.update(telemetry)
+        self._turn(here, telemetry.yaw_rad)
         if self.coast is not None and telemetry.time_s < self.start_s + self.coast_s:
-            if self._start_yaw_rad is None:
-                self._start_yaw_rad = telemetry.yaw_rad
-            # How far round the pass went: the orbit goes on from there.
-            self.coasted_rad = wrap_angle_rad(telemetry.yaw_rad - self._start_yaw_rad)
             push = None
             if here is not None and self._fence is not None:
                 push = self._fence.push(here, telemetry.yaw_rad)
@@ -242,6 +274,7 @@ class OrbitSearch:
         if here is not None and target is not None and self.coast is not None:
             # Past the obstacle the heading of the last sighting is out of date.
             heading_rad = math.atan2(target[1] - here[1], target[0] - here[0])
+        self._heading_goal_rad = heading_rad
         heading_error = wrap_angle_rad(heading_rad - telemetry.yaw_rad)
         yaw_rate = min(max(_YAW_GAIN * heading_error, -_YAW_MAX), _YAW_MAX)
         if here is None:
@@ -250,6 +283,17 @@ class OrbitSearch:
             self.goal_m = self._goal(here, heading_rad)
         roll, pitch = self._fly_to(self.goal_m, here, telemetry)
         return PartialCommand(roll, pitch, vz, yaw_rate)
+
+    def _turn(self, here: tuple[float, float] | None, yaw_rad: float) -> None:
+        """turned_rad: the drone's azimuth round where the fence placed the target (a
+        gust that turns it on the spot flies nothing round it); else the heading's turn."""
+        target = None if self._fence is None else self._fence.target_m
+        angle = yaw_rad
+        if here is not None and target is not None:
+            angle = math.atan2(here[1] - target[1], here[0] - target[0])
+        if self._start_angle_rad is None:
+            self._start_angle_rad = angle
+        self.turned_rad = wrap_angle_rad(angle - self._start_angle_rad)
 
     def _goal(self, here: tuple[float, float], heading_rad: float) -> tuple[float, float]:
         """Where the search hovers: where the target was last seen from (or, after a

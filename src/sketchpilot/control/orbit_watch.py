@@ -17,6 +17,7 @@ from sketchpilot.control.orbit import OrbitPhase
 from sketchpilot.control.orbit_search import OrbitSearch
 from sketchpilot.dataset.stats import COVERAGE_BINS, azimuth_bin
 from sketchpilot.drone.api import Telemetry
+from sketchpilot.geometry import BoxPx
 
 # The page says the object has been photographed all round from this coverage on.
 ALL_ROUND_COVERAGE = 0.9
@@ -32,6 +33,12 @@ COAST_S = 4.0
 # The blind pass strafes at most this (0.3 m/s on the AR.Drone: 1.2 m in COAST_S): a
 # circling command taken while the tracker was sliding off the target can be far more.
 COAST_MAX_ROLL = 0.15
+# A search that its tracker has not ended this long after its start (after its blind
+# pass), with the drone hovering where the search goes, starts the tracker afresh: on
+# the box it saw the target in there, or past an obstacle where the orbit's fence says
+# the target stands. A tracker that lost the target against a new background, or that
+# learnt some of what hid it, may never find it by itself.
+RESELECT_AFTER_S = 2.0
 # How far an orbit may go on past its angle while the photos miss some sides (the
 # first sides, flown while the strafe found its speed, are the likely gaps).
 ORBIT_EXTRA_DEG = 45.0
@@ -152,6 +159,49 @@ class OrbitWatch:
             f"find it again (up to {p.orbit.search_s:g} s)."
         )
 
+    def reselect(
+        self, autopilot: Autopilot, telemetry: Telemetry | None, image_size_px: tuple[int, int]
+    ) -> BoxPx | None:
+        """Once a search, RESELECT_AFTER_S into it (after its blind pass) and with the
+        drone where the search hovers (`OrbitSearch.settled`): the box to start the
+        tracker afresh on, or None. Back where the target was seen: the box it was seen
+        in there, made smaller by the back-off; past an obstacle: where the fence says
+        the target is."""
+        search = self.search
+        if search is None or telemetry is None or search.reselected:
+            return None
+        if telemetry.time_s < search.start_s + search.coast_s + RESELECT_AFTER_S:
+            return None
+        if not search.settled(telemetry):
+            return None
+        search.reselected = True
+        if search.coast is not None:
+            return self._expected_box(autopilot, search, telemetry, image_size_px)
+        seen, range_m = search.last.box_px, search.last.range_m
+        if seen is None:
+            return None
+        scale = 1.0 if range_m is None else range_m / (range_m + search.backoff_m)
+        box = BoxPx.from_center(seen.cx, seen.cy, seen.w * scale, seen.h * scale)
+        return box.clipped(*image_size_px)
+
+    @staticmethod
+    def _expected_box(
+        autopilot: Autopilot,
+        search: OrbitSearch,
+        telemetry: Telemetry,
+        image_size_px: tuple[int, int],
+    ) -> BoxPx | None:
+        fence = autopilot.fence
+        here = autopilot.odometer.position_m
+        distance = None if fence is None else fence.distance_m(here)
+        if fence is None or distance is None or distance <= 0:
+            return None
+        rise_m = search.last.target_altitude_m - telemetry.altitude_m
+        above_axis = math.atan2(rise_m, distance) + telemetry.pitch_rad
+        width_px = image_size_px[0]
+        focal_px = width_px / 2 / math.tan(math.radians(autopilot.params.camera_hfov_deg) / 2)
+        return fence.expected_box(here, telemetry.yaw_rad, above_axis, focal_px, image_size_px)
+
     def seen(self, ok: bool) -> bool:
         """One tracked frame's verdict: whether the target counts as found (at once
         outside a search; FOUND_FRAMES good frames in a row during one)."""
@@ -169,7 +219,7 @@ class OrbitWatch:
         """The tracker found the target again: the orbit resumes. Returns what to say."""
         if self.search is None:
             return None
-        passed_rad = self.search.coasted_rad
+        passed_rad = self.search.turned_rad
         self.search = None
         autopilot.resume_orbit(passed_rad)
         status = autopilot.orbit_status()

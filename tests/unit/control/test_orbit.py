@@ -322,12 +322,14 @@ def test_the_search_flies_back_to_where_the_target_was_seen_and_backs_off_from_t
 
 
 def fly_orbit_past_an_obstacle(
-    hidden_deg: tuple[float, float], seconds: float = 120.0
+    hidden_deg: tuple[float, float], seconds: float = 120.0, *, sticky: bool = False
 ) -> tuple[Autopilot, OrbitWatch, Room, list[str], float]:
     """An orbit from far away, as the flight runs it with its watch, while the target is
     hidden from the drone between these two azimuths round it (degrees, counter-
-    clockwise, 0 east). Returns the autopilot, the watch, the room, what the watch said
-    and how close the drone came to the middle of the hidden arc's near edge."""
+    clockwise, 0 east). sticky: a tracker that, once lost, finds the target again only
+    when started afresh on it (`OrbitWatch.reselect`). Returns the autopilot, the
+    watch, the room, what the watch said and how close the drone came to what hides
+    the target."""
     room = Room()
     autopilot = Autopilot()
     watch = OrbitWatch()
@@ -341,12 +343,14 @@ def fly_orbit_past_an_obstacle(
     # Something standing 0.3 m from the target in the middle of the hidden arc.
     obstacle = (0.3 * math.cos(middle), 0.3 * math.sin(middle))
     nearest_m = math.inf
+    stuck = False
     t_s, dt_s = 0.0, 1 / 30
     while t_s < seconds:
         azimuth = math.atan2(room.y_m, room.x_m)
         hidden = abs(wrap_angle_rad(azimuth - middle)) < (high - low) / 2
+        stuck = sticky and (stuck or hidden)
         box = room.box()
-        found = watch.seen(not hidden)
+        found = watch.seen(not hidden and not stuck)
         telemetry = room.telemetry(t_s)
         if lost and found:
             lost = False
@@ -356,7 +360,13 @@ def fly_orbit_past_an_obstacle(
             said.append(watch.lost(autopilot, t_s, last_command) or "")
         if lost:
             search = watch.search
-            assert search is not None and not search.over(t_s), f"gave up: {said}"
+            assert search is not None
+            if search.over(t_s):
+                said.append("gave up")
+                break
+            fresh = watch.reselect(autopilot, telemetry, (W, H))
+            if fresh is not None and fresh.iou(box) > 0.3:
+                stuck = False
             command = watch.command(telemetry)
             assert command is not None
         else:
@@ -395,6 +405,14 @@ def test_an_obstacle_that_hides_the_target_for_a_moment_is_searched_past_and_the
     off = BoxPx.from_center(box.cx + FOCAL_PX * math.tan(math.radians(30)), box.cy, box.w, box.h)
     assert autopilot.plausible(box, room.telemetry(0.0), W)
     assert not autopilot.plausible(off, room.telemetry(0.0), W)
+
+
+def test_a_tracker_that_cannot_find_the_target_again_is_started_afresh_where_it_saw_it() -> None:
+    # A tracker that loses the target for a moment (a new background) and never finds
+    # it again by itself: the search, back where it saw the target, starts it afresh.
+    _, _, _, said, _ = fly_orbit_past_an_obstacle((-31.0, -29.0), sticky=True)
+    assert "stopped circling" in said[0], said
+    assert "Found the target again" in said[1], said
 
 
 def test_what_a_search_flew_is_added_to_the_distance_flown() -> None:
