@@ -14,6 +14,11 @@ rather than in the suite because it does not yet pass every time, is the same fl
 a gust that turns the drone 70 degrees away from the ball a third of the way round: the
 drone searches for the ball, finds it again and goes on.
 
+The third, run by `bench/first_flight.py --browser --obstacle`
+(`SKETCHPILOT_FIRST_FLIGHT_OBSTACLE=1`) for the same reason, is the first flight in the
+obstacle scene (`serve --sim-scene obstacle`): a vase beside the ball hides it for a
+moment a quarter of the way round; the search must find it again and the orbit go on.
+
 `SKETCHPILOT_FIRST_FLIGHT_SEEDS=0,1,2,3` flies more seeds (`bench/first_flight.py` does);
 each run prints its photos, coverage and times.
 """
@@ -325,8 +330,9 @@ def test_the_first_flight_photographs_the_ball_all_round(
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.skipif(
     os.environ.get("SKETCHPILOT_FIRST_FLIGHT_OBSTACLE") != "1",
-    reason="bench/first_flight.py --browser --obstacle runs it (the default tracker still "
-    "reports the vase as the ball while the ball is hidden)",
+    reason="bench/first_flight.py --browser --obstacle runs it (it goes round and finds the "
+    "ball again, but the default tracker also loses the ball elsewhere on the way: view "
+    "coverage 0.86-0.92, not yet 0.9 every time)",
 )
 def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_again(
     browser: Browser, tmp_path: Path, capsys: Any, seed: int
