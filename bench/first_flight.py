@@ -119,9 +119,13 @@ def browser(seeds: list[int], obstacle: bool) -> list[dict[str, Any]]:
 
 
 def table(rows: list[dict[str, Any]], keys: list[str]) -> None:
-    print(" ".join(f"{k:>12}" for k in keys))
+    def cell(value: Any) -> str:
+        return f"{value:.3f}" if isinstance(value, float) else str(value)
+
+    widths = [max(12, len(k), *(len(cell(r.get(k))) for r in rows)) for k in keys]
+    print(" ".join(f"{k:>{w}}" for k, w in zip(keys, widths, strict=True)))
     for row in rows:
-        print(" ".join(f"{row.get(k)!s:>12}" for k in keys))
+        print(" ".join(f"{cell(row.get(k)):>{w}}" for k, w in zip(keys, widths, strict=True)))
 
 
 def main() -> None:
