@@ -67,7 +67,7 @@ class FlightModes:
         just lost (the last decision no longer holds). last: the command flown on the
         target, where the orbit's search starts from."""
         mode = self.state.mode
-        found = self._watch.seen(ok)
+        found = self._watch.seen(ok, now_s)
         if found and mode is Mode.LOST:
             self.lost_since_s = None
             self.on(ModeEvent.REACQUIRED, now_s)

@@ -24,7 +24,9 @@ for the target on the other side: it turns towards where the target should be (f
 the odometer and the target's last distance), hovering where the pass ended.
 
 Each frame meanwhile goes to the tracker, whose re-detection decides when the target is
-found again (the flight then resumes the orbit); a search it has not ended by the time
+found again (the flight then resumes the orbit), counted only once the drone is back
+where it saw the target (`ready`: on the way it crosses what hid the target, which a
+tracker may take for it); a search it has not ended by the time
 the drone hovers where the search goes starts it afresh (`OrbitWatch.reselect`): on the
 box it saw the target in there, or, past an obstacle, where the orbit's fence says the
 target stands.
@@ -55,6 +57,8 @@ _MOVE_DAMPING = 0.3
 _MOVE_MAX = 0.12
 _ARRIVED_M = 0.05
 _SETTLED_RAD = math.radians(5.0)
+# The longest a search's finds wait for the drone to be back where it saw the target.
+ARRIVE_S = 4.0
 # How long before the newest tracked frame the search trusts where the target was, and
 # goes back to: a tracker holds on for up to a second after the target went behind
 # something before it says lost (the default tracker in the obstacle scene), and a drone
@@ -223,6 +227,7 @@ class OrbitSearch:
         self.turned_rad = 0.0
         self.reselected = False  # the tracker was started afresh (`OrbitWatch.reselect`)
         self._heading_goal_rad: float | None = None
+        self._arrived = odometer is None or last.position_m is None
 
     @property
     def total_s(self) -> float:
@@ -243,6 +248,12 @@ class OrbitSearch:
     def backoff_m(self) -> float:
         """How far from where it saw the target the search hovers, metres."""
         return self._backoff_m
+
+    def ready(self, time_s: float) -> bool:
+        """Whether a find counts yet: on the way back to where the target was seen the
+        drone crosses what hid it, which a tracker may take for the target; so not before
+        it is back there (`ARRIVE_S` at most), and at once past an obstacle."""
+        return self.coast is not None or self._arrived or time_s >= self.start_s + ARRIVE_S
 
     def settled(self, telemetry: Telemetry) -> bool:
         """Where the search hovers, facing the way it turns to: back where the target
@@ -275,6 +286,7 @@ class OrbitSearch:
             # Past the obstacle the heading of the last sighting is out of date.
             heading_rad = math.atan2(target[1] - here[1], target[0] - here[0])
         self._heading_goal_rad = heading_rad
+        self._arrived = self._arrived or self.settled(telemetry)
         heading_error = wrap_angle_rad(heading_rad - telemetry.yaw_rad)
         yaw_rate = min(max(_YAW_GAIN * heading_error, -_YAW_MAX), _YAW_MAX)
         if here is None:

@@ -202,9 +202,13 @@ class OrbitWatch:
         focal_px = width_px / 2 / math.tan(math.radians(autopilot.params.camera_hfov_deg) / 2)
         return fence.expected_box(here, telemetry.yaw_rad, above_axis, focal_px, image_size_px)
 
-    def seen(self, ok: bool) -> bool:
+    def seen(self, ok: bool, time_s: float | None = None) -> bool:
         """One tracked frame's verdict: whether the target counts as found (at once
-        outside a search; FOUND_FRAMES good frames in a row during one)."""
+        outside a search; during one, FOUND_FRAMES good frames in a row once the search
+        is ready for them, `OrbitSearch.ready`, at the frame's time_s)."""
+        search = self.search
+        if search is not None and time_s is not None and not search.ready(time_s):
+            ok = False
         self._ok_frames = self._ok_frames + 1 if ok else 0
         return ok and (self.search is None or self._ok_frames >= FOUND_FRAMES)
 

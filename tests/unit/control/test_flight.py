@@ -435,7 +435,11 @@ def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -
     assert command is not None and command.yaw_rate is not None and command.yaw_rate < 0
     assert command.roll == 0.0  # not circling
     assert f.pilot_axes() == frozenset({"roll", "pitch", "vz", "yaw_rate"})
-    feed_flying(f, camera, 40)  # the target is back: the tracker finds it again
+    # The target is back: the tracker finds it again, once the search (flown by the
+    # loop meanwhile) is back where it saw it.
+    for _ in range(40):
+        feed_flying(f, camera, 1)
+        f.autopilot_command(clock.now_s())
     assert f.mode is Mode.ORBIT
     resumed = f.status().orbit
     assert resumed is not None and resumed.phase is not OrbitPhase.SEARCHING

@@ -14,7 +14,7 @@ from sketchpilot.control.autopilot import Autopilot, AutopilotParams, OrbitPlan
 from sketchpilot.control.orbit import OrbitParams, OrbitPhase, check_framing
 from sketchpilot.control.orbit_fence import FenceParams, OrbitFence
 from sketchpilot.control.orbit_range import RangeEstimator
-from sketchpilot.control.orbit_search import LastSeen, Odometer, OrbitSearch
+from sketchpilot.control.orbit_search import ARRIVE_S, LastSeen, Odometer, OrbitSearch
 from sketchpilot.control.orbit_watch import COAST_S, OrbitWatch
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.errors import CommandRejected
@@ -496,3 +496,29 @@ def test_a_tracker_whose_box_goes_wrong_mid_orbit_is_held_inside_the_fence(scale
     # Within the band (0.25 m) round the radius it learnt, and the radius limit.
     assert farthest_m < min(1.0, 0.7 + 0.25) + 0.1
     assert nearest_m > 0.7 - 0.25 - 0.1
+
+
+def test_a_find_on_the_way_back_to_where_the_target_was_seen_does_not_count_yet() -> None:
+    # On the way back the drone crosses what hid the target: a tracker may take it for
+    # the target. Finds count once the drone is back (or ARRIVE_S on), at once past it.
+    odometer = Odometer()
+    odometer.x_m = 0.5
+    last = LastSeen(0.0, 0.0, 0.0, 1.0, 0.9, position_m=(0.0, 0.0))
+
+    def search_from(odometer: Odometer, coast: PartialCommand | None = None) -> OrbitSearch:
+        return OrbitSearch(
+            last, 0.0, search_s=10.0, backoff_m=0.0, min_altitude_m=0.3, max_altitude_m=3.0,
+            coast=coast, coast_s=4.0, odometer=odometer,
+        )  # fmt: skip
+
+    search = search_from(odometer)
+    search.command(telemetry(0.1, 0.0, 1.0, 0.0))
+    assert not search.ready(0.1)
+    watch = OrbitWatch()
+    watch.search = search
+    assert not any(watch.seen(True, 0.1) for _ in range(10))
+    odometer.x_m = 0.0  # back there, facing the same way
+    search.command(telemetry(0.2, 0.0, 1.0, 0.0))
+    assert search.ready(0.2)
+    assert search_from(Odometer()).ready(ARRIVE_S)
+    assert search_from(odometer, PartialCommand(0.1, 0.0, 0.0, 0.1)).ready(0.0)
