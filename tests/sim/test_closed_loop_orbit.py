@@ -87,7 +87,10 @@ def test_an_orbit_past_a_vase_that_hides_the_ball_searches_finds_it_again_and_go
     config = SimConfig(camera=camera, world=obstacle_world(), start_pose=Pose(1.3, 0.6, 1.1, 0.0))
 
     async def fly() -> tuple[int, list[Mode], list[str]]:
-        rate = CollectorParams(rate_hz=2.0)
+        # Three photos a second at 16 degrees a second: no 10-degree side is skipped by
+        # the sampling, only the ones behind the vase (the orbit twice as fast as the
+        # first flight's, to keep the suite short).
+        rate = CollectorParams(rate_hz=3.0)
         async with SimFlight(
             config, tracker="truth", data_dir=tmp_path, collector_params=rate
         ) as sim:
@@ -117,7 +120,7 @@ def test_an_orbit_past_a_vase_that_hides_the_ball_searches_finds_it_again_and_go
     crashes, modes, said = asyncio.run(fly())
     assert crashes == 0
     assert Mode.LOST in modes, "the vase never hid the ball: the test proves nothing"
-    assert modes[-1] is Mode.TRACKING, said
+    assert modes[-1] is Mode.TRACKING, "\n".join(said)
     assert any("Found the target again" in text for text in said), said
     stats = collection_stats(read_collection(tmp_path / "ball").samples)
     assert stats.images >= 30

@@ -25,9 +25,9 @@ ALL_ROUND_COVERAGE = 0.9
 # orbit goes on: a tracker that flickers on a half-hidden target would otherwise start
 # and stop the circling frame after frame.
 FOUND_FRAMES = 5
-# A loss this close (degrees of the orbit) to where the orbit last went on after a
-# search means something in the way: the search passes it first, circling on blind for
-# COAST_S seconds.
+# A loss this close (degrees of the orbit) to where the target was lost before, once a
+# search had found it again, means something in the way: the search passes it first,
+# circling on blind for COAST_S seconds.
 REPEAT_LOSS_DEG = 15.0
 COAST_S = 4.0
 # The blind pass strafes at most this (0.3 m/s on the AR.Drone: 1.2 m in COAST_S): a
@@ -73,6 +73,7 @@ class OrbitWatch:
         self._said_all_round = False
         self._ok_frames = 0
         self._resumed_at_deg: float | None = None
+        self._lost_at_deg: float | None = None
         self._circling: PartialCommand | None = None
         self.search: OrbitSearch | None = None
 
@@ -125,9 +126,17 @@ class OrbitWatch:
         p = autopilot.params
         # Back off a little, but never past the radius limit (walls may be there).
         room_m = 0.0 if status.radius_m is None else status.max_radius_m - status.radius_m
-        resumed = self._resumed_at_deg
+        resumed, previous = self._resumed_at_deg, self._lost_at_deg
+        self._lost_at_deg = status.turned_deg
         coast = None
-        if resumed is not None and abs(status.turned_deg - resumed) < REPEAT_LOSS_DEG:
+        # Lost again where it was lost before (the search went back to where it saw the
+        # target, so where the orbit went on is further back than that).
+        again = previous if previous is not None else resumed
+        if (
+            resumed is not None
+            and again is not None
+            and (abs(status.turned_deg - again) < REPEAT_LOSS_DEG)
+        ):
             circling = self._circling or last_command
             if circling is not None and circling.roll is not None:
                 roll = min(max(circling.roll, -COAST_MAX_ROLL), COAST_MAX_ROLL)
