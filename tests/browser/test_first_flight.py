@@ -332,7 +332,7 @@ def test_the_first_flight_photographs_the_ball_all_round(
     os.environ.get("SKETCHPILOT_FIRST_FLIGHT_OBSTACLE") != "1",
     reason="bench/first_flight.py --browser --obstacle runs it (it goes round and finds the "
     "ball again, but the default tracker also loses the ball elsewhere on the way: view "
-    "coverage 0.86-0.92, not yet 0.9 every time)",
+    "coverage 0.67-0.97 on seeds 0-3, and a search sometimes runs out)",
 )
 def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_again(
     browser: Browser, tmp_path: Path, capsys: Any, seed: int
