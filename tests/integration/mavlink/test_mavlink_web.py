@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import asyncio
 import io
-import json
 import math
 import socket
 import time
@@ -22,6 +21,7 @@ from urllib.parse import urlsplit
 import aiohttp
 import pytest
 
+from page_rig import next_message
 from sketchpilot.cli import build_parser
 from sketchpilot.drone.factory import build_drone
 from sketchpilot.drone.mavlink import MavlinkDrone, wire
@@ -33,18 +33,6 @@ from sketchpilot.web.cli import ServeOptions, serve
 pytestmark = pytest.mark.slow
 
 TOKEN = "mavlink-web-token-0123456789"
-
-
-async def next_message(
-    ws: aiohttp.ClientWebSocketResponse, want: Callable[[dict[str, Any]], bool], timeout_s: float
-) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        msg = await asyncio.wait_for(ws.receive(), max(0.01, deadline - time.monotonic()))
-        assert msg.type == aiohttp.WSMsgType.TEXT, msg
-        obj: dict[str, Any] = json.loads(msg.data)
-        if want(obj):
-            return obj
 
 
 async def until(check: Callable[[], bool], timeout_s: float) -> None:
