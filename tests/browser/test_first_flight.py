@@ -313,16 +313,29 @@ def check(figures: dict[str, Any], *, completed: bool = True) -> None:
     assert not math.isnan(figures["orbit_sim_s"])
 
 
+def fly(
+    browser: Browser,
+    tmp_path: Path,
+    capsys: Any,
+    seed: int,
+    *,
+    obstacle: bool = False,
+    gust_at_deg: float | None = None,
+) -> dict[str, Any]:
+    """The first flight on a stepped server of its own, started and stopped here."""
+    server = SteppedServer(room(obstacle=obstacle), seed, tmp_path)
+    server.start()
+    try:
+        return first_flight(browser, server, capsys, gust_at_deg=gust_at_deg)
+    finally:
+        server.stop()
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_the_first_flight_photographs_the_ball_all_round(
     browser: Browser, tmp_path: Path, capsys: Any, seed: int
 ) -> None:
-    server = SteppedServer(room(obstacle=False), seed, tmp_path)
-    server.start()
-    try:
-        figures = first_flight(browser, server, capsys)
-    finally:
-        server.stop()
+    figures = fly(browser, tmp_path, capsys, seed)
     report("open room", figures)
     check(figures)
 
@@ -337,12 +350,7 @@ def test_the_first_flight_photographs_the_ball_all_round(
 def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_again(
     browser: Browser, tmp_path: Path, capsys: Any, seed: int
 ) -> None:
-    server = SteppedServer(room(obstacle=True), seed, tmp_path)
-    server.start()
-    try:
-        figures = first_flight(browser, server, capsys)
-    finally:
-        server.stop()
+    figures = fly(browser, tmp_path, capsys, seed, obstacle=True)
     report("vase", figures)
     assert figures["searched"], "the vase never hid the ball: the test proves nothing"
     assert "Found the target again" in figures["messages"]
@@ -356,12 +364,7 @@ def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_
 def test_a_ball_lost_from_view_mid_orbit_is_searched_for_found_again_and_the_orbit_goes_on(
     browser: Browser, tmp_path: Path, capsys: Any
 ) -> None:
-    server = SteppedServer(room(obstacle=False), SEEDS[0], tmp_path)
-    server.start()
-    try:
-        figures = first_flight(browser, server, capsys, gust_at_deg=120.0)
-    finally:
-        server.stop()
+    figures = fly(browser, tmp_path, capsys, SEEDS[0], gust_at_deg=120.0)
     report("gust mid-orbit", figures)
     assert figures["searched"], "the ball never went out of sight: the test proves nothing"
     assert "Found the target again" in figures["messages"]
