@@ -91,6 +91,16 @@ def forward_m(start: Pose, end: Pose) -> float:
     return dx * math.cos(start.yaw_rad) + dy * math.sin(start.yaw_rad)
 
 
+async def take_off(ws: aiohttp.ClientWebSocketResponse, sim: SimDrone) -> Pose:
+    """Press Take off; once the page shows the drone flying and the simulator has it
+    above 0.5 m, its pose."""
+    await ws.send_json({"type": "button", "action": "takeoff"})
+    await next_message(ws, flying, 30)
+    while pose_of(sim).z_m < 0.5:
+        await asyncio.sleep(0.05)
+    return pose_of(sim)
+
+
 async def sketch_forward(
     ws: aiohttp.ClientWebSocketResponse,
     hold_s: float,

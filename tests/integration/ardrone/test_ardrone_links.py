@@ -14,7 +14,6 @@ import pytest
 from ardrone_rig import (
     Page,
     end_stroke,
-    flying,
     forward_m,
     next_message,
     pose_of,
@@ -22,7 +21,7 @@ from ardrone_rig import (
     sketch_forward,
 )
 
-from page_rig import live_through_a_blackout
+from page_rig import live_through_a_blackout, take_off
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.netfault import FaultyLink, LinkFaults, open_ardrone_link
 
@@ -47,12 +46,8 @@ def test_serve_flies_through_a_lossy_link_and_comes_back_by_itself_after_a_black
 
 async def fly_it(sim: SimDrone, link: FaultyLink, page: Page) -> None:
     ws = page.ws
-    await ws.send_json({"type": "button", "action": "takeoff"})
-    await next_message(ws, flying, 30)
-    while pose_of(sim).z_m < 0.5:
-        await asyncio.sleep(0.05)
+    start = await take_off(ws, sim)
     # Forward flight through the lossy link, sketched as the page does.
-    start = pose_of(sim)
     await sketch_forward(ws, 1.5)
     assert forward_m(start, pose_of(sim)) > 0.2
     state = await page.state()

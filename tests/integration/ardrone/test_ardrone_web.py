@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from ardrone_rig import end_stroke, flying, forward_m, next_message, pose_of, served, sketch_forward
+from ardrone_rig import end_stroke, forward_m, next_message, pose_of, served, sketch_forward
 
+from page_rig import take_off
 from sketchpilot.sim.emulate.ardrone import ArdroneEmulator
 
 pytestmark = pytest.mark.slow
@@ -28,11 +29,7 @@ def test_serve_flies_the_ardrone_emulator_and_the_page_hears_of_the_lost_link(
             assert isinstance(emulator, ArdroneEmulator)
             async with served(emulator.ports.port_base, clock, tmp_path) as page:
                 ws = page.ws
-                await ws.send_json({"type": "button", "action": "takeoff"})
-                await next_message(ws, flying, 30)
-                while pose_of(sim).z_m < 0.5:
-                    await asyncio.sleep(0.05)
-                start = pose_of(sim)
+                start = await take_off(ws, sim)
                 await sketch_forward(ws, 1.5)  # held 1.5 s, refreshed as the page does
                 await end_stroke(ws)
                 assert forward_m(start, pose_of(sim)) > 0.2

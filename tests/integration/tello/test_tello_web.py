@@ -15,13 +15,13 @@ from tello_rig import running_emulator
 from page_rig import (
     Page,
     end_stroke,
-    flying,
     forward_m,
     live_through_a_blackout,
     next_message,
     pose_of,
     serve_page,
     sketch_forward,
+    take_off,
 )
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.factory import DroneHandle
@@ -65,11 +65,7 @@ async def fly_it(sim: SimDrone, link: TelloLink, page: Page) -> None:
         first = await asyncio.wait_for(video.content.readuntil(b"\xff\xd9"), 20)
         assert b"\xff\xd8" in first  # a JPEG of the decoded Tello video
     ws = page.ws
-    await ws.send_json({"type": "button", "action": "takeoff"})
-    await next_message(ws, flying, 30)
-    while pose_of(sim).z_m < 0.5:
-        await asyncio.sleep(0.05)
-    start = pose_of(sim)
+    start = await take_off(ws, sim)
     # Held as the page holds it, until the drone has gone 30 cm (1.5 s on a quiet
     # machine; a busy one may stall this process's loop, which also runs the emulator).
     gone = lambda: forward_m(start, pose_of(sim)) > 0.3  # noqa: E731
