@@ -61,6 +61,7 @@ TOKEN = "first-flight-token-5"
 SEEDS = [int(s) for s in os.environ.get("SKETCHPILOT_FIRST_FLIGHT_SEEDS", "0").split(",")]
 FIGURES = os.environ.get("SKETCHPILOT_FIRST_FLIGHT_FIGURES")  # a file to append JSON lines to
 ORBIT_LIMIT_S = 150.0  # simulated seconds from Orbit to the end
+TAKEOFF_S = 4.0  # simulated seconds from Take off to the selection
 
 
 def room(obstacle: bool) -> SimConfig:
@@ -85,6 +86,8 @@ class SteppedServer:
         self.drone: SimDrone | None = None
         self._loop = asyncio.new_event_loop()
         self._gate: asyncio.Event | None = None
+        self._until_s = math.inf  # simulated time stands still past this
+        self._held = threading.Event()  # ... and it was reached
         self._ready = threading.Event()
         self._task: asyncio.Task[Any] | None = None
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -104,7 +107,13 @@ class SteppedServer:
         gate = self._gate = asyncio.Event()
 
         async def advance(t_s: float) -> None:
-            await gate.wait()  # the browser is acting: time stands still
+            # The browser is acting, or the time asked for is reached: time stands still
+            # (at the same simulated moment whatever the machine's load, so a seed repeats).
+            while not gate.is_set() or t_s > self._until_s:
+                if gate.is_set():
+                    gate.clear()
+                    self._held.set()
+                await gate.wait()
             await drone.advance_to(t_s)
 
         clock.set_advance(advance)
@@ -148,10 +157,21 @@ class SteppedServer:
             self._loop.call_soon_threadsafe(self._task.cancel)
         self._thread.join(60)
 
-    def running(self, on: bool) -> None:
+    def running(self, on: bool, until_s: float = math.inf) -> None:
+        """Let time run (up to until_s, simulated), or stop it."""
         gate = self._gate
         assert gate is not None
-        self._loop.call_soon_threadsafe(gate.set if on else gate.clear)
+
+        self._held.clear()
+
+        def switch() -> None:
+            self._until_s = until_s
+            if on:
+                gate.set()
+            else:
+                gate.clear()
+
+        self._loop.call_soon_threadsafe(switch)
 
     def gust(self, turn_rad: float) -> None:
         """Turn the hovering drone on the spot (time stands still meanwhile)."""
@@ -171,14 +191,15 @@ class SteppedServer:
     def fly_until(
         self, check: Callable[[dict[str, Any]], bool], sim_s: float, wall_s: float = 240.0
     ) -> dict[str, Any]:
-        """Let time run until `check(state)` or `sim_s` simulated seconds; then hold."""
+        """Let time run until `check(state)` or `sim_s` simulated seconds; then hold.
+        Where `check` never holds, time stops at exactly sim_s on."""
         start = self.state()["time_s"]
         deadline = time.monotonic() + wall_s
-        self.running(True)
+        self.running(True, start + sim_s)
         try:
             while True:
                 state = self.state()
-                if check(state) or state["time_s"] - start > sim_s:
+                if check(state) or self._held.is_set():
                     return state
                 if time.monotonic() > deadline:
                     raise AssertionError(f"{wall_s:g} s went by; last state: {state}")
@@ -242,8 +263,10 @@ def first_flight(
         }"""
     )
     page.click("#btn-takeoff")
-    server.fly_until(lambda s: s["drone_state"] in ("hovering", "flying"), 20)
-    server.fly_until(lambda s: False, 2.0)  # settle in the hover
+    # Take off and settle in the hover for a set time (not until the page says so: the
+    # ball is then selected at the same simulated moment in every run of a seed).
+    hover = server.fly_until(lambda s: False, TAKEOFF_S)
+    assert hover["drone_state"] in ("hovering", "flying"), hover["drone_state"]
     draw_box_around_the_ball(page, server)
     page.wait_for_function("window.sketchpilot.page.state.mode === 'TRACKING'", timeout=10_000)
     page.fill("#collect-label", "soccer ball")

@@ -79,7 +79,11 @@ class Flight:
         self._clock = clock
         self._publish = publish
         self._keeper = PhotoKeeper(
-            collector, camera, on_saved=self._photo_kept, on_failed=self._collection_failed
+            collector,
+            camera,
+            on_saved=self._photo_kept,
+            on_failed=self._collection_failed,
+            in_thread=self._params.save_in_thread,
         )
         self._autopilot = Autopilot(self._params.autopilot)
         self._notices = FlightNotices(publish)

@@ -20,6 +20,10 @@ class FlightParams:
     GIL), at the price of a thread hop in each frame's latency (`bench/autopilot.py`
     measures both). Never on simulated time, where a frame must be tracked before time
     moves on.
+    save_in_thread: write the photos kept in a worker thread, so that the loop never
+    waits for the disk (a frame that comes meanwhile is not offered). Off on simulated
+    time (`build_station` turns it off on a `SimClock`): time races on while a thread
+    writes, and which frames were kept would then depend on the machine's load.
     autopilot: the autopilot's tuning.
 
     Raises:
@@ -32,6 +36,7 @@ class FlightParams:
     notice_s: float = 5.0
     max_backoff_s: float = 2.0
     track_in_thread: bool = False
+    save_in_thread: bool = True
     autopilot: AutopilotParams = field(default_factory=AutopilotParams)
 
     def __post_init__(self) -> None:

@@ -4,12 +4,15 @@ The flight offers it every tracked frame while TRACKING or ORBIT; it asks the
 `DatasetCollector` whether to keep the frame (its rate, PSR and box rules), counts the
 frames it turned down, and writes a kept one in a worker thread, one at a time, so the
 event loop (and the 100 Hz control loop on it) never waits for the disk: a frame that
-comes while the last image is still being written is not offered.
+comes while the last image is still being written is not offered. On simulated time
+(`in_thread` False) it writes at once instead: simulated time races on while a thread
+writes, so which frames were kept would depend on the machine's load, not on the run.
 """
 
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 from collections.abc import Callable
 
@@ -18,7 +21,6 @@ from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.dataset.sample import DatasetSample
 from sketchpilot.drone.api import CameraInfo, Frame, Telemetry
 from sketchpilot.errors import CollectionError
-from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.tracker import TrackResult
 
 log = logging.getLogger(__name__)
@@ -27,7 +29,8 @@ log = logging.getLogger(__name__)
 class PhotoKeeper:
     """collector: None when this flight does not collect. camera: saved with each
     collection. on_saved: called with each sample written. on_failed: called with the
-    reason when writing failed (the collector has stopped)."""
+    reason when writing failed (the collector has stopped). in_thread: write in a worker
+    thread (False: in the call, for simulated time)."""
 
     def __init__(
         self,
@@ -36,8 +39,10 @@ class PhotoKeeper:
         *,
         on_saved: Callable[[DatasetSample], None],
         on_failed: Callable[[str], None],
+        in_thread: bool = True,
     ) -> None:
         self.collector = collector
+        self._in_thread = in_thread
         self._camera = camera
         self._on_saved = on_saved
         self._on_failed = on_failed
@@ -93,9 +98,19 @@ class PhotoKeeper:
         if box is None:
             return
         target = target_name if frame.truth is not None else None
-        self._saving = asyncio.get_running_loop().create_task(
-            self._save(collector, frame, box, result, telemetry, target)
+        write = functools.partial(
+            collector.save,
+            frame,
+            box,
+            result,
+            telemetry=telemetry,
+            truth=frame.truth,
+            target_name=target,
         )
+        if not self._in_thread:
+            self._saved(write)
+            return
+        self._saving = asyncio.get_running_loop().create_task(self._save(write))
 
     async def flush(self) -> None:
         """Wait until the image being written (if any) is in place."""
@@ -117,25 +132,15 @@ class PhotoKeeper:
             coverage=coverage,
         )
 
-    async def _save(
-        self,
-        collector: DatasetCollector,
-        frame: Frame,
-        box: BoxPx,
-        result: TrackResult,
-        telemetry: Telemetry | None,
-        target: str | None,
-    ) -> None:
+    async def _save(self, write: Callable[[], DatasetSample]) -> None:
+        written = asyncio.ensure_future(asyncio.to_thread(write))
+        await asyncio.wait([written])
+        self._saved(written.result)
+
+    def _saved(self, write: Callable[[], DatasetSample]) -> None:
+        """write() gives the sample written, or raises why not; tell whoever listens."""
         try:
-            sample = await asyncio.to_thread(
-                collector.save,
-                frame,
-                box,
-                result,
-                telemetry=telemetry,
-                truth=frame.truth,
-                target_name=target,
-            )
+            sample = write()
         except CollectionError as exc:
             self._on_failed(str(exc))
             return

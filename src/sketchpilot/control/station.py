@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -33,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sketchpilot.clock import Clock
+from sketchpilot.clock import Clock, SimClock
 from sketchpilot.control.arbiter import Arbiter, ArbiterParams
 from sketchpilot.control.autopilot import OrbitPlan
 from sketchpilot.control.flight import Flight
@@ -333,6 +334,11 @@ def build_station(
     params = params or StationParams()
     bus = bus or EventBus()
     flight = None
+    if isinstance(clock, SimClock) and params.flight.save_in_thread:
+        # Simulated time runs on while a thread writes: write in the call, so that a
+        # run's photos repeat whatever the machine's load.
+        flight_params = dataclasses.replace(params.flight, save_in_thread=False)
+        params = dataclasses.replace(params, flight=flight_params)
     if params.assisted:
         if tracker_factory is None:
             rng = np.random.default_rng(tracker_seed)

@@ -479,3 +479,31 @@ def test_stopping_the_orbit_during_a_search_ends_the_search_and_hovers() -> None
     assert command is not None and command.as_tuple() == (0.0, 0.0, 0.0, 0.0)
     assert f.status().orbit is None
     assert not any("during the orbit" in w for w in f.status().warnings)
+
+
+def test_on_simulated_time_each_photo_is_written_in_the_call_so_none_the_rate_asks_for_is_lost(
+    tmp_path: Path,
+) -> None:
+    # Simulated time races on while a worker thread writes: frames then come faster
+    # than the disk, and which ones were kept would depend on the machine's load.
+    kept = []
+    for in_thread in (True, False):
+        clock = FakeClock()
+        camera = Camera(clock)
+        collector = DatasetCollector(
+            tmp_path / str(in_thread), CollectorParams(rate_hz=10.0, psr_threshold=5.0)
+        )
+        f = flight(clock, params=FlightParams(save_in_thread=in_thread), collector=collector)
+        start(f, camera)
+        f.start_collection("fast", "ball")
+
+        async def burst(f: Flight = f, camera: Camera = camera) -> None:
+            for _ in range(30):  # one simulated second, with no wait for the disk
+                await f.on_frame(camera.next())
+            await f.flush()
+
+        asyncio.run(burst())
+        kept.append(collector.status().count)
+    threaded, in_call = kept
+    assert in_call >= 9  # 10 a second
+    assert threaded < in_call
