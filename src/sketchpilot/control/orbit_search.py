@@ -19,17 +19,20 @@ stops circling and, for `OrbitParams.search_s` seconds:
 
 A target lost again within a few degrees of where the orbit last went on after a search
 has something in the way that the search cannot see round: then the search first
-*passes* it, circling on blind for `coast_s` with the orbit's circling command, and looks
-for the target on the other side: it turns towards where the target should be (from
-the odometer and the target's last distance), hovering where the pass ended.
+*passes* it, circling on blind with the orbit's strafe, facing where the orbit's fence
+placed the target, until it has gone `pass_rad` round the target or `coast_s` has
+passed, and looks for the target on the other side: it turns towards where the target
+should be (from the odometer and the target's last distance), hovering where the pass
+ended. Finds during the pass do not count: behind the obstacle a tracker is likely to
+take the obstacle for the target.
 
 Each frame meanwhile goes to the tracker, whose re-detection decides when the target is
 found again (the flight then resumes the orbit), counted only once the drone is back
 where it saw the target (`ready`: on the way it crosses what hid the target, which a
-tracker may take for it); a search it has not ended by the time
-the drone hovers where the search goes starts it afresh (`OrbitWatch.reselect`): on the
-box it saw the target in there, or, past an obstacle, where the orbit's fence says the
-target stands.
+tracker may take for it); a search it has not ended by the time the drone hovers where
+the search goes (at once past an obstacle) starts it afresh (`OrbitWatch.reselect`)
+where the orbit's fence says the target stands (before the fence is placed: on the box
+it saw the target in there).
 The search is a pure function of the time and the telemetry, like the autopilot.
 """
 
@@ -206,6 +209,7 @@ class OrbitSearch:
         max_altitude_m: float,
         coast: PartialCommand | None = None,
         coast_s: float = 0.0,
+        pass_rad: float = math.inf,
         odometer: Odometer | None = None,
         fence: OrbitFence | None = None,
     ) -> None:
@@ -213,7 +217,9 @@ class OrbitSearch:
         self.start_s = start_s
         self.search_s = search_s
         self.coast = coast
-        self.coast_s = coast_s if coast is not None else 0.0
+        # The pass ends here at the latest, or once pass_rad has been flown round.
+        self.coast_end_s = start_s + (coast_s if coast is not None else 0.0)
+        self._pass_rad = pass_rad
         self._backoff_m = backoff_m
         self._goal_altitude_m = min(max(last.target_altitude_m, min_altitude_m), max_altitude_m)
         self._backed_m = 0.0
@@ -231,8 +237,12 @@ class OrbitSearch:
 
     @property
     def total_s(self) -> float:
-        """The coast (if any) and the search after it."""
-        return self.coast_s + self.search_s
+        """The pass (if any) and the search after it."""
+        return self.coast_end_s - self.start_s + self.search_s
+
+    def coasting(self, time_s: float) -> bool:
+        """Still passing the obstacle, blind."""
+        return self.coast is not None and time_s < self.coast_end_s
 
     def left_s(self, now_s: float) -> float:
         return max(0.0, self.start_s + self.total_s - now_s)
@@ -252,12 +262,19 @@ class OrbitSearch:
     def ready(self, time_s: float) -> bool:
         """Whether a find counts yet: on the way back to where the target was seen the
         drone crosses what hid it, which a tracker may take for the target; so not before
-        it is back there (`ARRIVE_S` at most), and at once past an obstacle."""
-        return self.coast is not None or self._arrived or time_s >= self.start_s + ARRIVE_S
+        it is back there (`ARRIVE_S` at most); past an obstacle, once the pass is over."""
+        if self.coast is not None:
+            return not self.coasting(time_s)
+        return self._arrived or time_s >= self.start_s + ARRIVE_S
 
     def settled(self, telemetry: Telemetry) -> bool:
         """Where the search hovers, facing the way it turns to: back where the target
-        was last seen from (the drone sees what it saw then), or past the obstacle."""
+        was last seen from (the drone sees what it saw then); past the obstacle, at once
+        (the pass faced the target, where it is in the image follows from where the
+        drone is, and every degree the drone drifts on while it stops is a side not
+        photographed)."""
+        if self.coast is not None:
+            return not self.coasting(telemetry.time_s)
         if self.goal_m is None or self._odometer is None or self._heading_goal_rad is None:
             return False
         here = self._odometer.position_m
@@ -270,14 +287,10 @@ class OrbitSearch:
             return PartialCommand(0.0, 0.0, 0.0, 0.0)
         here = None if self._odometer is None else self._odometer.update(telemetry)
         self._turn(here, telemetry.yaw_rad)
-        if self.coast is not None and telemetry.time_s < self.start_s + self.coast_s:
-            push = None
-            if here is not None and self._fence is not None:
-                push = self._fence.push(here, telemetry.yaw_rad)
-            if push is None:
-                return self.coast
-            roll = (self.coast.roll or 0.0) + push[0]
-            return PartialCommand(roll, push[1], self.coast.vz, self.coast.yaw_rate)
+        if self.coasting(telemetry.time_s) and abs(self.turned_rad) >= self._pass_rad:
+            self.coast_end_s = telemetry.time_s  # past it: the search begins
+        if self.coast is not None and self.coasting(telemetry.time_s):
+            return self._coast(self.coast, here, telemetry.yaw_rad)
         climb = _CLIMB_GAIN * (self._goal_altitude_m - telemetry.altitude_m)
         vz = min(max(climb, -_CLIMB_MAX), _CLIMB_MAX)
         heading_rad = self.last.heading_rad
@@ -295,6 +308,23 @@ class OrbitSearch:
             self.goal_m = self._goal(here, heading_rad)
         roll, pitch = self._fly_to(self.goal_m, here, telemetry)
         return PartialCommand(roll, pitch, vz, yaw_rate)
+
+    def _coast(
+        self, coast: PartialCommand, here: tuple[float, float] | None, yaw_rad: float
+    ) -> PartialCommand:
+        """The blind pass: the orbit's strafe, facing where the fence placed the target
+        (the circling's yaw rate, where it was not placed), inside the fence's band."""
+        target = None if self._fence is None else self._fence.target_m
+        if here is None or self._fence is None or target is None:
+            return coast
+        towards = math.atan2(target[1] - here[1], target[0] - here[0])
+        error = wrap_angle_rad(towards - yaw_rad)
+        yaw_rate = min(max(_YAW_GAIN * error, -_YAW_MAX), _YAW_MAX)
+        roll, pitch = coast.roll or 0.0, 0.0
+        push = self._fence.push(here, yaw_rad)
+        if push is not None:
+            roll, pitch = roll + push[0], push[1]
+        return PartialCommand(roll, pitch, coast.vz, yaw_rate)
 
     def _turn(self, here: tuple[float, float] | None, yaw_rad: float) -> None:
         """turned_rad: the drone's azimuth round where the fence placed the target (a

@@ -27,17 +27,27 @@ ALL_ROUND_COVERAGE = 0.9
 FOUND_FRAMES = 5
 # A loss this close (degrees of the orbit) to where the target was lost before, once a
 # search had found it again, means something in the way: the search passes it first,
-# circling on blind for COAST_S seconds.
+# circling on blind PASS_DEG round the target, for at most COAST_S seconds. The vase of
+# `serve --sim-scene obstacle` hides the ball for about 22 degrees of a 0.9 m orbit,
+# and the tracker tells the loss some 4 degrees into that; the drone drifts on a few
+# degrees while it stops, and each 10 degrees flown blind is a side not photographed
+# (too short a pass is worse: a tracker started afresh on a hidden target learns what
+# hides it). A wider obstacle needs a wider pass: the drone cannot see how wide it is.
 REPEAT_LOSS_DEG = 15.0
-COAST_S = 4.0
-# The blind pass strafes at most this (0.3 m/s on the AR.Drone: 1.2 m in COAST_S): a
-# circling command taken while the tracker was sliding off the target can be far more.
+PASS_DEG = 22.0
+COAST_S = 8.0
+# The blind pass strafes at least COAST_MIN_ROLL (0.16 m/s on the AR.Drone: PASS_DEG
+# of a 0.9 m orbit in about 2 s; the orbit's own strafe, still ramping up after a
+# search, can be far less) and at most COAST_MAX_ROLL (0.3 m/s): a circling command
+# taken while the tracker was sliding off the target can be far more.
+COAST_MIN_ROLL = 0.08
 COAST_MAX_ROLL = 0.15
-# A search that its tracker has not ended this long after its start (after its blind
-# pass), with the drone hovering where the search goes, starts the tracker afresh: on
-# the box it saw the target in there, or past an obstacle where the orbit's fence says
-# the target stands. A tracker that lost the target against a new background, or that
-# learnt some of what hid it, may never find it by itself.
+# A search that its tracker has not ended this long after its start, with the drone
+# hovering where the search goes, starts the tracker afresh on where the orbit's fence
+# says the target stands (before the fence is placed: the box it saw the target in
+# there). A tracker that lost the target against a new background, or that learnt some
+# of what hid it, may never find it by itself; after a blind pass it is started afresh
+# as soon as the drone hovers, for the same reason.
 RESELECT_AFTER_S = 2.0
 # How far an orbit may go on past its angle while the photos miss some sides (the
 # first sides, flown while the strafe found its speed, are the likely gaps).
@@ -138,9 +148,11 @@ class OrbitWatch:
             and (abs(status.turned_deg - again) < REPEAT_LOSS_DEG)
         ):
             circling = self._circling or last_command
-            if circling is not None and circling.roll is not None:
-                roll = min(max(circling.roll, -COAST_MAX_ROLL), COAST_MAX_ROLL)
-                coast = PartialCommand(roll, 0.0, 0.0, circling.yaw_rate)
+            if circling is not None and circling.roll:
+                size = min(max(abs(circling.roll), COAST_MIN_ROLL), COAST_MAX_ROLL)
+                coast = PartialCommand(
+                    math.copysign(size, circling.roll), 0.0, 0.0, circling.yaw_rate
+                )
         else:
             self._circling = last_command if status.phase is OrbitPhase.CIRCLING else None
         self._resumed_at_deg = None
@@ -153,14 +165,15 @@ class OrbitWatch:
             max_altitude_m=p.max_altitude_m,
             coast=coast,
             coast_s=COAST_S,
+            pass_rad=math.radians(PASS_DEG),
             odometer=autopilot.odometer,
             fence=autopilot.fence,
         )
         if coast is not None:
             return (
                 f"Lost the target again after {status.turned_deg:.0f} degrees, where it was "
-                f"lost before: something is in the way. Circling on past it for {COAST_S:g} "
-                "s to find it on the other side, then searching."
+                f"lost before: something is in the way. Circling on {PASS_DEG:g} degrees "
+                "past it to find it on the other side, then searching."
             )
         return (
             f"Lost the target after {status.turned_deg:.0f} degrees of the orbit: stopped "
@@ -171,21 +184,22 @@ class OrbitWatch:
     def reselect(
         self, autopilot: Autopilot, telemetry: Telemetry | None, image_size_px: tuple[int, int]
     ) -> BoxPx | None:
-        """Once a search, RESELECT_AFTER_S into it (after its blind pass) and with the
-        drone where the search hovers (`OrbitSearch.settled`): the box to start the
-        tracker afresh on, or None. Back where the target was seen: the box it was seen
-        in there, made smaller by the back-off; past an obstacle: where the fence says
-        the target is."""
+        """Once a search, RESELECT_AFTER_S into it (at once after a blind pass), with
+        the drone where the search hovers (`OrbitSearch.settled`): the box to start the
+        tracker afresh on, or None. Where the fence says the target is (the tracker's
+        own box may have shrunk or grown onto something else before it was lost);
+        before the fence is placed, the box it was seen in there, made smaller by the
+        back-off."""
         search = self.search
         if search is None or telemetry is None or search.reselected:
             return None
-        if telemetry.time_s < search.start_s + search.coast_s + RESELECT_AFTER_S:
-            return None
-        if not search.settled(telemetry):
+        wait_s = 0.0 if search.coast is not None else RESELECT_AFTER_S
+        if telemetry.time_s < search.coast_end_s + wait_s or not search.settled(telemetry):
             return None
         search.reselected = True
-        if search.coast is not None:
-            return self._expected_box(autopilot, search, telemetry, image_size_px)
+        expected = self._expected_box(autopilot, search, telemetry, image_size_px)
+        if expected is not None or search.coast is not None:
+            return expected
         seen, range_m = search.last.box_px, search.last.range_m
         if seen is None:
             return None

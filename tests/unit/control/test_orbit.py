@@ -521,4 +521,40 @@ def test_a_find_on_the_way_back_to_where_the_target_was_seen_does_not_count_yet(
     search.command(telemetry(0.2, 0.0, 1.0, 0.0))
     assert search.ready(0.2)
     assert search_from(Odometer()).ready(ARRIVE_S)
-    assert search_from(odometer, PartialCommand(0.1, 0.0, 0.0, 0.1)).ready(0.0)
+    # Past an obstacle, once the blind pass is over (behind it a tracker is likely to
+    # take the obstacle for the target).
+    passing = search_from(odometer, PartialCommand(0.1, 0.0, 0.0, 0.1))
+    assert not passing.ready(0.0) and passing.ready(4.0)
+
+
+def test_the_blind_pass_circles_facing_the_target_until_it_has_gone_its_angle_round() -> None:
+    # The fence placed the target at the origin, 0.9 m east of the drone; the orbit's
+    # strafe (roll < 0: to the right, counter-clockwise) carries the drone round it.
+    room = Room(x_m=-0.9)
+    odometer = Odometer()
+    odometer.x_m = room.x_m
+    fence = OrbitFence(FenceParams(), max_radius_m=1.0)
+    fence.target_m, fence.radius_m = (0.0, 0.0), 0.9
+    last = LastSeen(0.0, 0.0, 0.0, 1.0, 0.9, position_m=(room.x_m, 0.0))
+    search = OrbitSearch(
+        last, 0.0, search_s=10.0, backoff_m=0.0, min_altitude_m=0.3, max_altitude_m=3.0,
+        coast=PartialCommand(-0.08, 0.0, 0.0, 0.0), coast_s=COAST_S,
+        pass_rad=math.radians(30.0), odometer=odometer, fence=fence,
+    )  # fmt: skip
+    t_s, dt_s, worst_deg, widest_m = 0.0, 1 / 30, 0.0, 0.0
+    while search.coasting(t_s):
+        command = search.command(room.telemetry(t_s))
+        towards = math.atan2(-room.y_m, -room.x_m)
+        worst_deg = max(worst_deg, abs(math.degrees(wrap_angle_rad(towards - room.heading_rad))))
+        widest_m = max(widest_m, abs(room.distance_m - 0.9))
+        room.fly(command.roll or 0.0, command.pitch or 0.0, command.yaw_rate or 0.0, dt_s)
+        t_s += dt_s
+    azimuth_deg = math.degrees(math.atan2(room.y_m, room.x_m))
+    assert -150.0 + 1.0 > azimuth_deg > -150.0 - 5.0  # 30 degrees round, from the west
+    assert t_s < COAST_S and search.coast_end_s == pytest.approx(t_s, abs=dt_s)
+    assert search.total_s == pytest.approx(t_s + 10.0, abs=dt_s)
+    assert worst_deg < 10.0 and widest_m < 0.25  # facing it, on the fence's circle
+    # Then it searches: it hovers there (no more strafe) and finds count.
+    assert search.ready(t_s)
+    after = search.command(room.telemetry(t_s))
+    assert abs(after.roll or 0.0) < 0.08
