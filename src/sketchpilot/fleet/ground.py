@@ -99,8 +99,11 @@ class GroundStation:
 
     async def wait_changed(self, timeout_s: float) -> None:
         """Return when the fleet changed (a drone came or went), or after timeout_s."""
+        # asyncio.timeout, not wait_for: Python 3.11's wait_for can swallow a cancel
+        # that meets the event being set, and a caller's loop would not stop.
         with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._changed.wait(), timeout_s)
+            async with asyncio.timeout(timeout_s):
+                await self._changed.wait()
         self._changed.clear()
 
     # --- life ---------------------------------------------------------------------

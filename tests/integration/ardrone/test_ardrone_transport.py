@@ -120,3 +120,39 @@ def test_a_silent_video_stream_is_reopened() -> None:
 
     frames, connections = asyncio.run(scenario())
     assert frames >= 2 and connections >= 2
+
+
+def test_the_video_stream_stops_when_stopped_as_data_arrives() -> None:
+    """stop() ends the stream however its cancel meets the data: a read finishing at
+    the moment of the cancel must not swallow it (Python 3.11's wait_for does, and a
+    stream that never stops hangs the driver's close())."""
+
+    async def scenario() -> int:
+        async def flood(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            try:
+                while True:
+                    writer.write(b"\x00" * 64)  # not PaVE: skipped, but always data
+                    await writer.drain()
+                    await asyncio.sleep(0)
+            except OSError:
+                pass
+            finally:
+                writer.close()
+
+        server = await asyncio.start_server(flood, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        stopped = 0
+        for cycle in range(200):
+            stream = VideoStream("127.0.0.1", port, lambda frame: None, clock=WallClock())
+            stream.start()
+            for _ in range(3 + cycle % 7):  # the cancel lands at varying points of a read
+                await asyncio.sleep(0)
+            stopping = asyncio.ensure_future(stream.stop())
+            done, _ = await asyncio.wait({stopping}, timeout=2.0)
+            if not done:
+                break
+            stopped += 1
+        server.close()
+        return stopped
+
+    assert asyncio.run(scenario()) == 200

@@ -121,7 +121,11 @@ class VideoStream:
             try:
                 while True:
                     # A transport-level timeout: the socket, not the protocol, is silent.
-                    data = await asyncio.wait_for(reader.read(_READ_BYTES), self._stall_s)
+                    # asyncio.timeout, not wait_for: on Python 3.11 wait_for returns the
+                    # read's data instead of raising when stop()'s cancel comes as the
+                    # data arrives, and the stream then never stops (close() hangs).
+                    async with asyncio.timeout(self._stall_s):
+                        data = await reader.read(_READ_BYTES)
                     if not data:
                         break
                     for frame in parser.feed(data):
