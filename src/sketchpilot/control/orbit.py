@@ -26,12 +26,13 @@ Signs as in `autopilot`: ORBIT RIGHT slides right (roll < 0) and turns left (yaw
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 from dataclasses import dataclass, field
 
 from sketchpilot.checks import check_range
 from sketchpilot.control.orbit_fence import FenceParams, OrbitFence
+from sketchpilot.control.orbit_plan import OrbitPhase as OrbitPhase  # (it used to live here)
+from sketchpilot.control.orbit_plan import OrbitStatus as OrbitStatus
 from sketchpilot.control.orbit_plan import check_framing
 from sketchpilot.control.orbit_range import RangeEstimator
 from sketchpilot.control.pd import PdController, PdGains
@@ -44,12 +45,8 @@ PROBE_GROWTH = 1.5
 # A heading step faster than this many times the drone's full yaw rate is a jump (a
 # gust, a collision, a reset), not the orbit's progress.
 JUMP_FACTOR = 1.5
-
-
-class OrbitPhase(enum.Enum):
-    FRAMING = "framing"
-    CIRCLING = "circling"
-    SEARCHING = "searching"
+# The circling turns at most this many times its speed (see `_circle`).
+MAX_TURN_FACTOR = 1.15
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,26 +114,6 @@ def check_radius(radius_m: float | None, params: OrbitParams) -> None:
             "limit that keeps it inside the room: ask for a smaller radius (or start "
             "sketchpilot serve with a larger --orbit-max-radius where there is room)"
         )
-
-
-@dataclass(frozen=True, slots=True)
-class OrbitStatus:
-    """An orbit's progress, for the page.
-
-    phase: "framing", "circling" or "searching". turned_deg: how far round it has gone;
-    angle_deg: how far it goes (None: until stopped). framing_frac: the box height it
-    frames the target at (share of the image). radius_m: the orbit's radius as the
-    drone measures it (None until known); max_radius_m: the limit. search_left_s: while
-    searching, how long the search goes on.
-    """
-
-    phase: OrbitPhase
-    turned_deg: float
-    angle_deg: float | None
-    framing_frac: float
-    radius_m: float | None
-    max_radius_m: float
-    search_left_s: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -390,8 +367,12 @@ class OrbitController:
         # that the strafe can grow with it.
         self._elapsed_s += step_s
         ramp = min(1.0, self._elapsed_s / self._ramp_s) if self._ramp_s > 0 else 1.0
-        feed = ramp * sign * self._speed_rad_s / self._max_yaw_rate
-        yaw = min(max(yaw_rate + feed, -1.0), 1.0)
+        full = self._speed_rad_s / self._max_yaw_rate
+        # The centring may slow the turn, but not speed it past MAX_TURN_FACTOR: a
+        # strafe too fast for the turn then shows as error_x and slows down, and the
+        # photos (one a second) skip no side of the target.
+        turn = min(sign * (yaw_rate + ramp * sign * full), MAX_TURN_FACTOR * full)
+        yaw = min(max(sign * turn, -1.0), 1.0)
         self._strafe += self._roll_gain * sign * error_x * step_s
         self._strafe = min(max(self._strafe, 0.0), self._max_roll)
         strafe = self._strafe + self._roll_kp * sign * error_x

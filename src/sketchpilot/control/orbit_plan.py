@@ -1,7 +1,8 @@
-"""What an orbit is asked for: its direction, speed, angle, framing or radius.
+"""What an orbit is asked for (its direction, speed, angle, framing or radius), and how
+it stands.
 
 `OrbitPlan` is what the page's Orbit button (and `sketchpilot collect --orbit`) asks the
-flight for; `sketchpilot.control.orbit` flies it.
+flight for; `sketchpilot.control.orbit` flies it; `OrbitStatus` is its progress.
 """
 
 from __future__ import annotations
@@ -30,6 +31,32 @@ def check_framing(framing_frac: float) -> float:
     """
     check_range("framing_frac", framing_frac, MIN_FRAMING_FRAC, MAX_FRAMING_FRAC)
     return float(framing_frac)
+
+
+class OrbitPhase(enum.Enum):
+    FRAMING = "framing"
+    CIRCLING = "circling"
+    SEARCHING = "searching"
+
+
+@dataclass(frozen=True, slots=True)
+class OrbitStatus:
+    """An orbit's progress, for the page.
+
+    phase: "framing", "circling" or "searching". turned_deg: how far round it has gone;
+    angle_deg: how far it goes (None: until stopped). framing_frac: the box height it
+    frames the target at (share of the image). radius_m: the orbit's radius as the
+    drone measures it (None until known); max_radius_m: the limit. search_left_s: while
+    searching, how long the search goes on.
+    """
+
+    phase: OrbitPhase
+    turned_deg: float
+    angle_deg: float | None
+    framing_frac: float
+    radius_m: float | None
+    max_radius_m: float
+    search_left_s: float | None = None
 
 
 class OrbitDirection(enum.Enum):

@@ -11,7 +11,7 @@ import pytest
 
 from sketchpilot.command import PartialCommand
 from sketchpilot.control.autopilot import Autopilot, AutopilotParams, OrbitPlan
-from sketchpilot.control.orbit import OrbitParams, OrbitPhase, check_framing
+from sketchpilot.control.orbit import MAX_TURN_FACTOR, OrbitParams, OrbitPhase, check_framing
 from sketchpilot.control.orbit_fence import FenceParams, OrbitFence
 from sketchpilot.control.orbit_range import RangeEstimator
 from sketchpilot.control.orbit_search import ARRIVE_S, LastSeen, Odometer, OrbitSearch
@@ -558,3 +558,27 @@ def test_the_blind_pass_circles_facing_the_target_until_it_has_gone_its_angle_ro
     assert search.ready(t_s)
     after = search.command(room.telemetry(t_s))
     assert abs(after.roll or 0.0) < 0.08
+
+
+def test_the_centring_never_turns_the_circling_much_faster_than_its_speed() -> None:
+    # From 10 s to 14 s the box sits 40 px towards the way the orbit turns (a strafe
+    # too fast for the turn shows so): turning after it would fly past sides of the
+    # target faster than one photo a second photographs them.
+    room = Room(x_m=-0.8)
+    autopilot = Autopilot()
+    autopilot.select(room.box())
+    plan = OrbitPlan(frame=False)
+    autopilot.start_orbit(plan, room.box(), H)
+    t_s, dt_s, fastest_deg_s = 0.0, 1 / 30, 0.0
+    while t_s < 20.0:
+        box = room.box()
+        if 10.0 < t_s < 14.0:
+            box = BoxPx.from_center(box.cx - 40.0, box.cy, box.w, box.h)
+        out = autopilot.update(
+            TrackResult(box, 30.0, True, (box.cx, box.cy)), room.telemetry(t_s), W, H, t_s
+        )
+        cmd = out.command
+        fastest_deg_s = max(fastest_deg_s, (cmd.yaw_rate or 0.0) * 100.0)
+        room.fly(cmd.roll or 0.0, cmd.pitch or 0.0, cmd.yaw_rate or 0.0, dt_s)
+        t_s += dt_s
+    assert plan.speed_deg_s < fastest_deg_s <= MAX_TURN_FACTOR * plan.speed_deg_s + 1e-6
