@@ -9,13 +9,13 @@ Two parts:
   orbit now (framing, then circling). Photos, view coverage (`dataset stats`' figure),
   crashes, whether the tracker lost the ball, simulated and wall time.
 - `--browser`: the Chromium first flight of tests/browser/test_first_flight.py for the
-  same seeds, with its figures, and its case of a gust that turns the drone away from
-  the ball mid-orbit (seed: the first).
-- `--obstacle`: the same flights in the obstacle scene (`serve --sim-scene obstacle`: a
-  vase beside the ball hides it for a moment a quarter of the way round): the framing
-  orbit with the default tracker and with the simulator's ground-truth box as the
-  tracker (the orbit's own part, apart from the tracker's), and with `--browser` the
-  Chromium first flight past the vase for each seed.
+  same seeds, with its figures: in the open room, past the vase of the obstacle scene
+  (the suite's case), and its case of a gust that turns the drone away from the ball
+  mid-orbit (seed: the first).
+- `--obstacle`: the flights without a browser in the obstacle scene (`serve --sim-scene
+  obstacle`: a vase beside the ball hides it for a moment a quarter of the way round):
+  the framing orbit with the default tracker and with the simulator's ground-truth box
+  as the tracker (the orbit's own part, apart from the tracker's).
 
 All use the quick camera (320 x 180 at 15 fps) with sensor noise, seeded.
 
@@ -100,16 +100,15 @@ async def fly(
             }
 
 
-def browser(seeds: list[int], obstacle: bool) -> list[dict[str, Any]]:
+def browser(seeds: list[int]) -> list[dict[str, Any]]:
     """The Chromium test for these seeds; its figures, one dict per run."""
     with tempfile.TemporaryDirectory() as scratch:
         figures = Path(scratch) / "figures.jsonl"
         env = dict(os.environ)
         env["SKETCHPILOT_FIRST_FLIGHT_SEEDS"] = ",".join(map(str, seeds))
         env["SKETCHPILOT_FIRST_FLIGHT_FIGURES"] = str(figures)
+        env["SKETCHPILOT_FIRST_FLIGHT_OPEN"] = "1"
         env["SKETCHPILOT_FIRST_FLIGHT_GUST"] = "1"
-        if obstacle:
-            env["SKETCHPILOT_FIRST_FLIGHT_OBSTACLE"] = "1"
         test = Path(__file__).parent.parent / "tests" / "browser" / "test_first_flight.py"
         command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)]
         subprocess.run(command, env=env, check=False)
@@ -128,12 +127,22 @@ def table(rows: list[dict[str, Any]], keys: list[str]) -> None:
         print(" ".join(f"{cell(row.get(k)):>{w}}" for k, w in zip(keys, widths, strict=True)))
 
 
+def summary(rows: list[dict[str, Any]], kind: str) -> None:
+    """For each kind of run: how many seeds met the issue's bar."""
+    for name in sorted({row[kind] for row in rows}):
+        mine = [r for r in rows if r[kind] == name]
+        good = sum(r["photos"] >= 30 and r["coverage"] >= 0.9 and not r["crashes"] for r in mine)
+        print(f"{name}: {good} of {len(mine)} seeds with >= 30 photos, coverage >= 0.9, no crash")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0,1,2,3", help="comma-separated (default 0,1,2,3)")
     parser.add_argument("--browser", action="store_true", help="also the Chromium first flight")
     parser.add_argument(
-        "--obstacle", action="store_true", help="also past a vase that hides the ball a moment"
+        "--obstacle",
+        action="store_true",
+        help="also, without a browser, past a vase that hides the ball",
     )
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -146,14 +155,14 @@ def main() -> None:
         ]
     keys = ["seed", "orbit", "photos", "coverage", "crashes", "searches", "end", "orbit_sim_s"]
     table(rows, [*keys, "wall_s"])
-    for name in sorted({row["orbit"] for row in rows}):
-        mine = [r for r in rows if r["orbit"] == name]
-        good = sum(r["photos"] >= 30 and r["coverage"] >= 0.9 and not r["crashes"] for r in mine)
-        print(f"{name}: {good} of {len(mine)} seeds with >= 30 photos, coverage >= 0.9, no crash")
+    summary(rows, "orbit")
     if args.browser:
         print("\nChromium first flight (tests/browser/test_first_flight.py):")
         keys = ["case", "seed", "photos", "coverage", "crashes", "end_mode", "searched"]
-        table(browser(seeds, args.obstacle), [*keys, "orbit_sim_s", "orbit_wall_s"])
+        keys += ["orbit_sim_s", "orbit_wall_s", "missing_deg"]
+        runs = browser(seeds)
+        table(runs, keys)
+        summary(runs, "case")
 
 
 if __name__ == "__main__":

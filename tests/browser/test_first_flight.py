@@ -9,18 +9,16 @@ acts (as a study's scripted pilot does), so each run repeats for its seed. The c
 is the quick one (320 x 180 at 15 fps, `sketchpilot study run --quick`) with sensor
 noise, seeded.
 
-The second case, run by `bench/first_flight.py --browser` (`SKETCHPILOT_FIRST_FLIGHT_GUST=1`)
-rather than in the suite because it does not yet pass every time, is the same flight with
-a gust that turns the drone 70 degrees away from the ball a third of the way round: the
-drone searches for the ball, finds it again and goes on.
-
-The third, run by `bench/first_flight.py --browser --obstacle`
-(`SKETCHPILOT_FIRST_FLIGHT_OBSTACLE=1`) for the same reason, is the first flight in the
-obstacle scene (`serve --sim-scene obstacle`): a vase beside the ball hides it for a
-moment a quarter of the way round; the search must find it again and the orbit go on.
+The suite flies it in the obstacle scene (`serve --sim-scene obstacle`): a vase beside
+the ball hides it for a moment a quarter of the way round; the search must find it
+again and the orbit go on. That is the open room's flight and more, so the open room's
+case (`SKETCHPILOT_FIRST_FLIGHT_OPEN=1`) runs from `bench/first_flight.py --browser`,
+as does the case of a gust that turns the drone 70 degrees away from the ball a third
+of the way round (`SKETCHPILOT_FIRST_FLIGHT_GUST=1`, not in the suite because it does
+not yet pass every time): the drone searches for the ball, finds it again and goes on.
 
 `SKETCHPILOT_FIRST_FLIGHT_SEEDS=0,1,2,3` flies more seeds (`bench/first_flight.py` does);
-each run prints its photos, coverage and times.
+each run prints its photos, coverage, times and the sides not photographed.
 """
 
 from __future__ import annotations
@@ -45,6 +43,8 @@ from test_web_page import CHROMIUM, CHROMIUM_FLAGS  # the same browser as the pa
 
 from sketchpilot.cli import main
 from sketchpilot.clock import SimClock
+from sketchpilot.dataset.stats import COVERAGE_BINS, azimuth_bin
+from sketchpilot.dataset.store import read_collection
 from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
@@ -303,6 +303,9 @@ def first_flight(
     capsys.readouterr()
     assert main(["dataset", "stats", directory, "--json"]) == 0
     stats = json.loads(capsys.readouterr().out)
+    views = {s.view_azimuth_rad for s in read_collection(Path(directory)).samples}
+    covered = {azimuth_bin(a) for a in views if a is not None}
+    missing = [10 * b for b in range(COVERAGE_BINS) if b not in covered]
     context.close()
     return {
         "seed": server.seed,
@@ -313,6 +316,7 @@ def first_flight(
         "orbit_wall_s": round(wall_s, 1),
         "end_mode": end["mode"],
         "searched": "LOST" in modes,
+        "missing_deg": missing,  # the 10-degree sides with no photo (their first degree)
         "progress": progress,
         "messages": messages,
     }
@@ -355,6 +359,11 @@ def fly(
 
 
 @pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.skipif(
+    os.environ.get("SKETCHPILOT_FIRST_FLIGHT_OPEN") != "1",
+    reason="bench/first_flight.py --browser runs it (the suite's case past the vase flies "
+    "the same first flight, and more)",
+)
 def test_the_first_flight_photographs_the_ball_all_round(
     browser: Browser, tmp_path: Path, capsys: Any, seed: int
 ) -> None:
@@ -364,12 +373,6 @@ def test_the_first_flight_photographs_the_ball_all_round(
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-@pytest.mark.skipif(
-    os.environ.get("SKETCHPILOT_FIRST_FLIGHT_OBSTACLE") != "1",
-    reason="bench/first_flight.py --browser --obstacle runs it (it goes round and finds the "
-    "ball again, but the default tracker also loses the ball elsewhere on the way: view "
-    "coverage 0.67-0.97 on seeds 0-3, and a search sometimes runs out)",
-)
 def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_again(
     browser: Browser, tmp_path: Path, capsys: Any, seed: int
 ) -> None:

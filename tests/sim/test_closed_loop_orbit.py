@@ -28,7 +28,12 @@ from sketchpilot.sim.scenes import obstacle_world
 pytestmark = pytest.mark.slow
 
 
-def orbit_once(tmp_path: Path, tracker: str) -> CollectReport:
+def quick_camera() -> CameraParams:
+    """`study run --quick`'s camera: 320 x 180 at 15 fps."""
+    return dataclasses.replace(CameraParams.load(), width_px=320, height_px=180, fps=15.0)
+
+
+def orbit_once(tmp_path: Path, tracker: str, camera: CameraParams | None = None) -> CollectReport:
     plan = CollectPlan(
         target="ball",
         name="ball",
@@ -46,7 +51,10 @@ def orbit_once(tmp_path: Path, tracker: str) -> CollectReport:
         # second at 8 degrees a second would give, in half the time.
         rate = CollectorParams(rate_hz=2.0)
         # Start hovering 1.2 m in front of the ball (west of it, facing it).
-        config = SimConfig(start_pose=Pose(1.3, 0.6, 1.1, 0.0))
+        start = Pose(1.3, 0.6, 1.1, 0.0)
+        config = SimConfig(start_pose=start)
+        if camera is not None:
+            config = dataclasses.replace(config, camera=camera)
         async with SimFlight(
             config, tracker=tracker, data_dir=tmp_path, collector_params=rate
         ) as sim:
@@ -70,7 +78,9 @@ def check(report: CollectReport) -> None:
 def test_an_orbit_of_360_degrees_collects_30_images_covering_90_percent_of_views(
     tmp_path: Path,
 ) -> None:
-    check(orbit_once(tmp_path, "truth"))
+    # The quick camera: the orbit's own part renders a quarter of the pixels (the
+    # default tracker, below, is judged at the full size, where it holds all round).
+    check(orbit_once(tmp_path, "truth", quick_camera()))
 
 
 def test_an_orbit_with_the_default_tracker_also_goes_all_the_way_round(tmp_path: Path) -> None:
@@ -82,9 +92,10 @@ def test_an_orbit_past_a_vase_that_hides_the_ball_searches_finds_it_again_and_go
 ) -> None:
     # The orbit's own part of the ball going behind something: with the ground-truth
     # "tracker" (lost exactly while the ball is fully hidden) in the obstacle scene.
-    camera = dataclasses.replace(CameraParams.load(), width_px=320, height_px=180, fps=15.0)
     # Hovering 1.2 m west of the ball, facing it: the vase is a quarter of the way round.
-    config = SimConfig(camera=camera, world=obstacle_world(), start_pose=Pose(1.3, 0.6, 1.1, 0.0))
+    config = SimConfig(
+        camera=quick_camera(), world=obstacle_world(), start_pose=Pose(1.3, 0.6, 1.1, 0.0)
+    )
 
     async def fly() -> tuple[int, list[Mode], list[str]]:
         # Three photos a second at 16 degrees a second: no 10-degree side is skipped by
