@@ -1,7 +1,8 @@
 """Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
 
-Runs, in one process and on the same frames, `paper`, `default` and `default+nano` (the
-default with its learned re-detector on) from sketchpilot, OpenCV's legacy MOSSE, KCF
+Runs, in one process and on the same frames, `paper`, `default`, `default+nano` (the
+default with its learned re-detector on) and `default+guide` (with its learned guide
+on) from sketchpilot, OpenCV's legacy MOSSE, KCF
 and CSRT, and NanoTrack v2 (a small learned Siamese tracker, `cv2.TrackerNano` on the
 model files sketchpilot ships), every OpenCV tracker on one thread, on:
 
@@ -45,6 +46,7 @@ import numpy.typing as npt
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score, success_auc
 from sketchpilot.vision.synthetic import (
@@ -56,7 +58,16 @@ from sketchpilot.vision.synthetic import (
 from sketchpilot.vision.tracker import Tracker
 
 Image = npt.NDArray[np.uint8]
-ALL_TRACKERS = ("paper", "default", "default+nano", "cv-mosse", "cv-kcf", "cv-csrt", "nano")
+ALL_TRACKERS = (
+    "paper",
+    "default",
+    "default+nano",
+    "default+guide",
+    "cv-mosse",
+    "cv-kcf",
+    "cv-csrt",
+    "nano",
+)
 # The goals compare the default tracker with the better of these two.
 RIVALS = ("cv-csrt", "nano")
 SIZE_CLASSES = ("<16", "16-48", ">48")
@@ -104,7 +115,8 @@ class OpenCvTracker:
 
 class OurTracker:
     """One of sketchpilot's trackers by name; "default+nano" is the default with its
-    learned re-detector on (`DefaultParams.redetect`)."""
+    learned re-detector on (`DefaultParams.redetect`), "default+guide" with its learned
+    guide on (`DefaultParams.guide`)."""
 
     def __init__(self, kind: str, seed: int) -> None:
         self._kind, self._seed = kind, seed
@@ -114,6 +126,8 @@ class OurTracker:
         rng = np.random.default_rng(self._seed)
         if self._kind == "default+nano":
             return DefaultTracker(DefaultParams(redetect=True), rng)
+        if self._kind == "default+guide":
+            return DefaultTracker(DefaultParams(guide=GuideParams()), rng)
         return make_tracker(self._kind, rng)
 
     def init(self, image: Image, box: BoxPx) -> None:
@@ -130,6 +144,7 @@ def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCv
         "paper": lambda: OurTracker("paper", seed),
         "default": lambda: OurTracker("default", seed),
         "default+nano": lambda: OurTracker("default+nano", seed),
+        "default+guide": lambda: OurTracker("default+guide", seed),
         "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
         "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
         "cv-csrt": lambda: OpenCvTracker(cv2.TrackerCSRT_create),
@@ -435,26 +450,28 @@ def report_goals(
     scores: dict[tuple[str, str], list[Score]],
     timings: dict[tuple[str, str], Timing],
     tallies: dict[tuple[str, str], Tally],
+    ours: str = "default",
 ) -> None:
-    """The default tracker against the better of CSRT and NanoTrack, as the goals read."""
+    """One of ours (the default tracker) against the better of CSRT and NanoTrack, as
+    the goals read."""
     rivals = [r for r in RIVALS if r in names]
-    if "default" not in names or not rivals:
+    if ours not in names or not rivals:
         return
     auc = {n: pooled(scores[(group, n)]).success_auc for n in names}
     best = max(rivals, key=lambda r: auc[r])
-    print(f"\ngoals, {group}: default against the better of {' and '.join(rivals)} ({best})")
-    ratio = auc["default"] / auc[best] if auc[best] else math.inf
+    print(f"\ngoals, {group}: {ours} against the better of {' and '.join(rivals)} ({best})")
+    ratio = auc[ours] / auc[best] if auc[best] else math.inf
     print(f"  success AUC x{ratio:5.3f} vs {best} (goal >= 1.05)")
     if "cv-csrt" in names:
-        fps = timings[(group, "default")].fps / timings[(group, "cv-csrt")].fps
+        fps = timings[(group, ours)].fps / timings[(group, "cv-csrt")].fps
         print(f"  fps x{fps:5.1f} vs cv-csrt, by total update time (goal >= 10)")
-    print(f"  update p99 {timings[(group, 'default')].p99_ms:5.2f} ms over all frames")
+    print(f"  update p99 {timings[(group, ours)].p99_ms:5.2f} ms over all frames")
     for cls in SIZE_CLASSES:
-        n, ours, _ = tallies[(group, "default")].by_class(cls)
+        n, mine, _ = tallies[(group, ours)].by_class(cls)
         if n and "cv-csrt" in names:
             theirs = tallies[(group, "cv-csrt")].by_class(cls)[1]
-            mark = "ok" if ours >= theirs else "BELOW"
-            print(f"  {cls:>5}: AUC {ours:5.3f} vs cv-csrt {theirs:5.3f} ({mark})")
+            mark = "ok" if mine >= theirs else "BELOW"
+            print(f"  {cls:>5}: AUC {mine:5.3f} vs cv-csrt {theirs:5.3f} ({mark})")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -552,7 +569,8 @@ def main(argv: list[str] | None = None) -> int:
             print(_row(name, s, timings[(group, name)], lost_share, off_target[(group, name)]))
         report_classes(group, names, tallies)
     for group in groups:
-        report_goals(group, names, scores, timings, tallies)
+        for ours in ("default", "default+guide"):
+            report_goals(group, names, scores, timings, tallies, ours)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)
     if not args.no_synthetic and "default" in names:

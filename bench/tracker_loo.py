@@ -2,7 +2,8 @@
 
 For a small grid of settings (the ones that matter on drone video: the aspect search,
 the PSR share under which nothing learns, or with --learned the learned re-detector,
-the smallest window and the padding), it runs the
+the smallest window and the padding; with --guided the learned guide's settings
+instead, `guided_grid`), it runs the
 default tracker on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
 Then, for each sequence in turn, it picks a setting on the *other* sequences (the
 cheapest whose frame-weighted success AUC there is within 0.005 of the best) and scores
@@ -12,7 +13,8 @@ and CSRT's and NanoTrack's AUC on the same frames; then the frame-weighted total
 ratio of the left-out total to the better of CSRT and NanoTrack, and the fps ratio to
 CSRT. Every OpenCV tracker runs on one thread.
 
-    python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME] [--learned]
+    python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
+                                [--learned | --guided]
 
 Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
 exist, and does nothing (exit 0) when none does. Slow: about a minute per setting on a
@@ -34,6 +36,7 @@ import numpy as np
 
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DEFAULT_ASPECT, DefaultParams, DefaultTracker
+from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score
 
@@ -42,6 +45,26 @@ from tracker import OpenCvTracker, Sequence, real_sequences
 
 DEFAULT_ROOTS = (Path("../shared/data/uav123"), Path("../shared/data/uav-extra"))
 BASE = DefaultParams()
+
+
+def guided_grid() -> dict[str, DefaultParams]:
+    """The learned guide's settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`):
+    how often it is asked while the filter is sure and while it is not, the score a
+    find away from a sure filter's peak must reach, and the aspect search."""
+    out: dict[str, DefaultParams] = {}
+    for every in (4, 2):
+        for doubt in (2, 1):
+            for far in (0.95, 0.9):
+                for aspect in (False, True):
+                    guide = GuideParams(every_frames=every, doubt_every=doubt, far_score=far)
+                    name = (
+                        f"guide every={every} doubt={doubt} far={far:.2f} "
+                        f"aspect={'on' if aspect else 'off'}"
+                    )
+                    out[name] = dataclasses.replace(
+                        BASE, guide=guide, aspect=DEFAULT_ASPECT if aspect else None
+                    )
+    return out
 
 
 def grid(learned: bool) -> dict[str, DefaultParams]:
@@ -126,6 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scale", type=float, default=0.5)
     parser.add_argument("--only", action="append", default=[], help="only these settings")
     parser.add_argument(
+        "--guided",
+        action="store_true",
+        help="the learned guide on, varying when it is asked and what it must reach "
+        "(slower: NanoTrack runs every few frames)",
+    )
+    parser.add_argument(
         "--learned",
         action="store_true",
         help="vary the learned re-detector (off, on) instead of the PSR share under which "
@@ -140,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     # NanoTrack logs a harmless warning on each start on this OpenCV build.
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     seqs = [s for root in roots for s in real_sequences(root, args.scale)]
-    settings = grid(args.learned)
+    settings = guided_grid() if args.guided else grid(args.learned)
     if args.only:
         settings = {k: v for k, v in settings.items() if any(o in k for o in args.only)}
     names = [s.name for s in seqs]

@@ -296,3 +296,31 @@ class ColourModel:
             np.float32,
         )
         return box
+
+
+def pull_to_silhouette(
+    params: ColourParams,
+    silhouette: Silhouette | None,
+    px_per_cell: float,
+    cx: float,
+    cy: float,
+) -> tuple[float, float, float]:
+    """The centre (cx, cy, image pixels) moved toward the silhouette's, and its size change.
+
+    A correlation filter follows texture: on a ball that turns in view (the drone
+    circling it) the texture slides across the ball and the box slides with it, and
+    the scale search shrinks the box onto the part that still matches. Where the
+    colour model separates the target well, its silhouette holds the box on the
+    object itself (bench/orbit_tracking.py). px_per_cell: the window's scale. Returns
+    (cx, cy, 1.0) without a usable silhouette.
+    """
+    if silhouette is None or silhouette.weight <= 0 or silhouette.offset_cells is None:
+        return cx, cy, 1.0
+    k = px_per_cell * params.centre_pull * silhouette.weight
+    dx, dy = silhouette.offset_cells
+    size_change = 1.0
+    if silhouette.size_ratio is not None:
+        # One frame's evidence moves the size by a few percent at most.
+        ratio = min(max(silhouette.size_ratio, 0.8), 1.25)
+        size_change = ratio ** (params.size_pull * silhouette.weight)
+    return cx + k * dx, cy + k * dy, size_change

@@ -18,7 +18,7 @@ accuracy on real drone video (measured with `bench/tracker.py`):
 - re-acquisition after a loss: while lost it searches rings of windows around the last
   position, wider frame by frame, until a window passes stricter checks; optionally
   (`redetect`) a learned re-detector looks for it too and hands a sure find back to
-  the filter, behind the same `init`/`update` interface.
+  the filter; or (`guide`) it leads the filter on mid-size targets (`vision.guide`).
 
 The PSR it reports is the correlation filter's alone, on the paper's scale (11 x 11
 window excluded), so thresholds written for the paper's tracker read the same here.
@@ -27,23 +27,26 @@ window excluded), so thresholds written for the paper's tracker read the same he
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.baseline import Baseline
-from sketchpilot.vision.colour import ColourModel, Silhouette
-from sketchpilot.vision.default_params import DEFAULT_ASPECT, DEFAULT_MOSSE, DefaultParams
+from sketchpilot.vision.colour import ColourModel, Silhouette, pull_to_silhouette
+from sketchpilot.vision.default_params import (
+    DEFAULT_ASPECT,
+    DEFAULT_MOSSE,
+    DefaultParams,
+    ring_centres,
+)
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
+from sketchpilot.vision.guide import Guide
 from sketchpilot.vision.image import (
-    FramePyramid,
     box_in_frame,
     check_frame_size,
     grey_float,
     to_bgr,
-    to_grey,
 )
 from sketchpilot.vision.mosse import (
     CorrelationFilter,
@@ -53,51 +56,14 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
-from sketchpilot.vision.redetect import NanoRedetector
+from sketchpilot.vision.redetect import Detection, NanoRedetector
 from sketchpilot.vision.scale import ScaleSearch, parabola_offset
 from sketchpilot.vision.tracker import TrackResult
+from sketchpilot.vision.views import Candidate, Views, unit
 
 __all__ = ["DEFAULT_ASPECT", "DEFAULT_MOSSE", "DefaultParams", "DefaultTracker"]
 
 FloatArray = npt.NDArray[np.float32]
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class _Candidate:
-    """A window searched: the peak found (image pixels), its checks, what it was cut from."""
-
-    cx: float
-    cy: float
-    psr: float
-    similarity: float
-    features: FloatArray
-    pixels: npt.NDArray[np.uint8]
-    shift_cells: tuple[float, float]
-    likelihood: FloatArray | None = None
-
-
-class _Views:
-    """One frame as the tracker reads it: one pyramid, BGR when the colour model is on."""
-
-    __slots__ = ("colour", "grey", "image")
-
-    def __init__(self, image: npt.NDArray[np.uint8], colour: bool) -> None:
-        # Grey windows are cut from the BGR pyramid and converted one by one.
-        self.grey = FramePyramid(to_bgr(image) if colour else to_grey(image))
-        self.colour = self.grey
-        self.image = image
-
-    @property
-    def colour_image(self) -> npt.NDArray[np.uint8]:
-        """The frame as BGR, for the re-detector."""
-        return to_bgr(self.image)
-
-
-def _unit(x: FloatArray) -> FloatArray:
-    v = x.ravel() - x.mean()
-    norm = float(np.sqrt(np.dot(v, v)))
-    out: FloatArray = (v / norm if norm > 0 else v).astype(np.float32)
-    return out
 
 
 class DefaultTracker:
@@ -134,6 +100,7 @@ class DefaultTracker:
         self._template0 = np.zeros(1, np.float32)
         self._template = np.zeros(1, np.float32)
         self._redetector: NanoRedetector | None = None
+        self._guide: Guide | None = None
         self._seated = False
         self._baseline = Baseline(
             params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
@@ -151,16 +118,21 @@ class DefaultTracker:
         w, h = self._base_w * self._factor, self._base_h * self._factor
         return BoxPx.from_center(self._cx, self._cy, w * self._stretch, h / self._stretch)
 
+    @property
+    def guide_asked(self) -> int:
+        """How many frames the learned guide was asked about (0 without one)."""
+        return 0 if self._guide is None else self._guide.asked
+
     def _px_per_cell(self) -> float:
         return self._win_w * self._factor / self._cells_w
 
     # -- features ---------------------------------------------------------------
 
-    def _patch(self, views: _Views, cx: float, cy: float) -> FloatArray:
+    def _patch(self, views: Views, cx: float, cy: float) -> FloatArray:
         k = self._px_per_cell()
         return views.grey.window(cx, cy, self._cells_w, self._cells_h, k)
 
-    def _pixels(self, views: _Views, cx: float, cy: float) -> npt.NDArray[np.uint8]:
+    def _pixels(self, views: Views, cx: float, cy: float) -> npt.NDArray[np.uint8]:
         k = self._px_per_cell()
         return views.colour.window_u8(cx, cy, self._cells_w, self._cells_h, k)
 
@@ -170,18 +142,18 @@ class DefaultTracker:
             return grey(patch, self._window)
         return grey_gradient(patch, self._window, p.n_orientations, p.pool_px, p.gradient_weight)
 
-    def _appearance(self, views: _Views, cx: float, cy: float) -> FloatArray:
+    def _appearance(self, views: Views, cx: float, cy: float) -> FloatArray:
         k = self._base_w * self._factor / self._app_w
-        return _unit(views.grey.window(cx, cy, self._app_w, self._app_h, k))
+        return unit(views.grey.window(cx, cy, self._app_w, self._app_h, k))
 
-    def _similarity(self, views: _Views, cx: float, cy: float) -> float:
+    def _similarity(self, views: Views, cx: float, cy: float) -> float:
         v = self._appearance(views, cx, cy)
         return max(float(np.dot(v, self._template0)), float(np.dot(v, self._template)))
 
     # -- lifecycle --------------------------------------------------------------
 
-    def _views(self, image: npt.NDArray[np.uint8]) -> _Views:
-        views = _Views(image, self.params.colour.merge_factor > 0)
+    def _views(self, image: npt.NDArray[np.uint8]) -> Views:
+        views = Views(image, self.params.colour.merge_factor > 0)
         if self._started:
             check_frame_size(views.grey, self._frame_shape)
         return views
@@ -202,7 +174,10 @@ class DefaultTracker:
         self._base_w, self._base_h, self._factor = box.w, box.h, 1.0
         self._win_w = max(p.min_window_px, p.padding * box.w)
         self._win_h = max(p.min_window_px, p.padding * box.h)
-        shrink = min(1.0, p.max_cells / max(self._win_w, self._win_h))
+        cells = p.max_cells
+        if p.cells_per_side > 0:
+            cells = min(cells, round(p.cells_per_side * max(box.w, box.h)))
+        shrink = min(1.0, cells / max(self._win_w, self._win_h))
         # Even sides keep the window's middle pixel, where g peaks, well defined.
         self._cells_w = max(16, 2 * round(self._win_w * shrink / 2))
         self._cells_h = max(16, 2 * round(self._win_h * shrink / 2))
@@ -236,6 +211,7 @@ class DefaultTracker:
         self._template = self._template0.copy()
         self._lost_frames = 0
         self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
+        self._guide = None if p.guide is None else Guide(p.guide, to_bgr(image), box)
         self._seated = False
         self._baseline.reset()
         self._contrast.reset()
@@ -244,7 +220,7 @@ class DefaultTracker:
         response = self._filter.respond(self._channels(raw))
         return TrackResult(self.box_px, psr(response, m.psr_exclude_px), True, (box.cx, box.cy))
 
-    def _locate(self, views: _Views, cx: float, cy: float) -> _Candidate:
+    def _locate(self, views: Views, cx: float, cy: float) -> Candidate:
         """The response's sub-pixel peak for a window centred on (cx, cy)."""
         assert self._filter is not None
         k = self._px_per_cell()
@@ -268,54 +244,16 @@ class DefaultTracker:
         sx, sy = int(ix) - w // 2 + ox, int(iy) - h // 2 + oy
         px, py = cx + sx * k, cy + sy * k
         similarity = self._similarity(views, px, py)
-        return _Candidate(px, py, confidence, similarity, features, pixels, (sx, sy), likelihood)
+        return Candidate(px, py, confidence, similarity, features, pixels, (sx, sy), likelihood)
 
     def _search_centres(self) -> list[tuple[float, float]]:
-        """Where to look while lost: the last position and part of one ring around it.
-
-        Each frame looks at `ring_windows` of a ring's 8 windows (evenly spread), the
-        next frames at the rest, then the next ring out: a lost frame costs at most
-        1 + ring_windows windows.
-        """
-        centres = [(self._cx, self._cy)]
+        """Where to look while lost (`ring_centres` about the last position)."""
         p = self.params
-        if p.search_rings == 0:
-            return centres
-        parts = 8 // p.ring_windows
-        turn = self._lost_frames - 1
-        ring = 1 + (turn // parts) % p.search_rings
-        step_x = p.search_step * self._win_w * self._factor * ring
-        step_y = p.search_step * self._win_h * self._factor * ring
-        for i in range(turn % parts, 8, parts):
-            angle = i * math.pi / 4
-            cx = self._cx + step_x * round(math.cos(angle), 6)
-            cy = self._cy + step_y * round(math.sin(angle), 6)
-            if 0 <= cx <= self._frame_shape[1] and 0 <= cy <= self._frame_shape[0]:
-                centres.append((cx, cy))
-        return centres
-
-    def _silhouette_correction(
-        self, best: _Candidate, silhouette: Silhouette | None
-    ) -> tuple[float, float, float]:
-        """The centre moved toward the colour silhouette's, and the silhouette's size change.
-
-        A correlation filter follows texture: on a ball that turns in view (the drone
-        circling it) the texture slides across the ball and the box slides with it, and
-        the scale search shrinks the box onto the part that still matches. Where the
-        colour model separates the target well, its silhouette holds the box on the
-        object itself (bench/orbit_tracking.py).
-        """
-        if silhouette is None or silhouette.weight <= 0 or silhouette.offset_cells is None:
-            return best.cx, best.cy, 1.0
-        c = self.params.colour
-        k = self._px_per_cell() * c.centre_pull * silhouette.weight
-        dx, dy = silhouette.offset_cells
-        size_change = 1.0
-        if silhouette.size_ratio is not None:
-            # One frame's evidence moves the size by a few percent at most.
-            ratio = min(max(silhouette.size_ratio, 0.8), 1.25)
-            size_change = ratio ** (c.size_pull * silhouette.weight)
-        return best.cx + k * dx, best.cy + k * dy, size_change
+        step_px = (
+            p.search_step * self._win_w * self._factor,
+            p.search_step * self._win_h * self._factor,
+        )
+        return ring_centres(p, (self._cx, self._cy), step_px, self._lost_frames, self._frame_shape)
 
     def _set_box(self, box: BoxPx) -> None:
         """Take this box's centre, size and aspect (within the scale and aspect bounds)."""
@@ -327,7 +265,7 @@ class DefaultTracker:
             stretch = math.sqrt((box.w / box.h) / (self._base_w / self._base_h))
             self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
 
-    def _redetect(self, views: _Views) -> _Candidate | None:
+    def _redetect(self, views: Views) -> Candidate | None:
         """The learned re-detector's find, if it is due, sure, and looks like the target.
 
         On the first try after a loss it is seated on the last good box; later tries
@@ -356,7 +294,7 @@ class DefaultTracker:
             self._set_box(previous)
             return None
         candidate = self._locate(views, box.cx, box.cy)
-        return _Candidate(
+        return Candidate(
             box.cx, box.cy, candidate.psr, similarity, candidate.features, candidate.pixels, (0, 0)
         )
 
@@ -374,15 +312,55 @@ class DefaultTracker:
         """Find the target in this frame.
 
         When lost, the box stays where the target was last seen, the filters do not
-        learn, and each later frame searches a ring of windows around that box.
+        learn, and each later frame searches a ring of windows around that box. The
+        learned guide (`DefaultParams.guide`), where on, may move the box to its find.
 
         Raises:
             ValueError: a malformed frame, a frame of another size, or no init first.
         """
         if not self._started or self._filter is None or self._scale is None:
             raise ValueError("call init(frame, box) before update(frame)")
-        p = self.params
         views = self._views(image)
+        result = self._follow(views)
+        if self._guide is None:
+            return result
+        detection = self._guide.look(views.colour_image, result.box_px, result.ok)
+        return result if detection is None else self._guided(views, result, detection)
+
+    def _guided(self, views: Views, result: TrackResult, detection: Detection) -> TrackResult:
+        """This frame's result once the guide's find has moved the box (or not)."""
+        assert self._guide is not None and self._filter is not None
+        g, p, found = self._guide.params, self.params, detection.box_px
+        near = result.ok and self._guide.near(found, result.box_px)
+        if not near and result.ok and detection.score < g.far_score:
+            # A sure filter is moved away only by a find the network is surer of.
+            self._guide.refused(result.box_px, result.ok)
+            return result
+        # The filter's peak is sub-pixel, the network's box whole pixels: near the
+        # filter's peak, the find sets only the size.
+        cx, cy = (result.box_px.cx, result.box_px.cy) if near else (found.cx, found.cy)
+        self._set_box(BoxPx.from_center(cx, cy, found.w, found.h))
+        self._guide.leads = True
+        self._lost_frames = 0
+        # Away from the filter's peak, ok needs the find to look like the target, as
+        # strictly as a search's find when the filter had lost it.
+        need = p.min_similarity if result.ok else p.handover_similarity
+        ok = near or self._similarity(views, cx, cy) >= need
+        rate = g.relearn_rate
+        if not near:
+            # The filter learns the target where the guide found it, faster than usual.
+            pixels = self._pixels(views, self._cx, self._cy)
+            self._filter.update(self._channels(grey_float(pixels)), rate)
+        if ok and not result.ok:
+            # A target the appearance model no longer knew (turned, in other light).
+            blended = (1.0 - rate) * self._template + rate * self._appearance(views, cx, cy)
+            self._template = unit(blended)
+        return TrackResult(self.box_px, result.psr, ok, (cx, cy))
+
+    def _follow(self, views: Views) -> TrackResult:
+        """The filter's own step: track, or search while lost (see `update`)."""
+        assert self._filter is not None and self._scale is not None
+        p = self.params
         silhouette = None
         vouched = False
         if self._lost_frames == 0:
@@ -439,7 +417,8 @@ class DefaultTracker:
             self._baseline.learnt(best.psr)
             if judged is not None:
                 self._contrast.learnt(judged.contrast)
-        cx, cy, size_change = self._silhouette_correction(best, silhouette)
+        k = self._px_per_cell()
+        cx, cy, size_change = pull_to_silhouette(p.colour, silhouette, k, best.cx, best.cy)
         # The centre stays inside the frame, whatever the filter says.
         self._cx = min(max(cx, 0.0), float(self._frame_shape[1]))
         self._cy = min(max(cy, 0.0), float(self._frame_shape[0]))
@@ -447,30 +426,32 @@ class DefaultTracker:
             # A target going behind something: follow where it is, but neither its
             # size (what shows of it shrinks) nor anything of the cover is learnt.
             return TrackResult(self.box_px, best.psr, True, (best.cx, best.cy))
-        w, h = self._base_w * self._factor, self._base_h * self._factor
-        change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
-        if silhouette is not None and silhouette.weight > 0:
-            limit = p.colour.max_scale_change
-            change = min(max(change, 1.0 / limit), limit) * size_change
-        factor = self._factor * change
-        self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
-        if self._aspect is not None and p.aspect is not None:
+        # While the guide leads, the box keeps the size it gave (the searches drift).
+        if self._guide is None or not self._guide.leads:
             w, h = self._base_w * self._factor, self._base_h * self._factor
-            turn = self._aspect.estimate(views.grey, self._cx, self._cy, w, h, self._stretch)
+            change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
+            self._scale.learn_estimated()
             if silhouette is not None and silhouette.weight > 0:
-                # As for the size: a texture turning on a round target is no turn of it.
                 limit = p.colour.max_scale_change
-                turn = min(max(turn, 1.0 / limit), limit) ** (1.0 - silhouette.weight)
-            stretch = self._stretch * turn
-            self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
-            self._aspect.learn_estimated()
+                change = min(max(change, 1.0 / limit), limit) * size_change
+            factor = self._factor * change
+            self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
+            if self._aspect is not None and p.aspect is not None:
+                w, h = self._base_w * self._factor, self._base_h * self._factor
+                turn = self._aspect.estimate(views.grey, self._cx, self._cy, w, h, self._stretch)
+                if silhouette is not None and silhouette.weight > 0:
+                    # As for the size: a texture turning on a round target is no turn of it.
+                    limit = p.colour.max_scale_change
+                    turn = min(max(turn, 1.0 / limit), limit) ** (1.0 - silhouette.weight)
+                stretch = self._stretch * turn
+                self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
+                self._aspect.learn_estimated()
         # Learn from a window centred on the target at its new size (one cut for both).
         pixels = self._pixels(views, self._cx, self._cy)
         self._filter.update(self._channels(grey_float(pixels)), p.mosse.learning_rate)
-        self._scale.learn_estimated()
         if self._colour is not None:
             self._colour.update(pixels)
         rate = p.appearance_rate
         blended = (1.0 - rate) * self._template + rate * self._appearance(views, self._cx, self._cy)
-        self._template = _unit(blended)
+        self._template = unit(blended)
         return TrackResult(self.box_px, best.psr, True, (best.cx, best.cy))

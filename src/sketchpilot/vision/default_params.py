@@ -1,13 +1,16 @@
-"""The default tracker's settings (`DefaultParams`) and the filter and aspect settings
-it starts from (`DEFAULT_MOSSE`, `DEFAULT_ASPECT`)."""
+"""The default tracker's settings (`DefaultParams`), the filter and aspect settings it
+starts from (`DEFAULT_MOSSE`, `DEFAULT_ASPECT`), and where its search looks while lost
+(`ring_centres`)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from sketchpilot.vision.baseline import Baseline
 from sketchpilot.vision.colour import ColourParams
 from sketchpilot.vision.features import FeatureKind
+from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.mosse import MosseParams
 from sketchpilot.vision.scale import ScaleParams
 
@@ -35,6 +38,9 @@ class DefaultParams:
     padding: window side / box side (2.0, as the tracker notes measured).
     min_window_px: the smallest window side in image pixels (64).
     max_cells: the filter's largest side; larger windows are resampled down to it.
+    cells_per_side: where > 0, the filter's side is at most this many cells per pixel
+        of the box's longer side (and at least 16), so that a small box costs less
+        than a large one; 0: max_cells whatever the box.
     appearance_cells: the area the appearance model is resampled to.
     min_similarity: below this normalised correlation between the target's window
         and its appearance model, the frame is not trusted whatever its PSR.
@@ -55,6 +61,11 @@ class DefaultParams:
     aspect: the aspect search's settings (`DEFAULT_ASPECT`), or None for a box that
         keeps the first box's width-to-height ratio.
     colour: the colour model's settings (merge_factor 0 turns it off).
+    guide: the learned guide's settings (NanoTrack v2 asked every few frames on a
+        mid-size box and on every frame the filter is not sure of, its sure find
+        moving the box; `sketchpilot.vision.guide`), or None (the default) for the
+        filter alone: on the benchmark's real video it raises success AUC by about a
+        third but costs about twice the filter's time (bench/tracker_loo.py --guided).
     redetect: while lost, ask the learned re-detector (NanoTrack v2,
         `sketchpilot.vision.redetect`) where the target is; off by default, since on
         the benchmark's real video it did not pay for its cost (bench/tracker_loo.py).
@@ -96,6 +107,7 @@ class DefaultParams:
     padding: float = 2.0
     min_window_px: float = 64.0
     max_cells: int = 64
+    cells_per_side: float = 0.0
     appearance_cells: int = 256
     min_similarity: float = 0.3
     appearance_rate: float = 0.05
@@ -111,6 +123,7 @@ class DefaultParams:
     pool_px: int = 3
     gradient_weight: float = 1.0
     colour: ColourParams = field(default_factory=ColourParams)
+    guide: GuideParams | None = None
     redetect: bool = False
     redetect_after: int = 1
     redetect_every: int = 2
@@ -138,6 +151,8 @@ class DefaultParams:
             raise ValueError(f"min_window_px must be >= 16, got {self.min_window_px}")
         if not 16 <= self.max_cells <= 512:
             raise ValueError(f"max_cells must be in [16, 512], got {self.max_cells}")
+        if not (self.cells_per_side == 0 or self.cells_per_side >= 1):
+            raise ValueError(f"cells_per_side must be 0 or >= 1, got {self.cells_per_side}")
         if self.appearance_cells < 16:
             raise ValueError(f"appearance_cells must be >= 16, got {self.appearance_cells}")
         if not -1.0 <= self.min_similarity < 1.0:
@@ -152,6 +167,8 @@ class DefaultParams:
             )
         if self.search_rings < 0:
             raise ValueError(f"search_rings must be >= 0, got {self.search_rings}")
+        if self.guide is not None and not isinstance(self.guide, GuideParams):
+            raise ValueError(f"guide must be GuideParams or None, got {self.guide!r}")
         if not isinstance(self.colour, ColourParams):
             raise ValueError(f"colour must be ColourParams, got {type(self.colour).__name__}")
         if not isinstance(self.features, FeatureKind):
@@ -187,3 +204,34 @@ class DefaultParams:
             raise ValueError(
                 f"handover_similarity must be in [-1, 1), got {self.handover_similarity}"
             )
+
+
+def ring_centres(
+    params: DefaultParams,
+    centre_px: tuple[float, float],
+    step_px: tuple[float, float],
+    lost_frames: int,
+    frame_shape: tuple[int, int],
+) -> list[tuple[float, float]]:
+    """Where a lost frame looks: the last position and part of one ring around it.
+
+    Each frame looks at `ring_windows` of a ring's 8 windows (evenly spread), the next
+    frames at the rest, then the next ring out: a lost frame costs at most
+    1 + ring_windows windows. centre_px: the last position; step_px: the distance
+    between rings (x, y); lost_frames: frames lost so far, this one included (>= 1);
+    frame_shape: (height, width) in pixels, outside which no window is centred.
+    """
+    cx0, cy0 = centre_px
+    centres = [(cx0, cy0)]
+    if params.search_rings == 0:
+        return centres
+    parts = 8 // params.ring_windows
+    turn = lost_frames - 1
+    ring = 1 + (turn // parts) % params.search_rings
+    for i in range(turn % parts, 8, parts):
+        angle = i * math.pi / 4
+        cx = cx0 + step_px[0] * ring * round(math.cos(angle), 6)
+        cy = cy0 + step_px[1] * ring * round(math.sin(angle), 6)
+        if 0 <= cx <= frame_shape[1] and 0 <= cy <= frame_shape[0]:
+            centres.append((cx, cy))
+    return centres
