@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -382,23 +383,35 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
 
 
 def timing_by_size(seed: int) -> None:
-    """The default tracker's update time on synthetic targets of several sizes."""
-    print("\ndefault tracker update time by box side (640x360, synthetic, 120 frames each):")
+    """The default tracker's update time on synthetic targets of several sizes.
+
+    Wall-clock times include whatever else the machine runs; the thread's CPU time
+    (`time.thread_time`) leaves out the time the process waited for a core, so on a
+    loaded machine its percentiles are the nearer to what a quiet one would show.
+    """
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    print(
+        "\ndefault tracker update time by box side (640x360, synthetic, 120 frames each; "
+        f"load average {load:.1f} on {os.cpu_count()} cores):"
+    )
     for side in (8, 12, 16, 32, 64, 100, 150):
         params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
         scene = SyntheticScene(params, np.random.default_rng([seed, side]))
         frames = [scene.frame(k) for k in range(scene.n_frames)]
         tracker = make_tracker("default", np.random.default_rng(seed))
         tracker.init(frames[0], scene.box(0))
-        times = []
+        wall, cpu = [], []
         for image in frames[1:]:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             tracker.update(image)
-            times.append(time.perf_counter() - t0)
-        q = np.percentile(times, [50, 90, 99]) * 1e3
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+        q = np.percentile(wall, [50, 99]) * 1e3
+        c = np.percentile(cpu, [50, 99]) * 1e3
         print(
-            f"  {side:4d} px: median {q[0]:5.2f} ms  p90 {q[1]:5.2f} ms  p99 {q[2]:5.2f} ms  "
-            f"max {max(times) * 1e3:5.2f} ms"
+            f"  {side:4d} px: wall median {q[0]:5.2f} ms  p99 {q[1]:6.2f} ms  max "
+            f"{max(wall) * 1e3:6.2f} ms   CPU median {c[0]:5.2f} ms  p99 {c[1]:5.2f} ms  "
+            f"max {max(cpu) * 1e3:5.2f} ms"
         )
 
 
@@ -497,6 +510,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--no-synthetic", action="store_true", help="skip the synthetic set")
     parser.add_argument("--no-sim", action="store_true", help="skip the simulator's sequences")
+    parser.add_argument(
+        "--timing-only",
+        action="store_true",
+        help="only the default tracker's update time by box side (wall clock and CPU)",
+    )
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
         parser.error("--scale must be in [0.05, 4]")
@@ -509,6 +527,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown trackers {unknown}; choose from {', '.join(ALL_TRACKERS)}")
     # One thread for every OpenCV tracker (NanoTrack's network included), as ours use one.
     cv2.setNumThreads(1)
+    if args.timing_only:
+        timing_by_size(args.seed)
+        return 0
     # NanoTrack logs a harmless warning on each start on this OpenCV build.
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 

@@ -1,10 +1,10 @@
 """Leave-one-sequence-out validation of the default tracker's settings on real video.
 
-For a small grid of settings (the ones that matter on drone video: the aspect search,
-the PSR share under which nothing learns, or with --learned the learned re-detector,
-the smallest window and the padding; with --guided the learned guide's settings
-instead, `guided_grid`), it runs the
-default tracker on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
+For a small grid of settings (the ones that matter on drone video: the filter's cells
+per pixel of a small box, the aspect search, the PSR share under which nothing learns
+or with --learned the learned re-detector, the smallest window and the padding; with
+--guided the learned guide's settings instead, `guided_grid`), it runs the default
+tracker on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
 Then, for each sequence in turn, it picks a setting on the *other* sequences (the
 cheapest whose frame-weighted success AUC there is within 0.005 of the best) and scores
 it on the one left out. It prints, per sequence: the setting picked without it, its
@@ -17,8 +17,9 @@ CSRT. Every OpenCV tracker runs on one thread.
                                 [--learned | --guided]
 
 Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
-exist, and does nothing (exit 0) when none does. Slow: about a minute per setting on a
-2-core machine; run it under `nice`.
+exist, and does nothing (exit 0) when none does. Slow: 10-30 s per setting on a loaded
+2-core machine (about a minute with --guided), and about two minutes for CSRT; run it
+under `nice`.
 """
 
 from __future__ import annotations
@@ -68,34 +69,38 @@ def guided_grid() -> dict[str, DefaultParams]:
 
 
 def grid(learned: bool) -> dict[str, DefaultParams]:
-    """The settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`).
+    """The settings tried, 2 x 2 x 2 x 2 x 2, cheapest first (see `pick`).
 
     learned: the second axis is the learned re-detector (off, on) instead of the PSR
     share under which nothing learns (0.35, 0.5; see `DefaultParams.learn_psr_ratio`).
+    The first axis is the filter's cells per pixel of a small box's side (4, or
+    max_cells whatever the box; see `DefaultParams.cells_per_side`).
     """
     out: dict[str, DefaultParams] = {}
-    for second in (False, True):
-        for aspect in (False, True):
-            for min_window in (48.0, 64.0):
-                for padding in (2.0, 2.5):
-                    params = dataclasses.replace(
-                        BASE,
-                        aspect=DEFAULT_ASPECT if aspect else None,
-                        min_window_px=min_window,
-                        padding=padding,
-                    )
-                    if learned:
-                        label = f"learned={'on' if second else 'off'}"
-                        params = dataclasses.replace(params, redetect=second)
-                    else:
-                        ratio = 0.5 if second else BASE.learn_psr_ratio
-                        label = f"learn<{ratio:.2f}psr"
-                        params = dataclasses.replace(params, learn_psr_ratio=ratio)
-                    name = (
-                        f"aspect={'on' if aspect else 'off'} {label} "
-                        f"minwin={min_window:.0f} pad={padding}"
-                    )
-                    out[name] = params
+    for cells in (4.0, 0.0):
+        for second in (False, True):
+            for aspect in (False, True):
+                for min_window in (48.0, 64.0):
+                    for padding in (2.0, 2.5):
+                        params = dataclasses.replace(
+                            BASE,
+                            cells_per_side=cells,
+                            aspect=DEFAULT_ASPECT if aspect else None,
+                            min_window_px=min_window,
+                            padding=padding,
+                        )
+                        if learned:
+                            label = f"learned={'on' if second else 'off'}"
+                            params = dataclasses.replace(params, redetect=second)
+                        else:
+                            ratio = 0.5 if second else BASE.learn_psr_ratio
+                            label = f"learn<{ratio:.2f}psr"
+                            params = dataclasses.replace(params, learn_psr_ratio=ratio)
+                        name = (
+                            f"cells/px={cells:.0f} aspect={'on' if aspect else 'off'} "
+                            f"{label} minwin={min_window:.0f} pad={padding}"
+                        )
+                        out[name] = params
     return out
 
 
@@ -180,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         results[label] = {n: r[0] for n, r in runs.items()}
         times[label] = sum(r[1] for r in runs.values())
         total = pooled(list(results[label].values()))
-        print(f"{label:<44} AUC {total.success_auc:5.3f}  update {times[label]:6.1f} s", flush=True)
+        print(f"{label:<54} AUC {total.success_auc:5.3f}  update {times[label]:6.1f} s", flush=True)
     rivals: dict[str, dict[str, Score]] = {}
     rival_times: dict[str, float] = {}
     for rival, create in (("cv-csrt", cv2.TrackerCSRT_create), ("nano", create_nano)):
@@ -189,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         rival_times[rival] = sum(r[1] for r in runs.values())
 
     def best_on(subset: list[str]) -> str:
-        return max(settings, key=lambda k: pooled([results[k][n] for n in subset]).success_auc)
+        return pick({k: pooled([results[k][n] for n in subset]).success_auc for k in settings})
 
     final = best_on(names)
     print(f"\nsetting picked on all {len(names)} sequences: {final}")

@@ -39,7 +39,7 @@ OVERSIZED = {
     "drone/ardrone/at.py": 460,
     "drone/ardrone/session.py": 410,
     "drone/tello/session.py": 435,
-    "vision/default.py": 460,
+    "vision/default.py": 465,
     "control/autopilot.py": 500,
     "dataset/reconstruct.py": 470,
 }

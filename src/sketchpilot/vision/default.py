@@ -123,6 +123,11 @@ class DefaultTracker:
         """How many frames the learned guide was asked about (0 without one)."""
         return 0 if self._guide is None else self._guide.asked
 
+    @property
+    def window_cells(self) -> tuple[int, int]:
+        """The filter's window in cells (width, height): a frame's cost grows with it."""
+        return self._cells_w, self._cells_h
+
     def _px_per_cell(self) -> float:
         return self._win_w * self._factor / self._cells_w
 

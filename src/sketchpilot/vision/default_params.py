@@ -39,8 +39,10 @@ class DefaultParams:
     min_window_px: the smallest window side in image pixels (64).
     max_cells: the filter's largest side; larger windows are resampled down to it.
     cells_per_side: where > 0, the filter's side is at most this many cells per pixel
-        of the box's longer side (and at least 16), so that a small box costs less
-        than a large one; 0: max_cells whatever the box.
+        of the box's longer side (and at least 16), so that a box under 16 px costs
+        less than a large one (4: a 10 px box's 64 px window in 40 cells; on the
+        benchmark as accurate, and better on UAVDT S0601's distant car, 0.783 against
+        0.673 in sample, bench/tracker_loo.py); 0: max_cells whatever the box.
     appearance_cells: the area the appearance model is resampled to.
     min_similarity: below this normalised correlation between the target's window
         and its appearance model, the frame is not trusted whatever its PSR.
@@ -107,7 +109,7 @@ class DefaultParams:
     padding: float = 2.0
     min_window_px: float = 64.0
     max_cells: int = 64
-    cells_per_side: float = 0.0
+    cells_per_side: float = 4.0
     appearance_cells: int = 256
     min_similarity: float = 0.3
     appearance_rate: float = 0.05

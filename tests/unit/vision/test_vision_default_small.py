@@ -62,6 +62,22 @@ def test_a_target_of_8_to_12_px_is_tracked_through_a_pan(radius_px: float) -> No
     assert np.mean(np.array(ious) > 0.5) > 0.9
 
 
+def test_a_small_box_costs_fewer_cells_than_a_large_one() -> None:
+    """The filter's window shrinks with a box under 16 px (cells_per_side), and stays
+    at max_cells from 16 px up; without cells_per_side every box gets max_cells."""
+    image = textured_frame(np.random.default_rng(9))
+    cells = {}
+    for side in (8, 12, 16, 40):
+        tracker = DefaultTracker(DefaultParams(), np.random.default_rng(0))
+        tracker.init(image, BoxPx(100, 80, side, side))
+        cells[side] = tracker.window_cells
+        flat = DefaultTracker(DefaultParams(cells_per_side=0), np.random.default_rng(0))
+        flat.init(image, BoxPx(100, 80, side, side))
+        assert flat.window_cells == (64, 64)
+    assert cells[8] == (32, 32) and cells[12] == (48, 48)
+    assert cells[16] == cells[40] == (64, 64)
+
+
 def _stretching_patch(n: int) -> tuple[list[npt.NDArray[np.uint8]], list[BoxPx]]:
     """A textured 36x24 patch whose width grows 25 % and height shrinks as much."""
     rng = np.random.default_rng(4)
@@ -129,6 +145,7 @@ def test_the_re_detector_hands_a_lost_target_back_to_the_filter() -> None:
         {"redetect_every": 0},
         {"redetect_score": 1.5},
         {"redetect_min_side_px": -1.0},
+        {"cells_per_side": 0.5},
         {"handover_similarity": 1.0},
         {"aspect": "wide"},
     ],
