@@ -37,7 +37,7 @@ OVERSIZED = {
     "sim/process.py": 540,
     "sim/emulate/ardrone.py": 540,
     "drone/ardrone/at.py": 460,
-    "drone/ardrone/session.py": 410,
+    "drone/ardrone/session.py": 420,
     "drone/tello/session.py": 435,
     "vision/default.py": 465,
     "control/autopilot.py": 500,

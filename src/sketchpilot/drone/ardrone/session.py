@@ -10,7 +10,9 @@ What it does (developer guide and SDK, see the protocol notes):
    while nothing arrives.
 2. Clear a stale command ACK (AT*CTRL=5 until state bit 6 is 0), then send each
    configuration key: CONFIG_IDS + CONFIG, wait for the ACK bit, clear it with CTRL=5,
-   next key. navdata_demo comes first (it ends bootstrap mode).
+   next key. navdata_demo comes first (it ends bootstrap mode). Until the first ACK
+   every datagram is numbered from 1 (a lost first datagram must not leave the drone
+   ignoring a new session).
 3. Flat trim (AT*FTRIM) on the ground, then `Connected` at the first demo navdata.
 4. Throughout, every `command_period_s`: REF (take-off bit held while flying is wanted,
    emergency bit while an emergency toggle is pending) and PCMD (the latest command, or
@@ -104,6 +106,11 @@ class ArdroneSession:
         self._last_wake_s: float | None = None
         self._next_command_s = now_s
         self._last_seq: int | None = None
+        # The drone runs a command only if its number is above the last it ran, and 1
+        # resets its count: if a new session's first datagram is lost, the rest are
+        # below the old session's count, ignored for as long as it had flown. So each
+        # datagram starts at 1 until the drone acknowledges a CONFIG of ours.
+        self._heard = False
         self.navdata: Navdata | None = None
         self.state: DroneState | None = None
         # Handshake.
@@ -276,6 +283,8 @@ class ArdroneSession:
         # Nothing on the AT port before the drone is heard: its state decides the first
         # REF (`_adopt`).
         if self._phase is not Phase.WAKING and now_s >= self._next_command_s:
+            if not self._heard:
+                self._seq.reset()
             at = tuple(self._seq.pack(self._commands(now_s)))
             period = self.config.command_period_s
             self._next_command_s = max(self._next_command_s + period, now_s + period / 2)
@@ -341,6 +350,7 @@ class ArdroneSession:
             if self._item >= len(self._items):
                 self._trim_pending = True
         elif self._awaiting_ack and ack:
+            self._heard = True
             self._awaiting_ack = False
             self._clearing_ack = True
             self._sent_s = -float("inf")

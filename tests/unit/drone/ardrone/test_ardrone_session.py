@@ -450,3 +450,34 @@ def test_the_handshake_finishes_through_a_link_that_loses_a_fifth_each_way() -> 
     pair.run(10.0)
     assert pair.session.ready
     assert not any(isinstance(e, LinkDown) for e in pair.events)
+
+
+def test_a_new_session_whose_first_datagram_is_lost_is_heard_at_once_after_a_long_flight() -> None:
+    pair = make_pair()
+    pair.connect()
+    pair.session.takeoff(pair.now_s)
+    pair.run(30.0)  # the drone's count is now in the thousands
+    assert pair.aircraft.state is DroneState.HOVERING
+    pair.session.close()
+    pair.session = ArdroneSession(ArdroneConfig(), pair.now_s)
+    lost: list[bytes] = []
+
+    def lose_the_first(datagram: bytes) -> bool:
+        if lost:
+            return True
+        lost.append(datagram)
+        return False
+
+    pair.at_filter = lose_the_first
+    t0 = pair.now_s
+    pair.connect(within_s=3.0)  # the lost datagram held the first CONFIG: resent
+    starts = [parse_datagram(d)[0].seq for t, d in pair.at_log if t >= t0]
+    assert lost and parse_datagram(lost[0])[0].seq == 1
+    # Numbered from 1 until the drone acknowledged a CONFIG of ours, then onwards.
+    again = len(list(itertools.takewhile(lambda seq: seq == 1, starts)))
+    after = starts[again:]
+    assert again >= 2 and len(after) > 10
+    assert after == sorted(after) and len(set(after)) == len(after) and after[0] > 1
+    pair.session.land(pair.now_s)
+    pair.run(1.0)
+    assert pair.aircraft.state is DroneState.LANDED
