@@ -64,10 +64,12 @@ class DefaultParams:
         keeps the first box's width-to-height ratio.
     colour: the colour model's settings (merge_factor 0 turns it off).
     guide: the learned guide's settings (NanoTrack v2 asked every few frames on a
-        mid-size box and on every frame the filter is not sure of, its sure find
-        moving the box; `sketchpilot.vision.guide`), or None (the default) for the
-        filter alone: on the benchmark's real video it raises success AUC by about a
-        third but costs about twice the filter's time (bench/tracker_loo.py --guided).
+        mid-size box, its sure find setting the box's size and moving the box where
+        the filter drifted or lost the target; `sketchpilot.vision.guide`), or None
+        (the default) for the filter alone: on the benchmark's real video it raises
+        success AUC from 0.45 to 0.61 left out, but the network is asked on about
+        four frames in ten at twice a filter frame's cost, and its `ok` is not honest
+        on synthetic textured scenes (bench/tracker_loo.py --guided).
     redetect: while lost, ask the learned re-detector (NanoTrack v2,
         `sketchpilot.vision.redetect`) where the target is; off by default, since on
         the benchmark's real video it did not pay for its cost (bench/tracker_loo.py).

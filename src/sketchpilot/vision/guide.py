@@ -58,7 +58,7 @@ class GuideParams:
     """
 
     every_frames: int = 2
-    doubt_every: int = 1
+    doubt_every: int = 2
     min_side_px: float = 16.0
     score: float = 0.8
     relearn_rate: float = 0.5
