@@ -23,6 +23,7 @@ descriptors, tasks or threads, loop p99 ratio under 1.3.
 from __future__ import annotations
 
 import argparse
+import array
 import asyncio
 import bisect
 import contextlib
@@ -33,6 +34,7 @@ import statistics
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -77,8 +79,10 @@ async def _serve(conn: Connection, data_dir: Path, minutes: float) -> None:
     config = SimConfig(airframe=dataclasses.replace(airframe, battery_life_s=battery_s))
     handle = DroneHandle(SimDrone(config, clock=clock, paced=True))
     options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, data_dir)
-    lateness_s: list[float] = []
-    times_s: list[float] = []  # when each sample was taken, from the first
+    # Compact arrays, 8 bytes a sample: the probe's 200 samples a second as Python floats
+    # in lists (32 bytes each) were ~0.4 MB a minute of the server's own growth.
+    lateness_s = array.array("d")
+    times_s = array.array("d")  # when each sample was taken, from the first
     began_s = time.monotonic()
 
     async def probe() -> None:
@@ -106,6 +110,7 @@ async def _serve(conn: Connection, data_dir: Path, minutes: float) -> None:
                     "threads": threading.active_count(),
                     "os_threads": _proc_status("Threads"),
                     "samples": len(lateness_s),
+                    "probe_mb": (lateness_s.itemsize * len(lateness_s) * 2) / 2**20,
                     "elapsed_s": time.monotonic() - began_s,
                     "p99_ms": 1000 * _percentile(window, 99) if window else 0.0,
                 }
@@ -122,7 +127,7 @@ async def _serve(conn: Connection, data_dir: Path, minutes: float) -> None:
     )
 
 
-def _percentile(values: list[float], q: float) -> float:
+def _percentile(values: Sequence[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, max(0, round(q / 100 * len(ordered)) - 1))]
 
@@ -260,9 +265,11 @@ def main() -> None:
             first = _ask(ours, 0.0, span_s)["p99_ms"]
             last = _ask(ours, total_s - span_s, None)["p99_ms"]
             one = samples[1]
+            probe_mb = samples[-1]["probe_mb"] - one["probe_mb"]
             print(
                 f"\nmemory growth after minute 1: {samples[-1]['rss_mb'] - one['rss_mb']:+.1f} MB "
-                f"(goal < 20 MB over 30 min); fds {one['fds']} -> {samples[-1]['fds']}, "
+                f"(goal < 20 MB over 30 min; the probe's own samples: {probe_mb:+.1f} MB); "
+                f"fds {one['fds']} -> {samples[-1]['fds']}, "
                 f"tasks {one['tasks']} -> {samples[-1]['tasks']}, threads "
                 f"{one['os_threads']} -> {samples[-1]['os_threads']} (goal: no growth)"
             )
