@@ -40,9 +40,11 @@ class Page:
 
 
 @contextlib.asynccontextmanager
-async def serve_page(handle: DroneHandle, clock: Clock, data_dir: Path) -> AsyncIterator[Page]:
+async def serve_page(
+    handle: DroneHandle, clock: Clock, data_dir: Path, *, tracker: str = "default"
+) -> AsyncIterator[Page]:
     """`serve` flying `handle`'s drone, and a page on it."""
-    options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, data_dir)
+    options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, data_dir, tracker=tracker)
     ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(
         serve(handle, options, clock, out=io.StringIO(), on_ready=ready.set_result)

@@ -22,7 +22,7 @@ from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.errors import UsageError
-from sketchpilot.vision.factory import TRACKER_KINDS
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -102,8 +102,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--tracker",
         choices=(*TRACKER_KINDS, TRUTH_TRACKER),
         default="default",
-        help="the tracker: default, paper (MOSSE as published), or truth (the "
-        "simulator's ground-truth box, to judge the flight apart from tracking errors)",
+        help=f"the tracker. {TRACKER_HELP}; truth: the simulator's ground-truth box, to "
+        "judge the flight apart from tracking errors (default: default)",
     )
     parser.add_argument(
         "--angle",

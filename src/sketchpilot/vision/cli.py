@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from sketchpilot.errors import CommandRejected, UsageError
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.factory import TRACKER_KINDS, make_tracker
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
@@ -50,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--tracker",
         choices=TRACKER_KINDS,
         default="default",
-        help="default: the improved tracker; paper: MOSSE as published (default: default)",
+        help=f"{TRACKER_HELP} (default: default)",
     )
     parser.add_argument(
         "--scale",

@@ -5,24 +5,48 @@ from __future__ import annotations
 import numpy as np
 
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
+from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.mosse import MosseParams, MosseTracker
+from sketchpilot.vision.redetect import model_paths, nano_available
 from sketchpilot.vision.tracker import Tracker
 
-TRACKER_KINDS = ("default", "paper")
+TRACKER_KINDS = ("default", "paper", "learned")
+
+# One line a kind, for --help texts.
+TRACKER_HELP = (
+    "default: the improved correlation filter; paper: MOSSE as published (Bolme et al. "
+    "2010); learned: the default led by a small learned network (NanoTrack v2, shipped "
+    "with sketchpilot) on targets of 16 px and more, more accurate on real drone video "
+    "of people and vehicles at about 1.6 times the cost, but readier to call a "
+    "look-alike in a textured background the target"
+)
 
 
 def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
     """A new tracker with its default parameters.
 
     kind: "default" (MOSSE with a padded window, scale estimation, a failure check and
-        re-acquisition) or "paper" (MOSSE as Bolme et al. 2010 describe it).
+        re-acquisition), "paper" (MOSSE as Bolme et al. 2010 describe it) or "learned"
+        (the default led by NanoTrack v2: `sketchpilot.vision.guide`).
     rng: the random numbers for the first filter's training warps.
 
     Raises:
-        ValueError: an unknown kind, or rng is not a numpy Generator.
+        ValueError: an unknown kind, rng is not a numpy Generator, or "learned" on an
+            OpenCV build without TrackerNano or an install without the model files.
     """
     if kind == "default":
         return DefaultTracker(DefaultParams(), rng)
     if kind == "paper":
         return MosseTracker(MosseParams(), rng)
+    if kind == "learned":
+        if not nano_available():
+            raise ValueError(
+                "the learned tracker needs OpenCV's TrackerNano (opencv-contrib-python), "
+                "which this installation lacks: use the default tracker"
+            )
+        try:
+            model_paths()
+        except FileNotFoundError as exc:
+            raise ValueError(str(exc)) from None
+        return DefaultTracker(DefaultParams(guide=GuideParams()), rng)
     raise ValueError(f"unknown tracker {kind!r}; choose one of {', '.join(TRACKER_KINDS)}")

@@ -64,7 +64,14 @@ def create_nano() -> cv2.Tracker:
     params = cv2.TrackerNano.Params()
     params.backbone = str(backbone)
     params.neckhead = str(head)
-    return cv2.TrackerNano.create(params)
+    # OpenCV warns on each creation that its new graph engine ignores the target device
+    # (the CPU, which is what is wanted): a line in every user's console for nothing.
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    try:
+        return cv2.TrackerNano.create(params)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
 
 
 @dataclass(frozen=True, slots=True)

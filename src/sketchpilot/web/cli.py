@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
 from aiohttp import web
 
 from sketchpilot.clock import Clock, WallClock
@@ -27,6 +28,8 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, make_tracker
+from sketchpilot.vision.tracker import Tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.session import HubParams
@@ -88,6 +91,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="folder for collected datasets and flight logs (default ./data)",
     )
     web_group.add_argument(
+        "--tracker",
+        choices=TRACKER_KINDS,
+        default="default",
+        help=f"the tracker for a target drawn on the video. {TRACKER_HELP} (default: default)",
+    )
+    web_group.add_argument(
         "--orbit-max-radius",
         type=float,
         default=OrbitParams().max_radius_m,
@@ -128,6 +137,7 @@ class ServeOptions:
     speed_limit: float
     data_dir: Path
     orbit_max_radius_m: float = OrbitParams().max_radius_m
+    tracker: str = "default"
 
 
 def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
@@ -145,10 +155,16 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
         OrbitParams(max_radius_m=args.orbit_max_radius)
     except ValueError as exc:
         raise UsageError(f"--orbit-max-radius: {exc}") from None
+    try:
+        make_tracker(args.tracker, np.random.default_rng(0))  # fail now, not at a selection
+    except ValueError as exc:
+        raise UsageError(f"--tracker {args.tracker}: {exc}") from None
     for origin in args.allow_origin:
         if not origin.startswith(("http://", "https://")):
             raise UsageError(f"--allow-origin must look like http://host:port, got {origin!r}")
-    return ServeOptions(args.host, args.port, auth, speed_limit, args.data, args.orbit_max_radius)
+    return ServeOptions(
+        args.host, args.port, auth, speed_limit, args.data, args.orbit_max_radius, args.tracker
+    )
 
 
 async def listen(runner: web.AppRunner, options: ServeOptions) -> str:
@@ -276,12 +292,17 @@ async def serve(
     logger = flight_logger or FlightLogger(
         options.data_dir,
         clock,
-        metadata={"drone": type(drone).__name__},
+        metadata={"drone": type(drone).__name__, "tracker": options.tracker},
     )
     bus = EventBus()
     # The flight log hears everything first, then the pages hear the flight's notices.
     bus.subscribe(logger.on_event)
     orbit = OrbitParams(max_radius_m=options.orbit_max_radius_m)
+    rng = np.random.default_rng(tracker_seed)
+
+    def new_tracker() -> Tracker:
+        return make_tracker(options.tracker, rng)
+
     station = build_station(
         drone,
         clock,
@@ -290,7 +311,7 @@ async def serve(
         ),
         bus=bus,
         collector=logger.collector(),
-        tracker_seed=tracker_seed,
+        tracker_factory=new_tracker,
     )
     page = compose(
         station,

@@ -5,17 +5,44 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sketchpilot.vision import factory
 from sketchpilot.vision.default import DefaultTracker
 from sketchpilot.vision.factory import TRACKER_KINDS, make_tracker
+from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.mosse import MosseTracker
+from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 
 def test_make_tracker_builds_each_kind_with_default_parameters() -> None:
-    assert TRACKER_KINDS == ("default", "paper")
-    assert isinstance(make_tracker("default", np.random.default_rng(0)), DefaultTracker)
+    assert TRACKER_KINDS == ("default", "paper", "learned")
+    default = make_tracker("default", np.random.default_rng(0))
+    assert isinstance(default, DefaultTracker) and default.params.guide is None
     paper = make_tracker("paper", np.random.default_rng(0))
     assert isinstance(paper, MosseTracker)
     assert paper.params.learning_rate == 0.125
+    learned = make_tracker("learned", np.random.default_rng(0))
+    assert isinstance(learned, DefaultTracker) and learned.params.guide == GuideParams()
+
+
+def test_the_learned_tracker_asks_its_network_on_a_mid_size_target() -> None:
+    params = SyntheticParams(
+        width_px=320, height_px=180, radius_px=14, scale_end=1.0, path_px=(40, 20), n_frames=12
+    )
+    scene = SyntheticScene(params, np.random.default_rng(7))
+    tracker = make_tracker("learned", np.random.default_rng(0))
+    assert isinstance(tracker, DefaultTracker)
+    tracker.init(scene.frame(0), scene.box(0))
+    results = [tracker.update(scene.frame(k)) for k in range(1, 12)]
+    assert all(r.ok and r.box_px.iou(scene.box(k + 1)) > 0.5 for k, r in enumerate(results))
+    assert tracker.guide_asked >= 11 // GuideParams().every_frames
+
+
+def test_without_trackernano_the_learned_tracker_is_refused_with_what_to_do(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(factory, "nano_available", lambda: False)
+    with pytest.raises(ValueError, match=r"TrackerNano .* use the default tracker"):
+        make_tracker("learned", np.random.default_rng(0))
 
 
 def test_make_tracker_rejects_an_unknown_kind_or_a_missing_generator() -> None:

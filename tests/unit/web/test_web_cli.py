@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from sketchpilot.cli import main
+from sketchpilot.vision import factory
 
 
 @pytest.mark.parametrize(
@@ -36,3 +37,13 @@ def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[s
     text = capsys.readouterr().out
     for option in ("--drone", "--host", "--port", "--token", "--speed-limit", "--data"):
         assert option in text
+    assert "--tracker {default,paper,learned}" in text
+
+
+def test_the_learned_tracker_without_trackernano_is_refused_before_serving(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(factory, "nano_available", lambda: False)
+    assert main(["serve", "--tracker", "learned"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sketchpilot serve: --tracker learned: ") and "TrackerNano" in err

@@ -1,0 +1,42 @@
+"""`serve --tracker learned`: a target drawn on the video is tracked by the default
+tracker led by its learned network, and the flight log says which tracker flew."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from typing import Any
+
+from page_rig import next_message, serve_page, take_off
+from sketchpilot.clock import WallClock
+from sketchpilot.drone.factory import DroneHandle
+from sketchpilot.drone.sim import SimDrone
+from sketchpilot.geometry import BoxPx
+from sketchpilot.log.reader import read_flight_log
+
+
+def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(tmp_path: Path) -> None:
+    async def scenario() -> tuple[list[dict[str, Any]], BoxPx, BoxPx]:
+        clock = WallClock()
+        sim = SimDrone(clock=clock, paced=True)
+        async with serve_page(DroneHandle(sim), clock, tmp_path, tracker="learned") as page:
+            await take_off(page.ws, sim)
+            truth = sim.last_truth
+            assert truth is not None
+            ball = truth.object("ball")
+            assert ball.visible and ball.box_px is not None, "the ball is not in view"
+            await page.ws.send_json({"type": "target", "box_px": ball.box_px.as_list()})
+            tracked = []
+            while len(tracked) < 20:  # two seconds of the page's 10 Hz state
+                state = await next_message(page.ws, lambda m: m["type"] == "state", 5)
+                if state["track"] is not None:
+                    tracked.append(state["track"])
+            last = sim.last_truth
+            assert last is not None and last.object("ball").box_px is not None
+            return tracked, BoxPx(*tracked[-1]["box_px"]), last.object("ball").box_px
+
+    tracked, box, truth_box = asyncio.run(asyncio.wait_for(scenario(), 120))
+    assert all(t["ok"] for t in tracked[5:]), tracked
+    assert box.iou(truth_box) > 0.5, (box, truth_box)
+    logs = sorted((tmp_path / "logs").glob("*.mcap"))
+    assert logs and read_flight_log(logs[-1]).metadata["tracker"] == "learned"
