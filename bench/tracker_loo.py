@@ -50,16 +50,19 @@ BASE = DefaultParams()
 
 def guided_grid() -> dict[str, DefaultParams]:
     """The learned guide's settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`):
-    how often it is asked while the filter is sure and while it is not, the score a
+    the longest wait between asks while a sure filter and the network agree (from a
+    wait of 2 frames), how often it is asked while the filter is not sure, the score a
     find away from a sure filter's peak must reach, and the aspect search."""
     out: dict[str, DefaultParams] = {}
-    for every in (4, 2):
+    for most in (3, 2):
         for doubt in (2, 1):
             for far in (0.95, 0.9):
                 for aspect in (False, True):
-                    guide = GuideParams(every_frames=every, doubt_every=doubt, far_score=far)
+                    guide = GuideParams(
+                        every_frames=2, max_every_frames=most, doubt_every=doubt, far_score=far
+                    )
                     name = (
-                        f"guide every={every} doubt={doubt} far={far:.2f} "
+                        f"guide every=2-{most} doubt={doubt} far={far:.2f} "
                         f"aspect={'on' if aspect else 'off'}"
                     )
                     out[name] = dataclasses.replace(

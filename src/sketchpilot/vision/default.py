@@ -101,6 +101,10 @@ class DefaultTracker:
         self._template = np.zeros(1, np.float32)
         self._redetector: NanoRedetector | None = None
         self._guide: Guide | None = None
+        # After a guide's move to a find that did not look like the target, the
+        # appearance known before it: ok waits until the box looks like that again.
+        self._doubted = False
+        self._trusted = np.zeros(1, np.float32)
         self._seated = False
         self._baseline = Baseline(
             params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
@@ -217,6 +221,7 @@ class DefaultTracker:
         self._lost_frames = 0
         self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
         self._guide = None if p.guide is None else Guide(p.guide, to_bgr(image), box)
+        self._doubted = False
         self._seated = False
         self._baseline.reset()
         self._contrast.reset()
@@ -330,7 +335,26 @@ class DefaultTracker:
         if self._guide is None:
             return result
         detection = self._guide.look(views.colour_image, result.box_px, result.ok)
-        return result if detection is None else self._guided(views, result, detection)
+        if detection is not None:
+            result = self._guided(views, result, detection)
+        return self._vouched(views, result)
+
+    def _vouched(self, views: Views, result: TrackResult) -> TrackResult:
+        """The result, with ok withheld while a guide's move is not vouched for.
+
+        The filter learnt the find the guide moved it to, so its own checks pass on a
+        background patch the network was sure of: until the box looks like the target
+        as it did before the move (or at the start), it is reported not ok.
+        """
+        if not self._doubted or self._guide is None:
+            return result
+        if result.ok:
+            v = self._appearance(views, self._cx, self._cy)
+            trusted = max(float(np.dot(v, self._template0)), float(np.dot(v, self._trusted)))
+            if trusted >= self._guide.params.vouch_similarity:
+                self._doubted = False
+                return result
+        return TrackResult(result.box_px, result.psr, False, result.peak_px)
 
     def _guided(self, views: Views, result: TrackResult, detection: Detection) -> TrackResult:
         """This frame's result once the guide's find has moved the box (or not)."""
@@ -350,7 +374,12 @@ class DefaultTracker:
         # Away from the filter's peak, ok needs the find to look like the target, as
         # strictly as a search's find when the filter had lost it.
         need = p.min_similarity if result.ok else p.handover_similarity
-        ok = near or self._similarity(views, cx, cy) >= need
+        similarity = 1.0 if near else self._similarity(views, cx, cy)
+        ok = similarity >= need
+        if similarity < p.handover_similarity and not self._doubted:
+            # A move to what does not clearly look like the target: ok waits (`_vouched`).
+            self._doubted = True
+            self._trusted = self._template.copy()
         rate = g.relearn_rate
         if not near:
             # The filter learns the target where the guide found it, faster than usual.

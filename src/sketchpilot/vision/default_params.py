@@ -68,8 +68,9 @@ class DefaultParams:
         the filter drifted or lost the target; `sketchpilot.vision.guide`), or None
         (the default) for the filter alone: on the benchmark's real video it raises
         success AUC from 0.45 to 0.61 left out, but the network is asked on about
-        four frames in ten at twice a filter frame's cost, and its `ok` is not honest
-        on synthetic textured scenes (bench/tracker_loo.py --guided).
+        four frames in ten at twice a filter frame's cost (bench/tracker_loo.py
+        --guided); after a move to a find that did not look like the target it
+        reports no `ok` until the box does again.
     redetect: while lost, ask the learned re-detector (NanoTrack v2,
         `sketchpilot.vision.redetect`) where the target is; off by default, since on
         the benchmark's real video it did not pay for its cost (bench/tracker_loo.py).

@@ -6,7 +6,11 @@ three walking people, a biker on jumps), where a learned Siamese tracker holds i
 (bench/tracker.py: NanoTrack v2 0.67-0.73 success AUC on those, the filter
 0.17-0.46). The network costs about twice a filter frame, so it is asked every
 `every_frames` frames while the filter is sure, and every `doubt_every` frames while
-it is not. Its find, when the network is sure, sets the box's size; it moves the box
+it is not; each time a sure filter and the network agree (the find lies near the
+filter's box) the wait until the next ask grows by a frame, up to `max_every_frames`,
+and a disagreement or a filter in doubt brings it back.
+
+Its find, when the network is sure, sets the box's size; it moves the box
 too when it lies away from the filter's peak and either the network is surer still
 (`far_score`) or the filter was not sure. In between, the filter follows the target
 from frame to frame and the box keeps the size the network last gave it (the
@@ -19,7 +23,10 @@ When the network's find is not taken, the network is seated again on the filter'
 if the filter is sure (it searches about that box next time); if neither is sure it
 is left to follow whatever it last found: a filter that lost the target would seat
 it on the background. The tracker's `ok` stays its own: a box moved away from the
-filter's peak is ok only where it looks like the target (`sketchpilot.vision.default`).
+filter's peak is ok only where it looks like the target, and after a move that did not
+the tracker reports no ok until the box looks like the target again as it did before
+the move (the filter learns the find, so its own checks would pass on a background
+patch the network was sure of; `sketchpilot.vision.default`).
 """
 
 from __future__ import annotations
@@ -39,7 +46,9 @@ class GuideParams:
     """When the learned guide is asked and what it must reach.
 
     every_frames: ask it every this many frames while the filter is sure (1: every
-        frame).
+        frame), after a disagreement.
+    max_every_frames: the longest wait (frames) while a sure filter and the network
+        keep agreeing (each agreeing ask lengthens it by one from `every_frames`).
     doubt_every: ask it every this many frames while the filter is not sure.
     min_side_px: ask it only for a box at least this long a side (frame pixels).
     score: the network's score (0-1) a find must reach to be used at all.
@@ -52,18 +61,25 @@ class GuideParams:
     near_share: a find whose centre is within this share of the box's mean side of
         the filter's sets only the box's size (the filter's peak is sub-pixel, the
         network's box whole pixels); a farther one sets its centre too.
+    vouch_similarity: after a move to a find that did not look like the target, what
+        the box's appearance must reach again (normalised correlation with the target's
+        first look, or its look before the move) before the tracker says ok (on the
+        synthetic crossings a box shrunk onto the textured bar reaches 0.6, the disc
+        0.8).
 
     Raises:
         ValueError: a value outside its range.
     """
 
     every_frames: int = 2
+    max_every_frames: int = 2
     doubt_every: int = 2
     min_side_px: float = 16.0
     score: float = 0.8
     relearn_rate: float = 0.5
     near_share: float = 0.3
     far_score: float = 0.95
+    vouch_similarity: float = 0.7
 
     def __post_init__(self) -> None:
         if self.every_frames < 1 or self.doubt_every < 1:
@@ -71,12 +87,19 @@ class GuideParams:
                 "every_frames and doubt_every must be >= 1, "
                 f"got {self.every_frames}, {self.doubt_every}"
             )
+        if self.max_every_frames < self.every_frames:
+            raise ValueError(
+                "max_every_frames must be >= every_frames, "
+                f"got {self.max_every_frames} < {self.every_frames}"
+            )
         if not self.min_side_px >= 0:
             raise ValueError(f"min_side_px must be >= 0, got {self.min_side_px}")
         if not 0.0 <= self.score <= self.far_score <= 1.0:
             raise ValueError(
                 f"need 0 <= score <= far_score <= 1, got {self.score}, {self.far_score}"
             )
+        if not -1.0 <= self.vouch_similarity <= 1.0:
+            raise ValueError(f"vouch_similarity must be in [-1, 1], got {self.vouch_similarity}")
         if not 0.0 <= self.near_share <= 1.0:
             raise ValueError(f"near_share must be in [0, 1], got {self.near_share}")
         if not 0.0 < self.relearn_rate <= 1.0:
@@ -93,7 +116,7 @@ class Guide:
         RuntimeError, FileNotFoundError: as `sketchpilot.vision.redetect.create_nano`.
     """
 
-    __slots__ = ("_nano", "_since", "asked", "leads", "params")
+    __slots__ = ("_every", "_nano", "_since", "asked", "leads", "params")
 
     def __init__(
         self, params: GuideParams, first_image: npt.NDArray[np.uint8], first_box: BoxPx
@@ -101,6 +124,8 @@ class Guide:
         self.params = params
         self._nano = NanoRedetector(first_image, first_box)
         self._since = 0
+        # The wait between asks while the filter is sure (grows while they agree).
+        self._every = params.every_frames
         # How many frames the network was asked about (its cost, for the benchmarks).
         self.asked = 0
         # Whether the box's size is the guide's (the filter then follows only its
@@ -128,12 +153,16 @@ class Guide:
             self.leads = False
             return None
         self._since += 1
-        if self._since < (p.every_frames if sure else p.doubt_every):
+        if self._since < (self._every if sure else p.doubt_every):
             return None
         self._since = 0
         self.asked += 1
         found = self._nano.search(image)
-        if found is not None and found.score >= p.score:
-            return found
-        self.refused(box, sure)
-        return None
+        if found is None or found.score < p.score:
+            self._every = p.every_frames
+            self.refused(box, sure)
+            return None
+        # Both agree: the filter alone is likely right for a while longer.
+        agree = sure and self.near(found.box_px, box)
+        self._every = min(self._every + 1, p.max_every_frames) if agree else p.every_frames
+        return found

@@ -1,12 +1,13 @@
 """The learned guide: when NanoTrack v2 is asked, what it costs, its settings.
 
 Synthetic sequences only (`sketchpilot.vision.synthetic`): a textured disc over a
-textured, panning background.
+textured, panning background, or passing behind a textured bar.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -14,7 +15,12 @@ import pytest
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.guide import GuideParams
-from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+from sketchpilot.vision.synthetic import (
+    CrossingParams,
+    CrossingScene,
+    SyntheticParams,
+    SyntheticScene,
+)
 
 
 def _scene(radius_px: float, seed: int, **changes: object) -> SyntheticScene:
@@ -47,7 +53,7 @@ def test_a_small_target_never_asks_the_guide() -> None:
 
 def test_while_the_guide_leads_it_is_asked_every_few_frames_and_sets_the_size() -> None:
     scene = _scene(14, 7, n_frames=31, scale_end=1.3)
-    params = DefaultParams(guide=GuideParams(every_frames=4))
+    params = DefaultParams(guide=GuideParams(every_frames=4, max_every_frames=4))
     tracker, ious, oks = _run(params, scene, 29)
     assert all(oks) and min(ious) > 0.5
     # Sure all along: asked on every fourth frame only (frames 4, 8, ..., 28).
@@ -60,16 +66,52 @@ def test_while_the_guide_leads_it_is_asked_every_few_frames_and_sets_the_size() 
     assert (tracker.box_px.w, tracker.box_px.h) == pytest.approx(size)
 
 
+def test_while_filter_and_network_agree_the_network_is_asked_less_and_less() -> None:
+    """Waits growing from 2 to 4 frames while they agree, against every 2nd frame."""
+    scene = _scene(14, 7, n_frames=29)
+    steady, _, _ = _run(DefaultParams(guide=GuideParams(max_every_frames=2)), scene, 29)
+    tracker, ious, oks = _run(DefaultParams(guide=GuideParams(max_every_frames=4)), scene, 29)
+    assert steady.guide_asked == 28 // 2
+    # At most 7 asks if they agreed every time (frames 2, 5, 9, ...); a few disagree.
+    assert 7 <= tracker.guide_asked <= 10
+    assert all(oks) and min(ious) > 0.5
+
+
+def test_the_learned_tracker_says_no_ok_while_the_target_is_behind_a_bar() -> None:
+    """The network is sure of some patch while the disc is hidden; the box may go
+    there, but ok is not reported until the box looks like the disc again."""
+    # Hidden from frame 86 to 113 (as bench/tracker.py's synth-behind-bar, same seed).
+    params = CrossingParams(speed_px_per_frame=1.0, n_frames=145)
+    scene = CrossingScene(params, np.random.default_rng([0, 100]))
+    tracker = DefaultTracker(DefaultParams(guide=GuideParams()), np.random.default_rng(0))
+    tracker.init(scene.frame(0), scene.box(0))
+    hidden = hidden_frames = 0
+    off_ok: list[int] = []
+    for k in range(1, scene.n_frames):
+        result = tracker.update(scene.frame(k))
+        truth = scene.box(k)
+        hidden = hidden + 1 if scene.visible_share(k) == 0.0 else 0
+        hidden_frames += hidden > 0
+        error = math.hypot(result.box_px.cx - truth.cx, result.box_px.cy - truth.cy)
+        # A few frames of grace once it is wholly hidden, as for the default.
+        if result.ok and (hidden > 3 or error >= params.radius_px):
+            off_ok.append(k)
+    assert hidden_frames >= 20 and tracker.guide_asked > 0
+    assert off_ok == []
+
+
 @pytest.mark.parametrize(
     "changes",
     [
         {"every_frames": 0},
         {"doubt_every": 0},
+        {"max_every_frames": 1},  # below every_frames
         {"min_side_px": -1.0},
         {"score": 0.97},  # above far_score
         {"far_score": 1.5},
         {"relearn_rate": 0.0},
         {"near_share": 2.0},
+        {"vouch_similarity": 1.5},
     ],
 )
 def test_bad_guide_settings_are_refused(changes: dict[str, object]) -> None:
