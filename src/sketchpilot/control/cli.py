@@ -22,7 +22,7 @@ from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.errors import UsageError
-from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -163,6 +163,8 @@ def run_collect(args: argparse.Namespace) -> int:
     if not label.strip():
         raise UsageError("--label must not be empty")
     plan = _plan(args, label)
+    if args.tracker != TRUTH_TRACKER:
+        check_tracker(args.tracker)
     try:
         collector = CollectorParams(rate_hz=args.rate)
     except ValueError as exc:

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from sketchpilot.errors import CommandRejected, UsageError
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, make_tracker
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker, make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
@@ -135,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
     if not math.isfinite(scale) or not 0.0 < scale <= MAX_SCALE:
         raise UsageError(f"--scale must be above 0 and at most {MAX_SCALE:g}, got {args.scale}")
     box = parse_box(args.box)
+    check_tracker(args.tracker)
     images = list_images(Path(args.frames))
     tracker = make_tracker(args.tracker, np.random.default_rng(args.seed))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sketchpilot.errors import UsageError
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.mosse import MosseParams, MosseTracker
@@ -12,14 +13,26 @@ from sketchpilot.vision.tracker import Tracker
 
 TRACKER_KINDS = ("default", "paper", "learned")
 
-# One line a kind, for --help texts.
+# The kinds, for --help texts.
 TRACKER_HELP = (
-    "default: the improved correlation filter; paper: MOSSE as published (Bolme et al. "
-    "2010); learned: the default led by a small learned network (NanoTrack v2, shipped "
-    "with sketchpilot) on targets of 16 px and more, more accurate on real drone video "
-    "of people and vehicles at about 1.6 times the cost, but readier to call a "
-    "look-alike in a textured background the target"
+    "default: the improved correlation filter. paper: MOSSE as published (Bolme et al. "
+    "2010). learned: the default led by a small learned network (NanoTrack v2, shipped "
+    "with sketchpilot) on targets of 16 px and more; it holds people and vehicles in "
+    "real drone video better, for about 1.6 times the default's CPU time a frame, and "
+    "it is readier to take a look-alike in a textured background for the target"
 )
+
+
+def check_tracker(kind: str, option: str = "--tracker") -> None:
+    """Refuse, before anything starts, a tracker that cannot run here.
+
+    Raises:
+        UsageError: an unknown kind, or "learned" without TrackerNano or its model files.
+    """
+    try:
+        make_tracker(kind, np.random.default_rng(0))
+    except ValueError as exc:
+        raise UsageError(f"{option} {kind}: {exc}") from None
 
 
 def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:

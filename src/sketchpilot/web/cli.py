@@ -18,7 +18,7 @@ from typing import Any, TextIO
 import numpy as np
 from aiohttp import web
 
-from sketchpilot.clock import Clock, WallClock
+from sketchpilot.clock import Clock, SimClock, WallClock
 from sketchpilot.control.autopilot import AutopilotParams
 from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.orbit import OrbitParams
@@ -28,7 +28,7 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, make_tracker
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker, make_tracker
 from sketchpilot.vision.tracker import Tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
@@ -155,10 +155,7 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
         OrbitParams(max_radius_m=args.orbit_max_radius)
     except ValueError as exc:
         raise UsageError(f"--orbit-max-radius: {exc}") from None
-    try:
-        make_tracker(args.tracker, np.random.default_rng(0))  # fail now, not at a selection
-    except ValueError as exc:
-        raise UsageError(f"--tracker {args.tracker}: {exc}") from None
+    check_tracker(args.tracker)  # now, not at the first selection
     for origin in args.allow_origin:
         if not origin.startswith(("http://", "https://")):
             raise UsageError(f"--allow-origin must look like http://host:port, got {origin!r}")
@@ -303,12 +300,15 @@ async def serve(
     def new_tracker() -> Tracker:
         return make_tracker(options.tracker, rng)
 
+    # The learned tracker's network takes several milliseconds a frame: off the event
+    # loop, which also runs the 100 Hz control loop (never on simulated time, where a
+    # frame must be tracked before time moves on).
+    in_thread = options.tracker == "learned" and not isinstance(clock, SimClock)
+    flight = FlightParams(track_in_thread=in_thread, autopilot=AutopilotParams(orbit=orbit))
     station = build_station(
         drone,
         clock,
-        StationParams(
-            assisted=assisted, flight=FlightParams(autopilot=AutopilotParams(orbit=orbit))
-        ),
+        StationParams(assisted=assisted, flight=flight),
         bus=bus,
         collector=logger.collector(),
         tracker_factory=new_tracker,

@@ -7,15 +7,33 @@ import asyncio
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pytest
+
 from page_rig import next_message, serve_page, take_off
 from sketchpilot.clock import WallClock
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.geometry import BoxPx
 from sketchpilot.log.reader import read_flight_log
+from sketchpilot.vision.default import DefaultTracker
+from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.tracker import Tracker
+from sketchpilot.web import cli as web_cli
 
 
-def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(tmp_path: Path) -> None:
+def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    built: list[Tracker] = []
+
+    def spied(kind: str, rng: np.random.Generator) -> Tracker:
+        tracker = make_tracker(kind, rng)
+        built.append(tracker)
+        return tracker
+
+    monkeypatch.setattr(web_cli, "make_tracker", spied)
+
     async def scenario() -> tuple[list[dict[str, Any]], BoxPx, BoxPx]:
         clock = WallClock()
         sim = SimDrone(clock=clock, paced=True)
@@ -40,3 +58,7 @@ def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(tmp_path: Pa
     assert box.iou(truth_box) > 0.5, (box, truth_box)
     logs = sorted((tmp_path / "logs").glob("*.mcap"))
     assert logs and read_flight_log(logs[-1]).metadata["tracker"] == "learned"
+    # The selection's tracker was the learned one, and its network was asked.
+    assert built and all(isinstance(t, DefaultTracker) for t in built)
+    assert all(t.params.guide is not None for t in built if isinstance(t, DefaultTracker))
+    assert any(t.guide_asked > 0 for t in built if isinstance(t, DefaultTracker))

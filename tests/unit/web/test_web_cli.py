@@ -40,10 +40,19 @@ def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[s
     assert "--tracker {default,paper,learned}" in text
 
 
-def test_the_learned_tracker_without_trackernano_is_refused_before_serving(
-    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["serve", "--tracker", "learned"],
+        ["track", "--frames", ".", "--box", "1,1,20,20", "--tracker", "learned"],
+        ["collect", "--target", "ball", "--out", "never", "--tracker", "learned"],
+    ],
+)
+def test_the_learned_tracker_without_trackernano_is_refused_before_anything_starts(
+    argv: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(factory, "nano_available", lambda: False)
-    assert main(["serve", "--tracker", "learned"]) == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith("sketchpilot serve: --tracker learned: ") and "TrackerNano" in err
+    assert err.startswith(f"sketchpilot {argv[0]}: --tracker learned: ") and "TrackerNano" in err
+    assert "Traceback" not in err

@@ -107,9 +107,9 @@ class ArdroneSession:
         self._next_command_s = now_s
         self._last_seq: int | None = None
         # The drone runs a command only if its number is above the last it ran, and 1
-        # resets its count: if a new session's first datagram is lost, the rest are
-        # below the old session's count, ignored for as long as it had flown. So each
-        # datagram starts at 1 until the drone acknowledges a CONFIG of ours.
+        # resets its count: if a new session's first datagram is lost, the rest may be
+        # below the old session's count and ignored. So each datagram starts at 1
+        # until the drone acknowledges a CONFIG of ours.
         self._heard = False
         self.navdata: Navdata | None = None
         self.state: DroneState | None = None
