@@ -275,8 +275,8 @@ class Flight:
     ) -> TrackResult | None:
         """Track one frame, decide its command, and maybe keep it for the dataset.
 
-        Returns the tracker's result, or None when no target is selected. The image is
-        written in a worker thread; this call never waits for the disk.
+        Returns the tracker's result, or None when no target is selected. A kept image
+        is written in a worker thread, or in the call on simulated time (save_in_thread).
         """
         if telemetry is not None:
             self._telemetry = telemetry

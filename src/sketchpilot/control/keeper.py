@@ -133,9 +133,12 @@ class PhotoKeeper:
         )
 
     async def _save(self, write: Callable[[], DatasetSample]) -> None:
-        written = asyncio.ensure_future(asyncio.to_thread(write))
-        await asyncio.wait([written])
-        self._saved(written.result)
+        try:
+            sample = await asyncio.to_thread(write)
+        except CollectionError as exc:
+            self._on_failed(str(exc))
+            return
+        self._on_saved(sample)
 
     def _saved(self, write: Callable[[], DatasetSample]) -> None:
         """write() gives the sample written, or raises why not; tell whoever listens."""

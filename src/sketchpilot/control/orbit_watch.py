@@ -36,6 +36,10 @@ FOUND_FRAMES = 5
 REPEAT_LOSS_DEG = 15.0
 PASS_DEG = 22.0
 COAST_S = 8.0
+# Before the fence has placed the target the pass has no band to keep to and no target
+# to face (it flies the circling command as it was): it stops sooner, as a strafe of up
+# to 0.3 m/s for 8 s would cross 2.4 m of the room blind.
+UNFENCED_COAST_S = 4.0
 # The blind pass strafes at least COAST_MIN_ROLL (0.16 m/s on the AR.Drone: PASS_DEG
 # of a 0.9 m orbit in about 2 s; the orbit's own strafe, still ramping up after a
 # search, can be far less) and at most COAST_MAX_ROLL (0.3 m/s): a circling command
@@ -156,6 +160,7 @@ class OrbitWatch:
         else:
             self._circling = last_command if status.phase is OrbitPhase.CIRCLING else None
         self._resumed_at_deg = None
+        fenced = autopilot.fence is not None and autopilot.fence.target_m is not None
         self.search = OrbitSearch(
             last,
             now_s,
@@ -164,7 +169,7 @@ class OrbitWatch:
             min_altitude_m=p.min_altitude_m,
             max_altitude_m=p.max_altitude_m,
             coast=coast,
-            coast_s=COAST_S,
+            coast_s=COAST_S if fenced else UNFENCED_COAST_S,
             pass_rad=math.radians(PASS_DEG),
             odometer=autopilot.odometer,
             fence=autopilot.fence,

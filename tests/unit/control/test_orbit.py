@@ -15,7 +15,7 @@ from sketchpilot.control.orbit import MAX_TURN_FACTOR, OrbitParams, OrbitPhase, 
 from sketchpilot.control.orbit_fence import FenceParams, OrbitFence
 from sketchpilot.control.orbit_range import RangeEstimator
 from sketchpilot.control.orbit_search import ARRIVE_S, LastSeen, Odometer, OrbitSearch
-from sketchpilot.control.orbit_watch import COAST_S, OrbitWatch
+from sketchpilot.control.orbit_watch import COAST_S, UNFENCED_COAST_S, OrbitWatch
 from sketchpilot.drone.api import DroneState, Telemetry
 from sketchpilot.errors import CommandRejected
 from sketchpilot.geometry import BoxPx, wrap_angle_rad
@@ -270,11 +270,22 @@ def test_a_second_loss_where_the_orbit_went_on_passes_the_obstacle_before_search
     again = watch.lost(autopilot, 2.0, circling)
     assert again is not None and "something is in the way" in again
     search = watch.search
-    assert search is not None and search.total_s == search.search_s + COAST_S
+    # The fence has not placed the target yet: no band, so the shorter pass.
+    fence = autopilot.fence
+    assert fence is not None and fence.target_m is None
+    assert search is not None and search.total_s == search.search_s + UNFENCED_COAST_S
+    assert UNFENCED_COAST_S < COAST_S
     coast = search.command(Room(x_m=-0.8).telemetry(3.0))
     assert (coast.roll, coast.pitch, coast.vz, coast.yaw_rate) == (-0.1, 0.0, 0.0, 0.12)
-    after = search.command(Room(x_m=-0.8).telemetry(2.0 + COAST_S + 0.1))
+    after = search.command(Room(x_m=-0.8).telemetry(2.0 + UNFENCED_COAST_S + 0.1))
     assert after.roll == 0.0  # then it stops circling and searches
+    # Once the fence has placed the target, a pass (facing it, in the band) may go on
+    # for longer.
+    fence.target_m = (0.0, 0.0)
+    assert watch.found(autopilot) is not None
+    assert watch.lost(autopilot, 3.0, circling) is not None
+    fenced = watch.search
+    assert fenced is not None and fenced.total_s == fenced.search_s + COAST_S
 
 
 def test_the_odometer_turns_the_body_velocity_by_the_heading_and_integrates_it() -> None:
