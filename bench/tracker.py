@@ -88,6 +88,8 @@ class Run:
     ok: list[bool] = field(default_factory=list)
     psr: list[float] = field(default_factory=list)
     update_s: list[float] = field(default_factory=list)
+    # Frames the learned guide's network was asked about (default+guide only).
+    asked: int = 0
 
 
 class OpenCvTracker:
@@ -138,6 +140,12 @@ class OurTracker:
     def update(self, image: Image) -> tuple[BoxPx, bool, float]:
         result = self._tracker.update(image)
         return result.box_px, result.ok, result.psr
+
+    @property
+    def asked(self) -> int:
+        """Frames the learned guide was asked about since init (0 without one)."""
+        tracker = self._tracker
+        return tracker.guide_asked if isinstance(tracker, DefaultTracker) else 0
 
 
 def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCvTracker]:
@@ -305,6 +313,9 @@ def run_sequence(seq: Sequence, seed: int, names: list[str]) -> dict[str, Run]:
             run.ok.append(ok)
             run.psr.append(confidence)
             run.update_s.append(elapsed)
+    for name, tracker in trackers.items():
+        if isinstance(tracker, OurTracker):
+            runs[name].asked = tracker.asked
     return runs
 
 
@@ -546,6 +557,7 @@ def main(argv: list[str] | None = None) -> int:
     tallies: dict[tuple[str, str], Tally] = {}
     lost: dict[tuple[str, str], list[bool]] = {}
     off_target: dict[tuple[str, str], tuple[int, int]] = {}
+    asked: dict[tuple[str, str], int] = {}
     psr_pairs: dict[str, list[tuple[float, float]]] = {}
     for source in sources:
         for seq in source:
@@ -572,6 +584,7 @@ def main(argv: list[str] | None = None) -> int:
                     timings.setdefault((group, name), Timing()).add(run)
                     tallies.setdefault((group, name), Tally()).add(seq, run)
                     lost.setdefault((group, name), []).extend(run.ok)
+                    asked[(group, name)] = asked.get((group, name), 0) + run.asked
             if "default" in runs:
                 default = runs["default"]
                 pairs = psr_pairs.setdefault(seq.group, [])
@@ -588,6 +601,10 @@ def main(argv: list[str] | None = None) -> int:
             s = pooled(scores[(group, name)])
             lost_share = 1.0 - float(np.mean(lost[(group, name)]))
             print(_row(name, s, timings[(group, name)], lost_share, off_target[(group, name)]))
+        for name in names:
+            if asked.get((group, name), 0) > 0:
+                frames = timings[(group, name)].updates
+                print(f"  {name}: network asked on {asked[(group, name)]} of {frames} frames")
         report_classes(group, names, tallies)
     for group in groups:
         for ours in ("default", "default+guide"):

@@ -50,19 +50,18 @@ BASE = DefaultParams()
 
 def guided_grid() -> dict[str, DefaultParams]:
     """The learned guide's settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`):
-    the longest wait between asks while a sure filter and the network agree (from a
-    wait of 2 frames), how often it is asked while the filter is not sure, the score a
-    find away from a sure filter's peak must reach, and the aspect search."""
+    the longest wait between asks while a sure filter and the network agree (3 frames,
+    or every second frame whatever), how often it is asked while the filter is not
+    sure, the score a find away from a sure filter's peak must reach, and the aspect
+    search."""
     out: dict[str, DefaultParams] = {}
     for most in (3, 2):
         for doubt in (2, 1):
             for far in (0.95, 0.9):
                 for aspect in (False, True):
-                    guide = GuideParams(
-                        every_frames=2, max_every_frames=most, doubt_every=doubt, far_score=far
-                    )
+                    guide = GuideParams(max_every_frames=most, doubt_every=doubt, far_score=far)
                     name = (
-                        f"guide every=2-{most} doubt={doubt} far={far:.2f} "
+                        f"guide wait<={most} doubt={doubt} far={far:.2f} "
                         f"aspect={'on' if aspect else 'off'}"
                     )
                     out[name] = dataclasses.replace(

@@ -6,9 +6,9 @@ three walking people, a biker on jumps), where a learned Siamese tracker holds i
 (bench/tracker.py: NanoTrack v2 0.67-0.73 success AUC on those, the filter
 0.17-0.46). The network costs about twice a filter frame, so it is asked every
 `every_frames` frames while the filter is sure, and every `doubt_every` frames while
-it is not; each time a sure filter and the network agree (the find lies near the
-filter's box) the wait until the next ask grows by a frame, up to `max_every_frames`,
-and a disagreement or a filter in doubt brings it back.
+it is not; each time a sure filter and the network agree (a find it is very sure of,
+`far_score`, overlapping the filter's box by `agree_iou`) the wait until the next ask
+grows by a frame, up to `max_every_frames`, and anything else brings it back.
 
 Its find, when the network is sure, sets the box's size; it moves the box
 too when it lies away from the filter's peak and either the network is surer still
@@ -49,6 +49,8 @@ class GuideParams:
         frame), after a disagreement.
     max_every_frames: the longest wait (frames) while a sure filter and the network
         keep agreeing (each agreeing ask lengthens it by one from `every_frames`).
+    agree_iou: the overlap (intersection over union) of a find with the filter's box
+        at which they agree (the find's score must also reach `far_score`).
     doubt_every: ask it every this many frames while the filter is not sure.
     min_side_px: ask it only for a box at least this long a side (frame pixels).
     score: the network's score (0-1) a find must reach to be used at all.
@@ -72,7 +74,8 @@ class GuideParams:
     """
 
     every_frames: int = 2
-    max_every_frames: int = 2
+    max_every_frames: int = 3
+    agree_iou: float = 0.8
     doubt_every: int = 2
     min_side_px: float = 16.0
     score: float = 0.8
@@ -98,6 +101,8 @@ class GuideParams:
             raise ValueError(
                 f"need 0 <= score <= far_score <= 1, got {self.score}, {self.far_score}"
             )
+        if not 0.0 <= self.agree_iou <= 1.0:
+            raise ValueError(f"agree_iou must be in [0, 1], got {self.agree_iou}")
         if not -1.0 <= self.vouch_similarity <= 1.0:
             raise ValueError(f"vouch_similarity must be in [-1, 1], got {self.vouch_similarity}")
         if not 0.0 <= self.near_share <= 1.0:
@@ -163,6 +168,6 @@ class Guide:
             self.refused(box, sure)
             return None
         # Both agree: the filter alone is likely right for a while longer.
-        agree = sure and self.near(found.box_px, box)
+        agree = sure and found.score >= p.far_score and found.box_px.iou(box) >= p.agree_iou
         self._every = min(self._every + 1, p.max_every_frames) if agree else p.every_frames
         return found

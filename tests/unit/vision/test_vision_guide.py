@@ -112,6 +112,7 @@ def test_the_learned_tracker_says_no_ok_while_the_target_is_behind_a_bar() -> No
         {"relearn_rate": 0.0},
         {"near_share": 2.0},
         {"vouch_similarity": 1.5},
+        {"agree_iou": -0.1},
     ],
 )
 def test_bad_guide_settings_are_refused(changes: dict[str, object]) -> None:
