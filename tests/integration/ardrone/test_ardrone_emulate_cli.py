@@ -76,6 +76,11 @@ def test_the_driver_flies_the_emulator_command_and_loses_the_link_when_it_stops(
             process.send_signal(signal.SIGINT)
             stopped = time.monotonic()
             while drone.link_lost is None:  # it says so, and tries to reconnect
+                session = drone.session
+                assert time.monotonic() - stopped < 20, (
+                    "no link loss 20 s after the emulator stopped: "
+                    f"phase {session.phase if session else None}, emulator {process.poll()}"
+                )
                 await asyncio.sleep(0.02)
             took_s = time.monotonic() - stopped
             with pytest.raises(LinkLost):
