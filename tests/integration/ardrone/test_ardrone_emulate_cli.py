@@ -19,10 +19,17 @@ from sketchpilot.drone.api import DroneState
 from sketchpilot.drone.ardrone import open_ardrone
 from sketchpilot.errors import LinkLost
 
+# `python -m sketchpilot`, with Ctrl-C's SIGINT handled as in a terminal: a suite run as a
+# background job (`make test &`) has SIGINT ignored, and its children inherit that.
+IN_A_TERMINAL = (
+    "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('sketchpilot', run_name='__main__', alter_sys=True)"
+)
+
 
 def emulate(*args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "sketchpilot", "emulate", "ardrone", *args],
+        [sys.executable, "-c", IN_A_TERMINAL, "emulate", "ardrone", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
