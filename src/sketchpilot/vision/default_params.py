@@ -156,7 +156,7 @@ class DefaultParams:
             raise ValueError(f"min_window_px must be >= 16, got {self.min_window_px}")
         if not 16 <= self.max_cells <= 512:
             raise ValueError(f"max_cells must be in [16, 512], got {self.max_cells}")
-        if not (self.cells_per_side == 0 or self.cells_per_side >= 1):
+        if not (self.cells_per_side == 0 or 1 <= self.cells_per_side < math.inf):
             raise ValueError(f"cells_per_side must be 0 or >= 1, got {self.cells_per_side}")
         if self.appearance_cells < 16:
             raise ValueError(f"appearance_cells must be >= 16, got {self.appearance_cells}")

@@ -85,6 +85,11 @@ class GuideParams:
     vouch_similarity: float = 0.7
 
     def __post_init__(self) -> None:
+        counts = (self.every_frames, self.max_every_frames, self.doubt_every)
+        if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
+            raise ValueError(
+                f"every_frames, max_every_frames and doubt_every are frame counts, got {counts}"
+            )
         if self.every_frames < 1 or self.doubt_every < 1:
             raise ValueError(
                 "every_frames and doubt_every must be >= 1, "

@@ -146,6 +146,8 @@ def test_the_re_detector_hands_a_lost_target_back_to_the_filter() -> None:
         {"redetect_score": 1.5},
         {"redetect_min_side_px": -1.0},
         {"cells_per_side": 0.5},
+        {"cells_per_side": float("inf")},
+        {"cells_per_side": float("nan")},
         {"handover_similarity": 1.0},
         {"aspect": "wide"},
     ],

@@ -104,6 +104,8 @@ def test_the_learned_tracker_says_no_ok_while_the_target_is_behind_a_bar() -> No
     "changes",
     [
         {"every_frames": 0},
+        {"every_frames": 1.5},
+        {"every_frames": True},
         {"doubt_every": 0},
         {"max_every_frames": 1},  # below every_frames
         {"min_side_px": -1.0},
