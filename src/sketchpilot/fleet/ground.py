@@ -46,6 +46,7 @@ log = logging.getLogger(__name__)
 INFO_TIMEOUT_S = 2.0
 INFO_TRIES = 3
 PRESS_TIMEOUT_S = 3.0
+PRESS_RESEND_S = 0.5
 # The page's safety buttons that the fleet list may press for a drone (or all).
 FLEET_ACTIONS = ("stop", "land", "emergency")
 _EXPRESS = {
@@ -276,19 +277,32 @@ class GroundStation:
         if action not in FLEET_ACTIONS:
             raise ValueError(f"the fleet list presses {', '.join(FLEET_ACTIONS)}, not {action!r}")
         link = self.open_client(name)
+        button = json.dumps({"type": "button", "action": action})
         try:
             link.send(json.dumps({"type": "settings", "name": "Ground station"}))
-            link.send(json.dumps({"type": "button", "action": action}))
+            link.send(button)
             # The node announces every press to its page clients: wait for that (the
-            # node closes the client only after what it sent, in any case).
+            # node closes the client only after what it sent, in any case). The bus
+            # may drop a message when busy: stop and land (which may be pressed twice)
+            # are sent again until announced; emergency once.
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(PRESS_TIMEOUT_S):
-                    while True:
-                        message = json.loads(await link.inbox.get())
-                        if message.get("type") == "event" and message.get("code") == action:
-                            break
+                    while not await _announced(link.inbox, action, PRESS_RESEND_S):
+                        if action != "emergency":
+                            link.send(button)
         finally:
             link.close()
+
+
+async def _announced(inbox: asyncio.Queue[str], action: str, within_s: float) -> bool:
+    """Whether the node announces `action` within `within_s` (other messages skipped)."""
+    with contextlib.suppress(TimeoutError):
+        async with asyncio.timeout(within_s):
+            while True:
+                message = json.loads(await inbox.get())
+                if message.get("type") == "event" and message.get("code") == action:
+                    return True
+    return False
 
 
 @dataclass(eq=False, slots=True)
