@@ -323,11 +323,12 @@ def build_station(
     collector: DatasetCollector | None = None,
     after_frame: Callable[[Frame], None] | None = None,
     tracker_seed: int | None = None,
+    tracker: str = "default",
 ) -> Station:
     """The station for `drone`, built in one place.
 
     bus: the bus to publish on (a new one by default; subscribe before flying).
-    tracker_factory: a fresh tracker per selection (default: the default tracker,
+    tracker_factory: a fresh tracker per selection (default: `make_tracker(tracker)`,
     seeded with `tracker_seed`, None for fresh random numbers). collector: keeps the
     dataset (None: no collection).
     """
@@ -344,7 +345,7 @@ def build_station(
             rng = np.random.default_rng(tracker_seed)
 
             def default_tracker() -> Tracker:
-                return make_tracker("default", rng)
+                return make_tracker(tracker, rng)
 
             tracker_factory = default_tracker
         flight = Flight(

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
 from aiohttp import web
 
 from sketchpilot.clock import Clock, SimClock, WallClock
@@ -28,8 +27,7 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker, make_tracker
-from sketchpilot.vision.tracker import Tracker
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.session import HubParams
@@ -295,11 +293,6 @@ async def serve(
     # The flight log hears everything first, then the pages hear the flight's notices.
     bus.subscribe(logger.on_event)
     orbit = OrbitParams(max_radius_m=options.orbit_max_radius_m)
-    rng = np.random.default_rng(tracker_seed)
-
-    def new_tracker() -> Tracker:
-        return make_tracker(options.tracker, rng)
-
     # The learned tracker's network takes several milliseconds a frame: off the event
     # loop, which also runs the 100 Hz control loop (never on simulated time, where a
     # frame must be tracked before time moves on).
@@ -311,7 +304,8 @@ async def serve(
         StationParams(assisted=assisted, flight=flight),
         bus=bus,
         collector=logger.collector(),
-        tracker_factory=new_tracker,
+        tracker_seed=tracker_seed,
+        tracker=options.tracker,
     )
     page = compose(
         station,

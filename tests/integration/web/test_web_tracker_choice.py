@@ -12,6 +12,7 @@ import pytest
 
 from page_rig import next_message, serve_page, take_off
 from sketchpilot.clock import WallClock
+from sketchpilot.control import station
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.geometry import BoxPx
@@ -19,7 +20,6 @@ from sketchpilot.log.reader import read_flight_log
 from sketchpilot.vision.default import DefaultTracker
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.tracker import Tracker
-from sketchpilot.web import cli as web_cli
 
 
 def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
@@ -32,7 +32,7 @@ def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
         built.append(tracker)
         return tracker
 
-    monkeypatch.setattr(web_cli, "make_tracker", spied)
+    monkeypatch.setattr(station, "make_tracker", spied)
 
     async def scenario() -> tuple[list[dict[str, Any]], BoxPx, BoxPx]:
         clock = WallClock()
