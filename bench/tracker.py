@@ -48,6 +48,7 @@ from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.guide import GuideParams
+from sketchpilot.vision.learned import LearnedTracker
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score, success_auc
 from sketchpilot.vision.synthetic import (
@@ -64,6 +65,7 @@ ALL_TRACKERS = (
     "default",
     "default+nano",
     "default+guide",
+    "learned",
     "cv-mosse",
     "cv-kcf",
     "cv-csrt",
@@ -145,6 +147,8 @@ class OurTracker:
     def asked(self) -> int:
         """Frames the learned guide was asked about since init (0 without one)."""
         tracker = self._tracker
+        if isinstance(tracker, LearnedTracker):
+            return tracker.asked
         return tracker.guide_asked if isinstance(tracker, DefaultTracker) else 0
 
 
@@ -154,6 +158,7 @@ def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCv
         "default": lambda: OurTracker("default", seed),
         "default+nano": lambda: OurTracker("default+nano", seed),
         "default+guide": lambda: OurTracker("default+guide", seed),
+        "learned": lambda: OurTracker("learned", seed),
         "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
         "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
         "cv-csrt": lambda: OpenCvTracker(cv2.TrackerCSRT_create),
@@ -607,7 +612,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {name}: network asked on {asked[(group, name)]} of {frames} frames")
         report_classes(group, names, tallies)
     for group in groups:
-        for ours in ("default", "default+guide"):
+        for ours in ("default", "default+guide", "learned"):
             report_goals(group, names, scores, timings, tallies, ours)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)

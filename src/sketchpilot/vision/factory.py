@@ -6,9 +6,9 @@ import numpy as np
 
 from sketchpilot.errors import UsageError
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
-from sketchpilot.vision.guide import GuideParams
+from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.mosse import MosseParams, MosseTracker
-from sketchpilot.vision.redetect import model_paths, nano_available
+from sketchpilot.vision.siamese import model_paths, runtime_available
 from sketchpilot.vision.tracker import Tracker
 
 TRACKER_KINDS = ("default", "paper", "learned")
@@ -53,14 +53,14 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
     if kind == "paper":
         return MosseTracker(MosseParams(), rng)
     if kind == "learned":
-        if not nano_available():
+        if not runtime_available():
             raise ValueError(
-                "the learned tracker needs OpenCV's TrackerNano (opencv-contrib-python), "
-                "which this installation lacks: use the default tracker"
+                "the learned tracker needs ONNX Runtime (the onnxruntime package), which "
+                "this installation lacks: reinstall sketchpilot, or use the default tracker"
             )
         try:
             model_paths()
         except FileNotFoundError as exc:
             raise ValueError(str(exc)) from None
-        return DefaultTracker(DefaultParams(guide=GuideParams()), rng)
+        return LearnedTracker(LearnedParams(), rng)
     raise ValueError(f"unknown tracker {kind!r}; choose one of {', '.join(TRACKER_KINDS)}")

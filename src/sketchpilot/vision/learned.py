@@ -1,0 +1,256 @@
+"""The learned tracker: NanoTrack v2 finds the target, a small correlation filter checks.
+
+On real drone video a learned Siamese tracker holds targets that turn, change shape or
+walk past look-alikes, where a correlation filter drifts (bench/tracker.py). Here
+NanoTrack v2 (`sketchpilot.vision.siamese`, the network run through ONNX Runtime)
+finds the target on every frame; beside it a paper-style MOSSE filter on a grey window
+about the box (`window_cells` a side, whatever the box's size) gives what the network
+does not:
+
+- the confidence the rest of sketchpilot reads, a PSR on the paper's scale;
+- an honest `ok`. The network's score alone stays high on a patch of background or a
+  look-alike that resembles its template, so a frame is ok only when the network is
+  sure (`sure_score`), the filter's peak agrees with the network's find
+  (`agree_share`), the filter's PSR is not that of a lost target (`ok_psr`), and the
+  box still looks like the target (normalised correlation of its grey look with the
+  first look or a slowly learnt one, `ok_similarity`). After a jump (the find more
+  than `jump_share` box sides from the last box, as onto a look-alike) no frame is ok
+  until the box looks like the target as it did before the jump (`vouch_similarity`).
+
+The filter and the look learn only where the network is sure and the filter agrees
+(the look not while a jump is unvouched for), so they do not learn the background.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.image import FramePyramid, box_in_frame, check_frame_size, to_bgr
+from sketchpilot.vision.mosse import (
+    CorrelationFilter,
+    MosseParams,
+    gaussian_peak,
+    hann_window,
+    preprocess,
+    psr,
+    random_affine,
+    warp_about_centre,
+)
+from sketchpilot.vision.scale import parabola_offset
+from sketchpilot.vision.siamese import SiameseParams, SiameseTracker
+from sketchpilot.vision.tracker import TrackResult
+
+FloatArray = npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True, slots=True)
+class LearnedParams:
+    """The learned tracker's settings (see the module docstring).
+
+    siamese: the network's tracking settings.
+    mosse: the checking filter's (the paper's learning rate, sigma and PSR window).
+    window_cells: the checking filter's window, cells a side.
+    padding: the window's side over the box's (geometric mean) side.
+    look_cells: the side of the grey look compared with the target's.
+    look_rate: how fast the learnt look follows a sure frame's.
+    sure_score: the network's score (0-1) at which it is sure.
+    agree_share: how far (box sides) the filter's peak may lie from the network's find
+        for the two to agree.
+    ok_psr: the filter's PSR an ok frame needs (the paper: about 7 when lost).
+    ok_similarity: the look's normalised correlation with the first or learnt look
+        an ok frame needs.
+    jump_share: a find farther than this (box sides) from the last box is a jump.
+    vouch_similarity: what the look must reach again, with the look before the jump
+        or the first, for frames after a jump to be ok.
+
+    Raises:
+        ValueError: a value outside its range.
+    """
+
+    siamese: SiameseParams = field(default_factory=SiameseParams)
+    mosse: MosseParams = field(default_factory=MosseParams)
+    window_cells: int = 48
+    padding: float = 2.0
+    look_cells: int = 16
+    look_rate: float = 0.05
+    sure_score: float = 0.9
+    agree_share: float = 0.25
+    ok_psr: float = 5.0
+    ok_similarity: float = 0.3
+    jump_share: float = 1.0
+    vouch_similarity: float = 0.5
+
+    def __post_init__(self) -> None:
+        counts = (self.window_cells, self.look_cells)
+        if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
+            raise ValueError(f"window_cells and look_cells are counts, got {counts}")
+        if self.window_cells < self.mosse.psr_exclude_px + 2 or self.look_cells < 4:
+            raise ValueError(
+                "window_cells must leave a sidelobe and look_cells be >= 4, "
+                f"got {self.window_cells}, {self.look_cells}"
+            )
+        if not 1.0 <= self.padding <= 8.0:
+            raise ValueError(f"padding must be in [1, 8], got {self.padding}")
+        if not 0.0 < self.look_rate <= 1.0:
+            raise ValueError(f"look_rate must be in (0, 1], got {self.look_rate}")
+        if not 0.0 <= self.sure_score <= 1.0:
+            raise ValueError(f"sure_score must be in [0, 1], got {self.sure_score}")
+        if not (self.agree_share >= 0 and self.jump_share > 0):
+            raise ValueError(
+                "agree_share must be >= 0 and jump_share > 0, "
+                f"got {self.agree_share}, {self.jump_share}"
+            )
+        for name in ("ok_similarity", "vouch_similarity"):
+            if not -1.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [-1, 1], got {getattr(self, name)}")
+        if not math.isfinite(self.ok_psr):
+            raise ValueError(f"ok_psr must be finite, got {self.ok_psr}")
+
+
+def _unit(x: FloatArray) -> FloatArray:
+    x = x - x.mean()
+    norm = float(np.sqrt(np.sum(x * x)))
+    return x / norm if norm > 0 else x
+
+
+def _peak_cells(response: FloatArray) -> tuple[float, float]:
+    """The response's peak, sub-cell, as (dx, dy) cells from the window's middle."""
+    h, w = response.shape
+    iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
+    row, col = response[iy], response[:, ix]
+    dx = int(ix) - w // 2 + parabola_offset(row[ix - 1], row[ix], row[(ix + 1) % w])
+    dy = int(iy) - h // 2 + parabola_offset(col[iy - 1], col[iy], col[(iy + 1) % h])
+    return float(dx), float(dy)
+
+
+class LearnedTracker:
+    """NanoTrack v2 with a checking correlation filter (see the module docstring).
+
+    Construct with the params and a numpy Generator (for the first filter's warps),
+    then `init(frame, box_px)` and `update(frame)`.
+
+    Raises:
+        RuntimeError, FileNotFoundError: at `init`, as `sketchpilot.vision.siamese.network`.
+    """
+
+    def __init__(self, params: LearnedParams, rng: np.random.Generator) -> None:
+        if not isinstance(params, LearnedParams):
+            raise ValueError(f"params must be LearnedParams, got {type(params).__name__}")
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        self.params = params
+        self._rng = rng
+        self._net: SiameseTracker | None = None
+        self._filter = CorrelationFilter(
+            gaussian_peak(params.window_cells, params.window_cells, params.mosse.sigma_px),
+            params.mosse.epsilon,
+        )
+        self._window = hann_window(params.window_cells, params.window_cells)
+        self._box = BoxPx(0.0, 0.0, 1.0, 1.0)
+        self._frame_shape = (0, 0)
+        self._first_look: FloatArray = np.zeros(0, np.float32)
+        self._look: FloatArray = self._first_look
+        # The look before a jump not yet vouched for (None: none).
+        self._vouch: FloatArray | None = None
+        # How many frames the network was asked about (its cost, for the benchmarks).
+        self.asked = 0
+
+    def _cell_px(self, box: BoxPx) -> float:
+        # At least a pixel a cell: a window of a small target's few pixels blown up
+        # gives a smooth response whose peak means little.
+        return max(1.0, self.params.padding * math.sqrt(box.w * box.h) / self.params.window_cells)
+
+    def _features(self, pyramid: FramePyramid, cx: float, cy: float, cell_px: float) -> FloatArray:
+        n = self.params.window_cells
+        return preprocess(pyramid.window(cx, cy, n, n, cell_px), self._window)[None]
+
+    def _look_at(self, pyramid: FramePyramid, box: BoxPx) -> FloatArray:
+        n = self.params.look_cells
+        side = math.sqrt(box.w * box.h)
+        return _unit(pyramid.window(box.cx, box.cy, n, n, side / n)).ravel()
+
+    def _similarity(self, look: FloatArray) -> float:
+        return max(float(look @ self._first_look), float(look @ self._look))
+
+    def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:
+        """Learn the target from the box on this frame.
+
+        Raises:
+            ValueError: a malformed frame or box.
+            CommandRejected: the box is not inside the frame.
+        """
+        bgr = to_bgr(image)
+        pyramid = FramePyramid(bgr)
+        box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
+        m = self.params.mosse
+        cell = self._cell_px(box)
+        raw = pyramid.window(
+            box.cx, box.cy, self.params.window_cells, self.params.window_cells, cell
+        )
+        training = []
+        for _ in range(m.n_init_warps):
+            linear = random_affine(self._rng, m.warp_rotation_rad, m.warp_distortion)
+            training.append(preprocess(warp_about_centre(raw, linear), self._window)[None])
+        self._filter.fit(training)
+        self._net = SiameseTracker(bgr, box, self.params.siamese)
+        self._box = box
+        self._frame_shape = (pyramid.height_px, pyramid.width_px)
+        self._first_look = self._look_at(pyramid, box)
+        self._look = self._first_look.copy()
+        self._vouch = None
+        self.asked = 0
+        return TrackResult(box, m.psr_threshold * 2, True, (box.cx, box.cy))
+
+    def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
+        """Find the target in this frame.
+
+        Raises:
+            ValueError: a malformed frame, a frame of another size, or no init first.
+        """
+        if self._net is None:
+            raise ValueError("call init(frame, box) before update(frame)")
+        p = self.params
+        bgr = to_bgr(image)
+        pyramid = FramePyramid(bgr)
+        check_frame_size(pyramid, self._frame_shape)
+        last = self._box
+        self.asked += 1
+        self._net.seat(last)
+        found = self._net.search(bgr)
+        box, score = found.box_px, found.score
+        cell = self._cell_px(box)
+        features = self._features(pyramid, box.cx, box.cy, cell)
+        response = self._filter.respond(features)
+        confidence = psr(response, p.mosse.psr_exclude_px)
+        shift = _peak_cells(response)
+        peak = (box.cx + shift[0] * cell, box.cy + shift[1] * cell)
+        side = math.sqrt(last.w * last.h)
+        # The network is sure and the filter's peak agrees: both learn the target here.
+        agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
+        learn = score >= p.sure_score and agree
+        look = self._look_at(pyramid, box)
+        if math.hypot(box.cx - last.cx, box.cy - last.cy) > p.jump_share * side:
+            # A jump, perhaps onto a look-alike: no ok until the box looks like the
+            # target as it did before the jump.
+            self._vouch = self._look if self._vouch is None else self._vouch
+        similarity = self._similarity(look)
+        vouch = self._vouch
+        if vouch is not None and max(look @ vouch, look @ self._first_look) >= p.vouch_similarity:
+            self._vouch = None
+        ok = (
+            learn
+            and self._vouch is None
+            and confidence >= p.ok_psr
+            and similarity >= p.ok_similarity
+        )
+        self._box = box
+        if learn:
+            self._filter.update(features, p.mosse.learning_rate)
+            if self._vouch is None:
+                self._look = _unit(self._look + p.look_rate * (look - self._look))
+        return TrackResult(box, confidence, ok, peak)

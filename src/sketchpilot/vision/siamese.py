@@ -1,0 +1,271 @@
+"""NanoTrack v2 run by sketchpilot itself: the network through ONNX Runtime, the rest here.
+
+NanoTrack v2 (a small Siamese tracker, ONNX, Apache-2.0, shipped in
+`sketchpilot/vision/models`) has two parts: a backbone that turns an image patch into
+features (a 127 px template of the target into 8 x 8 cells, a 255 px search region
+four times as wide into 16 x 16) and a head that compares the two and gives, for each
+of the 16 x 16 search cells, a score (target here or not) and the distances from the
+cell to the four sides of the target's box.
+
+OpenCV's `cv2.TrackerNano` runs the same files, but through OpenCV's own network
+engine, about 1.8 times slower here for the search's backbone (bench/tracker.py); and
+it can only be aimed at a new place by initialising it again, which runs the template
+through the backbone each time. Here the template is made once, from the frame the
+target was selected on (it never learns from later frames, so it cannot drift onto the
+background), and `seat` only moves where the next search looks.
+
+Between searches the tracker follows its own finds as NanoTrack does: the find's
+score, lowered where its size or shape changed much from the last (`penalty_k`), plus
+a cosine window that prefers the search's centre (`window_influence`), picks the
+cell, and the box's size moves towards the find's at a rate that grows with its score
+(`size_rate`). These are the published NanoTrack settings.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from sketchpilot.geometry import BoxPx
+
+_MODEL_PACKAGE = "sketchpilot.vision.models"
+BACKBONE_FILE = "nanotrack_backbone_sim.onnx"
+HEAD_FILE = "nanotrack_head_sim.onnx"
+
+Floats = npt.NDArray[np.float64]
+
+TEMPLATE_PX = 127
+SEARCH_PX = 255
+STRIDE = 16
+CELLS = 16
+
+
+@dataclass(frozen=True, slots=True)
+class SiameseParams:
+    """NanoTrack's published tracking settings.
+
+    context: how much context around the box the template holds (the patch's side is
+        the geometric mean of the box's sides each grown by `context` times their sum).
+    penalty_k: how strongly a change of size or aspect lowers a cell's score.
+    window_influence: the weight of the cosine window that prefers the search centre.
+    size_rate: how fast the box's size follows the find's (times the find's score).
+    min_side_px: the smallest box side it keeps.
+    """
+
+    context: float = 0.5
+    penalty_k: float = 0.15
+    window_influence: float = 0.455
+    size_rate: float = 0.37
+    min_side_px: float = 10.0
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """Where the network saw the target: its box (frame pixels) and its score in [0, 1]."""
+
+    box_px: BoxPx
+    score: float
+
+
+def model_paths() -> tuple[Path, Path]:
+    """The shipped NanoTrack v2 backbone and head files.
+
+    Raises:
+        FileNotFoundError: the files are missing from the installed package.
+    """
+    folder = resources.files(_MODEL_PACKAGE)
+    paths = (Path(str(folder / BACKBONE_FILE)), Path(str(folder / HEAD_FILE)))
+    for path in paths:
+        if not path.is_file():
+            raise FileNotFoundError(f"the NanoTrack model file {path} is missing; reinstall")
+    return paths
+
+
+def runtime_available() -> bool:
+    """Whether ONNX Runtime, which runs the network, is installed."""
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class _Network:
+    """The two model files loaded once per process: one search at a time (a lock)."""
+
+    def __init__(self) -> None:
+        import onnxruntime as ort
+
+        backbone, head = model_paths()
+        options = ort.SessionOptions()
+        # One thread, as the rest of the tracker: the other core flies the drone.
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        cpu = ["CPUExecutionProvider"]
+        self._backbone = ort.InferenceSession(str(backbone), options, providers=cpu)
+        self._head = ort.InferenceSession(str(head), options, providers=cpu)
+        self._head_inputs = [i.name for i in self._head.get_inputs()]
+        # The backbone file fixes its input at the search's 255 px, which ONNX Runtime
+        # holds to; OpenCV's engine takes the template's 127 px through it (once per
+        # target, so its speed does not matter).
+        self._template_net = cv2.dnn.readNetFromONNX(str(backbone))
+        self._lock = threading.Lock()
+
+    def template(self, patch: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        with self._lock:
+            self._template_net.setInput(patch)
+            out = self._template_net.forward()
+        return np.ascontiguousarray(out, dtype=np.float32)
+
+    def search(
+        self, template: npt.NDArray[np.float32], patch: npt.NDArray[np.float32]
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        features = self._backbone.run(None, {"input": patch})[0]
+        cls, loc = self._head.run(
+            None, {self._head_inputs[0]: template, self._head_inputs[1]: features}
+        )
+        return cls[0], loc[0]
+
+
+@cache
+def network() -> _Network:
+    """The shared network (loaded on first use).
+
+    Raises:
+        RuntimeError: ONNX Runtime is not installed.
+        FileNotFoundError: the model files are missing.
+    """
+    if not runtime_available():
+        raise RuntimeError("the learned tracker needs ONNX Runtime (pip install onnxruntime)")
+    return _Network()
+
+
+Fill = tuple[float, float, float]
+
+
+def _fill(image: npt.NDArray[np.uint8]) -> Fill:
+    """The frame's mean colour, which pads a patch hanging over its edge."""
+    b, g, r, _ = cv2.mean(image)
+    return (float(b), float(g), float(r))
+
+
+def _patch(
+    image: npt.NDArray[np.uint8], cx: float, cy: float, side: float, out_px: int, fill: Fill
+) -> npt.NDArray[np.float32]:
+    """The square of `side` frame pixels about (cx, cy) resized to `out_px`, as the
+    network's input (1, 3, out_px, out_px), the frame's edge padded with `fill`."""
+    k = out_px / side
+    # Continuous coordinates (pixel i spans [i, i + 1)); OpenCV centres pixel i on i.
+    c = (out_px - 1) / 2.0
+    matrix = np.array([[k, 0.0, c - k * (cx - 0.5)], [0.0, k, c - k * (cy - 0.5)]], np.float64)
+    patch = cv2.warpAffine(
+        image,
+        matrix,
+        (out_px, out_px),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=fill,
+    )
+    return np.asarray(cv2.dnn.blobFromImage(patch), np.float32)
+
+
+def _padded_side(w: Floats, h: Floats, context: float) -> Floats:
+    """The side of the square patch about a w x h box with its context."""
+    pad = context * (w + h)
+    return np.sqrt((w + pad) * (h + pad))
+
+
+def _change(ratio: Floats) -> Floats:
+    return np.maximum(ratio, 1.0 / ratio)
+
+
+# Where each of the 16 x 16 search cells lies, search pixels from the search's centre.
+_CELL_X, _CELL_Y = (
+    g.ravel()
+    for g in np.meshgrid(
+        (np.arange(CELLS) - CELLS // 2) * float(STRIDE),
+        (np.arange(CELLS) - CELLS // 2) * float(STRIDE),
+    )
+)
+_WINDOW = np.outer(np.hanning(CELLS), np.hanning(CELLS)).ravel()
+
+
+class SiameseTracker:
+    """NanoTrack v2 holding the first frame's template (see the module docstring).
+
+    first_image: the BGR frame the target was selected on, (H, W, 3) uint8;
+    first_box: the target's box on it.
+
+    Raises:
+        RuntimeError, FileNotFoundError: as `network`.
+    """
+
+    __slots__ = ("_h", "_template", "_w", "_x", "_y", "params")
+
+    def __init__(
+        self,
+        first_image: npt.NDArray[np.uint8],
+        first_box: BoxPx,
+        params: SiameseParams | None = None,
+    ) -> None:
+        self.params = SiameseParams() if params is None else params
+        net = network()
+        self._x, self._y, self._w, self._h = 0.0, 0.0, 1.0, 1.0
+        self.seat(first_box)
+        side = float(_padded_side(np.array(self._w), np.array(self._h), self.params.context))
+        patch = _patch(first_image, self._x, self._y, side, TEMPLATE_PX, _fill(first_image))
+        self._template = net.template(patch)
+
+    @property
+    def box_px(self) -> BoxPx:
+        """Where the next search is centred, and the size it expects."""
+        return BoxPx.from_center(self._x, self._y, self._w, self._h)
+
+    def seat(self, box_px: BoxPx) -> None:
+        """Centre the next search on `box_px` (its size sets the search's scale)."""
+        self._x, self._y = box_px.cx, box_px.cy
+        self._w, self._h = max(box_px.w, 1.0), max(box_px.h, 1.0)
+
+    def search(self, image: npt.NDArray[np.uint8]) -> Detection:
+        """Look for the target about the last seat (or the last find) and follow it."""
+        p = self.params
+        frame_h, frame_w = image.shape[:2]
+        side_z = float(_padded_side(np.array(self._w), np.array(self._h), p.context))
+        scale = TEMPLATE_PX / side_z  # search pixels per frame pixel
+        patch = _patch(
+            image, self._x, self._y, side_z * SEARCH_PX / TEMPLATE_PX, SEARCH_PX, _fill(image)
+        )
+        cls, loc = network().search(self._template, patch)
+        logits = cls.reshape(2, -1).astype(np.float64)
+        score = 1.0 / (1.0 + np.exp(logits[0] - logits[1]))
+        left, top, right, bottom = loc.reshape(4, -1).astype(np.float64)
+        # Each cell's box, search pixels from the search's centre.
+        cx = _CELL_X + (right - left) / 2.0
+        cy = _CELL_Y + (bottom - top) / 2.0
+        w = np.maximum(left + right, 1e-3)
+        h = np.maximum(top + bottom, 1e-3)
+        was_w, was_h = self._w * scale, self._h * scale
+        size_change = _change(
+            _padded_side(w, h, p.context)
+            / _padded_side(np.array(was_w), np.array(was_h), p.context)
+        )
+        shape_change = _change((was_w / was_h) / (w / h))
+        penalty = np.exp(-(shape_change * size_change - 1.0) * p.penalty_k)
+        ranked = penalty * score * (1.0 - p.window_influence) + _WINDOW * p.window_influence
+        best = int(np.argmax(ranked))
+        rate = float(penalty[best] * score[best] * p.size_rate)
+        new_w = self._w * (1.0 - rate) + float(w[best]) / scale * rate
+        new_h = self._h * (1.0 - rate) + float(h[best]) / scale * rate
+        self._x = min(max(self._x + float(cx[best]) / scale, 0.0), float(frame_w))
+        self._y = min(max(self._y + float(cy[best]) / scale, 0.0), float(frame_h))
+        self._w = min(max(new_w, p.min_side_px), float(frame_w))
+        self._h = min(max(new_h, p.min_side_px), float(frame_h))
+        return Detection(self.box_px, float(score[best]))
