@@ -1,10 +1,10 @@
 """Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
 
 Runs, in one process and on the same frames, `paper`, `default`, `default+nano` (the
-default with its learned re-detector on) and `default+guide` (with its learned guide
-on) from sketchpilot, OpenCV's legacy MOSSE, KCF
-and CSRT, and NanoTrack v2 (a small learned Siamese tracker, `cv2.TrackerNano` on the
-model files sketchpilot ships), every OpenCV tracker on one thread, on:
+default with its learned re-detector on) and `learned` (NanoTrack v2 run by sketchpilot
+with a checking filter, `sketchpilot.vision.learned`) from sketchpilot, OpenCV's legacy
+MOSSE, KCF and CSRT, and NanoTrack v2 as OpenCV runs it (`cv2.TrackerNano` on the model
+files sketchpilot ships), every tracker on one thread, on:
 
 (a) synthetic sequences rendered by `sketchpilot.vision.synthetic`;
 (b) sequences rendered by the simulator (`sketchpilot.sim.engine.SimWorld`) as the
@@ -18,8 +18,8 @@ It prints per sequence and frame-weighted per group: success AUC (21 IoU thresho
 precision at 20 px, fps of `update` alone and its p99 time, the share of frames
 reported lost, and `ok-off`: the frames reported ok with the box off the target (IoU
 under 0.3, or the target hidden) out of those reported ok; success AUC and fps by
-box-size class (longer side under 16 px, 16-48, over 48); the default tracker
-against the better of CSRT and NanoTrack (the goals: AUC ratio, fps ratio against
+box-size class (longer side under 16 px, 16-48, over 48); the default and the learned
+tracker against the better of CSRT and NanoTrack (the goals: AUC ratio, fps ratio against
 CSRT, p99, no size class below CSRT); the default tracker's PSR on frames with IoU
 >= 0.5 against frames below; its update time by box size.
 OTB conventions: the first frame is not scored; a tracker that reports lost keeps its
@@ -47,7 +47,6 @@ import numpy.typing as npt
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.factory import make_tracker
-from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.learned import LearnedTracker
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score, success_auc
@@ -64,7 +63,6 @@ ALL_TRACKERS = (
     "paper",
     "default",
     "default+nano",
-    "default+guide",
     "learned",
     "cv-mosse",
     "cv-kcf",
@@ -90,7 +88,7 @@ class Run:
     ok: list[bool] = field(default_factory=list)
     psr: list[float] = field(default_factory=list)
     update_s: list[float] = field(default_factory=list)
-    # Frames the learned guide's network was asked about (default+guide only).
+    # Frames the learned tracker's network was asked about (learned only).
     asked: int = 0
 
 
@@ -120,8 +118,7 @@ class OpenCvTracker:
 
 class OurTracker:
     """One of sketchpilot's trackers by name; "default+nano" is the default with its
-    learned re-detector on (`DefaultParams.redetect`), "default+guide" with its learned
-    guide on (`DefaultParams.guide`)."""
+    learned re-detector on (`DefaultParams.redetect`)."""
 
     def __init__(self, kind: str, seed: int) -> None:
         self._kind, self._seed = kind, seed
@@ -131,8 +128,6 @@ class OurTracker:
         rng = np.random.default_rng(self._seed)
         if self._kind == "default+nano":
             return DefaultTracker(DefaultParams(redetect=True), rng)
-        if self._kind == "default+guide":
-            return DefaultTracker(DefaultParams(guide=GuideParams()), rng)
         return make_tracker(self._kind, rng)
 
     def init(self, image: Image, box: BoxPx) -> None:
@@ -145,11 +140,9 @@ class OurTracker:
 
     @property
     def asked(self) -> int:
-        """Frames the learned guide was asked about since init (0 without one)."""
+        """Frames the learned tracker's network was asked about since init (0 for others)."""
         tracker = self._tracker
-        if isinstance(tracker, LearnedTracker):
-            return tracker.asked
-        return tracker.guide_asked if isinstance(tracker, DefaultTracker) else 0
+        return tracker.asked if isinstance(tracker, LearnedTracker) else 0
 
 
 def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCvTracker]:
@@ -157,7 +150,6 @@ def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCv
         "paper": lambda: OurTracker("paper", seed),
         "default": lambda: OurTracker("default", seed),
         "default+nano": lambda: OurTracker("default+nano", seed),
-        "default+guide": lambda: OurTracker("default+guide", seed),
         "learned": lambda: OurTracker("learned", seed),
         "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
         "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
@@ -612,7 +604,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {name}: network asked on {asked[(group, name)]} of {frames} frames")
         report_classes(group, names, tallies)
     for group in groups:
-        for ours in ("default", "default+guide", "learned"):
+        for ours in ("default", "learned"):
             report_goals(group, names, scores, timings, tallies, ours)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)

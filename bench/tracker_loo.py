@@ -1,10 +1,10 @@
-"""Leave-one-sequence-out validation of the default tracker's settings on real video.
+"""Leave-one-sequence-out validation of the trackers' settings on real video.
 
 For a small grid of settings (the ones that matter on drone video: the filter's cells
 per pixel of a small box, the aspect search, the PSR share under which nothing learns
 or with --learned the learned re-detector, the smallest window and the padding; with
---guided the learned guide's settings instead, `guided_grid`), it runs the default
-tracker on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
+--network the learned tracker's instead, `network_grid`), it runs the default tracker
+(or the learned one) on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
 Then, for each sequence in turn, it picks a setting on the *other* sequences (the
 cheapest whose frame-weighted success AUC there is within 0.005 of the best) and scores
 it on the one left out. It prints, per sequence: the setting picked without it, its
@@ -14,11 +14,11 @@ ratio of the left-out total to the better of CSRT and NanoTrack, and the fps rat
 CSRT. Every OpenCV tracker runs on one thread.
 
     python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
-                                [--learned | --guided]
+                                [--learned | --network]
 
 Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
 exist, and does nothing (exit 0) when none does. Slow: 10-30 s per setting on a loaded
-2-core machine (about a minute with --guided), and about two minutes for CSRT; run it
+2-core machine (about a minute with --network), and about two minutes for CSRT; run it
 under `nice`.
 """
 
@@ -37,9 +37,10 @@ import numpy as np
 
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.default import DEFAULT_ASPECT, DefaultParams, DefaultTracker
-from sketchpilot.vision.guide import GuideParams
+from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.redetect import create_nano
 from sketchpilot.vision.score import Score, pooled, score
+from sketchpilot.vision.tracker import Tracker
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from tracker import OpenCvTracker, Sequence, real_sequences
@@ -48,29 +49,25 @@ DEFAULT_ROOTS = (Path("../shared/data/uav123"), Path("../shared/data/uav-extra")
 BASE = DefaultParams()
 
 
-def guided_grid() -> dict[str, DefaultParams]:
-    """The learned guide's settings tried, 2 x 2 x 2 x 2, cheapest first (see `pick`):
-    the longest wait between asks while a sure filter and the network agree (3 frames,
-    or every second frame whatever), how often it is asked while the filter is not
-    sure, the score a find away from a sure filter's peak must reach, and the aspect
-    search."""
-    out: dict[str, DefaultParams] = {}
-    for most in (3, 2):
-        for doubt in (2, 1):
-            for far in (0.95, 0.9):
-                for aspect in (False, True):
-                    guide = GuideParams(max_every_frames=most, doubt_every=doubt, far_score=far)
-                    name = (
-                        f"guide wait<={most} doubt={doubt} far={far:.2f} "
-                        f"aspect={'on' if aspect else 'off'}"
-                    )
-                    out[name] = dataclasses.replace(
-                        BASE, guide=guide, aspect=DEFAULT_ASPECT if aspect else None
-                    )
+Settings = DefaultParams | LearnedParams
+
+
+def network_grid() -> dict[str, Settings]:
+    """The learned tracker's settings tried, 2 x 2 x 2, the shipped one first: the
+    network's score at which it is sure, how near the checking filter's peak must be
+    to agree (both decide where the filter and the look learn), and the checking
+    filter's padding. NanoTrack's own settings are its published ones, not varied."""
+    out: dict[str, Settings] = {}
+    base = LearnedParams()
+    for sure in (base.sure_score, 0.8):
+        for agree in (base.agree_share, 0.4):
+            for padding in (base.padding, 2.5):
+                name = f"network sure>={sure:.2f} agree<={agree:.2f} pad={padding}"
+                out[name] = LearnedParams(sure_score=sure, agree_share=agree, padding=padding)
     return out
 
 
-def grid(learned: bool) -> dict[str, DefaultParams]:
+def grid(learned: bool) -> dict[str, Settings]:
     """The settings tried, 2 x 2 x 2 x 2 x 2, cheapest first (see `pick`).
 
     learned: the second axis is the learned re-detector (off, on) instead of the PSR
@@ -78,7 +75,7 @@ def grid(learned: bool) -> dict[str, DefaultParams]:
     The first axis is the filter's cells per pixel of a small box's side (4, or
     max_cells whatever the box; see `DefaultParams.cells_per_side`).
     """
-    out: dict[str, DefaultParams] = {}
+    out: dict[str, Settings] = {}
     for cells in (4.0, 0.0):
         for second in (False, True):
             for aspect in (False, True):
@@ -116,11 +113,16 @@ def pick(aucs: dict[str, float]) -> str:
     return next(k for k, v in aucs.items() if v >= best - TIE_AUC)
 
 
-def run_ours(seq: Sequence, params: DefaultParams) -> tuple[Score, float]:
-    """Score and total update seconds of the default tracker with `params` on `seq`."""
+def run_ours(seq: Sequence, params: Settings) -> tuple[Score, float]:
+    """Score and total update seconds of our tracker with `params` on `seq`."""
     first = seq.truth[0]
     assert first is not None
-    tracker = DefaultTracker(params, np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    tracker: Tracker = (
+        LearnedTracker(params, rng)
+        if isinstance(params, LearnedParams)
+        else DefaultTracker(params, rng)
+    )
     tracker.init(seq.frames[0], first)
     boxes: list[BoxPx] = []
     total = 0.0
@@ -156,10 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scale", type=float, default=0.5)
     parser.add_argument("--only", action="append", default=[], help="only these settings")
     parser.add_argument(
-        "--guided",
+        "--network",
         action="store_true",
-        help="the learned guide on, varying when it is asked and what it must reach "
-        "(slower: NanoTrack runs every few frames)",
+        help="the learned tracker (NanoTrack v2 with a checking filter) instead of the "
+        "default, varying what decides where its filter learns",
     )
     parser.add_argument(
         "--learned",
@@ -176,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     # NanoTrack logs a harmless warning on each start on this OpenCV build.
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     seqs = [s for root in roots for s in real_sequences(root, args.scale)]
-    settings = guided_grid() if args.guided else grid(args.learned)
+    settings = network_grid() if args.network else grid(args.learned)
     if args.only:
         settings = {k: v for k, v in settings.items() if any(o in k for o in args.only)}
     names = [s.name for s in seqs]

@@ -39,7 +39,7 @@ OVERSIZED = {
     "drone/ardrone/at.py": 460,
     "drone/ardrone/session.py": 420,
     "drone/tello/session.py": 435,
-    "vision/default.py": 495,
+    "vision/default.py": 420,
     "control/autopilot.py": 500,
     "dataset/reconstruct.py": 470,
 }

@@ -18,7 +18,7 @@ accuracy on real drone video (measured with `bench/tracker.py`):
 - re-acquisition after a loss: while lost it searches rings of windows around the last
   position, wider frame by frame, until a window passes stricter checks; optionally
   (`redetect`) a learned re-detector looks for it too and hands a sure find back to
-  the filter; or (`guide`) it leads the filter on mid-size targets (`vision.guide`).
+  the filter (the learned tracker, `sketchpilot.vision.learned`, leads with it instead).
 
 The PSR it reports is the correlation filter's alone, on the paper's scale (11 x 11
 window excluded), so thresholds written for the paper's tracker read the same here.
@@ -41,7 +41,6 @@ from sketchpilot.vision.default_params import (
     ring_centres,
 )
 from sketchpilot.vision.features import FeatureKind, grey, grey_gradient
-from sketchpilot.vision.guide import Guide
 from sketchpilot.vision.image import (
     box_in_frame,
     check_frame_size,
@@ -56,7 +55,7 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
-from sketchpilot.vision.redetect import Detection, NanoRedetector
+from sketchpilot.vision.redetect import NanoRedetector
 from sketchpilot.vision.scale import ScaleSearch, parabola_offset
 from sketchpilot.vision.tracker import TrackResult
 from sketchpilot.vision.views import Candidate, Views, unit
@@ -100,11 +99,6 @@ class DefaultTracker:
         self._template0 = np.zeros(1, np.float32)
         self._template = np.zeros(1, np.float32)
         self._redetector: NanoRedetector | None = None
-        self._guide: Guide | None = None
-        # After a guide's move to a find that did not look like the target, the
-        # appearance known before it: ok waits until the box looks like that again.
-        self._doubted = False
-        self._trusted = np.zeros(1, np.float32)
         self._seated = False
         self._baseline = Baseline(
             params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
@@ -121,11 +115,6 @@ class DefaultTracker:
         """The current (or last good) box."""
         w, h = self._base_w * self._factor, self._base_h * self._factor
         return BoxPx.from_center(self._cx, self._cy, w * self._stretch, h / self._stretch)
-
-    @property
-    def guide_asked(self) -> int:
-        """How many frames the learned guide was asked about (0 without one)."""
-        return 0 if self._guide is None else self._guide.asked
 
     @property
     def window_cells(self) -> tuple[int, int]:
@@ -220,8 +209,6 @@ class DefaultTracker:
         self._template = self._template0.copy()
         self._lost_frames = 0
         self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
-        self._guide = None if p.guide is None else Guide(p.guide, to_bgr(image), box)
-        self._doubted = False
         self._seated = False
         self._baseline.reset()
         self._contrast.reset()
@@ -323,73 +310,13 @@ class DefaultTracker:
 
         When lost, the box stays where the target was last seen, the filters do not
         learn, and each later frame searches a ring of windows around that box. The
-        learned guide (`DefaultParams.guide`), where on, may move the box to its find.
 
         Raises:
             ValueError: a malformed frame, a frame of another size, or no init first.
         """
         if not self._started or self._filter is None or self._scale is None:
             raise ValueError("call init(frame, box) before update(frame)")
-        views = self._views(image)
-        result = self._follow(views)
-        if self._guide is None:
-            return result
-        detection = self._guide.look(views.colour_image, result.box_px, result.ok)
-        if detection is not None:
-            result = self._guided(views, result, detection)
-        return self._vouched(views, result)
-
-    def _vouched(self, views: Views, result: TrackResult) -> TrackResult:
-        """The result, with ok withheld while a guide's move is not vouched for.
-
-        The filter learnt the find the guide moved it to, so its own checks pass on a
-        background patch the network was sure of: until the box looks like the target
-        as it did before the move (or at the start), it is reported not ok.
-        """
-        if not self._doubted or self._guide is None:
-            return result
-        if result.ok:
-            v = self._appearance(views, self._cx, self._cy)
-            trusted = max(float(np.dot(v, self._template0)), float(np.dot(v, self._trusted)))
-            if trusted >= self._guide.params.vouch_similarity:
-                self._doubted = False
-                return result
-        return TrackResult(result.box_px, result.psr, False, result.peak_px)
-
-    def _guided(self, views: Views, result: TrackResult, detection: Detection) -> TrackResult:
-        """This frame's result once the guide's find has moved the box (or not)."""
-        assert self._guide is not None and self._filter is not None
-        g, p, found = self._guide.params, self.params, detection.box_px
-        near = result.ok and self._guide.near(found, result.box_px)
-        if not near and result.ok and detection.score < g.far_score:
-            # A sure filter is moved away only by a find the network is surer of.
-            self._guide.refused(result.box_px, result.ok)
-            return result
-        # The filter's peak is sub-pixel, the network's box whole pixels: near the
-        # filter's peak, the find sets only the size.
-        cx, cy = (result.box_px.cx, result.box_px.cy) if near else (found.cx, found.cy)
-        self._set_box(BoxPx.from_center(cx, cy, found.w, found.h))
-        self._guide.leads = True
-        self._lost_frames = 0
-        # Away from the filter's peak, ok needs the find to look like the target, as
-        # strictly as a search's find when the filter had lost it.
-        need = p.min_similarity if result.ok else p.handover_similarity
-        similarity = 1.0 if near else self._similarity(views, cx, cy)
-        ok = similarity >= need
-        if similarity < p.handover_similarity and not self._doubted:
-            # A move to what does not clearly look like the target: ok waits (`_vouched`).
-            self._doubted = True
-            self._trusted = self._template.copy()
-        rate = g.relearn_rate
-        if not near:
-            # The filter learns the target where the guide found it, faster than usual.
-            pixels = self._pixels(views, self._cx, self._cy)
-            self._filter.update(self._channels(grey_float(pixels)), rate)
-        if ok and not result.ok:
-            # A target the appearance model no longer knew (turned, in other light).
-            blended = (1.0 - rate) * self._template + rate * self._appearance(views, cx, cy)
-            self._template = unit(blended)
-        return TrackResult(self.box_px, result.psr, ok, (cx, cy))
+        return self._follow(self._views(image))
 
     def _follow(self, views: Views) -> TrackResult:
         """The filter's own step: track, or search while lost (see `update`)."""
@@ -460,26 +387,24 @@ class DefaultTracker:
             # A target going behind something: follow where it is, but neither its
             # size (what shows of it shrinks) nor anything of the cover is learnt.
             return TrackResult(self.box_px, best.psr, True, (best.cx, best.cy))
-        # While the guide leads, the box keeps the size it gave (the searches drift).
-        if self._guide is None or not self._guide.leads:
+        w, h = self._base_w * self._factor, self._base_h * self._factor
+        change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
+        self._scale.learn_estimated()
+        if silhouette is not None and silhouette.weight > 0:
+            limit = p.colour.max_scale_change
+            change = min(max(change, 1.0 / limit), limit) * size_change
+        factor = self._factor * change
+        self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
+        if self._aspect is not None and p.aspect is not None:
             w, h = self._base_w * self._factor, self._base_h * self._factor
-            change = self._scale.estimate(views.grey, self._cx, self._cy, w, h)
-            self._scale.learn_estimated()
+            turn = self._aspect.estimate(views.grey, self._cx, self._cy, w, h, self._stretch)
             if silhouette is not None and silhouette.weight > 0:
+                # As for the size: a texture turning on a round target is no turn of it.
                 limit = p.colour.max_scale_change
-                change = min(max(change, 1.0 / limit), limit) * size_change
-            factor = self._factor * change
-            self._factor = float(np.clip(factor, p.scale.min_factor, p.scale.max_factor))
-            if self._aspect is not None and p.aspect is not None:
-                w, h = self._base_w * self._factor, self._base_h * self._factor
-                turn = self._aspect.estimate(views.grey, self._cx, self._cy, w, h, self._stretch)
-                if silhouette is not None and silhouette.weight > 0:
-                    # As for the size: a texture turning on a round target is no turn of it.
-                    limit = p.colour.max_scale_change
-                    turn = min(max(turn, 1.0 / limit), limit) ** (1.0 - silhouette.weight)
-                stretch = self._stretch * turn
-                self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
-                self._aspect.learn_estimated()
+                turn = min(max(turn, 1.0 / limit), limit) ** (1.0 - silhouette.weight)
+            stretch = self._stretch * turn
+            self._stretch = float(np.clip(stretch, p.aspect.min_factor, p.aspect.max_factor))
+            self._aspect.learn_estimated()
         # Learn from a window centred on the target at its new size (one cut for both).
         pixels = self._pixels(views, self._cx, self._cy)
         self._filter.update(self._channels(grey_float(pixels)), p.mosse.learning_rate)

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 from sketchpilot.vision.baseline import Baseline
 from sketchpilot.vision.colour import ColourParams
 from sketchpilot.vision.features import FeatureKind
-from sketchpilot.vision.guide import GuideParams
 from sketchpilot.vision.mosse import MosseParams
 from sketchpilot.vision.scale import ScaleParams
 
@@ -63,14 +62,6 @@ class DefaultParams:
     aspect: the aspect search's settings (`DEFAULT_ASPECT`), or None for a box that
         keeps the first box's width-to-height ratio.
     colour: the colour model's settings (merge_factor 0 turns it off).
-    guide: the learned guide's settings (NanoTrack v2 asked every few frames on a
-        mid-size box, its sure find setting the box's size and moving the box where
-        the filter drifted or lost the target; `sketchpilot.vision.guide`), or None
-        (the default) for the filter alone: on the benchmark's real video it raises
-        success AUC from 0.45 to 0.61 left out, but the network is asked on about
-        four frames in ten at twice a filter frame's cost (bench/tracker_loo.py
-        --guided); after a move to a find that did not look like the target it
-        reports no `ok` until the box does again.
     redetect: while lost, ask the learned re-detector (NanoTrack v2,
         `sketchpilot.vision.redetect`) where the target is; off by default, since on
         the benchmark's real video it did not pay for its cost (bench/tracker_loo.py).
@@ -128,7 +119,6 @@ class DefaultParams:
     pool_px: int = 3
     gradient_weight: float = 1.0
     colour: ColourParams = field(default_factory=ColourParams)
-    guide: GuideParams | None = None
     redetect: bool = False
     redetect_after: int = 1
     redetect_every: int = 2
@@ -172,8 +162,6 @@ class DefaultParams:
             )
         if self.search_rings < 0:
             raise ValueError(f"search_rings must be >= 0, got {self.search_rings}")
-        if self.guide is not None and not isinstance(self.guide, GuideParams):
-            raise ValueError(f"guide must be GuideParams or None, got {self.guide!r}")
         if not isinstance(self.colour, ColourParams):
             raise ValueError(f"colour must be ColourParams, got {type(self.colour).__name__}")
         if not isinstance(self.features, FeatureKind):

@@ -28,7 +28,7 @@ def check_tracker(kind: str, option: str = "--tracker") -> None:
     """Refuse, before anything starts, a tracker that cannot run here.
 
     Raises:
-        UsageError: an unknown kind, or "learned" without TrackerNano or its model files.
+        UsageError: an unknown kind, or "learned" without ONNX Runtime or its model files.
     """
     try:
         make_tracker(kind, np.random.default_rng(0))
@@ -41,12 +41,12 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
 
     kind: "default" (MOSSE with a padded window, scale estimation, a failure check and
         re-acquisition), "paper" (MOSSE as Bolme et al. 2010 describe it) or "learned"
-        (the default led by NanoTrack v2: `sketchpilot.vision.guide`).
+        (NanoTrack v2 with a checking filter: `sketchpilot.vision.learned`).
     rng: the random numbers for the first filter's training warps.
 
     Raises:
         ValueError: an unknown kind, rng is not a numpy Generator, or "learned" on an
-            OpenCV build without TrackerNano or an install without the model files.
+            installation without ONNX Runtime or without the model files.
     """
     if kind == "default":
         return DefaultTracker(DefaultParams(), rng)

@@ -230,24 +230,21 @@ class LearnedTracker:
         shift = _peak_cells(response)
         peak = (box.cx + shift[0] * cell, box.cy + shift[1] * cell)
         side = math.sqrt(last.w * last.h)
-        # The network is sure and the filter's peak agrees: both learn the target here.
-        agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
-        learn = score >= p.sure_score and agree
         look = self._look_at(pyramid, box)
+        similarity = self._similarity(look)
         if math.hypot(box.cx - last.cx, box.cy - last.cy) > p.jump_share * side:
             # A jump, perhaps onto a look-alike: no ok until the box looks like the
             # target as it did before the jump.
             self._vouch = self._look if self._vouch is None else self._vouch
-        similarity = self._similarity(look)
         vouch = self._vouch
         if vouch is not None and max(look @ vouch, look @ self._first_look) >= p.vouch_similarity:
             self._vouch = None
-        ok = (
-            learn
-            and self._vouch is None
-            and confidence >= p.ok_psr
-            and similarity >= p.ok_similarity
-        )
+        # The network is sure, the filter's peak agrees and the box still looks like
+        # the target: the filter and the look learn it here (a look that learnt
+        # whatever the box held would follow a target going behind a post onto the post).
+        agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
+        learn = score >= p.sure_score and agree and similarity >= p.ok_similarity
+        ok = learn and self._vouch is None and confidence >= p.ok_psr
         self._box = box
         if learn:
             self._filter.update(features, p.mosse.learning_rate)

@@ -1,5 +1,5 @@
-"""`serve --tracker learned`: a target drawn on the video is tracked by the default
-tracker led by its learned network, and the flight log says which tracker flew."""
+"""`serve --tracker learned`: a target drawn on the video is tracked by the learned
+tracker (NanoTrack v2 with a checking filter), and the flight log says which flew."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.geometry import BoxPx
 from sketchpilot.log.reader import read_flight_log
-from sketchpilot.vision.default import DefaultTracker
 from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.learned import LearnedTracker
 from sketchpilot.vision.tracker import Tracker
 
 
@@ -59,6 +59,5 @@ def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
     logs = sorted((tmp_path / "logs").glob("*.mcap"))
     assert logs and read_flight_log(logs[-1]).metadata["tracker"] == "learned"
     # The selection's tracker was the learned one, and its network was asked.
-    assert built and all(isinstance(t, DefaultTracker) for t in built)
-    assert all(t.params.guide is not None for t in built if isinstance(t, DefaultTracker))
-    assert any(t.guide_asked > 0 for t in built if isinstance(t, DefaultTracker))
+    assert built and all(isinstance(t, LearnedTracker) for t in built)
+    assert any(t.asked > 0 for t in built if isinstance(t, LearnedTracker))

@@ -8,7 +8,7 @@ import pytest
 from sketchpilot.vision import factory
 from sketchpilot.vision.default import DefaultTracker
 from sketchpilot.vision.factory import TRACKER_KINDS, make_tracker
-from sketchpilot.vision.guide import GuideParams
+from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.mosse import MosseTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
@@ -16,12 +16,12 @@ from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 def test_make_tracker_builds_each_kind_with_default_parameters() -> None:
     assert TRACKER_KINDS == ("default", "paper", "learned")
     default = make_tracker("default", np.random.default_rng(0))
-    assert isinstance(default, DefaultTracker) and default.params.guide is None
+    assert isinstance(default, DefaultTracker) and not default.params.redetect
     paper = make_tracker("paper", np.random.default_rng(0))
     assert isinstance(paper, MosseTracker)
     assert paper.params.learning_rate == 0.125
     learned = make_tracker("learned", np.random.default_rng(0))
-    assert isinstance(learned, DefaultTracker) and learned.params.guide == GuideParams()
+    assert isinstance(learned, LearnedTracker) and learned.params == LearnedParams()
 
 
 def test_the_learned_tracker_asks_its_network_on_a_mid_size_target() -> None:
@@ -30,18 +30,18 @@ def test_the_learned_tracker_asks_its_network_on_a_mid_size_target() -> None:
     )
     scene = SyntheticScene(params, np.random.default_rng(7))
     tracker = make_tracker("learned", np.random.default_rng(0))
-    assert isinstance(tracker, DefaultTracker)
+    assert isinstance(tracker, LearnedTracker)
     tracker.init(scene.frame(0), scene.box(0))
     results = [tracker.update(scene.frame(k)) for k in range(1, 12)]
     assert all(r.ok and r.box_px.iou(scene.box(k + 1)) > 0.5 for k, r in enumerate(results))
-    assert tracker.guide_asked >= 11 // GuideParams().every_frames
+    assert tracker.asked == 11
 
 
-def test_without_trackernano_the_learned_tracker_is_refused_with_what_to_do(
+def test_without_onnx_runtime_the_learned_tracker_is_refused_with_what_to_do(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    monkeypatch.setattr(factory, "nano_available", lambda: False)
-    with pytest.raises(ValueError, match=r"TrackerNano .* use the default tracker"):
+    monkeypatch.setattr(factory, "runtime_available", lambda: False)
+    with pytest.raises(ValueError, match=r"ONNX Runtime .* use the default tracker"):
         make_tracker("learned", np.random.default_rng(0))
 
 

@@ -48,11 +48,11 @@ def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[s
         ["collect", "--target", "ball", "--out", "never", "--tracker", "learned"],
     ],
 )
-def test_the_learned_tracker_without_trackernano_is_refused_before_anything_starts(
+def test_the_learned_tracker_without_onnx_runtime_is_refused_before_anything_starts(
     argv: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(factory, "nano_available", lambda: False)
+    monkeypatch.setattr(factory, "runtime_available", lambda: False)
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"sketchpilot {argv[0]}: --tracker learned: ") and "TrackerNano" in err
+    assert err.startswith(f"sketchpilot {argv[0]}: --tracker learned: ") and "ONNX Runtime" in err
     assert "Traceback" not in err

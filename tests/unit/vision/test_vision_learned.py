@@ -1,0 +1,122 @@
+"""The learned tracker: NanoTrack v2 finds, a checking filter gives the PSR and an honest ok."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sketchpilot.vision.learned import LearnedParams, LearnedTracker
+from sketchpilot.vision.synthetic import (
+    CrossingParams,
+    CrossingScene,
+    SyntheticParams,
+    SyntheticScene,
+)
+
+# Every check off: ok whenever the network is sure.
+UNCHECKED = LearnedParams(
+    agree_share=1e9, ok_psr=-1e9, ok_similarity=-1.0, vouch_similarity=-1.0, jump_share=1e9
+)
+
+
+def _tracker(params: LearnedParams | None = None) -> LearnedTracker:
+    return LearnedTracker(params or LearnedParams(), np.random.default_rng(0))
+
+
+def test_it_follows_a_target_that_moves_grows_and_turns_with_a_paper_scale_psr() -> None:
+    params = SyntheticParams(
+        width_px=320,
+        height_px=180,
+        radius_px=16,
+        scale_end=1.5,
+        turn_end_rad=0.6,
+        path_px=(80, 30),
+        n_frames=60,
+    )
+    scene = SyntheticScene(params, np.random.default_rng(1))
+    tracker = _tracker()
+    tracker.init(scene.frame(0), scene.box(0))
+    results = [tracker.update(scene.frame(k)) for k in range(1, scene.n_frames)]
+    ious = [r.box_px.iou(scene.box(k + 1)) for k, r in enumerate(results)]
+    # On the target throughout (its size follows a growing disc at NanoTrack's rate).
+    assert min(ious) > 0.35 and float(np.mean(ious)) > 0.6, ious
+    assert sum(r.ok for r in results) >= 0.9 * len(results)
+    # A PSR read as the paper's: well above its 7 when tracking.
+    assert float(np.median([r.psr for r in results])) > 10
+    assert tracker.asked == len(results)
+
+
+def _off_target_ok(params: LearnedParams, seed: int) -> tuple[int, int]:
+    """(ok frames with the disc wholly behind the bar or the box off it, ok frames)."""
+    scene = CrossingScene(
+        CrossingParams(speed_px_per_frame=1.0, n_frames=160), np.random.default_rng(seed)
+    )
+    tracker = _tracker(params)
+    tracker.init(scene.frame(0), scene.box(0))
+    off = ok = 0
+    for k in range(1, scene.n_frames):
+        result = tracker.update(scene.frame(k))
+        if result.ok:
+            ok += 1
+            hidden = scene.visible_share(k) == 0
+            off += hidden or result.box_px.iou(scene.box(k)) < 0.3
+    return off, ok
+
+
+def test_a_target_going_behind_a_post_is_not_ok_on_the_post() -> None:
+    # The benchmark's synth-behind-bar scene; seed 1 is one where the network, still
+    # sure, stays on the bar while the disc goes behind it.
+    off, ok = _off_target_ok(LearnedParams(), 1)
+    assert off == 0 and ok > 60
+    # The network's score alone says ok on the bar: the checks are what keep it honest.
+    unchecked_off, _ = _off_target_ok(UNCHECKED, 1)
+    assert unchecked_off > 30
+
+
+def test_after_a_jump_frames_are_ok_only_once_the_box_looks_like_the_target() -> None:
+    params = SyntheticParams(
+        width_px=320, height_px=180, radius_px=16, scale_end=1.0, path_px=(20, 0), n_frames=40
+    )
+    scene = SyntheticScene(params, np.random.default_rng(2))
+    frames = [scene.frame(k) for k in range(scene.n_frames)]
+    # From the 20th frame on the picture is shifted by 1.5 box sides: the target
+    # seems to jump (the network follows in two or three frames, its cosine window
+    # holding it back; a move of a third of a side in one frame counts as a jump here).
+    shift = round(1.5 * scene.box(20).w)
+    jumpy = LearnedParams(jump_share=0.3)
+    for vouch, ok_after in ((jumpy.vouch_similarity, True), (1.0, False)):
+        tracker = _tracker(dataclasses.replace(jumpy, vouch_similarity=vouch))
+        tracker.init(frames[0], scene.box(0))
+        assert all(tracker.update(frames[k]).ok for k in range(1, 20))
+        after = [tracker.update(np.roll(frames[k], shift, axis=1)) for k in range(20, 30)]
+        assert abs(after[-1].box_px.cx - scene.box(29).cx - shift) < 4
+        # It is the target still: it looks as before, so the jump is vouched for; when
+        # the look asked for is one nothing reaches, no frame after the jump is ok.
+        assert all(r.ok for r in after[4:]) if ok_after else not any(r.ok for r in after)
+
+
+def test_frames_of_another_size_or_before_init_and_bad_settings_are_refused() -> None:
+    scene = SyntheticScene(SyntheticParams(width_px=320, height_px=180), np.random.default_rng(0))
+    tracker = _tracker()
+    with pytest.raises(ValueError, match="init"):
+        tracker.update(scene.frame(0))
+    tracker.init(scene.frame(0), scene.box(0))
+    with pytest.raises(ValueError):
+        tracker.update(np.zeros((90, 160, 3), np.uint8))
+    for bad in (
+        {"window_cells": 8},
+        {"window_cells": 48.0},
+        {"padding": 0.5},
+        {"look_rate": 0.0},
+        {"sure_score": 1.5},
+        {"agree_share": -1.0},
+        {"jump_share": 0.0},
+        {"ok_similarity": 2.0},
+        {"ok_psr": float("nan")},
+    ):
+        with pytest.raises(ValueError):
+            LearnedParams(**bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="Generator"):
+        LearnedTracker(LearnedParams(), None)  # type: ignore[arg-type]

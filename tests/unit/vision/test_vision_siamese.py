@@ -1,0 +1,81 @@
+"""NanoTrack v2 run by sketchpilot (ONNX Runtime), checked against OpenCV's own run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sketchpilot.geometry import BoxPx
+from sketchpilot.vision import siamese
+from sketchpilot.vision.redetect import create_nano, nano_available
+from sketchpilot.vision.siamese import SiameseTracker
+from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+
+
+def _scene(seed: int) -> SyntheticScene:
+    params = SyntheticParams(
+        width_px=320,
+        height_px=180,
+        radius_px=16,
+        scale_end=1.4,
+        turn_end_rad=0.5,
+        path_px=(80, 30),
+        n_frames=40,
+    )
+    return SyntheticScene(params, np.random.default_rng(seed))
+
+
+def _rect(box: BoxPx) -> tuple[int, int, int, int]:
+    return (round(box.x), round(box.y), round(box.w), round(box.h))
+
+
+@pytest.mark.skipif(not nano_available(), reason="this OpenCV build has no TrackerNano")
+def test_it_reads_the_network_as_opencv_does_on_a_target_that_moves_grows_and_turns() -> None:
+    scene = _scene(5)
+    ours = SiameseTracker(scene.frame(0), scene.box(0))
+    theirs = create_nano()
+    theirs.init(scene.frame(0), _rect(scene.box(0)))
+    for k in range(1, scene.n_frames):
+        found = ours.search(scene.frame(k))
+        _, rect = theirs.update(scene.frame(k))
+        reference = BoxPx(*(float(v) for v in rect))
+        # The same network on the same frames: the same place, much the same score.
+        assert found.box_px.iou(reference) > 0.7, (k, found.box_px, reference)
+        assert abs(found.score - float(theirs.getTrackingScore())) < 0.05
+        assert found.box_px.iou(scene.box(k)) > 0.6
+
+
+def test_the_template_is_kept_and_a_seat_only_moves_the_search() -> None:
+    scene = _scene(2)
+    tracker = SiameseTracker(scene.frame(0), scene.box(0))
+    k = 30
+    truth = scene.box(k)
+    # Seated a box side off the target and a little too small.
+    tracker.seat(BoxPx.from_center(truth.cx - truth.w, truth.cy, 0.8 * truth.w, 0.8 * truth.h))
+    assert tracker.box_px.cx == pytest.approx(truth.cx - truth.w)
+    found = tracker.search(scene.frame(k))
+    assert found.score > 0.9
+    # It finds the centre at once; the size follows at NanoTrack's rate.
+    assert abs(found.box_px.cx - truth.cx) < 0.2 * truth.w
+    assert abs(found.box_px.cy - truth.cy) < 0.2 * truth.h
+    assert 0.8 * truth.w < found.box_px.w < truth.w
+
+
+def test_on_a_frame_without_the_target_the_network_is_not_sure() -> None:
+    scene = _scene(4)
+    tracker = SiameseTracker(scene.frame(0), scene.box(0))
+    rng = np.random.default_rng(0)
+    noise = rng.integers(0, 256, scene.frame(0).shape, dtype=np.uint8)
+    assert tracker.search(noise).score < 0.5
+
+
+def test_without_onnx_runtime_the_network_is_refused_with_what_to_do(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    siamese.network.cache_clear()
+    monkeypatch.setattr(siamese, "runtime_available", lambda: False)
+    try:
+        with pytest.raises(RuntimeError, match="ONNX Runtime"):
+            siamese.network()
+    finally:
+        siamese.network.cache_clear()
