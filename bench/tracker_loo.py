@@ -16,6 +16,11 @@ CSRT. Every OpenCV tracker runs on one thread.
     python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
                                 [--learned | --network]
 
+With --network the box is the network's alone, so the grid (what an ok frame needs)
+changes `ok` only: it also picks, on the other sequences, the setting with the most
+frames ok on the target among those ok off it on at most 1 % of their ok frames, and
+prints the left-out counts.
+
 Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
 exist, and does nothing (exit 0) when none does. Slow: 10-30 s per setting on a loaded
 2-core machine (about a minute with --network), and about two minutes for CSRT; run it
@@ -53,18 +58,42 @@ Settings = DefaultParams | LearnedParams
 
 
 def network_grid() -> dict[str, Settings]:
-    """The learned tracker's settings tried, 2 x 2 x 2, the shipped one first: the
-    network's score at which it is sure, how near the checking filter's peak must be
-    to agree (both decide where the filter and the look learn), and the checking
-    filter's padding. NanoTrack's own settings are its published ones, not varied."""
+    """The learned tracker's settings tried, 3 x 3, the shipped one first: the checking
+    filter's PSR and the look's similarity an ok frame needs. The box is the network's
+    alone, with NanoTrack's published settings, so they change only `ok` (and where the
+    checking filter learns): the pick is by `ok` (`pick_ok`), not by AUC."""
     out: dict[str, Settings] = {}
     base = LearnedParams()
-    for sure in (base.sure_score, 0.8):
-        for agree in (base.agree_share, 0.4):
-            for padding in (base.padding, 2.5):
-                name = f"network sure>={sure:.2f} agree<={agree:.2f} pad={padding}"
-                out[name] = LearnedParams(sure_score=sure, agree_share=agree, padding=padding)
+    for psr in (base.ok_psr, 7.0, 9.0):
+        for similarity in (base.ok_similarity, 0.2, 0.4):
+            name = f"network ok: psr>={psr:.0f} similarity>={similarity:.1f}"
+            out[name] = LearnedParams(ok_psr=psr, ok_similarity=similarity)
     return out
+
+
+@dataclasses.dataclass
+class OkCount:
+    """Frames reported ok: on the target (IoU >= 0.5), off it (IoU < 0.3 or absent)."""
+
+    on: int = 0
+    off: int = 0
+    ok: int = 0
+
+    def __add__(self, other: OkCount) -> OkCount:
+        return OkCount(self.on + other.on, self.off + other.off, self.ok + other.ok)
+
+
+# An ok setting may say ok off the target on at most this share of its ok frames.
+OK_OFF_SHARE = 0.01
+
+
+def pick_ok(counts: dict[str, OkCount]) -> str:
+    """The setting with the most ok frames on the target among those off it on at most
+    OK_OFF_SHARE of their ok frames (else the one least often off)."""
+    honest = {k: c for k, c in counts.items() if c.off <= OK_OFF_SHARE * max(c.ok, 1)}
+    if honest:
+        return max(honest, key=lambda k: honest[k].on)
+    return min(counts, key=lambda k: counts[k].off / max(counts[k].ok, 1))
 
 
 def grid(learned: bool) -> dict[str, Settings]:
@@ -113,8 +142,8 @@ def pick(aucs: dict[str, float]) -> str:
     return next(k for k, v in aucs.items() if v >= best - TIE_AUC)
 
 
-def run_ours(seq: Sequence, params: Settings) -> tuple[Score, float]:
-    """Score and total update seconds of our tracker with `params` on `seq`."""
+def run_ours(seq: Sequence, params: Settings) -> tuple[Score, float, OkCount]:
+    """Score, total update seconds and ok frames of our tracker with `params` on `seq`."""
     first = seq.truth[0]
     assert first is not None
     rng = np.random.default_rng(0)
@@ -126,11 +155,16 @@ def run_ours(seq: Sequence, params: Settings) -> tuple[Score, float]:
     tracker.init(seq.frames[0], first)
     boxes: list[BoxPx] = []
     total = 0.0
-    for image in seq.frames[1:]:
+    count = OkCount()
+    for image, truth in zip(seq.frames[1:], seq.truth[1:], strict=True):
         t0 = time.perf_counter()
-        boxes.append(tracker.update(image).box_px)
+        result = tracker.update(image)
         total += time.perf_counter() - t0
-    return _score(seq, boxes), total
+        boxes.append(result.box_px)
+        if result.ok:
+            iou = -1.0 if truth is None else result.box_px.iou(truth)
+            count = count + OkCount(int(iou >= 0.5), int(iou < 0.3), 1)
+    return _score(seq, boxes), total, count
 
 
 def run_opencv(seq: Sequence, create: Callable[[], cv2.Tracker]) -> tuple[Score, float]:
@@ -184,18 +218,20 @@ def main(argv: list[str] | None = None) -> int:
     names = [s.name for s in seqs]
     results: dict[str, dict[str, Score]] = {}
     times: dict[str, float] = {}
+    oks: dict[str, dict[str, OkCount]] = {}
     for label, params in settings.items():
         runs = {s.name: run_ours(s, params) for s in seqs}
         results[label] = {n: r[0] for n, r in runs.items()}
         times[label] = sum(r[1] for r in runs.values())
+        oks[label] = {n: r[2] for n, r in runs.items()}
         total = pooled(list(results[label].values()))
         print(f"{label:<54} AUC {total.success_auc:5.3f}  update {times[label]:6.1f} s", flush=True)
     rivals: dict[str, dict[str, Score]] = {}
     rival_times: dict[str, float] = {}
     for rival, create in (("cv-csrt", cv2.TrackerCSRT_create), ("nano", create_nano)):
-        runs = {s.name: run_opencv(s, create) for s in seqs}
-        rivals[rival] = {n: r[0] for n, r in runs.items()}
-        rival_times[rival] = sum(r[1] for r in runs.values())
+        theirs = {s.name: run_opencv(s, create) for s in seqs}
+        rivals[rival] = {n: r[0] for n, r in theirs.items()}
+        rival_times[rival] = sum(r[1] for r in theirs.values())
 
     def best_on(subset: list[str]) -> str:
         return pick({k: pooled([results[k][n] for n in subset]).success_auc for k in settings})
@@ -228,7 +264,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nleft-out AUC / the better of CSRT and NanoTrack: x{out / better:5.3f} (goal >= 1.05)")
     fps_ratio = rival_times["cv-csrt"] / times[final] if times[final] > 0 else math.inf
     print(f"fps of the setting picked on all / CSRT's (total update time): x{fps_ratio:5.1f}")
+    if args.network:
+        report_ok(names, oks)
     return 0
+
+
+def report_ok(names: list[str], oks: dict[str, dict[str, OkCount]]) -> None:
+    """The ok settings picked on the other sequences, scored on the one left out."""
+
+    def total(label: str, subset: list[str]) -> OkCount:
+        return sum((oks[label][n] for n in subset), OkCount())
+
+    final = pick_ok({k: total(k, names) for k in oks})
+    print(f"\nok setting picked on all {len(names)} sequences: {final}")
+    print(f"\n{'left out':<14} {'ok':>5} {'on':>5} {'off':>4}  (in sample: ok on off)  picked")
+    held = OkCount()
+    for name in names:
+        others = [n for n in names if n != name]
+        picked = pick_ok({k: total(k, others) for k in oks})
+        c, ins = oks[picked][name], oks[final][name]
+        held = held + c
+        row = f"{c.ok:5d} {c.on:5d} {c.off:4d}  ({ins.ok:5d} {ins.on:5d} {ins.off:4d})"
+        print(f"{name:<14} {row}  {picked}")
+    ins = total(final, names)
+    row = f"{held.ok:5d} {held.on:5d} {held.off:4d}  ({ins.ok:5d} {ins.on:5d} {ins.off:4d})"
+    print(f"{'all':<14} {row}")
 
 
 if __name__ == "__main__":

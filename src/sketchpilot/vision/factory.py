@@ -16,11 +16,10 @@ TRACKER_KINDS = ("default", "paper", "learned")
 # The kinds, for --help texts.
 TRACKER_HELP = (
     "default: the improved correlation filter. paper: MOSSE as published (Bolme et al. "
-    "2010). learned: the default led by a small learned network (NanoTrack v2, shipped "
-    "with sketchpilot) on targets of 16 px and more; it holds people and vehicles in "
-    "real drone video better, for about 1.6 times the default's CPU time a frame, but "
-    "says ok on fewer frames (where it is unsure of the target), and in flight a frame "
-    "not ok makes the drone hover or search"
+    "2010). learned: a small learned network (NanoTrack v2, shipped with sketchpilot) "
+    "checked by a correlation filter; it holds people and vehicles in real drone video "
+    "far better and says ok almost only on the target, for about twice the default's "
+    "CPU time a frame"
 )
 
 
