@@ -8,7 +8,7 @@ from sketchpilot.errors import UsageError
 from sketchpilot.vision.default import DefaultParams, DefaultTracker
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.mosse import MosseParams, MosseTracker
-from sketchpilot.vision.siamese import model_paths, runtime_available
+from sketchpilot.vision.siamese import model_paths, network, runtime_available
 from sketchpilot.vision.tracker import Tracker
 
 TRACKER_KINDS = ("default", "paper", "learned")
@@ -18,8 +18,8 @@ TRACKER_HELP = (
     "default: the improved correlation filter. paper: MOSSE as published (Bolme et al. "
     "2010). learned: a small learned network (NanoTrack v2, shipped with sketchpilot) "
     "checked by a correlation filter; it holds people and vehicles in real drone video "
-    "far better and says ok almost only on the target, for about twice the default's "
-    "CPU time a frame"
+    "far better and says ok almost only on the target, for about a third more CPU time "
+    "a frame than the default (2-4 ms)"
 )
 
 
@@ -45,7 +45,8 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
 
     Raises:
         ValueError: an unknown kind, rng is not a numpy Generator, or "learned" on an
-            installation without ONNX Runtime or without the model files.
+            installation without ONNX Runtime or whose model files are missing or
+            will not load.
     """
     if kind == "default":
         return DefaultTracker(DefaultParams(), rng)
@@ -61,5 +62,14 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
             model_paths()
         except FileNotFoundError as exc:
             raise ValueError(str(exc)) from None
+        try:
+            # Loaded here, once a process, so that a damaged file is refused before
+            # anything starts and the first selection does not wait for the load.
+            network()
+        except Exception as exc:  # ONNX Runtime and OpenCV raise their own kinds
+            raise ValueError(
+                f"the learned tracker's network would not load ({exc}): reinstall "
+                "sketchpilot, or use the default tracker"
+            ) from None
         return LearnedTracker(LearnedParams(), rng)
     raise ValueError(f"unknown tracker {kind!r}; choose one of {', '.join(TRACKER_KINDS)}")

@@ -14,16 +14,20 @@ does not:
   (`agree_share`), the filter's PSR is not that of a lost target (`ok_psr`), and the
   box still looks like the target (normalised correlation of its grey look with the
   first look or a slowly learnt one, `ok_similarity`). After a jump (the find more
-  than `jump_share` box sides from the last box, as onto a look-alike) no frame is ok
-  until the box looks like the target as it did before the jump (`vouch_similarity`).
+  than `jump_share` box sides from where the box was `jump_frames` frames before, as
+  onto a look-alike: the network's cosine window spreads a jump over two or three
+  frames) no frame is ok until the box looks like the target as it did before the
+  jump (`vouch_similarity`).
 
-The filter and the look learn only where the network is sure and the filter agrees
-(the look not while a jump is unvouched for), so they do not learn the background.
+The filter and the look learn only where the network is sure, the filter agrees and
+the box looks like the target, and not while a jump is unvouched for, so they do not
+learn the background or a look-alike.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,7 +68,9 @@ class LearnedParams:
     ok_psr: the filter's PSR an ok frame needs (the paper: about 7 when lost).
     ok_similarity: the look's normalised correlation with the first or learnt look
         an ok frame needs.
-    jump_share: a find farther than this (box sides) from the last box is a jump.
+    jump_share: a find farther than this (box sides) from the box `jump_frames`
+        frames before is a jump.
+    jump_frames: the frames over which a jump is measured.
     vouch_similarity: what the look must reach again, with the look before the jump
         or the first, for frames after a jump to be ok.
 
@@ -83,12 +89,15 @@ class LearnedParams:
     ok_psr: float = 5.0
     ok_similarity: float = 0.3
     jump_share: float = 1.0
+    jump_frames: int = 2
     vouch_similarity: float = 0.5
 
     def __post_init__(self) -> None:
-        counts = (self.window_cells, self.look_cells)
+        counts = (self.window_cells, self.look_cells, self.jump_frames)
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
-            raise ValueError(f"window_cells and look_cells are counts, got {counts}")
+            raise ValueError(f"window_cells, look_cells and jump_frames are counts, got {counts}")
+        if self.jump_frames < 1:
+            raise ValueError(f"jump_frames must be >= 1, got {self.jump_frames}")
         if self.window_cells < self.mosse.psr_exclude_px + 2 or self.look_cells < 4:
             raise ValueError(
                 "window_cells must leave a sidelobe and look_cells be >= 4, "
@@ -152,6 +161,8 @@ class LearnedTracker:
         )
         self._window = hann_window(params.window_cells, params.window_cells)
         self._box = BoxPx(0.0, 0.0, 1.0, 1.0)
+        # The boxes of the last jump_frames frames, oldest first.
+        self._recent: deque[BoxPx] = deque(maxlen=params.jump_frames)
         self._frame_shape = (0, 0)
         self._first_look: FloatArray = np.zeros(0, np.float32)
         self._look: FloatArray = self._first_look
@@ -199,6 +210,8 @@ class LearnedTracker:
         self._filter.fit(training)
         self._net = SiameseTracker(bgr, box, self.params.siamese)
         self._box = box
+        self._recent.clear()
+        self._recent.append(box)
         self._frame_shape = (pyramid.height_px, pyramid.width_px)
         self._first_look = self._look_at(pyramid, box)
         self._look = self._first_look.copy()
@@ -232,22 +245,26 @@ class LearnedTracker:
         side = math.sqrt(last.w * last.h)
         look = self._look_at(pyramid, box)
         similarity = self._similarity(look)
-        if math.hypot(box.cx - last.cx, box.cy - last.cy) > p.jump_share * side:
+        before = self._recent[0]
+        moved = math.hypot(box.cx - before.cx, box.cy - before.cy)
+        if moved > p.jump_share * math.sqrt(before.w * before.h):
             # A jump, perhaps onto a look-alike: no ok until the box looks like the
             # target as it did before the jump.
             self._vouch = self._look if self._vouch is None else self._vouch
         vouch = self._vouch
         if vouch is not None and max(look @ vouch, look @ self._first_look) >= p.vouch_similarity:
             self._vouch = None
-        # The network is sure, the filter's peak agrees and the box still looks like
-        # the target: the filter and the look learn it here (a look that learnt
-        # whatever the box held would follow a target going behind a post onto the post).
+        # The network is sure, the filter's peak agrees, the box still looks like the
+        # target and no jump waits to be vouched for: the filter and the look learn it
+        # here (a look that learnt whatever the box held would follow a target going
+        # behind a post onto the post).
         agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
-        learn = score >= p.sure_score and agree and similarity >= p.ok_similarity
-        ok = learn and self._vouch is None and confidence >= p.ok_psr
+        sure = score >= p.sure_score and agree and similarity >= p.ok_similarity
+        learn = sure and self._vouch is None
+        ok = learn and confidence >= p.ok_psr
         self._box = box
+        self._recent.append(box)
         if learn:
             self._filter.update(features, p.mosse.learning_rate)
-            if self._vouch is None:
-                self._look = _unit(self._look + p.look_rate * (look - self._look))
+            self._look = _unit(self._look + p.look_rate * (look - self._look))
         return TrackResult(box, confidence, ok, peak)

@@ -56,7 +56,8 @@ class SiameseParams:
     penalty_k: how strongly a change of size or aspect lowers a cell's score.
     window_influence: the weight of the cosine window that prefers the search centre.
     size_rate: how fast the box's size follows the find's (times the find's score).
-    min_side_px: the smallest box side it keeps.
+    min_side_px: the smallest box side it keeps (or the first box's side, if smaller:
+        a target selected smaller is not blown up to it).
     """
 
     context: float = 0.5
@@ -158,10 +159,16 @@ def _fill(image: npt.NDArray[np.uint8]) -> Fill:
 
 
 def _patch(
-    image: npt.NDArray[np.uint8], cx: float, cy: float, side: float, out_px: int, fill: Fill
+    image: npt.NDArray[np.uint8], cx: float, cy: float, side: float, out_px: int
 ) -> npt.NDArray[np.float32]:
     """The square of `side` frame pixels about (cx, cy) resized to `out_px`, as the
-    network's input (1, 3, out_px, out_px), the frame's edge padded with `fill`."""
+    network's input (1, 3, out_px, out_px), padded past the frame's edge with the
+    frame's mean colour."""
+    frame_h, frame_w = image.shape[:2]
+    half = side / 2.0
+    # (a pixel to spare: the interpolation at the square's edge reads one past it)
+    inside = half + 1 <= cx <= frame_w - half - 1 and half + 1 <= cy <= frame_h - half - 1
+    fill = (0.0, 0.0, 0.0) if inside else _fill(image)
     k = out_px / side
     # Continuous coordinates (pixel i spans [i, i + 1)); OpenCV centres pixel i on i.
     c = (out_px - 1) / 2.0
@@ -174,7 +181,8 @@ def _patch(
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=fill,
     )
-    return np.asarray(cv2.dnn.blobFromImage(patch), np.float32)
+    # (1, 3, out_px, out_px) float, as cv2.dnn.blobFromImage gives it, at a fraction of its cost.
+    return np.ascontiguousarray(patch.transpose(2, 0, 1)[None], dtype=np.float32)
 
 
 def _padded_side(w: Floats, h: Floats, context: float) -> Floats:
@@ -208,7 +216,7 @@ class SiameseTracker:
         RuntimeError, FileNotFoundError: as `network`.
     """
 
-    __slots__ = ("_h", "_template", "_w", "_x", "_y", "params")
+    __slots__ = ("_floor", "_h", "_template", "_w", "_x", "_y", "params")
 
     def __init__(
         self,
@@ -220,9 +228,16 @@ class SiameseTracker:
         net = network()
         self._x, self._y, self._w, self._h = 0.0, 0.0, 1.0, 1.0
         self.seat(first_box)
+        # The smallest sides kept, (w, h).
+        self._floor = (min(self.params.min_side_px, self._w), min(self.params.min_side_px, self._h))
         side = float(_padded_side(np.array(self._w), np.array(self._h), self.params.context))
-        patch = _patch(first_image, self._x, self._y, side, TEMPLATE_PX, _fill(first_image))
+        patch = _patch(first_image, self._x, self._y, side, TEMPLATE_PX)
         self._template = net.template(patch)
+
+    @property
+    def template_features(self) -> npt.NDArray[np.float32]:
+        """The template's features, from the first frame (kept, never re-learnt)."""
+        return self._template
 
     @property
     def box_px(self) -> BoxPx:
@@ -240,9 +255,7 @@ class SiameseTracker:
         frame_h, frame_w = image.shape[:2]
         side_z = float(_padded_side(np.array(self._w), np.array(self._h), p.context))
         scale = TEMPLATE_PX / side_z  # search pixels per frame pixel
-        patch = _patch(
-            image, self._x, self._y, side_z * SEARCH_PX / TEMPLATE_PX, SEARCH_PX, _fill(image)
-        )
+        patch = _patch(image, self._x, self._y, side_z * SEARCH_PX / TEMPLATE_PX, SEARCH_PX)
         cls, loc = network().search(self._template, patch)
         logits = cls.reshape(2, -1).astype(np.float64)
         score = 1.0 / (1.0 + np.exp(logits[0] - logits[1]))
@@ -266,6 +279,6 @@ class SiameseTracker:
         new_h = self._h * (1.0 - rate) + float(h[best]) / scale * rate
         self._x = min(max(self._x + float(cx[best]) / scale, 0.0), float(frame_w))
         self._y = min(max(self._y + float(cy[best]) / scale, 0.0), float(frame_h))
-        self._w = min(max(new_w, p.min_side_px), float(frame_w))
-        self._h = min(max(new_h, p.min_side_px), float(frame_h))
+        self._w = min(max(new_w, self._floor[0]), float(frame_w))
+        self._h = min(max(new_h, self._floor[1]), float(frame_h))
         return Detection(self.box_px, float(score[best]))

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from sketchpilot.vision import factory
+from sketchpilot.vision import factory, siamese
 from sketchpilot.vision.default import DefaultTracker
 from sketchpilot.vision.factory import TRACKER_KINDS, make_tracker
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
@@ -50,3 +52,21 @@ def test_make_tracker_rejects_an_unknown_kind_or_a_missing_generator() -> None:
         make_tracker("csrt", np.random.default_rng(0))
     with pytest.raises(ValueError, match="Generator"):
         make_tracker("default", None)  # type: ignore[arg-type]
+
+
+def test_a_damaged_model_file_is_refused_when_the_tracker_is_made(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    damaged = tmp_path / "backbone.onnx"
+    damaged.write_bytes(b"\x08\x07 not a model, cut short")
+    good_backbone, good_head = siamese.model_paths()
+    monkeypatch.setattr(siamese, "model_paths", lambda: (damaged, good_head))
+    siamese.network.cache_clear()
+    try:
+        with pytest.raises(ValueError, match=r"network would not load .* reinstall"):
+            make_tracker("learned", np.random.default_rng(0))
+    finally:
+        siamese.network.cache_clear()
+    monkeypatch.undo()
+    assert siamese.model_paths() == (good_backbone, good_head)
+    assert isinstance(make_tracker("learned", np.random.default_rng(0)), LearnedTracker)

@@ -66,13 +66,16 @@ def _off_target_ok(params: LearnedParams, seed: int) -> tuple[int, int]:
 
 
 def test_a_target_going_behind_a_post_is_not_ok_on_the_post() -> None:
-    # The benchmark's synth-behind-bar scene; seed 1 is one where the network, still
-    # sure, stays on the bar while the disc goes behind it.
-    off, ok = _off_target_ok(LearnedParams(), 1)
-    assert off == 0 and ok > 60
+    # The benchmark's synth-behind-bar scene with four seeds; on three of them the
+    # network, still sure, stays on the bar while the disc goes behind it. (The
+    # network's sums differ a little from one CPU to another, so a frame or two at the
+    # edge of the bar may go either way.)
+    runs = [_off_target_ok(LearnedParams(), seed) for seed in range(4)]
+    off, ok = sum(r[0] for r in runs), sum(r[1] for r in runs)
+    assert off <= 4 and ok > 300, runs
     # The network's score alone says ok on the bar: the checks are what keep it honest.
-    unchecked_off, _ = _off_target_ok(UNCHECKED, 1)
-    assert unchecked_off > 30
+    unchecked = [_off_target_ok(UNCHECKED, seed)[0] for seed in range(4)]
+    assert sum(unchecked) > 150, unchecked
 
 
 def test_after_a_jump_frames_are_ok_only_once_the_box_looks_like_the_target() -> None:
@@ -83,11 +86,12 @@ def test_after_a_jump_frames_are_ok_only_once_the_box_looks_like_the_target() ->
     frames = [scene.frame(k) for k in range(scene.n_frames)]
     # From the 20th frame on the picture is shifted by 1.5 box sides: the target
     # seems to jump (the network follows in two or three frames, its cosine window
-    # holding it back; a move of a third of a side in one frame counts as a jump here).
+    # holding it back, no step more than a side: the shipped settings measure a jump
+    # over three frames).
     shift = round(1.5 * scene.box(20).w)
-    jumpy = LearnedParams(jump_share=0.3)
-    for vouch, ok_after in ((jumpy.vouch_similarity, True), (1.0, False)):
-        tracker = _tracker(dataclasses.replace(jumpy, vouch_similarity=vouch))
+    shipped = LearnedParams()
+    for vouch, ok_after in ((shipped.vouch_similarity, True), (1.0, False)):
+        tracker = _tracker(dataclasses.replace(shipped, vouch_similarity=vouch))
         tracker.init(frames[0], scene.box(0))
         assert all(tracker.update(frames[k]).ok for k in range(1, 20))
         after = [tracker.update(np.roll(frames[k], shift, axis=1)) for k in range(20, 30)]
@@ -113,6 +117,7 @@ def test_frames_of_another_size_or_before_init_and_bad_settings_are_refused() ->
         {"sure_score": 1.5},
         {"agree_share": -1.0},
         {"jump_share": 0.0},
+        {"jump_frames": 0},
         {"ok_similarity": 2.0},
         {"ok_psr": float("nan")},
     ):

@@ -79,3 +79,21 @@ def test_without_onnx_runtime_the_network_is_refused_with_what_to_do(
             siamese.network()
     finally:
         siamese.network.cache_clear()
+
+
+def test_a_target_selected_smaller_than_the_smallest_side_is_not_blown_up() -> None:
+    params = SyntheticParams(
+        width_px=320, height_px=180, radius_px=3, scale_end=1.0, path_px=(40, 10), n_frames=30
+    )
+    scene = SyntheticScene(params, np.random.default_rng(3))
+    first = scene.box(0)
+    assert max(first.w, first.h) < siamese.SiameseParams().min_side_px
+    tracker = SiameseTracker(scene.frame(0), first)
+    template = tracker.template_features.copy()
+    for k in range(1, scene.n_frames):
+        found = tracker.search(scene.frame(k))
+    # Its box keeps the small target's size (OpenCV's and pysot's floor of 10 px would
+    # make it a box mostly of background), and the template is the first frame's still.
+    assert found.box_px.w <= first.w + 1 and found.box_px.h <= first.h + 1
+    assert found.box_px.iou(scene.box(scene.n_frames - 1)) > 0.5
+    assert np.array_equal(tracker.template_features, template)
