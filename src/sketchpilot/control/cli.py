@@ -22,7 +22,12 @@ from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.errors import UsageError
-from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
+from sketchpilot.vision.factory import (
+    DEFAULT_TRACKER,
+    TRACKER_HELP,
+    TRACKER_KINDS,
+    check_tracker,
+)
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -101,9 +106,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument(
         "--tracker",
         choices=(*TRACKER_KINDS, TRUTH_TRACKER),
-        default="default",
+        default=DEFAULT_TRACKER,
         help=f"the tracker. {TRACKER_HELP}; truth: the simulator's ground-truth box, to "
-        "judge the flight apart from tracking errors (default: default)",
+        f"judge the flight apart from tracking errors (default: {DEFAULT_TRACKER})",
     )
     parser.add_argument(
         "--angle",
