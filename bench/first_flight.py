@@ -14,8 +14,8 @@ Two parts:
   mid-orbit (seed: the first).
 - `--obstacle`: the flights without a browser in the obstacle scene (`serve --sim-scene
   obstacle`: a vase beside the ball hides it for a moment a quarter of the way round):
-  the framing orbit with the learned and the filter tracker and with the simulator's
-  ground-truth box as the tracker (the orbit's own part, apart from the tracker's).
+  the framing orbit with the default tracker and with the simulator's ground-truth box
+  as the tracker (the orbit's own part, apart from the tracker's).
 
 All use the quick camera (320 x 180 at 15 fps) with sensor noise, seeded.
 
@@ -45,7 +45,6 @@ from sketchpilot.dataset.stats import collection_stats
 from sketchpilot.dataset.store import read_collection
 from sketchpilot.sim.config import CameraParams, SimConfig
 from sketchpilot.sim.scenes import Scene, scene_world
-from sketchpilot.vision.factory import DEFAULT_TRACKER, TRACKER_KINDS
 
 ORBIT_LIMIT_S = 150.0
 
@@ -58,7 +57,7 @@ def quick_noisy(seed: int, scene: Scene) -> SimConfig:
 
 
 async def fly(
-    seed: int, framing: bool, scene: Scene = Scene.LAB, tracker: str = DEFAULT_TRACKER
+    seed: int, framing: bool, scene: Scene = Scene.LAB, tracker: str = "default"
 ) -> dict[str, Any]:
     """One first flight; framing False is the baseline (circle where selected)."""
     orbit = OrbitParams() if framing else OrbitParams(max_radius_m=20.0)
@@ -152,7 +151,7 @@ def main() -> None:
         rows += [
             asyncio.run(fly(seed, True, Scene.OBSTACLE, tracker))
             for seed in seeds
-            for tracker in (*TRACKER_KINDS[:2], "truth")
+            for tracker in ("default", "truth")
         ]
     keys = ["seed", "orbit", "photos", "coverage", "crashes", "searches", "end", "orbit_sim_s"]
     table(rows, [*keys, "wall_s"])

@@ -12,7 +12,7 @@ orbit's start, and its box is compared with the true one frame by frame:
 
 Circling a textured ball turns its texture in view, which a correlation filter follows,
 so its box slides off the ball's silhouette; this measures how soon (the paper's MOSSE
-within degrees; the filter tracker, held on the ball's colour silhouette, not at all
+within degrees; the default tracker, held on the ball's colour silhouette, not at all
 over a whole turn).
 
     python bench/orbit_tracking.py [--degrees D] [--speed DEG_S]

@@ -1,7 +1,7 @@
-"""Tracker benchmark: our paper MOSSE, filter and learned trackers against OpenCV's trackers.
+"""Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
 
-Runs, in one process and on the same frames, `paper`, `filter`, `filter+nano` (the
-filter tracker with its learned re-detector on) and `learned` (NanoTrack v2 run by sketchpilot
+Runs, in one process and on the same frames, `paper`, `default`, `default+nano` (the
+default with its learned re-detector on) and `learned` (NanoTrack v2 run by sketchpilot
 with a checking filter, `sketchpilot.vision.learned`) from sketchpilot, OpenCV's legacy
 MOSSE, KCF and CSRT, and NanoTrack v2 as OpenCV runs it (`cv2.TrackerNano` on the model
 files sketchpilot ships), every tracker on one thread, on:
@@ -18,15 +18,15 @@ It prints per sequence and frame-weighted per group: success AUC (21 IoU thresho
 precision at 20 px, fps of `update` alone and its p99 time, the share of frames
 reported lost, and `ok-off`: the frames reported ok with the box off the target (IoU
 under 0.3, or the target hidden) out of those reported ok; success AUC and fps by
-box-size class (longer side under 16 px, 16-48, over 48); the learned and the filter
+box-size class (longer side under 16 px, 16-48, over 48); the default and the learned
 tracker against the better of CSRT and NanoTrack (the goals: AUC ratio, fps ratio against
-CSRT, p99, no size class below CSRT); the filter tracker's PSR on frames with IoU
+CSRT, p99, no size class below CSRT); the default tracker's PSR on frames with IoU
 >= 0.5 against frames below; its update time by box size.
 OTB conventions: the first frame is not scored; a tracker that reports lost keeps its
 last box.
 
     python bench/tracker.py [--seq-root DIR ...] [--scale S] [--seed N] [--only NAME]
-                            [--trackers learned,filter,cv-csrt,nano]
+                            [--trackers default,cv-csrt,nano]
 """
 
 from __future__ import annotations
@@ -61,15 +61,15 @@ from sketchpilot.vision.tracker import Tracker
 Image = npt.NDArray[np.uint8]
 ALL_TRACKERS = (
     "paper",
-    "filter",
-    "filter+nano",
+    "default",
+    "default+nano",
     "learned",
     "cv-mosse",
     "cv-kcf",
     "cv-csrt",
     "nano",
 )
-# The goals compare the filter tracker with the better of these two.
+# The goals compare the default tracker with the better of these two.
 RIVALS = ("cv-csrt", "nano")
 SIZE_CLASSES = ("<16", "16-48", ">48")
 
@@ -117,7 +117,7 @@ class OpenCvTracker:
 
 
 class OurTracker:
-    """One of sketchpilot's trackers by name; "filter+nano" is the filter tracker with its
+    """One of sketchpilot's trackers by name; "default+nano" is the default with its
     learned re-detector on (`DefaultParams.redetect`)."""
 
     def __init__(self, kind: str, seed: int) -> None:
@@ -126,7 +126,7 @@ class OurTracker:
 
     def _make(self) -> Tracker:
         rng = np.random.default_rng(self._seed)
-        if self._kind == "filter+nano":
+        if self._kind == "default+nano":
             return DefaultTracker(DefaultParams(redetect=True), rng)
         return make_tracker(self._kind, rng)
 
@@ -148,13 +148,13 @@ class OurTracker:
 def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCvTracker]:
     makers: dict[str, Callable[[], OurTracker | OpenCvTracker]] = {
         "paper": lambda: OurTracker("paper", seed),
-        "filter": lambda: OurTracker("filter", seed),
-        "filter+nano": lambda: OurTracker("filter+nano", seed),
+        "default": lambda: OurTracker("default", seed),
+        "default+nano": lambda: OurTracker("default+nano", seed),
         "learned": lambda: OurTracker("learned", seed),
         "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
         "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
         "cv-csrt": lambda: OpenCvTracker(cv2.TrackerCSRT_create),
-        # NanoTrack v2 on the model files the filter tracker ships for re-detection.
+        # NanoTrack v2 on the model files the default tracker ships for re-detection.
         "nano": lambda: OpenCvTracker(create_nano),
     }
     return {name: makers[name]() for name in names}
@@ -372,7 +372,7 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
     good = np.array([p for p, iou in pairs if iou >= 0.5 and math.isfinite(p)])
     bad = np.array([p for p, iou in pairs if 0 <= iou < 0.5 and math.isfinite(p)])
     hidden = np.array([p for p, iou in pairs if iou < 0 and math.isfinite(p)])
-    print(f"\nPSR of the filter tracker, {label} frames (IoU against ground truth):")
+    print(f"\nPSR of the default tracker, {label} frames (IoU against ground truth):")
     classes = (("IoU >= 0.5", good), ("IoU <  0.5", bad), ("hidden    ", hidden))
     for what, values in classes:
         if values.size == 0:
@@ -391,7 +391,7 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
 
 
 def timing_by_size(seed: int) -> None:
-    """The filter tracker's update time on synthetic targets of several sizes.
+    """The default tracker's update time on synthetic targets of several sizes.
 
     Wall-clock times include whatever else the machine runs; the thread's CPU time
     (`time.thread_time`) leaves out the time the process waited for a core, so on a
@@ -399,14 +399,14 @@ def timing_by_size(seed: int) -> None:
     """
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     print(
-        "\nfilter tracker update time by box side (640x360, synthetic, 120 frames each; "
+        "\ndefault tracker update time by box side (640x360, synthetic, 120 frames each; "
         f"load average {load:.1f} on {os.cpu_count()} cores):"
     )
     for side in (8, 12, 16, 32, 64, 100, 150):
         params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
         scene = SyntheticScene(params, np.random.default_rng([seed, side]))
         frames = [scene.frame(k) for k in range(scene.n_frames)]
-        tracker = make_tracker("filter", np.random.default_rng(seed))
+        tracker = make_tracker("default", np.random.default_rng(seed))
         tracker.init(frames[0], scene.box(0))
         wall, cpu = [], []
         for image in frames[1:]:
@@ -471,9 +471,9 @@ def report_goals(
     scores: dict[tuple[str, str], list[Score]],
     timings: dict[tuple[str, str], Timing],
     tallies: dict[tuple[str, str], Tally],
-    ours: str = "learned",
+    ours: str = "default",
 ) -> None:
-    """One of ours (the filter tracker) against the better of CSRT and NanoTrack, as
+    """One of ours (the default tracker) against the better of CSRT and NanoTrack, as
     the goals read."""
     rivals = [r for r in RIVALS if r in names]
     if ours not in names or not rivals:
@@ -521,7 +521,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timing-only",
         action="store_true",
-        help="only the filter tracker's update time by box side (wall clock and CPU)",
+        help="only the default tracker's update time by box side (wall clock and CPU)",
     )
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
@@ -582,8 +582,8 @@ def main(argv: list[str] | None = None) -> int:
                     tallies.setdefault((group, name), Tally()).add(seq, run)
                     lost.setdefault((group, name), []).extend(run.ok)
                     asked[(group, name)] = asked.get((group, name), 0) + run.asked
-            if "filter" in runs:
-                default = runs["filter"]
+            if "default" in runs:
+                default = runs["default"]
                 pairs = psr_pairs.setdefault(seq.group, [])
                 for box, truth, confidence in zip(
                     default.boxes, seq.truth[1:], default.psr, strict=True
@@ -604,11 +604,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {name}: network asked on {asked[(group, name)]} of {frames} frames")
         report_classes(group, names, tallies)
     for group in groups:
-        for ours in ("learned", "filter"):
+        for ours in ("default", "learned"):
             report_goals(group, names, scores, timings, tallies, ours)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)
-    if not args.no_synthetic and "filter" in names:
+    if not args.no_synthetic and "default" in names:
         timing_by_size(args.seed)
     return 0
 

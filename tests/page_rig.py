@@ -41,7 +41,7 @@ class Page:
 
 @contextlib.asynccontextmanager
 async def serve_page(
-    handle: DroneHandle, clock: Clock, data_dir: Path, *, tracker: str = "filter"
+    handle: DroneHandle, clock: Clock, data_dir: Path, *, tracker: str = "default"
 ) -> AsyncIterator[Page]:
     """`serve` flying `handle`'s drone, and a page on it."""
     options = ServeOptions("127.0.0.1", 0, Auth(TOKEN), 0.5, data_dir, tracker=tracker)

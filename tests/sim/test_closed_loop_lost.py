@@ -51,7 +51,7 @@ def test_a_target_taken_out_of_view_is_lost_collection_pauses_and_the_browser_is
             drone,
             clock,
             StationParams(flight=FlightParams(lost_timeout_s=3.0, track_in_thread=False)),
-            tracker_factory=lambda: make_tracker("filter", rng),
+            tracker_factory=lambda: make_tracker("default", rng),
             collector=collector,
         )
         flight = core.flight

@@ -1,7 +1,7 @@
 """ORBIT on the real simulator: once round the ball, collecting as it goes.
 
 The flight is judged twice: with the simulator's ground-truth box as the "tracker"
-(the orbit and the collection alone), and with the real filter tracker. And once past
+(the orbit and the collection alone), and with the real default tracker. And once past
 a vase that hides the ball for a moment (the obstacle scene), with the ground truth.
 """
 
@@ -79,12 +79,12 @@ def test_an_orbit_of_360_degrees_collects_30_images_covering_90_percent_of_views
     tmp_path: Path,
 ) -> None:
     # The quick camera: the orbit's own part renders a quarter of the pixels (the
-    # filter tracker, below, is judged at the full size, where it holds all round).
+    # default tracker, below, is judged at the full size, where it holds all round).
     check(orbit_once(tmp_path, "truth", quick_camera()))
 
 
 def test_an_orbit_with_the_default_tracker_also_goes_all_the_way_round(tmp_path: Path) -> None:
-    check(orbit_once(tmp_path, "filter"))
+    check(orbit_once(tmp_path, "default"))
 
 
 def test_an_orbit_past_a_vase_that_hides_the_ball_searches_finds_it_again_and_goes_round(

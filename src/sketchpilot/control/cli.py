@@ -22,12 +22,7 @@ from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
 from sketchpilot.dataset.collector import CollectorParams
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.errors import UsageError
-from sketchpilot.vision.factory import (
-    DEFAULT_TRACKER,
-    TRACKER_HELP,
-    TRACKER_KINDS,
-    check_tracker,
-)
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -106,9 +101,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument(
         "--tracker",
         choices=(*TRACKER_KINDS, TRUTH_TRACKER),
-        default=DEFAULT_TRACKER,
+        default="default",
         help=f"the tracker. {TRACKER_HELP}; truth: the simulator's ground-truth box, to "
-        f"judge the flight apart from tracking errors (default: {DEFAULT_TRACKER})",
+        "judge the flight apart from tracking errors (default: default)",
     )
     parser.add_argument(
         "--angle",

@@ -39,7 +39,7 @@ from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.sketch import Pad
-from sketchpilot.vision.factory import DEFAULT_TRACKER, make_tracker
+from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 PILOT_ID = "script"
@@ -105,7 +105,7 @@ class GroundTruthTracker:
 class SimFlight:
     """The stepped simulator with the whole control stack (see the module docstring).
 
-    Use it as an async context manager. tracker: a kind `make_tracker` builds, or "truth" for
+    Use it as an async context manager. tracker: "default" or "paper", or "truth" for
     `GroundTruthTracker`. seed: the tracker's random numbers. data_dir: where
     collections go (None: no collector).
     """
@@ -114,7 +114,7 @@ class SimFlight:
         self,
         config: SimConfig | None = None,
         *,
-        tracker: str = DEFAULT_TRACKER,
+        tracker: str = "default",
         seed: int = 0,
         flight_params: FlightParams | None = None,
         data_dir: Path | None = None,

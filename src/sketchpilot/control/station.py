@@ -52,7 +52,7 @@ from sketchpilot.events import (
     UserAction,
 )
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.factory import DEFAULT_TRACKER, make_tracker
+from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 log = logging.getLogger(__name__)
@@ -323,7 +323,7 @@ def build_station(
     collector: DatasetCollector | None = None,
     after_frame: Callable[[Frame], None] | None = None,
     tracker_seed: int | None = None,
-    tracker: str = DEFAULT_TRACKER,
+    tracker: str = "default",
 ) -> Station:
     """The station for `drone`, built in one place.
 

@@ -1,5 +1,5 @@
 """Vision: trackers that follow a user-selected object in the camera frames.
 
-`make_tracker("learned" | "filter" | "paper", rng)` builds one; see `sketchpilot.vision.tracker`
+`make_tracker("default" | "paper", rng)` builds one; see `sketchpilot.vision.tracker`
 for the interface and `sketchpilot.vision.draw` for overlays.
 """

@@ -17,13 +17,7 @@ import numpy.typing as npt
 
 from sketchpilot.errors import CommandRejected, UsageError
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.factory import (
-    DEFAULT_TRACKER,
-    TRACKER_HELP,
-    TRACKER_KINDS,
-    check_tracker,
-    make_tracker,
-)
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker, make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
@@ -55,8 +49,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument(
         "--tracker",
         choices=TRACKER_KINDS,
-        default=DEFAULT_TRACKER,
-        help=f"{TRACKER_HELP} (default: {DEFAULT_TRACKER})",
+        default="default",
+        help=f"{TRACKER_HELP} (default: default)",
     )
     parser.add_argument(
         "--scale",

@@ -1,4 +1,4 @@
-"""The filter tracker: MOSSE with the improvements that measurement on drone video asks for.
+"""The default tracker: MOSSE with the improvements that measurement on drone video asks for.
 
 Built on the paper's filter (`sketchpilot.vision.mosse`), it changes what decides
 accuracy on real drone video (measured with `bench/tracker.py`):

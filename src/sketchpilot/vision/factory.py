@@ -11,17 +11,15 @@ from sketchpilot.vision.mosse import MosseParams, MosseTracker
 from sketchpilot.vision.siamese import model_paths, network, runtime_available
 from sketchpilot.vision.tracker import Tracker
 
-TRACKER_KINDS = ("learned", "filter", "paper")
-# What --tracker is when not given.
-DEFAULT_TRACKER = "learned"
+TRACKER_KINDS = ("default", "paper", "learned")
 
 # The kinds, for --help texts.
 TRACKER_HELP = (
-    "learned: a small learned network (NanoTrack v2, shipped with sketchpilot) checked "
-    "by a correlation filter, 2-4 ms a frame; it holds people and vehicles in real drone "
-    "video far better than the filter and says ok almost only on the target. filter: "
-    "the improved correlation filter alone, about a third less CPU time a frame. paper: "
-    "MOSSE as published (Bolme et al. 2010)"
+    "default: the improved correlation filter. paper: MOSSE as published (Bolme et al. "
+    "2010). learned: a small learned network (NanoTrack v2, shipped with sketchpilot) "
+    "checked by a correlation filter; it holds people and vehicles in real drone video "
+    "far better and says ok almost only on the target, for about a third more CPU time "
+    "a frame than the default (2-4 ms)"
 )
 
 
@@ -40,10 +38,9 @@ def check_tracker(kind: str, option: str = "--tracker") -> None:
 def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
     """A new tracker with its default parameters.
 
-    kind: "learned" (NanoTrack v2 with a checking filter: `sketchpilot.vision.learned`,
-        the default), "filter" (MOSSE with a padded window, scale estimation, a failure
-        check and re-acquisition: `sketchpilot.vision.default`) or "paper" (MOSSE as
-        Bolme et al. 2010 describe it).
+    kind: "default" (MOSSE with a padded window, scale estimation, a failure check and
+        re-acquisition), "paper" (MOSSE as Bolme et al. 2010 describe it) or "learned"
+        (NanoTrack v2 with a checking filter: `sketchpilot.vision.learned`).
     rng: the random numbers for the first filter's training warps.
 
     Raises:
@@ -51,7 +48,7 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
             installation without ONNX Runtime or whose model files are missing or
             will not load.
     """
-    if kind == "filter":
+    if kind == "default":
         return DefaultTracker(DefaultParams(), rng)
     if kind == "paper":
         return MosseTracker(MosseParams(), rng)
@@ -59,7 +56,7 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
         if not runtime_available():
             raise ValueError(
                 "the learned tracker needs ONNX Runtime (the onnxruntime package), which "
-                "this installation lacks: reinstall sketchpilot, or use --tracker filter"
+                "this installation lacks: reinstall sketchpilot, or use the default tracker"
             )
         try:
             model_paths()
@@ -72,7 +69,7 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
         except Exception as exc:  # ONNX Runtime and OpenCV raise their own kinds
             raise ValueError(
                 f"the learned tracker's network would not load ({exc}): reinstall "
-                "sketchpilot, or use --tracker filter"
+                "sketchpilot, or use the default tracker"
             ) from None
         return LearnedTracker(LearnedParams(), rng)
     raise ValueError(f"unknown tracker {kind!r}; choose one of {', '.join(TRACKER_KINDS)}")

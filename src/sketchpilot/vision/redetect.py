@@ -1,4 +1,4 @@
-"""A learned re-detector for the filter tracker, and NanoTrack v2 as OpenCV runs it.
+"""A learned re-detector for the default tracker, and NanoTrack v2 as OpenCV runs it.
 
 The correlation filter is fast but, once it has lost the target (an occlusion, a fast
 jump, a pose change), it only finds it again if the target comes back to where it was

@@ -27,12 +27,7 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import (
-    DEFAULT_TRACKER,
-    TRACKER_HELP,
-    TRACKER_KINDS,
-    check_tracker,
-)
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.session import HubParams
@@ -96,9 +91,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     web_group.add_argument(
         "--tracker",
         choices=TRACKER_KINDS,
-        default=DEFAULT_TRACKER,
-        help=f"the tracker for a target drawn on the video. {TRACKER_HELP} "
-        f"(default: {DEFAULT_TRACKER})",
+        default="default",
+        help=f"the tracker for a target drawn on the video. {TRACKER_HELP} (default: default)",
     )
     web_group.add_argument(
         "--orbit-max-radius",
@@ -141,7 +135,7 @@ class ServeOptions:
     speed_limit: float
     data_dir: Path
     orbit_max_radius_m: float = OrbitParams().max_radius_m
-    tracker: str = DEFAULT_TRACKER
+    tracker: str = "default"
 
 
 def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:

@@ -66,7 +66,7 @@ def notices(events: list[Event]) -> list[FlightNotice]:
 
 
 def flight(clock: FakeClock, **kwargs: object) -> Flight:
-    return Flight(lambda: make_tracker("filter", np.random.default_rng(1)), clock, **kwargs)  # type: ignore[arg-type]
+    return Flight(lambda: make_tracker("default", np.random.default_rng(1)), clock, **kwargs)  # type: ignore[arg-type]
 
 
 def feed(f: Flight, camera: Camera, n: int) -> None:

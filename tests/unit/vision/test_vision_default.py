@@ -1,4 +1,4 @@
-"""The filter tracker: sub-pixel shifts, zoom, loss and re-acquisition, bad input."""
+"""The default tracker: sub-pixel shifts, zoom, loss and re-acquisition, bad input."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The filter tracker (`--tracker filter`)'s confidence while the target is hidden behind something.
+"""The default tracker's confidence while the target is hidden behind something.
 
 A textured disc passes behind a textured vertical bar (`CrossingScene`, synthetic, no
 data files): while the disc is out of sight the tracker must say so, must not learn

@@ -1,4 +1,4 @@
-"""The filter tracker on small targets, turning targets, and its learned re-detector.
+"""The default tracker on small targets, turning targets, and its learned re-detector.
 
 Synthetic sequences only (no data files): a textured disc over a textured, panning
 background (`sketchpilot.vision.synthetic`), and a textured patch that stretches.

@@ -9,15 +9,15 @@ import pytest
 
 from sketchpilot.vision import factory, siamese
 from sketchpilot.vision.default import DefaultTracker
-from sketchpilot.vision.factory import DEFAULT_TRACKER, TRACKER_KINDS, make_tracker
+from sketchpilot.vision.factory import TRACKER_KINDS, make_tracker
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.mosse import MosseTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 
 def test_make_tracker_builds_each_kind_with_default_parameters() -> None:
-    assert TRACKER_KINDS == ("learned", "filter", "paper") and DEFAULT_TRACKER == "learned"
-    default = make_tracker("filter", np.random.default_rng(0))
+    assert TRACKER_KINDS == ("default", "paper", "learned")
+    default = make_tracker("default", np.random.default_rng(0))
     assert isinstance(default, DefaultTracker) and not default.params.redetect
     paper = make_tracker("paper", np.random.default_rng(0))
     assert isinstance(paper, MosseTracker)
@@ -43,7 +43,7 @@ def test_without_onnx_runtime_the_learned_tracker_is_refused_with_what_to_do(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.setattr(factory, "runtime_available", lambda: False)
-    with pytest.raises(ValueError, match=r"ONNX Runtime .* use --tracker filter"):
+    with pytest.raises(ValueError, match=r"ONNX Runtime .* use the default tracker"):
         make_tracker("learned", np.random.default_rng(0))
 
 
@@ -51,7 +51,7 @@ def test_make_tracker_rejects_an_unknown_kind_or_a_missing_generator() -> None:
     with pytest.raises(ValueError, match="unknown tracker 'csrt'"):
         make_tracker("csrt", np.random.default_rng(0))
     with pytest.raises(ValueError, match="Generator"):
-        make_tracker("filter", None)  # type: ignore[arg-type]
+        make_tracker("default", None)  # type: ignore[arg-type]
 
 
 def test_a_damaged_model_file_is_refused_when_the_tracker_is_made(

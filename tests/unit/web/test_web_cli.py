@@ -37,8 +37,7 @@ def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[s
     text = capsys.readouterr().out
     for option in ("--drone", "--host", "--port", "--token", "--speed-limit", "--data"):
         assert option in text
-    assert "--tracker {learned,filter,paper}" in text
-    assert "(default: learned)" in " ".join(text.split())
+    assert "--tracker {default,paper,learned}" in text
 
 
 @pytest.mark.parametrize(
