@@ -55,8 +55,8 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
-from sketchpilot.vision.redetect import NanoRedetector
 from sketchpilot.vision.scale import ScaleSearch, parabola_offset
+from sketchpilot.vision.siamese import SiameseTracker
 from sketchpilot.vision.tracker import TrackResult
 from sketchpilot.vision.views import Candidate, Views, unit
 
@@ -98,7 +98,8 @@ class DefaultTracker:
         self._window = np.ones((1, 1), np.float32)
         self._template0 = np.zeros(1, np.float32)
         self._template = np.zeros(1, np.float32)
-        self._redetector: NanoRedetector | None = None
+        # The learned re-detector (`redetect`): NanoTrack v2 on the first frame's template.
+        self._redetector: SiameseTracker | None = None
         self._seated = False
         self._baseline = Baseline(
             params.psr_warmup_frames, params.psr_rise_rate, params.psr_fall_rate
@@ -208,7 +209,7 @@ class DefaultTracker:
         self._template0 = self._appearance(views, self._cx, self._cy)
         self._template = self._template0.copy()
         self._lost_frames = 0
-        self._redetector = NanoRedetector(to_bgr(image), box) if p.redetect else None
+        self._redetector = SiameseTracker(to_bgr(image), box) if p.redetect else None
         self._seated = False
         self._baseline.reset()
         self._contrast.reset()
@@ -281,7 +282,7 @@ class DefaultTracker:
             self._redetector.seat(self.box_px)
             self._seated = True
         detection = self._redetector.search(views.colour_image)
-        if detection is None or detection.score < p.redetect_score:
+        if detection.score < p.redetect_score:
             return None
         box = detection.box_px
         previous = self.box_px

@@ -63,7 +63,7 @@ class DefaultParams:
         keeps the first box's width-to-height ratio.
     colour: the colour model's settings (merge_factor 0 turns it off).
     redetect: while lost, ask the learned re-detector (NanoTrack v2,
-        `sketchpilot.vision.redetect`) where the target is; off by default, since on
+        `sketchpilot.vision.siamese`) where the target is; off by default, since on
         the benchmark's real video it did not pay for its cost (bench/tracker_loo.py).
     redetect_after, redetect_every: the first try after this many lost frames, then
         one try every this many frames.

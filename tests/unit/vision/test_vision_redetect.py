@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.redetect import NanoRedetector, model_paths
+from sketchpilot.vision.siamese import SiameseTracker, model_paths
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 
@@ -23,7 +23,7 @@ def test_seated_away_from_the_start_it_finds_the_target_where_it_moved() -> None
         np.random.default_rng(3),
     )
     first = scene.box(0)
-    redetector = NanoRedetector(scene.frame(0), first)
+    redetector = SiameseTracker(scene.frame(0), first)
     k = 40
     truth = scene.box(k)
     # Seated a box side off the target, where a correlation filter might have lost it.
@@ -31,7 +31,6 @@ def test_seated_away_from_the_start_it_finds_the_target_where_it_moved() -> None
         BoxPx.from_center(truth.cx + truth.w, truth.cy - 0.5 * truth.h, truth.w, truth.h)
     )
     found = redetector.search(scene.frame(k))
-    assert found is not None
     assert found.score > 0.5
     assert found.box_px.iou(truth) > 0.5
     assert abs(found.box_px.cx - first.cx) > 20  # not simply the first frame's position
