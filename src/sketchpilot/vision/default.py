@@ -57,7 +57,7 @@ from sketchpilot.vision.mosse import (
 )
 from sketchpilot.vision.scale import ScaleSearch, parabola_offset
 from sketchpilot.vision.siamese import SiameseTracker
-from sketchpilot.vision.tracker import TrackResult
+from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 from sketchpilot.vision.views import Candidate, Views, unit
 
 __all__ = ["DEFAULT_ASPECT", "DEFAULT_MOSSE", "DefaultParams", "DefaultTracker"]
@@ -74,10 +74,7 @@ class DefaultTracker:
     """
 
     def __init__(self, params: DefaultParams, rng: np.random.Generator) -> None:
-        if not isinstance(params, DefaultParams):
-            raise ValueError(f"params must be DefaultParams, got {type(params).__name__}")
-        if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        check_tracker_args(params, DefaultParams, rng)
         self.params = params
         self._rng = rng
         self._started = False

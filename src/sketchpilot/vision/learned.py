@@ -47,7 +47,7 @@ from sketchpilot.vision.mosse import (
 )
 from sketchpilot.vision.scale import parabola_offset
 from sketchpilot.vision.siamese import SiameseParams, SiameseTracker
-from sketchpilot.vision.tracker import TrackResult
+from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 
 FloatArray = npt.NDArray[np.float32]
 
@@ -148,10 +148,7 @@ class LearnedTracker:
     """
 
     def __init__(self, params: LearnedParams, rng: np.random.Generator) -> None:
-        if not isinstance(params, LearnedParams):
-            raise ValueError(f"params must be LearnedParams, got {type(params).__name__}")
-        if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        check_tracker_args(params, LearnedParams, rng)
         self.params = params
         self._rng = rng
         self._net: SiameseTracker | None = None

@@ -33,7 +33,7 @@ import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.image import FramePyramid, box_in_frame, check_frame_size, to_grey
-from sketchpilot.vision.tracker import TrackResult
+from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 
 FloatArray = npt.NDArray[np.float32]
 ComplexArray = npt.NDArray[np.complex64]
@@ -316,10 +316,7 @@ class MosseTracker:
     """
 
     def __init__(self, params: MosseParams, rng: np.random.Generator) -> None:
-        if not isinstance(params, MosseParams):
-            raise ValueError(f"params must be MosseParams, got {type(params).__name__}")
-        if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        check_tracker_args(params, MosseParams, rng)
         self.params = params
         self._rng = rng
         self._filter: CorrelationFilter | None = None

@@ -39,3 +39,15 @@ class Tracker(Protocol):
     def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult: ...
 
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult: ...
+
+
+def check_tracker_args(params: object, params_type: type, rng: object) -> None:
+    """Refuse a tracker's settings of another type or random numbers not a numpy Generator.
+
+    Raises:
+        ValueError: either is not what the tracker takes.
+    """
+    if not isinstance(params, params_type):
+        raise ValueError(f"params must be {params_type.__name__}, got {type(params).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
