@@ -157,8 +157,7 @@ class LearnedTracker:
             params.mosse.epsilon,
         )
         self._window = hann_window(params.window_cells, params.window_cells)
-        self._box = BoxPx(0.0, 0.0, 1.0, 1.0)
-        # The boxes of the last jump_frames frames, oldest first.
+        # The boxes of the last jump_frames frames, oldest first (the last: this box).
         self._recent: deque[BoxPx] = deque(maxlen=params.jump_frames)
         self._frame_shape = (0, 0)
         self._first_look: FloatArray = np.zeros(0, np.float32)
@@ -206,7 +205,6 @@ class LearnedTracker:
             training.append(preprocess(warp_about_centre(raw, linear), self._window)[None])
         self._filter.fit(training)
         self._net = SiameseTracker(bgr, box, self.params.siamese)
-        self._box = box
         self._recent.clear()
         self._recent.append(box)
         self._frame_shape = (pyramid.height_px, pyramid.width_px)
@@ -228,7 +226,7 @@ class LearnedTracker:
         bgr = to_bgr(image)
         pyramid = FramePyramid(bgr)
         check_frame_size(pyramid, self._frame_shape)
-        last = self._box
+        last = self._recent[-1]
         self.asked += 1
         self._net.seat(last)
         found = self._net.search(bgr)
@@ -259,7 +257,6 @@ class LearnedTracker:
         sure = score >= p.sure_score and agree and similarity >= p.ok_similarity
         learn = sure and self._vouch is None
         ok = learn and confidence >= p.ok_psr
-        self._box = box
         self._recent.append(box)
         if learn:
             self._filter.update(features, p.mosse.learning_rate)
