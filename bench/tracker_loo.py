@@ -48,7 +48,7 @@ from sketchpilot.vision.score import Score, pooled, score
 from sketchpilot.vision.tracker import Tracker
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tracker import OpenCvTracker, Sequence, real_sequences
+from tracker import OFF_TARGET_IOU, OpenCvTracker, Sequence, real_sequences
 
 DEFAULT_ROOTS = (Path("../shared/data/uav123"), Path("../shared/data/uav-extra"))
 BASE = DefaultParams()
@@ -163,7 +163,7 @@ def run_ours(seq: Sequence, params: Settings) -> tuple[Score, float, OkCount]:
         boxes.append(result.box_px)
         if result.ok:
             iou = -1.0 if truth is None else result.box_px.iou(truth)
-            count = count + OkCount(int(iou >= 0.5), int(iou < 0.3), 1)
+            count = count + OkCount(int(iou >= 0.5), int(iou < OFF_TARGET_IOU), 1)
     return _score(seq, boxes), total, count
 
 
