@@ -30,6 +30,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -172,14 +173,21 @@ class LearnedTracker:
         # gives a smooth response whose peak means little.
         return max(1.0, self.params.padding * math.sqrt(box.w * box.h) / self.params.window_cells)
 
-    def _features(self, pyramid: FramePyramid, cx: float, cy: float, cell_px: float) -> FloatArray:
+    def _filter_window(self, pyramid: FramePyramid, box: BoxPx) -> tuple[float, FloatArray]:
+        """The checking filter's grey window about the box: (frame pixels a cell, window)."""
         n = self.params.window_cells
-        return preprocess(pyramid.window(cx, cy, n, n, cell_px), self._window)[None]
+        cell = self._cell_px(box)
+        return cell, pyramid.window(box.cx, box.cy, n, n, cell)
 
-    def _look_at(self, pyramid: FramePyramid, box: BoxPx) -> FloatArray:
+    def _look_from(self, window: FloatArray, box: BoxPx, cell: float) -> FloatArray:
+        """The box's grey look, cut from the middle of the filter's window (no second
+        sampling of the frame)."""
         n = self.params.look_cells
-        side = math.sqrt(box.w * box.h)
-        return _unit(pyramid.window(box.cx, box.cy, n, n, side / n)).ravel()
+        half = max(2, round(math.sqrt(box.w * box.h) / (2.0 * cell)))
+        mid = window.shape[0] // 2
+        lo, hi = max(0, mid - half), min(window.shape[0], mid + half)
+        look = cv2.resize(window[lo:hi, lo:hi], (n, n), interpolation=cv2.INTER_AREA)
+        return _unit(np.asarray(look, np.float32)).ravel()
 
     def _similarity(self, look: FloatArray) -> float:
         return max(float(look @ self._first_look), float(look @ self._look))
@@ -195,10 +203,7 @@ class LearnedTracker:
         pyramid = FramePyramid(bgr)
         box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
         m = self.params.mosse
-        cell = self._cell_px(box)
-        raw = pyramid.window(
-            box.cx, box.cy, self.params.window_cells, self.params.window_cells, cell
-        )
+        cell, raw = self._filter_window(pyramid, box)
         training = []
         for _ in range(m.n_init_warps):
             linear = random_affine(self._rng, m.warp_rotation_rad, m.warp_distortion)
@@ -208,7 +213,7 @@ class LearnedTracker:
         self._recent.clear()
         self._recent.append(box)
         self._frame_shape = (pyramid.height_px, pyramid.width_px)
-        self._first_look = self._look_at(pyramid, box)
+        self._first_look = self._look_from(raw, box, cell)
         self._look = self._first_look.copy()
         self._vouch = None
         self.asked = 0
@@ -231,14 +236,14 @@ class LearnedTracker:
         self._net.seat(last)
         found = self._net.search(bgr)
         box, score = found.box_px, found.score
-        cell = self._cell_px(box)
-        features = self._features(pyramid, box.cx, box.cy, cell)
+        cell, raw = self._filter_window(pyramid, box)
+        features = preprocess(raw, self._window)[None]
         response = self._filter.respond(features)
         confidence = psr(response, p.mosse.psr_exclude_px)
         shift = _peak_cells(response)
         peak = (box.cx + shift[0] * cell, box.cy + shift[1] * cell)
         side = math.sqrt(last.w * last.h)
-        look = self._look_at(pyramid, box)
+        look = self._look_from(raw, box, cell)
         similarity = self._similarity(look)
         before = self._recent[0]
         moved = math.hypot(box.cx - before.cx, box.cy - before.cy)
