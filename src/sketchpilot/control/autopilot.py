@@ -341,9 +341,9 @@ class Autopilot:
     ) -> AutopilotOutput:
         """The command for one tracked frame captured at `time_s`.
 
-        A result that is not ok gives hover on every axis and leaves the controllers'
-        memory alone. telemetry may be None (no sample yet): the altitude limits and the
-        orbit's turn count then wait for one.
+        A result that is neither ok nor held gives hover on every axis and leaves the
+        controllers' memory alone. telemetry may be None (no sample yet): the altitude
+        limits and the orbit's turn count then wait for one.
 
         Raises:
             ValueError: no target is selected, the image size is not positive, or
@@ -354,7 +354,7 @@ class Autopilot:
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s!r}")
         error_x, error_y = centroid_errors(result.box_px, width_px, height_px)
-        if not result.ok:
+        if not result.on_target:
             return AutopilotOutput(PartialCommand(0.0, 0.0, 0.0, 0.0), error_x, error_y)
         last_s = self._last_time_s
         if self._last_output is not None and last_s is not None and time_s <= last_s:

@@ -292,12 +292,15 @@ class Flight:
             return None
         if result is None:
             return None  # no target, or a new selection (or a release) came in meanwhile
-        if result.ok and not self._autopilot.plausible(result.box_px, telemetry, frame.width_px):
+        if result.on_target and not self._autopilot.plausible(
+            result.box_px, telemetry, frame.width_px
+        ):
             # On something where the orbit knows the target is not (what hid it): lost.
-            result = dataclasses.replace(result, ok=False)
+            result = dataclasses.replace(result, ok=False, held=False)
         now_s = self._clock.now_s()
         last = None if self._decision is None else self._decision.command
-        if self._modes.on_result(result.ok, now_s, last):
+        # A held frame is followed as an ok one (not a loss); only ok frames are kept.
+        if self._modes.on_result(result.on_target, now_s, last):
             self._decision = None
         self._reselect(frame)
         self._check_lost_timeout(now_s)
@@ -305,7 +308,7 @@ class Flight:
             self._publish(Tracked(frame, result, self._modes.mode))
         if self._holds.grounded:
             self._decision = None  # nothing is flown on the ground, not even the last one
-        elif self._modes.mode in (Mode.TRACKING, Mode.ORBIT) and result.ok:
+        elif self._modes.mode in (Mode.TRACKING, Mode.ORBIT) and result.on_target:
             self._decide(frame, result, telemetry, now_s)
         if self._modes.mode.collecting:
             self._keeper.offer(frame, result, telemetry, self._target_name)

@@ -240,6 +240,7 @@ def track_to_json(track: LoggedTrack) -> dict[str, Any]:
         "psr": r.psr,
         "ok": r.ok,
         "peak_px": [r.peak_px[0], r.peak_px[1]],
+        "held": r.held,
     }
 
 

@@ -135,6 +135,8 @@ def _track(obj: dict[str, Any]) -> LoggedTrack:
         psr=get_float(obj, "psr", "track"),
         ok=get_bool(obj, "ok", "track"),
         peak_px=(get_float(xy, "x", "track.peak_px"), get_float(xy, "y", "track.peak_px")),
+        # (logs written before trackers could hold have no "held")
+        held="held" in obj and get_bool(obj, "held", "track"),
     )
     return LoggedTrack(get_int(obj, "frame_id", "track"), result)
 

@@ -17,7 +17,8 @@ does not:
   than `jump_share` box sides from where the box was `jump_frames` frames before, as
   onto a look-alike: the network's cosine window spreads a jump over two or three
   frames) no frame is ok until the box looks like the target as it did before the
-  jump (`vouch_similarity`).
+  jump (`vouch_similarity`). A frame that passes every check but the look's is
+  `held`: the flight goes on following the box, and the dataset keeps no photo of it.
 
 The filter and the look learn only where the network is sure, the filter agrees and
 the box looks like the target, and not while a jump is unvouched for, so they do not
@@ -259,11 +260,14 @@ class LearnedTracker:
         # here (a look that learnt whatever the box held would follow a target going
         # behind a post onto the post).
         agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
-        sure = score >= p.sure_score and agree and similarity >= p.ok_similarity
-        learn = sure and self._vouch is None
+        checked = score >= p.sure_score and agree and self._vouch is None
+        learn = checked and similarity >= p.ok_similarity
         ok = learn and confidence >= p.ok_psr
+        # Every check but the look's: the target is held (the flight follows it) but
+        # not ok (no photo of it), as a ball turning its pattern away.
+        held = not ok and checked and confidence >= p.ok_psr
         self._recent.append(box)
         if learn:
             self._filter.update(features, p.mosse.learning_rate)
             self._look = _unit(self._look + p.look_rate * (look - self._look))
-        return TrackResult(box, confidence, ok, peak)
+        return TrackResult(box, confidence, ok, peak, held)

@@ -23,14 +23,26 @@ class TrackResult:
     box_px: the target's box in the frame's pixels (the last good box when lost).
     psr: peak-to-sidelobe ratio of the correlation response (the confidence; the paper
     sees 20-60 on good tracking, under 7 when lost).
-    ok: the tracker believes it is on the target (PSR and its other checks).
+    ok: the tracker believes it is on the target (PSR and its other checks): the
+        dataset keeps photos of ok frames only.
     peak_px: the response peak's position in the frame, in pixels (x, y).
+    held: not ok, but the tracker still holds the target's box: every check passed
+        but the one that guards the photos (the learned tracker: the box does not look
+        as the target did, as when a ball turns its pattern away). The flight follows
+        a held box as an ok one and keeps no photo of it; trackers without such a
+        check never hold.
     """
 
     box_px: BoxPx
     psr: float
     ok: bool
     peak_px: tuple[float, float]
+    held: bool = False
+
+    @property
+    def on_target(self) -> bool:
+        """Ok or held: the flight goes on following the box (not a loss)."""
+        return self.ok or self.held
 
 
 class Tracker(Protocol):

@@ -185,7 +185,7 @@ class Hub:
             self.announce(EventLevel.INFO, event.code.value, event.text)
         elif isinstance(event, Tracked):
             r = event.result
-            self.broadcast(OverlayMsg(event.frame.frame_id, r.box_px, r.psr, r.ok))
+            self.broadcast(OverlayMsg(event.frame.frame_id, r.box_px, r.psr, r.ok, r.held))
 
     def show(self, session: ClientSession) -> None:
         """Send the state to one client now (ahead of the next broadcast)."""

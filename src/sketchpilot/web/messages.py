@@ -161,13 +161,15 @@ class StateMsg(Message):
 
 @dataclass(frozen=True, slots=True)
 class OverlayMsg(Message):
-    """The tracked box on one frame, for drawing over the video."""
+    """The tracked box on one frame, for drawing over the video (held: not ok, but
+    still followed, with no photo kept: `TrackResult.held`)."""
 
     TYPE: ClassVar[str] = "overlay"
     frame_id: int
     box_px: BoxPx
     psr: float
     ok: bool
+    held: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -29,6 +29,7 @@ from sketchpilot.events import Event, EventBus, FlightNotice, NoticeCode, Tracke
 from sketchpilot.geometry import BoxPx, Pose
 from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 FPS = 30.0
@@ -221,6 +222,37 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
     lines = (tmp_path / "ball" / "samples.jsonl").read_text().splitlines()
     assert len(lines) == kept_before
     assert json.loads((tmp_path / "ball" / "annotations.json").read_text())["images"]
+
+
+def test_a_held_target_is_followed_and_no_photo_of_it_is_kept(tmp_path: Path) -> None:
+    # The learned tracker asking for a look nothing reaches: each frame with the target
+    # in view passes every other check, so it is held and never ok.
+    clock = FakeClock()
+    camera = Camera(clock, occluded=(40, 400))
+    events: list[Event] = []
+    collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
+    f = Flight(
+        lambda: LearnedTracker(LearnedParams(ok_similarity=1.0), np.random.default_rng(1)),
+        clock,
+        params=FlightParams(lost_timeout_s=1.0),
+        collector=collector,
+        publish=events.append,
+    )
+    start(f, camera)
+    f.start_collection("ball", "soccer ball")
+    feed(f, camera, 39)
+    results = [e.result for e in events if isinstance(e, Tracked)]
+    assert len(results) == 39 and not any(r.ok for r in results)
+    assert sum(r.held for r in results) >= 35
+    # Followed as an ok target: no loss, and the autopilot steers on it...
+    assert f.mode is Mode.TRACKING
+    assert f.autopilot_command(clock.now_s()) is not None
+    assert f.pilot_axes() == frozenset({"roll", "pitch"})
+    # ...but nothing of it is kept.
+    assert collector.status().count == 0
+    # Hidden, it is neither ok nor held: lost.
+    feed(f, camera, 10)
+    assert f.mode is Mode.LOST
 
 
 def test_a_target_hidden_briefly_is_reacquired_and_tracking_goes_on() -> None:

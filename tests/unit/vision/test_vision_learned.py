@@ -99,6 +99,28 @@ def test_after_a_jump_frames_are_ok_only_once_the_box_looks_like_the_target() ->
         # It is the target still: it looks as before, so the jump is vouched for; when
         # the look asked for is one nothing reaches, no frame after the jump is ok.
         assert all(r.ok for r in after[4:]) if ok_after else not any(r.ok for r in after)
+        # An unvouched jump is not held either: the flight calls it a loss.
+        assert ok_after or not any(r.held for r in after[:4])
+
+
+def test_a_box_that_passes_every_check_but_the_look_is_held_and_not_ok() -> None:
+    params = SyntheticParams(
+        width_px=320, height_px=180, radius_px=16, scale_end=1.0, path_px=(30, 10), n_frames=30
+    )
+    scene = SyntheticScene(params, np.random.default_rng(4))
+    for look, held_expected in ((LearnedParams().ok_similarity, False), (1.0, True)):
+        tracker = _tracker(LearnedParams(ok_similarity=look))
+        tracker.init(scene.frame(0), scene.box(0))
+        results = [tracker.update(scene.frame(k)) for k in range(1, scene.n_frames)]
+        assert all(r.box_px.iou(scene.box(k + 1)) > 0.5 for k, r in enumerate(results))
+        assert not any(r.ok and r.held for r in results)
+        if held_expected:
+            # A look nothing reaches: never ok, but held while the network is sure (the
+            # filter, which then never learns, disagrees on a few frames).
+            assert not any(r.ok for r in results)
+            assert sum(r.held for r in results) >= 0.8 * len(results)
+        else:
+            assert sum(r.ok for r in results) >= 0.9 * len(results)
 
 
 def test_frames_of_another_size_or_before_init_and_bad_settings_are_refused() -> None:

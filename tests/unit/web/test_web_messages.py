@@ -105,6 +105,7 @@ def test_server_messages_carry_their_type_and_units_in_field_names() -> None:
         "box_px": [1, 2, 3, 4],
         "psr": 9.0,
         "ok": False,
+        "held": False,
     }
     event = json.loads(encode(EventMsg(EventLevel.WARNING, "pilot_busy", "Ada is piloting")))
     assert event == {

@@ -116,13 +116,15 @@ export class CameraView {
       ctx.setLineDash([]);
     }
     if (this.trackFresh()) {
-      const { box_px: [x, y, bw, bh], psr, ok } = this.track;
-      ctx.strokeStyle = ok ? "#3ccf7a" : "#ffb020";
+      const { box_px: [x, y, bw, bh], psr, ok, held } = this.track;
+      // held: still followed, but no photo is kept (the target does not look as it did).
+      ctx.strokeStyle = ok ? "#3ccf7a" : held ? "#c9d43a" : "#ffb020";
       ctx.lineWidth = 3;
       ctx.strokeRect(x * sx, y * sy, bw * sx, bh * sy);
       ctx.fillStyle = ctx.strokeStyle;
       ctx.font = "600 12px system-ui, sans-serif";
-      ctx.fillText(`${ok ? "tracking" : "lost"} · PSR ${psr.toFixed(1)}`, x * sx, Math.max(12, y * sy - 5));
+      const label = ok ? "tracking" : held ? "holding, no photos" : "lost";
+      ctx.fillText(`${label} · PSR ${psr.toFixed(1)}`, x * sx, Math.max(12, y * sy - 5));
     }
     if (this.path && this.path.length > 1) {
       ctx.strokeStyle = "#fff";
