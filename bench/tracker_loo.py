@@ -65,7 +65,7 @@ def network_grid() -> dict[str, Settings]:
     out: dict[str, Settings] = {}
     base = LearnedParams()
     for psr in (base.ok_psr, 7.0, 9.0):
-        for similarity in (base.ok_similarity, 0.2, 0.4):
+        for similarity in (base.ok_similarity, 0.7, 0.9):
             name = f"network ok: psr>={psr:.0f} similarity>={similarity:.1f}"
             out[name] = LearnedParams(ok_psr=psr, ok_similarity=similarity)
     return out

@@ -12,13 +12,22 @@ does not:
   look-alike that resembles its template, so a frame is ok only when the network is
   sure (`sure_score`), the filter's peak agrees with the network's find
   (`agree_share`), the filter's PSR is not that of a lost target (`ok_psr`), and the
-  box still looks like the target (normalised correlation of its grey look with the
-  first look or a slowly learnt one, `ok_similarity`). After a jump (the find more
+  box still looks like the target (`ok_similarity`: its colours, below, against the
+  first look or a slowly learnt one). After a jump (the find more
   than `jump_share` box sides from where the box was `jump_frames` frames before, as
   onto a look-alike: the network's cosine window spreads a jump over two or three
   frames) no frame is ok until the box looks like the target as it did before the
   jump (`vouch_similarity`). A frame that passes every check but the look's is
   `held`: the flight goes on following the box, and the dataset keeps no photo of it.
+
+The look is the box's colours, not its picture: a histogram of the middle of the box
+(`look_bins` levels a channel, the square root of each bin's share, so that the dot
+product of two looks is their Bhattacharyya coefficient, 1 for the same colours). A
+target that turns (a ball's pattern, a person seen from the side) keeps its colours
+where its grey picture changes; a post or a look-alike it passes usually has others.
+On the benchmark's crossings (a disc behind a textured bar, ten random textures) the
+grey picture let the network's sure find on the bar's edge pass on three of ten; the
+colours on none (bench/tracker.py, and the module's tests).
 
 The filter and the look learn only where the network is sure, the filter agrees and
 the box looks like the target, and not while a jump is unvouched for, so they do not
@@ -62,13 +71,13 @@ class LearnedParams:
     mosse: the checking filter's (the paper's learning rate, sigma and PSR window).
     window_cells: the checking filter's window, cells a side.
     padding: the window's side over the box's (geometric mean) side.
-    look_cells: the side of the grey look compared with the target's.
+    look_bins: the look's levels per colour channel (a histogram of look_bins**3 bins).
     look_rate: how fast the learnt look follows a sure frame's.
     sure_score: the network's score (0-1) at which it is sure.
     agree_share: how far (box sides) the filter's peak may lie from the network's find
         for the two to agree.
     ok_psr: the filter's PSR an ok frame needs (the paper: about 7 when lost).
-    ok_similarity: the look's normalised correlation with the first or learnt look
+    ok_similarity: the look's Bhattacharyya coefficient with the first or learnt look
         an ok frame needs.
     jump_share: a find farther than this (box sides) from the box `jump_frames`
         frames before is a jump.
@@ -84,26 +93,26 @@ class LearnedParams:
     mosse: MosseParams = field(default_factory=MosseParams)
     window_cells: int = 48
     padding: float = 2.0
-    look_cells: int = 16
+    look_bins: int = 4
     look_rate: float = 0.05
     sure_score: float = 0.9
     agree_share: float = 0.25
     ok_psr: float = 5.0
-    ok_similarity: float = 0.3
+    ok_similarity: float = 0.8
     jump_share: float = 1.0
     jump_frames: int = 2
-    vouch_similarity: float = 0.5
+    vouch_similarity: float = 0.85
 
     def __post_init__(self) -> None:
-        counts = (self.window_cells, self.look_cells, self.jump_frames)
+        counts = (self.window_cells, self.look_bins, self.jump_frames)
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
-            raise ValueError(f"window_cells, look_cells and jump_frames are counts, got {counts}")
+            raise ValueError(f"window_cells, look_bins and jump_frames are counts, got {counts}")
         if self.jump_frames < 1:
             raise ValueError(f"jump_frames must be >= 1, got {self.jump_frames}")
-        if self.window_cells < self.mosse.psr_exclude_px + 2 or self.look_cells < 4:
+        if self.window_cells < self.mosse.psr_exclude_px + 2 or not 2 <= self.look_bins <= 16:
             raise ValueError(
-                "window_cells must leave a sidelobe and look_cells be >= 4, "
-                f"got {self.window_cells}, {self.look_cells}"
+                "window_cells must leave a sidelobe and look_bins be in [2, 16], "
+                f"got {self.window_cells}, {self.look_bins}"
             )
         if not 1.0 <= self.padding <= 8.0:
             raise ValueError(f"padding must be in [1, 8], got {self.padding}")
@@ -121,6 +130,10 @@ class LearnedParams:
                 raise ValueError(f"{name} must be in [-1, 1], got {getattr(self, name)}")
         if not math.isfinite(self.ok_psr):
             raise ValueError(f"ok_psr must be finite, got {self.ok_psr}")
+
+
+# The share of the box's side left out of the look at each side (its corners' background).
+_LOOK_MARGIN = 0.15
 
 
 def _unit(x: FloatArray) -> FloatArray:
@@ -180,15 +193,18 @@ class LearnedTracker:
         cell = self._cell_px(box)
         return cell, pyramid.window(box.cx, box.cy, n, n, cell)
 
-    def _look_from(self, window: FloatArray, box: BoxPx, cell: float) -> FloatArray:
-        """The box's grey look, cut from the middle of the filter's window (no second
-        sampling of the frame)."""
-        n = self.params.look_cells
-        half = max(2, round(math.sqrt(box.w * box.h) / (2.0 * cell)))
-        mid = window.shape[0] // 2
-        lo, hi = max(0, mid - half), min(window.shape[0], mid + half)
-        look = cv2.resize(window[lo:hi, lo:hi], (n, n), interpolation=cv2.INTER_AREA)
-        return _unit(np.asarray(look, np.float32)).ravel()
+    def _look_from(self, image: npt.NDArray[np.uint8], box: BoxPx) -> FloatArray:
+        """The box's colours (see the module docstring): the middle of the box, where
+        the target is (a box's corners hold background)."""
+        n = self.params.look_bins
+        height, width = image.shape[:2]
+        x0 = min(max(int(box.x + _LOOK_MARGIN * box.w), 0), width - 1)
+        y0 = min(max(int(box.y + _LOOK_MARGIN * box.h), 0), height - 1)
+        x1 = min(max(math.ceil(box.x_max - _LOOK_MARGIN * box.w), x0 + 1), width)
+        y1 = min(max(math.ceil(box.y_max - _LOOK_MARGIN * box.h), y0 + 1), height)
+        counts = cv2.calcHist([image[y0:y1, x0:x1]], [0, 1, 2], None, [n] * 3, [0, 256] * 3)
+        share = np.asarray(counts, np.float32).ravel() / float((x1 - x0) * (y1 - y0))
+        return np.asarray(np.sqrt(share), np.float32)
 
     def _similarity(self, look: FloatArray) -> float:
         return max(float(look @ self._first_look), float(look @ self._look))
@@ -204,7 +220,7 @@ class LearnedTracker:
         pyramid = FramePyramid(bgr)
         box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
         m = self.params.mosse
-        cell, raw = self._filter_window(pyramid, box)
+        _, raw = self._filter_window(pyramid, box)
         training = []
         for _ in range(m.n_init_warps):
             linear = random_affine(self._rng, m.warp_rotation_rad, m.warp_distortion)
@@ -214,7 +230,7 @@ class LearnedTracker:
         self._recent.clear()
         self._recent.append(box)
         self._frame_shape = (pyramid.height_px, pyramid.width_px)
-        self._first_look = self._look_from(raw, box, cell)
+        self._first_look = self._look_from(bgr, box)
         self._look = self._first_look.copy()
         self._vouch = None
         self.asked = 0
@@ -244,7 +260,7 @@ class LearnedTracker:
         shift = _peak_cells(response)
         peak = (box.cx + shift[0] * cell, box.cy + shift[1] * cell)
         side = math.sqrt(last.w * last.h)
-        look = self._look_from(raw, box, cell)
+        look = self._look_from(bgr, box)
         similarity = self._similarity(look)
         before = self._recent[0]
         moved = math.hypot(box.cx - before.cx, box.cy - before.cy)

@@ -66,16 +66,19 @@ def _off_target_ok(params: LearnedParams, seed: int) -> tuple[int, int]:
 
 
 def test_a_target_going_behind_a_post_is_not_ok_on_the_post() -> None:
-    # The benchmark's synth-behind-bar scene with four seeds; on three of them the
-    # network, still sure, stays on the bar while the disc goes behind it. (The
-    # network's sums differ a little from one CPU to another, so a frame or two at the
-    # edge of the bar may go either way.)
-    runs = [_off_target_ok(LearnedParams(), seed) for seed in range(4)]
+    # The benchmark's synth-behind-bar scene with four seeds; on each the network,
+    # still sure, stays on the bar while the disc goes behind it. On seeds 4 and 8 the
+    # bar's edge has a grey picture much like the disc's, which a grey look let
+    # through for 60-70 frames; its colours are another's. (The network's sums differ
+    # a little from one CPU to another, so a frame or two at the edge of the bar may
+    # go either way.)
+    seeds = (1, 2, 4, 8)
+    runs = [_off_target_ok(LearnedParams(), seed) for seed in seeds]
     off, ok = sum(r[0] for r in runs), sum(r[1] for r in runs)
-    assert off <= 4 and ok > 300, runs
+    assert off <= 4 and ok > 250, runs
     # The network's score alone says ok on the bar: the checks are what keep it honest.
-    unchecked = [_off_target_ok(UNCHECKED, seed)[0] for seed in range(4)]
-    assert sum(unchecked) > 150, unchecked
+    unchecked = [_off_target_ok(UNCHECKED, seed)[0] for seed in seeds]
+    assert sum(unchecked) > 200, unchecked
 
 
 def test_after_a_jump_frames_are_ok_only_once_the_box_looks_like_the_target() -> None:
