@@ -292,15 +292,12 @@ class Flight:
             return None
         if result is None:
             return None  # no target, or a new selection (or a release) came in meanwhile
-        if result.on_target and not self._autopilot.plausible(
-            result.box_px, telemetry, frame.width_px
-        ):
-            # On something where the orbit knows the target is not (what hid it): lost.
-            result = dataclasses.replace(result, ok=False, held=False)
+        plausible = self._autopilot.plausible(result.box_px, telemetry, frame.width_px)
+        if result.on_target and not plausible:  # where the orbit knows the target is not
+            result = dataclasses.replace(result, ok=False, held=False)  # (what hid it): lost
         now_s = self._clock.now_s()
         last = None if self._decision is None else self._decision.command
-        # A held frame is followed as an ok one (not a loss); only ok frames are kept.
-        if self._modes.on_result(result.on_target, now_s, last):
+        if self._modes.on_result(result.ok, result.held, now_s, last):
             self._decision = None
         self._reselect(frame)
         self._check_lost_timeout(now_s)

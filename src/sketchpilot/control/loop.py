@@ -71,12 +71,14 @@ MANUAL = "MANUAL"
 
 @dataclass(frozen=True, slots=True)
 class TrackStatus:
-    """The tracker's newest result: frame it was computed on, box, PSR, believed on target."""
+    """The tracker's newest result: frame it was computed on, box, PSR, believed on
+    target, and held (followed, not ok: `TrackResult.held`)."""
 
     frame_id: int
     box_px: BoxPx
     psr: float
     ok: bool
+    held: bool = False
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.psr):

@@ -55,7 +55,7 @@ class TargetTracker:
         r = self._result
         if r is None or self._tracker is None:
             return None
-        return TrackStatus(self._result_frame_id, r.box_px, r.psr, r.ok)
+        return TrackStatus(self._result_frame_id, r.box_px, r.psr, r.ok, r.held)
 
     def select(
         self, box_px: BoxPx, image_size_px: tuple[int, int], min_target_px: float

@@ -151,7 +151,10 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
                 "psr": _NUM,
                 "ok": {"type": "boolean"},
                 "peak_px": {"type": "array", "items": _NUM, "minItems": 2, "maxItems": 2},
-            }
+                "held": {"type": "boolean"},
+            },
+            # (logs written before trackers could hold have no "held")
+            required=["frame_id", "box_px", "psr", "ok", "peak_px"],
         ),
     ),
     TOPIC_EVENTS: (

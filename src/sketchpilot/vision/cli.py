@@ -31,10 +31,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description=(
             "Track the object in the box through the images of a folder, in name order (JPEG "
             "or PNG), and print one JSON object a line for every image, the first included: "
-            '{"frame": 1, "box": [x, y, w, h], "psr": 31.2, "ok": true, "ms": 0.41}. '
-            "Boxes are in pixels of the original images; psr is the tracker's confidence "
-            "(about 20-60 on good tracking, under 7 when lost); ok says whether the tracker "
-            "believes it is on the object; ms is the time the tracker itself took."
+            '{"frame": 1, "box": [x, y, w, h], "psr": 31.2, "ok": true, "held": false, '
+            '"ms": 0.41}. Boxes are in pixels of the original images; psr is the tracker\'s '
+            "confidence (about 20-60 on good tracking, under 7 when lost); ok says whether "
+            "the tracker believes it is on the object; held, that it still follows it but "
+            "is not sure enough to photograph it (the learned tracker only); ms is the "
+            "time the tracker itself took."
         ),
     )
     parser.add_argument(
@@ -125,6 +127,7 @@ def _line(frame: int, result: TrackResult, scale: float, elapsed_s: float) -> st
         "box": [round(v, 2) for v in box.as_list()],
         "psr": psr,
         "ok": bool(result.ok),
+        "held": bool(result.held),
         "ms": round(elapsed_s * 1e3, 3),
     }
     return json.dumps(record)

@@ -11,6 +11,7 @@ from sketchpilot.vision.tracker import TrackResult
 # BGR colours: on target, lost.
 OK_BGR = (80, 220, 60)
 LOST_BGR = (40, 40, 230)
+HELD_BGR = (60, 212, 201)  # followed, but no photo kept (`TrackResult.held`)
 
 
 def draw_track(
@@ -28,7 +29,7 @@ def draw_track(
         raise ValueError("draw_track needs an (H, W, 3) uint8 BGR image")
     if image.shape[2] != 3 or not image.flags.writeable:
         raise ValueError("draw_track needs a writable (H, W, 3) uint8 BGR image (pass a copy)")
-    colour = OK_BGR if result.ok else LOST_BGR
+    colour = OK_BGR if result.ok else HELD_BGR if result.held else LOST_BGR
     box = result.box_px
     thickness = max(1, round(min(image.shape[:2]) / 240))
     top_left = (round(box.x), round(box.y))
@@ -37,7 +38,8 @@ def draw_track(
     px, py = (round(v) for v in result.peak_px)
     cv2.drawMarker(image, (px, py), colour, cv2.MARKER_CROSS, 4 + 4 * thickness, thickness)
     if label:
-        text = f"PSR {result.psr:.1f}" + ("" if result.ok else " lost")
+        state = "" if result.ok else " held" if result.held else " lost"
+        text = f"PSR {result.psr:.1f}{state}"
         origin = (top_left[0], max(12, top_left[1] - 4))
         scale = 0.4 * thickness
         cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), thickness + 2)

@@ -18,16 +18,20 @@ does not:
   onto a look-alike: the network's cosine window spreads a jump over two or three
   frames) no frame is ok until the box looks like the target as it did before the
   jump (`vouch_similarity`). A frame that passes every check but the look's is
-  `held`: the flight goes on following the box, and the dataset keeps no photo of it.
+  `held`: the flight goes on following the box, and the dataset keeps no photo of it;
+  for `held_frames` frames in a row at most (then it is a loss, and the flight
+  searches), so that the flight does not follow a post the target went behind for
+  long.
 
 The look is the box's colours, not its picture: a histogram of the middle of the box
 (`look_bins` levels a channel, the square root of each bin's share, so that the dot
 product of two looks is their Bhattacharyya coefficient, 1 for the same colours). A
 target that turns (a ball's pattern, a person seen from the side) keeps its colours
 where its grey picture changes; a post or a look-alike it passes usually has others.
-On the benchmark's crossings (a disc behind a textured bar, ten random textures) the
-grey picture let the network's sure find on the bar's edge pass on three of ten; the
-colours on none (bench/tracker.py, and the module's tests).
+On the crossings of `sketchpilot.vision.synthetic.CrossingScene` (a disc behind a
+textured bar, ten random textures) a grey picture let the network's sure find on the
+bar's edge pass on three of ten for 60-80 frames; the colours, for 3 frames on one
+(where the disc is all but hidden).
 
 The filter and the look learn only where the network is sure, the filter agrees and
 the box looks like the target, and not while a jump is unvouched for, so they do not
@@ -84,6 +88,8 @@ class LearnedParams:
     jump_frames: the frames over which a jump is measured.
     vouch_similarity: what the look must reach again, with the look before the jump
         or the first, for frames after a jump to be ok.
+    held_frames: the most frames in a row held (every check passed but the look's)
+        before the target counts as lost (30: one to two seconds of video).
 
     Raises:
         ValueError: a value outside its range.
@@ -102,13 +108,19 @@ class LearnedParams:
     jump_share: float = 1.0
     jump_frames: int = 2
     vouch_similarity: float = 0.85
+    held_frames: int = 30
 
     def __post_init__(self) -> None:
-        counts = (self.window_cells, self.look_bins, self.jump_frames)
+        counts = (self.window_cells, self.look_bins, self.jump_frames, self.held_frames)
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
-            raise ValueError(f"window_cells, look_bins and jump_frames are counts, got {counts}")
-        if self.jump_frames < 1:
-            raise ValueError(f"jump_frames must be >= 1, got {self.jump_frames}")
+            raise ValueError(
+                f"window_cells, look_bins, jump_frames and held_frames are counts, got {counts}"
+            )
+        if self.jump_frames < 1 or self.held_frames < 0:
+            raise ValueError(
+                f"jump_frames must be >= 1 and held_frames >= 0, got {self.jump_frames}, "
+                f"{self.held_frames}"
+            )
         if self.window_cells < self.mosse.psr_exclude_px + 2 or not 2 <= self.look_bins <= 16:
             raise ValueError(
                 "window_cells must leave a sidelobe and look_bins be in [2, 16], "
@@ -134,12 +146,6 @@ class LearnedParams:
 
 # The share of the box's side left out of the look at each side (its corners' background).
 _LOOK_MARGIN = 0.15
-
-
-def _unit(x: FloatArray) -> FloatArray:
-    x = x - x.mean()
-    norm = float(np.sqrt(np.sum(x * x)))
-    return x / norm if norm > 0 else x
 
 
 def _peak_cells(response: FloatArray) -> tuple[float, float]:
@@ -181,6 +187,8 @@ class LearnedTracker:
         self._vouch: FloatArray | None = None
         # How many frames the network was asked about (its cost, for the benchmarks).
         self.asked = 0
+        # How many frames in a row were held (not ok).
+        self._held = 0
 
     def _cell_px(self, box: BoxPx) -> float:
         # At least a pixel a cell: a window of a small target's few pixels blown up
@@ -234,6 +242,7 @@ class LearnedTracker:
         self._look = self._first_look.copy()
         self._vouch = None
         self.asked = 0
+        self._held = 0
         return TrackResult(box, m.psr_threshold * 2, True, (box.cx, box.cy))
 
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
@@ -281,9 +290,11 @@ class LearnedTracker:
         ok = learn and confidence >= p.ok_psr
         # Every check but the look's: the target is held (the flight follows it) but
         # not ok (no photo of it), as a ball turning its pattern away.
-        held = not ok and checked and confidence >= p.ok_psr
+        held = not ok and checked and confidence >= p.ok_psr and self._held < p.held_frames
+        self._held = self._held + 1 if held else 0
         self._recent.append(box)
         if learn:
             self._filter.update(features, p.mosse.learning_rate)
-            self._look = _unit(self._look + p.look_rate * (look - self._look))
+            mixed = self._look + p.look_rate * (look - self._look)
+            self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
         return TrackResult(box, confidence, ok, peak, held)

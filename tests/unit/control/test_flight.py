@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import math
 import resource
@@ -31,6 +32,7 @@ from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
+from sketchpilot.vision.tracker import TrackResult
 
 FPS = 30.0
 # A small camera keeps the synthetic frames cheap to draw; the flight is size-agnostic.
@@ -226,13 +228,16 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
 
 def test_a_held_target_is_followed_and_no_photo_of_it_is_kept(tmp_path: Path) -> None:
     # The learned tracker asking for a look nothing reaches: each frame with the target
-    # in view passes every other check, so it is held and never ok.
+    # in view passes every other check, so it is held and never ok (and held for as
+    # long as it takes here).
     clock = FakeClock()
     camera = Camera(clock, occluded=(40, 400))
     events: list[Event] = []
     collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
     f = Flight(
-        lambda: LearnedTracker(LearnedParams(ok_similarity=1.0), np.random.default_rng(1)),
+        lambda: LearnedTracker(
+            LearnedParams(ok_similarity=1.0, held_frames=100), np.random.default_rng(1)
+        ),
         clock,
         params=FlightParams(lost_timeout_s=1.0),
         collector=collector,
@@ -431,10 +436,10 @@ def feed_flying(f: Flight, camera: Camera, n: int, yaw_rad: float = 0.2) -> None
 
 
 def orbiting(
-    occluded: tuple[int, int], search_s: float, frames: int
+    occluded: tuple[int, int], search_s: float, frames: int, held: tuple[int, int] = (0, 0)
 ) -> tuple[FakeClock, Camera, Flight, list[FlightNotice]]:
     """An orbit started on a synthetic target hidden during `occluded` frames, flown for
-    `frames` frames."""
+    `frames` frames; the default tracker's ok frames during `held` come back held."""
     clock = FakeClock()
     camera = Camera(clock, occluded=occluded)
     events: list[FlightNotice] = []
@@ -444,12 +449,46 @@ def orbiting(
             events.append(event)
 
     params = FlightParams(autopilot=AutopilotParams(orbit=OrbitParams(search_s=search_s)))
-    f = flight(clock, params=params, publish=hear)
+    f = Flight(lambda: HeldWhile(held), clock, params=params, publish=hear)
     feed_flying(f, camera, 1)
     f.select_target(camera.scene.box(0), SIZE, clock.now_s())
     f.start_orbit(OrbitPlan(), clock.now_s())
     feed_flying(f, camera, frames)
     return clock, camera, f, events
+
+
+class HeldWhile:
+    """The default tracker, whose ok frames (counted from the first update) in
+    [first, end) come back held instead."""
+
+    def __init__(self, frames: tuple[int, int]) -> None:
+        self._tracker = make_tracker("default", np.random.default_rng(1))
+        self._frames = frames
+        self._n = 0
+
+    def init(self, image: np.ndarray, box_px: BoxPx) -> TrackResult:  # type: ignore[type-arg]
+        return self._tracker.init(image, box_px)
+
+    def update(self, image: np.ndarray) -> TrackResult:  # type: ignore[type-arg]
+        self._n += 1
+        result = self._tracker.update(image)
+        if result.ok and self._frames[0] <= self._n < self._frames[1]:
+            return dataclasses.replace(result, ok=False, held=True)
+        return result
+
+
+def test_held_frames_never_end_a_search_only_ok_ones_find_the_target_again() -> None:
+    # Hidden during frames 40-50, then seen but held until frame 100.
+    clock, camera, f, _ = orbiting((40, 50), search_s=8.0, frames=44, held=(50, 100))
+    assert f.mode is Mode.LOST
+    while camera.index < 100:  # the search, flown by the loop meanwhile
+        feed_flying(f, camera, 1)
+        f.autopilot_command(clock.now_s())
+    assert f.mode is Mode.LOST  # held frames do not count as found
+    for _ in range(40):
+        feed_flying(f, camera, 1)
+        f.autopilot_command(clock.now_s())
+    assert f.mode is Mode.ORBIT
 
 
 def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -> None:

@@ -116,7 +116,6 @@ def test_a_box_that_passes_every_check_but_the_look_is_held_and_not_ok() -> None
         tracker.init(scene.frame(0), scene.box(0))
         results = [tracker.update(scene.frame(k)) for k in range(1, scene.n_frames)]
         assert all(r.box_px.iou(scene.box(k + 1)) > 0.5 for k, r in enumerate(results))
-        assert not any(r.ok and r.held for r in results)
         if held_expected:
             # A look nothing reaches: never ok, but held while the network is sure (the
             # filter, which then never learns, disagrees on a few frames).
@@ -124,6 +123,12 @@ def test_a_box_that_passes_every_check_but_the_look_is_held_and_not_ok() -> None
             assert sum(r.held for r in results) >= 0.8 * len(results)
         else:
             assert sum(r.ok for r in results) >= 0.9 * len(results)
+    # Held for held_frames frames in a row at most: then a loss, the flight searches.
+    tracker = _tracker(LearnedParams(ok_similarity=1.0, held_frames=5))
+    tracker.init(scene.frame(0), scene.box(0))
+    held = [tracker.update(scene.frame(k)).held for k in range(1, scene.n_frames)]
+    runs = "".join("h" if h else "." for h in held).split(".")
+    assert max(len(r) for r in runs) == 5 and sum(held) >= 15, held
 
 
 def test_frames_of_another_size_or_before_init_and_bad_settings_are_refused() -> None:

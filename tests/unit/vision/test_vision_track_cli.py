@@ -54,7 +54,7 @@ def test_track_prints_one_json_line_per_frame_with_the_documented_fields(
     assert len(lines) == N_FRAMES
     records = [json.loads(line) for line in lines]
     for k, record in enumerate(records):
-        assert set(record) == {"frame", "box", "psr", "ok", "ms"}
+        assert set(record) == {"frame", "box", "psr", "ok", "held", "ms"}
         assert record["frame"] == k + 1
         assert len(record["box"]) == 4
         assert isinstance(record["ok"], bool)

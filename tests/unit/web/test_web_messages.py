@@ -91,7 +91,13 @@ def test_server_messages_carry_their_type_and_units_in_field_names() -> None:
     obj = json.loads(encode(state))
     assert obj["type"] == "state"
     assert obj["pilot"] == {"client_id": "ab12", "name": "Guest 1"} and obj["client_count"] == 3
-    assert obj["track"] == {"frame_id": 7, "box_px": [1.0, 2.0, 3.0, 4.0], "psr": 21.5, "ok": True}
+    assert obj["track"] == {
+        "frame_id": 7,
+        "box_px": [1.0, 2.0, 3.0, 4.0],
+        "psr": 21.5,
+        "ok": True,
+        "held": False,
+    }
     assert obj["collection"]["images_kept"] == 3
     assert obj["sim_pose"] == {"x_m": 1.0, "y_m": 2.0, "z_m": 1.5, "yaw_rad": 0.1}
     assert obj["command"] == [0.0, 0.4, 0.0, 0.0]
