@@ -286,11 +286,12 @@ class LearnedTracker:
         # behind a post onto the post).
         agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
         checked = score >= p.sure_score and agree and self._vouch is None
-        learn = checked and similarity >= p.ok_similarity
+        looks = similarity >= p.ok_similarity
+        learn = checked and looks
         ok = learn and confidence >= p.ok_psr
         # Every check but the look's: the target is held (the flight follows it) but
         # not ok (no photo of it), as a ball turning its pattern away.
-        held = not ok and checked and confidence >= p.ok_psr and self._held < p.held_frames
+        held = checked and confidence >= p.ok_psr and not looks and self._held < p.held_frames
         self._held = self._held + 1 if held else 0
         self._recent.append(box)
         if learn:
