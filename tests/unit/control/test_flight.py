@@ -8,7 +8,7 @@ import json
 import math
 import resource
 import signal
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,7 @@ from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.vision.factory import make_tracker
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
-from sketchpilot.vision.tracker import TrackResult
+from sketchpilot.vision.tracker import Tracker, TrackResult
 
 FPS = 30.0
 # A small camera keeps the synthetic frames cheap to draw; the flight is size-agnostic.
@@ -190,21 +190,27 @@ def test_an_orbit_needs_a_tracked_target_and_owns_every_axis() -> None:
     assert f.mode is Mode.TRACKING and f.autopilot.orbit is None
 
 
-def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
-    tmp_path: Path,
-) -> None:
+def collecting_until_hidden(
+    tmp_path: Path, tracker: Callable[[], Tracker] | None = None
+) -> tuple[FakeClock, Camera, Flight, DatasetCollector, list[Event]]:
+    """A flight collecting photos of the synthetic target, which hides from frame 40 on,
+    with the default tracker (or `tracker`); its events are kept."""
     clock = FakeClock()
     camera = Camera(clock, occluded=(40, 400))
     events: list[Event] = []
     collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
-    f = flight(
-        clock,
-        params=FlightParams(lost_timeout_s=1.0),
-        collector=collector,
-        publish=events.append,
-    )
+    make = tracker or (lambda: make_tracker("default", np.random.default_rng(1)))
+    params = FlightParams(lost_timeout_s=1.0)
+    f = Flight(make, clock, params=params, collector=collector, publish=events.append)
     start(f, camera)
     f.start_collection("ball", "soccer ball")
+    return clock, camera, f, collector, events
+
+
+def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
+    tmp_path: Path,
+) -> None:
+    clock, camera, f, collector, events = collecting_until_hidden(tmp_path)
     feed(f, camera, 39)
     kept_before = collector.status().count
     assert kept_before >= 5
@@ -230,21 +236,12 @@ def test_a_held_target_is_followed_and_no_photo_of_it_is_kept(tmp_path: Path) ->
     # The learned tracker asking for a look nothing reaches: each frame with the target
     # in view passes every other check, so it is held and never ok (and held for as
     # long as it takes here).
-    clock = FakeClock()
-    camera = Camera(clock, occluded=(40, 400))
-    events: list[Event] = []
-    collector = DatasetCollector(tmp_path, CollectorParams(rate_hz=10.0, psr_threshold=5.0))
-    f = Flight(
+    clock, camera, f, collector, events = collecting_until_hidden(
+        tmp_path,
         lambda: LearnedTracker(
             LearnedParams(ok_similarity=1.0, held_frames=100), np.random.default_rng(1)
         ),
-        clock,
-        params=FlightParams(lost_timeout_s=1.0),
-        collector=collector,
-        publish=events.append,
     )
-    start(f, camera)
-    f.start_collection("ball", "soccer ball")
     feed(f, camera, 39)
     results = [e.result for e in events if isinstance(e, Tracked)]
     assert len(results) == 39 and not any(r.ok for r in results)
