@@ -252,12 +252,16 @@ def first_flight(
     page.evaluate(
         """() => {
             window.seenMessages = [];
+            window.shownTwice = [];
             const box = document.getElementById("messages");
             new MutationObserver(() => {
+                const now = [];
                 for (const m of box.querySelectorAll(".message")) {
                     if (!window.seenMessages.includes(m.textContent)) {
                         window.seenMessages.push(m.textContent);
                     }
+                    if (now.includes(m.textContent)) window.shownTwice.push(m.textContent);
+                    now.push(m.textContent);
                 }
             }).observe(box, { childList: true, subtree: true, characterData: true });
         }"""
@@ -297,6 +301,7 @@ def first_flight(
     )
     progress = page.inner_text("#orbit-text")
     messages = "\n".join(page.evaluate("window.seenMessages"))
+    shown_twice = sorted(set(page.evaluate("window.shownTwice")))
     page.click("#btn-collect")  # stop collecting: writes the COCO file
     page.wait_for_function("window.sketchpilot.page.state.collection?.active === false")
     directory = end["collection"]["directory"]
@@ -319,6 +324,7 @@ def first_flight(
         "missing_deg": missing,  # the 10-degree sides with no photo (their first degree)
         "progress": progress,
         "messages": messages,
+        "shown_twice": shown_twice,  # texts on the page twice at once (one notice, two keys)
     }
 
 
@@ -332,6 +338,7 @@ def report(case: str, figures: dict[str, Any]) -> None:
 
 def check(figures: dict[str, Any], *, completed: bool = True) -> None:
     assert figures["crashes"] == 0
+    assert figures["shown_twice"] == [], figures["shown_twice"]
     if completed:
         assert figures["end_mode"] == "TRACKING", figures["messages"]
     assert figures["photos"] >= 30

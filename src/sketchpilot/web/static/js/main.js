@@ -142,7 +142,11 @@ function handle(msg) {
       if (!before || (before.pilot?.client_id ?? null) !== (msg.pilot?.client_id ?? null)) {
         for (const pad of pads) pad.draw();
       }
-      for (const warning of msg.warnings) notices.show("warning", warning, { key: `w:${warning}` });
+      // A one-off notice (an orbit's end) comes as an event and among the warnings for a
+      // while: one message, at the event's level.
+      for (const warning of msg.warnings) {
+        notices.show("warning", warning, { key: warning, keepLevel: true });
+      }
       break;
     }
     case "overlay":

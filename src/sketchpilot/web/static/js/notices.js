@@ -8,11 +8,13 @@ export class Notices {
     this.lastText = new Map();
   }
 
-  // level: "info" | "warning" | "error"
-  show(level, text, { ttlMs = 6000, key = text } = {}) {
+  // level: "info" | "warning" | "error". A text shown again under the same key updates
+  // the one message (and its level, unless keepLevel) instead of adding a second.
+  show(level, text, { ttlMs = 6000, key = text, keepLevel = false } = {}) {
     const existing = this.lastText.get(key);
     if (existing && existing.isConnected) {
       existing.textContent = text;
+      if (!keepLevel) existing.className = `message ${level}`;
       clearTimeout(existing.timer);
       existing.timer = setTimeout(() => existing.remove(), ttlMs);
       return;
