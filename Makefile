@@ -27,9 +27,14 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-# pytest exits 5 when it collects no tests: not a failure of the code.
+# pytest exits 5 when it collects no tests: not a failure of the code. Most tests wait
+# on real time (a paced flight, a watchdog, a browser), so TEST_WORKERS processes share
+# them out a file at a time (a file's tests stay together, with its fixtures);
+# TEST_WORKERS=0 runs them all in this one process.
+TEST_WORKERS ?= 2
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q -p no:cacheprovider; rc=$$?; [ $$rc -eq 5 ] && rc=0; exit $$rc
+	$(BIN)/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile; \
+	rc=$$?; [ $$rc -eq 5 ] && rc=0; exit $$rc
 
 bench: $(STAMP)
 	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
