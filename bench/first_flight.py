@@ -108,7 +108,6 @@ def browser(seeds: list[int]) -> list[dict[str, Any]]:
         env["SKETCHPILOT_FIRST_FLIGHT_SEEDS"] = ",".join(map(str, seeds))
         env["SKETCHPILOT_FIRST_FLIGHT_FIGURES"] = str(figures)
         env["SKETCHPILOT_FIRST_FLIGHT_OPEN"] = "1"
-        env["SKETCHPILOT_FIRST_FLIGHT_GUST"] = "1"
         test = Path(__file__).parent.parent / "tests" / "browser" / "test_first_flight.py"
         command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)]
         subprocess.run(command, env=env, check=False)

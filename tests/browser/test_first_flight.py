@@ -12,10 +12,10 @@ noise, seeded.
 The suite flies it in the obstacle scene (`serve --sim-scene obstacle`): a vase beside
 the ball hides it for a moment a quarter of the way round; the search must find it
 again and the orbit go on. That is the open room's flight and more, so the open room's
-case (`SKETCHPILOT_FIRST_FLIGHT_OPEN=1`) runs from `bench/first_flight.py --browser`,
-as does the case of a gust that turns the drone 70 degrees away from the ball a third
-of the way round (`SKETCHPILOT_FIRST_FLIGHT_GUST=1`, not in the suite because it does
-not yet pass every time): the drone searches for the ball, finds it again and goes on.
+case (`SKETCHPILOT_FIRST_FLIGHT_OPEN=1`) runs from `bench/first_flight.py --browser`.
+The suite also flies the open room with a gust that turns the drone 70 degrees away
+from the ball a third of the way round: the drone searches for the ball, finds it
+again and goes on.
 
 `SKETCHPILOT_FIRST_FLIGHT_SEEDS=0,1,2,3` flies more seeds (`bench/first_flight.py` does);
 each run prints its photos, coverage, times and the sides not photographed.
@@ -390,10 +390,6 @@ def test_the_first_flight_past_a_vase_that_hides_the_ball_searches_and_finds_it_
     check(figures)
 
 
-@pytest.mark.skipif(
-    os.environ.get("SKETCHPILOT_FIRST_FLIGHT_GUST") != "1",
-    reason="bench/first_flight.py --browser runs it (it does not pass every time yet)",
-)
 def test_a_ball_lost_from_view_mid_orbit_is_searched_for_found_again_and_the_orbit_goes_on(
     browser: Browser, tmp_path: Path, capsys: Any
 ) -> None:
