@@ -292,12 +292,12 @@ class Flight:
             return None
         if result is None:
             return None  # no target, or a new selection (or a release) came in meanwhile
-        plausible = self._autopilot.plausible(result.box_px, telemetry, frame.width_px)
-        if result.on_target and not plausible:  # where the orbit knows the target is not
-            result = dataclasses.replace(result, ok=False, held=False)  # (what hid it): lost
+        box = result.box_px  # lost where the orbit knows the target is not (on what hid it)
+        if result.on_target and not self._autopilot.plausible(box, telemetry, frame.width_px):
+            result = dataclasses.replace(result, ok=False, held=False)
         now_s = self._clock.now_s()
         last = None if self._decision is None else self._decision.command
-        if self._modes.on_result(result.ok, result.held, now_s, last):
+        if self._modes.on_result(result, now_s, last):
             self._decision = None
         self._reselect(frame)
         self._check_lost_timeout(now_s)

@@ -17,6 +17,7 @@ from sketchpilot.control.autopilot import Autopilot
 from sketchpilot.control.modes import Mode, ModeEvent, ModeState
 from sketchpilot.control.orbit_watch import OrbitWatch
 from sketchpilot.events import Event, ModeChanged, NoticeCode
+from sketchpilot.vision.tracker import TrackResult
 
 
 class FlightModes:
@@ -62,21 +63,20 @@ class FlightModes:
                 self._publish(ModeChanged(now_s, mode))
             self._notices.emit(now_s, NoticeCode.MODE, MODE_TEXT[mode])
 
-    def on_result(self, ok: bool, held: bool, now_s: float, last: PartialCommand | None) -> bool:
-        """A frame was tracked (`ok`: the target seen in it; `held`: not ok, but still
-        followed, `TrackResult.held`); True when the target was just lost (the last
-        decision no longer holds). last: the command flown on the target, where the
-        orbit's search starts from. A held frame keeps a target but never finds a lost
-        one again: only ok frames do (a search would lock onto what hid it)."""
+    def on_result(self, result: TrackResult, now_s: float, last: PartialCommand | None) -> bool:
+        """A frame was tracked; True when the target was just lost (the last decision no
+        longer holds). last: the command flown on the target, where the orbit's search
+        starts from. A held frame (`TrackResult.held`) keeps a target but never finds a
+        lost one again: only ok frames do (a search would lock onto what hid it)."""
         mode = self.state.mode
-        found = self._watch.seen(ok, now_s)
+        found = self._watch.seen(result.ok, now_s)
         if found and mode is Mode.LOST:
             self.lost_since_s = None
             self.on(ModeEvent.REACQUIRED, now_s)
             resumed = self._watch.found(self._autopilot)
             if resumed is not None:
                 self._notices.emit(now_s, NoticeCode.ORBIT_RESUMED, resumed)
-        elif not (ok or held) and mode in (Mode.TRACKING, Mode.ORBIT):
+        elif not result.on_target and mode in (Mode.TRACKING, Mode.ORBIT):
             self.lost_since_s = now_s
             searching = (
                 self._watch.lost(self._autopilot, now_s, last) if mode is Mode.ORBIT else None
