@@ -492,3 +492,70 @@ def test_a_finger_on_a_phone_flies_like_a_mouse(browser: Browser, server: Server
     finger("touchEnd")
     server.wait_state(lambda s: s["command"] == [0.0, 0.0, 0.0, 0.0], 3)
     context.close()
+
+
+def test_a_state_warning_is_one_message_while_listed_and_gone_once_not(
+    browser: Browser, server: Server
+) -> None:
+    page = open_page(browser, server)
+    shown = page.evaluate(
+        """async () => {
+            const { Notices } = await import("/static/js/notices.js");
+            const box = document.body.appendChild(document.createElement("div"));
+            const notices = new Notices(box);
+            const texts = () => [...box.children].map((m) => `${m.className}|${m.textContent}`);
+            const seen = [];
+            // A search's countdown: one message whose text counts down.
+            for (const left of [10, 9, 8]) {
+                notices.showState([`Searching (${left} s left before manual flight).`]);
+                seen.push(texts());
+            }
+            // An event first, then the same text among the warnings: the event's level.
+            notices.show("info", "Orbit complete: 62 photos.");
+            notices.showState(["Orbit complete: 62 photos.", "Stopped: press Go."]);
+            seen.push(texts());
+            // Go pressed: the state no longer lists the stop; its message goes at once.
+            notices.showState(["Orbit complete: 62 photos."]);
+            seen.push(texts());
+            notices.showState([]);
+            seen.push(texts());
+            return seen;
+        }"""
+    )
+    assert shown[0] == ["message warning|Searching (10 s left before manual flight)."]
+    assert shown[2] == ["message warning|Searching (8 s left before manual flight)."]
+    assert sorted(shown[3]) == [
+        "message info|Orbit complete: 62 photos.",
+        "message warning|Stopped: press Go.",
+    ]
+    assert shown[4] == ["message info|Orbit complete: 62 photos."]
+    assert shown[5] == []
+    page.context.close()
+
+
+def test_the_status_bar_keeps_its_height_whatever_its_fields_say(
+    browser: Browser, server: Server
+) -> None:
+    # A pad that moves under a finger mid-stroke measures the stroke wrongly.
+    for width in (390, 820, 1280):
+        page = open_page(browser, server, width, 844)
+        heights = page.evaluate(
+            """() => {
+                const status = document.getElementById("status");
+                const pad = document.getElementById("pad-translate");
+                const set = (id, text) => { document.getElementById(id).textContent = text; };
+                const seen = [[status.offsetHeight, pad.getBoundingClientRect().top]];
+                for (const [state, pilot] of [["flying", "you"], ["taking off", "nobody"],
+                                              ["emergency", "A very long pilot name indeed"]]) {
+                    set("st-state", state);
+                    set("st-pilot", pilot);
+                    seen.push([status.offsetHeight, pad.getBoundingClientRect().top]);
+                }
+                return seen;
+            }"""
+        )
+        assert len({tuple(h) for h in heights}) == 1, (width, heights)
+        progress = "document.getElementById('orbit-progress')"
+        hidden = page.evaluate(f"getComputedStyle({progress}).display")
+        assert hidden == "none", width  # no empty bar before an orbit
+        page.context.close()

@@ -23,6 +23,7 @@ export class CameraView {
     this.pointerId = null;
     this.track = null;
     this.trackAtMs = 0;
+    this.staleTimer = null;
     this.target = null;
     this.ctx = fitCanvas(canvas, () => this.draw());
     canvas.addEventListener("pointerdown", (e) => this.down(e));
@@ -92,6 +93,10 @@ export class CameraView {
     this.track = overlay;
     this.trackAtMs = performance.now();
     this.draw();
+    // When no newer result comes (the target was released, the drone landed), the box
+    // goes stale: draw again then, so that it does not stay on the video.
+    clearTimeout(this.staleTimer);
+    this.staleTimer = setTimeout(() => this.draw(), TRACK_STALE_MS + 20);
   }
 
   setTarget(boxPx) {

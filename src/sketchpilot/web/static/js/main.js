@@ -144,9 +144,7 @@ function handle(msg) {
       }
       // A one-off notice (an orbit's end) comes as an event and among the warnings for a
       // while: one message, at the event's level.
-      for (const warning of msg.warnings) {
-        notices.show("warning", warning, { key: warning, keepLevel: true });
-      }
+      notices.showState(msg.warnings);
       break;
     }
     case "overlay":
@@ -156,7 +154,7 @@ function handle(msg) {
       // A stop (from anyone) ends every held stroke for good, and so does the server
       // refusing a move (the dead man expired it): the finger must lift and start again.
       if (STROKE_ENDERS.has(msg.code)) for (const pad of pads) pad.finish();
-      notices.show(msg.level, msg.text, { key: msg.code === "pilot_busy" ? "busy" : msg.text });
+      notices.show(msg.level, msg.text, msg.code === "pilot_busy" ? { key: "busy" } : {});
       break;
     default:
       break;
