@@ -138,8 +138,7 @@ class Flight:
         mode = self._modes.mode
         if mode is Mode.MANUAL:
             return None
-        if mode is Mode.LOST:
-            # During an orbit the search flies; otherwise hover.
+        if mode is Mode.LOST:  # during an orbit the search flies; otherwise hover
             return self._watch.command(self._telemetry) or _HOVER
         decision = self._decision
         if decision is None or now_s - self._decision_s > self._params.command_timeout_s:
@@ -166,6 +165,7 @@ class Flight:
             warnings=self._warnings(),
             collection=self._collection_status(),
             orbit=self._autopilot.orbit_status(self._watch.search_left_s(self._clock.now_s())),
+            no_target=not self._target.tracking,
         )
 
     # --- what the users ask for ------------------------------------------------------

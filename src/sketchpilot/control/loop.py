@@ -103,13 +103,16 @@ class CollectionStatus:
 
 @dataclass(frozen=True, slots=True)
 class AssistStatus:
-    """What the assist reports for the state message (see the module docstring)."""
+    """What the assist reports for the state message (see the module docstring).
+    no_target: the assist holds no target (none selected, or it was let go: the drone
+    landed, the search gave up), so the page stops drawing the selection."""
 
     mode: str = MANUAL
     track: TrackStatus | None = None
     warnings: tuple[str, ...] = ()
     collection: CollectionStatus | None = None
     orbit: OrbitStatus | None = None
+    no_target: bool = False
 
     def __post_init__(self) -> None:
         if not self.mode or not self.mode.isidentifier():

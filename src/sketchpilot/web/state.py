@@ -51,7 +51,7 @@ def state_message(
         pilot=pilot,
         client_count=len(clients),
         track=status.track,
-        target_box_px=target_box_px,
+        target_box_px=None if status.no_target else target_box_px,
         stopped=station.arbiter.stopped,
         speed_limit=speed_limit,
         warnings=warnings,

@@ -43,20 +43,17 @@ class SayingTracker:
 
     def __init__(self) -> None:
         self.says: BoxPx | None = None
+        self.sure = True  # False: it says it lost the target
         self._box: BoxPx | None = None
 
     def init(self, image: npt.NDArray[np.uint8], box_px: BoxPx) -> TrackResult:
         self._box = box_px
-        return self._result(box_px)
+        return TrackResult(box_px, 30.0, True, (box_px.cx, box_px.cy))
 
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
         box = self.says or self._box
         assert box is not None
-        return self._result(box)
-
-    @staticmethod
-    def _result(box: BoxPx) -> TrackResult:
-        return TrackResult(box, 30.0, True, (box.cx, box.cy))
+        return TrackResult(box, 30.0 if self.sure else 3.0, self.sure, (box.cx, box.cy))
 
 
 @dataclass

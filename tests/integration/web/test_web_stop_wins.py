@@ -71,6 +71,26 @@ def test_land_then_take_off_resumes_the_target_selected_on_the_ground() -> None:
     run(scenario)
 
 
+def test_the_selection_is_no_longer_drawn_once_the_flight_lets_the_target_go() -> None:
+    async def scenario(r: StopRig) -> None:
+        ws = await r.ws()
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        await ws.send_json({"type": "target", "box_px": OFF_CENTRE_BOX})
+        await answered(ws)
+        await r.fly(0.2)
+        assert r.hub.state().target_box_px == BoxPx(*OFF_CENTRE_BOX)
+        r.tracker.sure = False  # lost, and not found again before the timeout
+        await r.fly(1.0)
+        assert r.hub.state().mode == "LOST"
+        assert r.hub.state().target_box_px == BoxPx(*OFF_CENTRE_BOX)  # still searched for
+        await r.fly(3.0)
+        state = r.hub.state()
+        assert state.mode == "MANUAL" and state.track is None
+        assert state.target_box_px is None
+
+    run(scenario)
+
+
 # --- 2. only `start` opens a stroke ----------------------------------------------------
 
 
