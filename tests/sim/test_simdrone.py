@@ -14,9 +14,12 @@ import pytest
 
 from sketchpilot.clock import FakeClock, SimClock, WallClock
 from sketchpilot.command import Command
+from sketchpilot.control.arbiter import Arbiter
+from sketchpilot.control.station import Station
 from sketchpilot.drone.api import Drone, DroneState, Frame, Telemetry
 from sketchpilot.drone.sim import SimDrone
 from sketchpilot.errors import CommandRejected, LinkLost
+from sketchpilot.events import EventBus
 from sketchpilot.geometry import Pose
 from sketchpilot.sim.config import SimConfig
 
@@ -245,3 +248,27 @@ def test_a_simulator_that_does_not_start_in_time_is_link_lost() -> None:
         await drone.close()
 
     asyncio.run(main())
+
+
+def test_reset_is_refused_in_the_air_and_the_drone_flies_on() -> None:
+    # The simulator's reset would put a flying drone back on its pad at once (and a
+    # real AR.Drone's would land it): the station refuses it while the drone flies.
+    async def body(drone: SimDrone, clock: SimClock) -> None:
+        station = Station(drone, clock, Arbiter(), EventBus())
+        await station.takeoff("ada")
+        await clock.sleep(2.0)
+        tel = drone.last_telemetry
+        assert tel is not None and tel.state.airborne
+        with pytest.raises(CommandRejected, match="Press Land first"):
+            await station.reset("ada")
+        await clock.sleep(0.2)
+        tel = drone.last_telemetry
+        assert tel is not None and tel.state.airborne and tel.altitude_m > 0.5
+        await station.emergency("ada")
+        await clock.sleep(0.5)
+        await station.reset("ada")  # after an emergency it is what reset is for
+        await clock.sleep(0.1)
+        tel = drone.last_telemetry
+        assert tel is not None and tel.state is DroneState.LANDED
+
+    asyncio.run(with_stepped_drone(body))

@@ -41,7 +41,7 @@ from sketchpilot.control.flight import Flight
 from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.loop import Assist, AssistExtras, ControlLoop
 from sketchpilot.dataset.collector import DatasetCollector
-from sketchpilot.drone.api import Drone, Frame, Telemetry
+from sketchpilot.drone.api import Drone, DroneState, Frame, Telemetry
 from sketchpilot.errors import CollectionError, CommandRejected, LinkLost, SketchpilotError
 from sketchpilot.events import (
     ActionCode,
@@ -229,11 +229,21 @@ class Station:
             self.assist.go(now_s)
 
     async def reset(self, who: str = "") -> None:
-        """Put a crashed drone back, ready to fly.
+        """Put a crashed drone back, ready to fly (refused while it flies: a reset in the
+        air would put the simulator's drone back on its pad, and land a real one).
 
         Raises:
+            CommandRejected: the telemetry says the drone is in the air.
             SketchpilotError: the drone refused or did not answer.
         """
+        telemetry = self.drone.last_telemetry
+        if telemetry is not None and (
+            telemetry.state.airborne or telemetry.state is DroneState.LANDING
+        ):
+            raise CommandRejected(
+                "Reset is for a drone that crashed or was stopped with Emergency; this one "
+                "is flying. Press Land first."
+            )
         await self.drone.reset()
         self._announce(self.clock.now_s(), ActionCode.RESET, who)
 
