@@ -19,7 +19,7 @@ from sketchpilot.control.autopilot import AutopilotParams, OrbitDirection
 from sketchpilot.control.collect import CollectPlan, CollectReport, collect
 from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.headless import TRUTH_TRACKER, SimFlight
-from sketchpilot.dataset.collector import CollectorParams
+from sketchpilot.dataset.collector import CollectorParams, check_label
 from sketchpilot.dataset.store import check_collection_name
 from sketchpilot.errors import UsageError
 from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
@@ -129,6 +129,8 @@ def _plan(args: argparse.Namespace, label: str) -> CollectPlan:
         check_collection_name(out.name)
     except ValueError as exc:
         raise UsageError(f"--out: {exc}") from None
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder: choose a new folder")
     if out.exists() and any(out.iterdir()):
         raise UsageError(f"--out {out} is not empty: choose a new folder")
     for flag, value in (("--seconds", args.seconds), ("--speed", args.speed)):
@@ -160,8 +162,12 @@ def run_collect(args: argparse.Namespace) -> int:
             f"no object {args.target!r} in the simulator; choose one of: {', '.join(names)}"
         )
     label = args.label if args.label is not None else config.world.object(args.target).label
-    if not label.strip():
-        raise UsageError("--label must not be empty")
+    try:
+        check_label(label)
+    except ValueError as exc:
+        raise UsageError(f"--label: {exc}") from None
+    if args.seed < 0:
+        raise UsageError(f"--seed must not be negative, got {args.seed}")
     plan = _plan(args, label)
     if args.tracker != TRUTH_TRACKER:
         check_tracker(args.tracker)

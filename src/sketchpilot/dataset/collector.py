@@ -153,6 +153,17 @@ class CollectorState:
     failure: str | None
 
 
+def check_label(label: str) -> str:
+    """`label` if it can name a target: one line of 1-100 characters.
+
+    Raises:
+        ValueError: it cannot.
+    """
+    if not label.strip() or "\n" in label or "\r" in label or len(label) > 100:
+        raise ValueError("give the target a label (one line, 1-100 characters)")
+    return label
+
+
 class DatasetCollector:
     """Collects a dataset under ``data_dir/<collection>/`` while the loop offers frames."""
 
@@ -188,8 +199,7 @@ class DatasetCollector:
             CollectionError: already collecting, or the collection cannot be opened.
         """
         check_collection_name(name)
-        if not label.strip() or "\n" in label or "\r" in label or len(label) > 100:
-            raise ValueError("give the target a label (one line, 1-100 characters)")
+        check_label(label)
         if self._writer is not None:
             raise CollectionError(f"already collecting {self._name!r}: stop it first")
         writer = CollectionWriter(self.data_dir, name, jpeg_quality=self.params.jpeg_quality)

@@ -139,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--scale must be above 0 and at most {MAX_SCALE:g}, got {args.scale}")
     box = parse_box(args.box)
     check_tracker(args.tracker)
+    if args.seed < 0:
+        raise UsageError(f"--seed must not be negative, got {args.seed}")
     images = list_images(Path(args.frames))
     tracker = make_tracker(args.tracker, np.random.default_rng(args.seed))
 

@@ -138,6 +138,25 @@ class ServeOptions:
     tracker: str = "default"
 
 
+def check_data_dir(data: Path) -> None:
+    """Refuse a --data folder that cannot be made or written (it is made when first used).
+
+    Raises:
+        UsageError: it, or the nearest folder above it that exists, is a file or is not
+            writable.
+    """
+    probe = data
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        reason = f"{probe} is a file"
+    elif not os.access(probe, os.W_OK | os.X_OK):
+        reason = f"{probe} is not writable"
+    else:
+        return
+    raise UsageError(f"--data {data}: cannot keep photos and flight logs there ({reason})")
+
+
 def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be 0-65535, got {args.port}")
@@ -154,6 +173,7 @@ def _options(args: argparse.Namespace, environ: dict[str, str]) -> ServeOptions:
     except ValueError as exc:
         raise UsageError(f"--orbit-max-radius: {exc}") from None
     check_tracker(args.tracker)  # now, not at the first selection
+    check_data_dir(args.data)  # now, not at the first take-off (its flight log)
     for origin in args.allow_origin:
         if not origin.startswith(("http://", "https://")):
             raise UsageError(f"--allow-origin must look like http://host:port, got {origin!r}")

@@ -323,8 +323,12 @@ def parse_client_message(text: str | bytes) -> ClientMessage:
         raise InvalidMessage(f"message too large ({len(text)} bytes; at most {MAX_MESSAGE_BYTES})")
     try:
         obj = json.loads(text)
-    except (ValueError, RecursionError):
+    except RecursionError:
+        raise InvalidMessage("message is nested too deeply") from None
+    except (json.JSONDecodeError, UnicodeDecodeError):
         raise InvalidMessage("message is not valid JSON") from None
+    except ValueError:  # an integer of more digits than Python converts
+        raise InvalidMessage("a number in the message has too many digits") from None
     if not isinstance(obj, dict):
         raise InvalidMessage("message must be a JSON object")
     kind = obj.get("type")

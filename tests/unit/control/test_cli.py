@@ -20,6 +20,9 @@ from sketchpilot.cli import main
         (["--target", "ball", "--rate", "50"], "--rate"),
         (["--target", "ball", "--angle", "-5"], "angle_deg"),
         (["--target", "ball", "--label", "  "], "--label"),
+        (["--target", "ball", "--label", "two\nlines"], "one line, 1-100 characters"),
+        (["--target", "ball", "--label", "x" * 101], "one line, 1-100 characters"),
+        (["--target", "ball", "--seed", "-1"], "--seed must not be negative"),
     ],
 )
 def test_bad_collect_options_are_refused_before_anything_flies(
@@ -43,6 +46,10 @@ def test_a_collection_folder_with_a_bad_name_or_old_images_is_refused(
     (used / "samples.jsonl").write_text("{}\n")
     assert main(["collect", "--target", "ball", "--out", str(used)]) == 2
     assert "not empty" in capsys.readouterr().err
+    a_file = tmp_path / "server.log"
+    a_file.write_text("not a folder\n")
+    assert main(["collect", "--target", "ball", "--out", str(a_file)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
 
 
 def test_only_the_simulator_can_fly_a_scripted_collection(

@@ -120,6 +120,10 @@ def test_track_rejects_a_missing_or_empty_folder_and_a_bad_scale(
             ["--frames", str(tmp_path / "seq"), "--box", "1,1,5,5", "--scale", scale], capsys
         )
         assert (status, "--scale" in err) == (2, True)
+    status, _, err = run_track(
+        ["--frames", str(tmp_path / "seq"), "--box", "1,1,5,5", "--seed", "-1"], capsys
+    )
+    assert (status, "--seed must not be negative" in err) == (2, True)
 
 
 def test_track_rejects_an_unreadable_or_differently_sized_image(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from sketchpilot.cli import main
@@ -28,6 +30,19 @@ def test_bad_serve_options_exit_2_with_a_reason(
     err = capsys.readouterr().err
     assert err.startswith("sketchpilot serve: ") and reason in err
     assert "Traceback" not in err
+
+
+def test_a_data_folder_that_cannot_be_one_is_refused_at_start_up(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Not at the first take-off, where the flight would go unlogged.
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("a file\n")
+    for data in (a_file, a_file / "below"):
+        assert main(["serve", "--port", "0", "--data", str(data)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"sketchpilot serve: --data {data}: cannot keep photos")
+        assert "Traceback" not in err
 
 
 def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[str]) -> None:

@@ -172,10 +172,12 @@ def test_a_circled_target_on_one_line_is_refused() -> None:
         ('{"type": "collect", "action": "start", "label": "  "}', "give a label"),
         ('{"type": "collect", "action": "start", "label": 7}', "must be a string"),
         ("[" * 100_000, "too large"),
-        ('{"a":' * 5000 + "1" + "}" * 5000, "not valid JSON"),
+        ('{"a":' * 5000 + "1" + "}" * 5000, "nested too deeply"),
+        ('{"type": "ping", "t_ms": ' + "1" * 5000 + "}", "too many digits"),
+        (b'{"type": "\xff"}', "not valid JSON"),
     ],
 )
-def test_bad_input_raises_invalid_message_with_a_reason(text: str, reason: str) -> None:
+def test_bad_input_raises_invalid_message_with_a_reason(text: str | bytes, reason: str) -> None:
     with pytest.raises(InvalidMessage, match=reason):
         parse_client_message(text)
 
