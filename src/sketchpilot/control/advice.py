@@ -37,13 +37,14 @@ def flight_warnings(
     holds: list[str],
     collection_failure: str | None,
     collecting: bool,
+    grounded: bool = False,
 ) -> list[str]:
     """The flight's warnings now.
 
     search_left_s: while an orbit searches for its lost target, the seconds left (None:
     no orbit search). autopilot_warning: the newest decision's (too close, say). holds:
     the holds' own warnings (`Holds.warnings`). collection_failure: why the collection
-    stopped, if it failed.
+    stopped, if it failed. grounded: the drone is on the ground (it hovers nowhere).
     """
     warnings: list[str] = []
     if mode is Mode.LOST:
@@ -53,9 +54,9 @@ def flight_warnings(
                 f"({search_left_s:.0f} s left before manual flight)."
             )
         else:
+            doing = "searching" if grounded else "hovering and searching"
             warnings.append(
-                "Target lost: hovering and searching for it "
-                f"({lost_timeout_s:g} s before manual flight)."
+                f"Target lost: {doing} for it ({lost_timeout_s:g} s before manual flight)."
             )
     if autopilot_warning is not None and mode in (Mode.TRACKING, Mode.ORBIT):
         warnings.append(autopilot_warning)

@@ -264,8 +264,7 @@ class Flight:
     # --- frames ----------------------------------------------------------------------
 
     def fail(self, code: NoticeCode, text: str) -> None:
-        """A frame could not be handled, or the link is gone: forget the target (the
-        autopilot's axes hover) and tell the users why."""
+        """Frames fail or the link is gone: forget the target (hover), tell the users why."""
         now_s = self._clock.now_s()
         self.release(now_s)
         self._notices.emit(now_s, code, text)
@@ -381,6 +380,7 @@ class Flight:
             ),
             collection_failure=self._keeper.failure,
             collecting=self._keeper.active,
+            grounded=self._holds.grounded,
         )
         if (shown := self._notices.shown(now_s)) is not None:
             warnings.append(shown)

@@ -66,5 +66,7 @@ class Holds:
         if autonomous and self.grounded:
             texts.append("Tracking waits for the take-off: nothing is flown on the ground.")
         if self.stopped and waiting_for_go:
-            texts.append("Stopped: press Go to track the target again.")
+            # On the ground Go flies nothing: the take-off resumes the target.
+            again = "On the ground: take off" if self.grounded else "Stopped: press Go"
+            texts.append(f"{again} to track the target again.")
         return texts

@@ -180,10 +180,16 @@ class OrbitWatch:
                 f"lost before: something is in the way. Circling on {PASS_DEG:g} degrees "
                 "past it to find it on the other side, then searching."
             )
+        if status.phase is OrbitPhase.FRAMING:
+            where = "Lost the target while framing it, before circling: turning"
+        else:
+            where = (
+                f"Lost the target after {status.turned_deg:.0f} degrees of the orbit: "
+                "stopped circling, turning"
+            )
         return (
-            f"Lost the target after {status.turned_deg:.0f} degrees of the orbit: stopped "
-            "circling, turning back to where it was last seen and backing off a little to "
-            f"find it again (up to {p.orbit.search_s:g} s)."
+            f"{where} back to where it was last seen and backing off a little to find it "
+            f"again (up to {p.orbit.search_s:g} s)."
         )
 
     def reselect(

@@ -495,7 +495,10 @@ def test_a_target_lost_during_an_orbit_is_searched_for_and_the_orbit_resumes() -
     assert status.orbit is not None and status.orbit.phase is OrbitPhase.SEARCHING
     assert status.orbit.search_left_s is not None and 0 < status.orbit.search_left_s <= 5.0
     assert any("searching where it was last seen" in w for w in status.warnings)
-    assert any(e.code is NoticeCode.ORBIT_SEARCH and "stopped circling" in e.text for e in events)
+    searching = [e.text for e in events if e.code is NoticeCode.ORBIT_SEARCH]
+    # (lost 1.3 s in, before the framing was done: said so, not "after 0 degrees")
+    assert searching and searching[0].startswith("Lost the target while framing it"), searching
+    assert "turning back to where it was last seen" in searching[0]
     # The search flies: the drone has turned left since (yaw 0.5 rad), and it turns back
     # right, to the heading the target was last seen from. The pilot may take over.
     feed_flying(f, camera, 1, yaw_rad=0.5)

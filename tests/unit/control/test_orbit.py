@@ -231,11 +231,11 @@ def test_the_search_holds_the_height_when_the_distance_is_unknown() -> None:
     assert command.vz == pytest.approx(0.0) and command.pitch == 0.0
 
 
-def orbiting_autopilot() -> Autopilot:
+def orbiting_autopilot(frame: bool = False) -> Autopilot:
     room = Room(x_m=-0.8)
     autopilot = Autopilot()
     autopilot.select(room.box())
-    autopilot.start_orbit(OrbitPlan(frame=False), room.box(), H)
+    autopilot.start_orbit(OrbitPlan(frame=frame), room.box(), H)
     box = room.box()
     autopilot.update(TrackResult(box, 30.0, True, (box.cx, box.cy)), room.telemetry(0.0), W, H, 0.0)
     return autopilot
@@ -257,6 +257,15 @@ def test_during_a_search_the_target_counts_as_found_after_five_good_frames_in_a_
         False,
     ]
     assert watch.seen(True)  # the fifth in a row
+
+
+def test_a_loss_while_framing_is_not_told_as_one_after_circling() -> None:
+    autopilot = orbiting_autopilot(frame=True)
+    status = autopilot.orbit_status()
+    assert status is not None and status.phase is OrbitPhase.FRAMING
+    said = OrbitWatch().lost(autopilot, 1.0)
+    assert said is not None and said.startswith("Lost the target while framing it")
+    assert "degrees" not in said and "stopped circling" not in said
 
 
 def test_a_second_loss_where_the_orbit_went_on_passes_the_obstacle_before_searching() -> None:
