@@ -559,3 +559,18 @@ def test_the_status_bar_keeps_its_height_whatever_its_fields_say(
         hidden = page.evaluate(f"getComputedStyle({progress}).display")
         assert hidden == "none", width  # no empty bar before an orbit
         page.context.close()
+
+
+def test_a_stopped_orbit_is_not_shown_as_searching(browser: Browser, server: Server) -> None:
+    page = open_page(browser, server)
+    texts = page.evaluate(
+        """async () => {
+            const { orbitProgressText } = await import("/static/js/assist.js");
+            const orbit = { phase: "searching", search_left_s: 8.2, turned_deg: 41,
+                            angle_deg: 360, radius_m: 1.5 };
+            return [orbitProgressText(orbit, null, false), orbitProgressText(orbit, null, true)];
+        }"""
+    )
+    assert texts[0] == "Searching for the object (9 s left) · 41° of 360° flown · radius 1.5 m"
+    assert texts[1] == "Stopped: Go resumes the orbit · 41° of 360° flown · radius 1.5 m"
+    page.context.close()

@@ -267,12 +267,15 @@ class Station:
         """Circle the tracked target.
 
         Raises:
-            CommandRejected: stopped (go first), no target is tracked, or there is no
-                flight.
+            CommandRejected: stopped (go first), on the ground (take off first), no target
+                is tracked, or there is no flight.
         """
         extras = self._require_extras("orbiting")
         if self.arbiter.stopped:
             raise CommandRejected("the drone is stopped: press Go, then start the orbit")
+        telemetry = self.drone.last_telemetry
+        if telemetry is not None and not telemetry.state.airborne:
+            raise CommandRejected("the drone is on the ground: take off, then start the orbit")
         extras.start_orbit(plan, self.clock.now_s())
 
     def stop_orbit(self) -> None:

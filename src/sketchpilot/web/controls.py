@@ -200,6 +200,15 @@ class Controls:
                 self._station.start_collection(name, message.label)
             except ValueError as exc:
                 raise InvalidMessage(str(exc)) from None
+            flight = self._station.flight
+            if flight is not None and not flight.mode.collecting:
+                self._page.notice(
+                    session,
+                    EventLevel.INFO,
+                    "collect_waits",
+                    f"Collecting {name!r}: photos are kept while a target is tracked. "
+                    "Draw a box around it on the video.",
+                )
         self._page.changed()
 
     async def settings(self, session: ClientSession, message: SettingsMsg) -> None:

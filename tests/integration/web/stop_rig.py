@@ -24,6 +24,7 @@ from sketchpilot.command import Command
 from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.flight import Flight
 from sketchpilot.control.station import Station
+from sketchpilot.dataset.collector import DatasetCollector
 from sketchpilot.events import EventBus
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.tracker import TrackResult
@@ -95,7 +96,9 @@ async def stop_rig(
     drone = FakeDrone(clock)
     await drone.connect()
     tracker = SayingTracker()
-    flight = Flight(lambda: tracker, clock)
+    # With a data folder, the flight collects photos into it too.
+    collector = None if data_dir is None else DatasetCollector(data_dir)
+    flight = Flight(lambda: tracker, clock, collector=collector)
     core = Station(drone, clock, Arbiter(), EventBus(), flight=flight)
     station = compose(
         core,

@@ -516,6 +516,11 @@ def test_orbit_and_collect_requests_reach_the_assist() -> None:
 
     async def scenario(r: Rig) -> None:
         (ws,) = await r.greeted(1)
+        await ws.send_json({"type": "orbit", "action": "start"})
+        refused = await receive(ws, "event")  # an orbit flies round the target: in the air
+        assert refused["code"] == "rejected" and "take off, then start" in refused["text"]
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        await receive(ws, "state", lambda m: m["drone_state"] == "flying")
         await ws.send_json({"type": "orbit", "action": "start", "direction": "left"})
         await ws.send_json({"type": "orbit", "action": "stop"})
         await ws.send_json({"type": "collect", "action": "start", "label": "Soccer Ball!"})

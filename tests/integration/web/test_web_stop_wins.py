@@ -4,6 +4,7 @@ is the command the drone was sent at every 10 ms step and the pose it flew to.""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from stop_rig import FORWARD, OFF_CENTRE_BOX, StopRig, answered, receive, run, stroke
@@ -89,6 +90,25 @@ def test_the_selection_is_no_longer_drawn_once_the_flight_lets_the_target_go() -
         assert state.target_box_px is None
 
     run(scenario)
+
+
+def test_a_collection_started_before_a_target_says_what_it_waits_for(tmp_path: Path) -> None:
+    async def scenario(r: StopRig) -> None:
+        ws = await r.ws()
+        await ws.send_json({"type": "collect", "action": "start", "label": "ball", "name": "b1"})
+        note = await receive(ws, "event", lambda m: m["code"] == "collect_waits")
+        assert note["text"] == (
+            "Collecting 'b1': photos are kept while a target is tracked. "
+            "Draw a box around it on the video."
+        )
+        await ws.send_json({"type": "button", "action": "takeoff"})
+        await ws.send_json({"type": "target", "box_px": OFF_CENTRE_BOX})
+        await answered(ws)
+        await r.fly(1.5)
+        collection = r.hub.state().collection
+        assert collection is not None and collection.images_kept >= 1
+
+    run(scenario, data_dir=tmp_path)
 
 
 # --- 2. only `start` opens a stroke ----------------------------------------------------

@@ -202,6 +202,9 @@ def test_a_built_station_tracks_frames_and_flies_each_new_decision_at_once() -> 
         station = build_station(drone, clock, tracker_seed=1)
         assert station.flight is not None and station.assist is station.flight
         events = heard(station)
+        drone.publish()  # landed
+        with pytest.raises(CommandRejected, match="on the ground: take off, then start"):
+            station.start_orbit(OrbitPlan())
         await station.takeoff("ada")
         await station.on_frame(Frame(0, clock.now_s(), scene.frame(0)), drone.last_telemetry)
         station.select_target(scene.box(0), (320, 180), "ada")

@@ -12,12 +12,15 @@ const PHASES = {
   searching: "Searching for the object",
 };
 
-// The orbit's progress line, from the state message's orbit and collection fields.
-export function orbitProgressText(orbit, collection) {
+// The orbit's progress line, from the state message's orbit and collection fields;
+// stopped: the state's stop latch (the orbit waits for Go, nothing of it flies).
+export function orbitProgressText(orbit, collection, stopped = false) {
   const parts = [];
   if (orbit) {
     let phase = PHASES[orbit.phase] ?? orbit.phase;
-    if (orbit.phase === "searching" && orbit.search_left_s !== null) {
+    if (stopped) {
+      phase = "Stopped: Go resumes the orbit";
+    } else if (orbit.phase === "searching" && orbit.search_left_s !== null) {
       phase += ` (${Math.ceil(orbit.search_left_s)} s left)`;
     }
     parts.push(phase);
@@ -106,12 +109,12 @@ export function wireAssist(link, notices) {
     // The last orbit's progress stays shown after it ends, with the coverage it reached.
     if (next.orbit) lastOrbit = next.orbit;
     const shown = next.orbit ?? lastOrbit;
-    const text = orbitProgressText(next.orbit, collection);
+    const text = orbitProgressText(next.orbit, collection, next.stopped);
     progress.hidden = text === "" && shown === null;
     turned.max = shown?.angle_deg ?? 360;
     turned.value = Math.min(shown?.turned_deg ?? 0, turned.max);
     progressText.textContent = text || (shown ? `${Math.round(shown.turned_deg)}° flown` : "");
-    progress.classList.toggle("searching", next.orbit?.phase === "searching");
+    progress.classList.toggle("searching", !next.stopped && next.orbit?.phase === "searching");
     progress.classList.toggle("all-round", (collection?.coverage ?? 0) >= ALL_ROUND);
   };
 }
