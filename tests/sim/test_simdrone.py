@@ -259,7 +259,7 @@ def test_reset_is_refused_in_the_air_and_the_drone_flies_on() -> None:
         await clock.sleep(2.0)
         tel = drone.last_telemetry
         assert tel is not None and tel.state.airborne
-        with pytest.raises(CommandRejected, match="Press Land first"):
+        with pytest.raises(CommandRejected, match="this one is flying: press Land first"):
             await station.reset("ada")
         await clock.sleep(0.2)
         tel = drone.last_telemetry

@@ -241,8 +241,8 @@ class Station:
             telemetry.state.airborne or telemetry.state is DroneState.LANDING
         ):
             raise CommandRejected(
-                "Reset is for a drone that crashed or was stopped with Emergency; this one "
-                "is flying. Press Land first."
+                "reset is for a drone that crashed or was stopped with Emergency, and this "
+                "one is flying: press Land first"
             )
         await self.drone.reset()
         self._announce(self.clock.now_s(), ActionCode.RESET, who)
