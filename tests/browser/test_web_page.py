@@ -415,8 +415,11 @@ def test_emergency_needs_a_hold_and_reset_recovers(browser: Browser, server: Ser
     page.mouse.down()
     server.wait_state(lambda s: s["drone_state"] == "emergency", 5)
     page.mouse.up()
+    reset = "document.getElementById('btn-reset').classList.contains('btn-quiet')"
+    page.wait_for_function(f"!{reset}")  # the next step stands out
     page.click("#btn-reset")
     server.wait_state(lambda s: s["drone_state"] == "landed", 10)
+    page.wait_for_function(reset)
     page.context.close()
 
 

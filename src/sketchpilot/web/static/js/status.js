@@ -46,6 +46,9 @@ export function renderStatus(state, link, you) {
     video = `${Math.round(state.video_fps)} fps` + (latency === null ? "" : ` · ${Math.round(latency)} ms`);
   }
   set("st-video", video);
+  // After a crash or an emergency, Reset is the next step: it stops looking quiet.
+  const down = state.drone_state === "emergency" || state.drone_state === "crashed";
+  document.getElementById("btn-reset").classList.toggle("btn-quiet", !down);
   const badge = document.getElementById("mode-badge");
   badge.textContent = state.stopped && state.mode !== "MANUAL" ? `${state.mode} · STOPPED` : state.mode;
   badge.className = "mode-badge" + (state.mode === "LOST" ? " lost" : state.mode !== "MANUAL" ? (state.stopped ? " stopped" : " autonomous") : "");
