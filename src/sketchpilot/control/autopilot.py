@@ -55,9 +55,6 @@ from sketchpilot.vision.tracker import TrackResult
 TOO_CLOSE_WARNING = "too close to the target: forward motion is blocked, backing off"
 
 
-MAX_ORBIT_SHAPE_CHANGE = 3.0  # an orbited person's width/height varies ~1.6x, a car's 2-2.5x
-
-
 def _clamp(value: float, limit: float) -> float:
     return -limit if value < -limit else limit if value > limit else value
 
@@ -199,7 +196,6 @@ class Autopilot:
         self._too_close = False
         self._orbit: OrbitPlan | None = None
         self._orbit_ctl: OrbitController | None = None
-        self._orbit_shape = 1.0  # the box's width over its height at the orbit's start
         self._ranges = RangeEstimator()
         self._seen = Sightings()
         self._last_height_px = 0.0
@@ -246,12 +242,8 @@ class Autopilot:
         return self._orbit_ctl.status(self._last_height_px, search_left_s)
 
     def plausible(self, box_px: BoxPx, telemetry: Telemetry | None, width_px: int) -> bool:
-        """Whether a tracked box can be the target: False only during an orbit, for a box
-        seen away from where its fence placed the target (`orbit_fence`) or of a shape far
-        from the one it started on (a tracker slid onto a strip of wall beside a ball)."""
-        ratio = max(box_px.w, 1e-6) / max(box_px.h, 1e-6) / self._orbit_shape
-        if self._orbit_ctl is not None and max(ratio, 1 / ratio) >= MAX_ORBIT_SHAPE_CHANGE:
-            return False
+        """Whether a tracked box can be the target: False only for a box seen away from
+        where an orbit's fence placed the target (`orbit_fence`)."""
         fence = self.fence
         if fence is None or telemetry is None or width_px <= 0:
             return True
@@ -310,7 +302,6 @@ class Autopilot:
             controller.phase = OrbitPhase.CIRCLING
             controller.resume()
         self._orbit, self._orbit_ctl = plan, controller
-        self._orbit_shape = max(box_px.w, 1e-6) / max(box_px.h, 1e-6)
         # The guard's growth rule is measured from the height the orbit will hold (the
         # framing's, or the present one): a deliberate approach to the framing is not
         # "too close", while growing far past it still is.

@@ -259,21 +259,6 @@ def test_during_a_search_the_target_counts_as_found_after_five_good_frames_in_a_
     assert watch.seen(True)  # the fifth in a row
 
 
-def test_a_box_far_from_the_orbits_starting_shape_is_not_the_target() -> None:
-    # A tracker that slid off a ball onto a strip of wall beside it, still sure of itself.
-    autopilot = orbiting_autopilot()
-    start = Room(x_m=-0.8).box()
-    tel = Room(x_m=-0.8).telemetry(0.0)
-    assert autopilot.plausible(start, tel, W)
-    wider = BoxPx(start.x, start.y, start.w * 2.5, start.h)  # a car turning side on
-    assert autopilot.plausible(wider, tel, W)
-    strip = BoxPx(start.cx - start.w / 8, start.y, start.w / 4, start.h)
-    assert not autopilot.plausible(strip, tel, W)
-    assert not autopilot.plausible(BoxPx(start.x, start.y, start.w * 3.2, start.h), tel, W)
-    autopilot.stop_orbit()
-    assert autopilot.plausible(strip, tel, W)  # TRACKING keeps the tracker's word
-
-
 def test_a_loss_while_framing_is_not_told_as_one_after_circling() -> None:
     autopilot = orbiting_autopilot(frame=True)
     status = autopilot.orbit_status()
