@@ -539,25 +539,44 @@ def test_a_state_warning_is_one_message_while_listed_and_gone_once_not(
 def test_the_status_bar_keeps_its_height_whatever_its_fields_say(
     browser: Browser, server: Server
 ) -> None:
-    # A pad that moves under a finger mid-stroke measures the stroke wrongly.
+    # A pad that moves under a finger mid-stroke measures the stroke wrongly; and no field
+    # but a long pilot name may be cut short.
+    texts = [
+        {"st-state": "flying", "st-pilot": "you · 1 online", "st-mode": "MANUAL"},
+        {"st-state": "connecting…", "st-pilot": "nobody · 2 online", "st-link": "lost"},
+        {
+            "st-state": "EMERGENCY",
+            "st-battery": "100%",
+            "st-altitude": "10.00 m",
+            "st-speed": "10.0 m/s",
+            "st-mode": "TRACKING (stopped)",
+            "st-pilot": "A very long pilot name indeed · 12 online",
+            "st-link": "fair · 230 ms",
+            "st-video": "30 fps · 999 ms",
+        },
+    ]
     for width in (390, 820, 1280):
         page = open_page(browser, server, width, 844)
-        heights = page.evaluate(
-            """() => {
+        seen = page.evaluate(
+            """(texts) => {
                 const status = document.getElementById("status");
                 const pad = document.getElementById("pad-translate");
-                const set = (id, text) => { document.getElementById(id).textContent = text; };
-                const seen = [[status.offsetHeight, pad.getBoundingClientRect().top]];
-                for (const [state, pilot] of [["flying", "you"], ["taking off", "nobody"],
-                                              ["emergency", "A very long pilot name indeed"]]) {
-                    set("st-state", state);
-                    set("st-pilot", pilot);
-                    seen.push([status.offsetHeight, pad.getBoundingClientRect().top]);
+                const seen = [];
+                for (const set of texts) {
+                    for (const [id, text] of Object.entries(set)) {
+                        document.getElementById(id).textContent = text;
+                    }
+                    const cut = [...status.querySelectorAll(".field")]
+                        .filter((f) => f.scrollWidth > f.clientWidth + 0.5)
+                        .map((f) => f.dataset.field);
+                    seen.push([status.offsetHeight, pad.getBoundingClientRect().top, cut]);
                 }
                 return seen;
-            }"""
+            }""",
+            texts,
         )
-        assert len({tuple(h) for h in heights}) == 1, (width, heights)
+        assert len({(h, top) for h, top, _ in seen}) == 1, (width, seen)
+        assert seen[0][2] == [] and seen[1][2] == [] and seen[2][2] == ["pilot"], (width, seen)
         progress = "document.getElementById('orbit-progress')"
         hidden = page.evaluate(f"getComputedStyle({progress}).display")
         assert hidden == "none", width  # no empty bar before an orbit
@@ -571,9 +590,11 @@ def test_a_stopped_orbit_is_not_shown_as_searching(browser: Browser, server: Ser
             const { orbitProgressText } = await import("/static/js/assist.js");
             const orbit = { phase: "searching", search_left_s: 8.2, turned_deg: 41,
                             angle_deg: 360, radius_m: 1.5 };
-            return [orbitProgressText(orbit, null, false), orbitProgressText(orbit, null, true)];
+            return [orbitProgressText(orbit, null, false), orbitProgressText(orbit, null, true),
+                    orbitProgressText(orbit, null, true, true)];
         }"""
     )
     assert texts[0] == "Searching for the object (9 s left) · 41° of 360° flown · radius 1.5 m"
     assert texts[1] == "Stopped: Go resumes the orbit · 41° of 360° flown · radius 1.5 m"
+    assert texts[2].startswith("On the ground: Take off resumes the orbit · 41°")
     page.context.close()

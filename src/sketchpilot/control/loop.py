@@ -104,8 +104,8 @@ class CollectionStatus:
 @dataclass(frozen=True, slots=True)
 class AssistStatus:
     """What the assist reports for the state message (see the module docstring).
-    no_target: the assist holds no target (none selected, or it was let go: the drone
-    landed, the search gave up), so the page stops drawing the selection."""
+    no_target: the assist holds no target (none selected, or it was let go: the search
+    gave up, tracking failed), so the page stops drawing the selection."""
 
     mode: str = MANUAL
     track: TrackStatus | None = None

@@ -237,12 +237,15 @@ class Station:
             SketchpilotError: the drone refused or did not answer.
         """
         telemetry = self.drone.last_telemetry
-        if telemetry is not None and (
-            telemetry.state.airborne or telemetry.state is DroneState.LANDING
-        ):
+        state = None if telemetry is None else telemetry.state
+        if state is not None and (state.airborne or state is DroneState.LANDING):
+            if state is DroneState.LANDING:
+                now = "is landing: wait until it has landed"
+            else:
+                now = "is flying: press Land first"
             raise CommandRejected(
                 "reset is for a drone that crashed or was stopped with Emergency, and this "
-                "one is flying: press Land first"
+                f"one {now}"
             )
         await self.drone.reset()
         self._announce(self.clock.now_s(), ActionCode.RESET, who)
@@ -271,11 +274,12 @@ class Station:
                 is tracked, or there is no flight.
         """
         extras = self._require_extras("orbiting")
-        if self.arbiter.stopped:
-            raise CommandRejected("the drone is stopped: press Go, then start the orbit")
         telemetry = self.drone.last_telemetry
+        # The ground first: a landing latches the stop, and Go flies nothing there.
         if telemetry is not None and not telemetry.state.airborne:
             raise CommandRejected("the drone is on the ground: take off, then start the orbit")
+        if self.arbiter.stopped:
+            raise CommandRejected("the drone is stopped: press Go, then start the orbit")
         extras.start_orbit(plan, self.clock.now_s())
 
     def stop_orbit(self) -> None:

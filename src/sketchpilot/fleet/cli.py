@@ -26,7 +26,7 @@ from sketchpilot.fleet.node import FleetNode, NodeParams
 from sketchpilot.fleet.safety import DEFAULT_LAND_AFTER_S, GroundWatchParams
 from sketchpilot.fleet.site import build_fleet_app
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.web.cli import ServeOptions, listen, until_cancelled
+from sketchpilot.web.cli import ServeOptions, check_data_dir, listen, until_cancelled
 from sketchpilot.web.cli import _options as serve_options
 
 LOCAL_GROUND = f"tcp/127.0.0.1:{DEFAULT_PORT}"
@@ -142,6 +142,7 @@ def run_node(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    check_data_dir(args.data)
     bus = _bus(args, BusMode.PEER, (), (LOCAL_GROUND,))
     clock = WallClock()
     try:

@@ -149,9 +149,9 @@ def check_data_dir(data: Path) -> None:
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
     if not probe.is_dir():
-        reason = f"{probe} is a file"
+        reason = f"{probe.resolve()} is a file"
     elif not os.access(probe, os.W_OK | os.X_OK):
-        reason = f"{probe} is not writable"
+        reason = f"{probe.resolve()} is not writable"
     else:
         return
     raise UsageError(f"--data {data}: cannot keep photos and flight logs there ({reason})")

@@ -202,12 +202,15 @@ class Controls:
                 raise InvalidMessage(str(exc)) from None
             flight = self._station.flight
             if flight is not None and not flight.mode.collecting:
+                if self._arbiter.stopped and flight.mode_state.resume is not None:
+                    then = "once tracking resumes: press Go (or Take off, on the ground)."
+                else:
+                    then = "while a target is tracked: draw a box around it on the video."
                 self._page.notice(
                     session,
                     EventLevel.INFO,
                     "collect_waits",
-                    f"Collecting {name!r}: photos are kept while a target is tracked. "
-                    "Draw a box around it on the video.",
+                    f"Collecting {name!r}: photos are kept {then}",
                 )
         self._page.changed()
 

@@ -98,8 +98,8 @@ def test_a_collection_started_before_a_target_says_what_it_waits_for(tmp_path: P
         await ws.send_json({"type": "collect", "action": "start", "label": "ball", "name": "b1"})
         note = await receive(ws, "event", lambda m: m["code"] == "collect_waits")
         assert note["text"] == (
-            "Collecting 'b1': photos are kept while a target is tracked. "
-            "Draw a box around it on the video."
+            "Collecting 'b1': photos are kept while a target is tracked: draw a box around "
+            "it on the video."
         )
         await ws.send_json({"type": "button", "action": "takeoff"})
         await ws.send_json({"type": "target", "box_px": OFF_CENTRE_BOX})
@@ -107,6 +107,12 @@ def test_a_collection_started_before_a_target_says_what_it_waits_for(tmp_path: P
         await r.fly(1.5)
         collection = r.hub.state().collection
         assert collection is not None and collection.images_kept >= 1
+        # Stopped on the target: Go is what resumes the photos, not a new box.
+        await ws.send_json({"type": "collect", "action": "stop"})
+        await ws.send_json({"type": "button", "action": "stop"})
+        await ws.send_json({"type": "collect", "action": "start", "label": "ball", "name": "b2"})
+        note = await receive(ws, "event", lambda m: m["code"] == "collect_waits")
+        assert "once tracking resumes: press Go" in note["text"]
 
     run(scenario, data_dir=tmp_path)
 

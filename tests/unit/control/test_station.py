@@ -225,6 +225,10 @@ def test_a_built_station_tracks_frames_and_flies_each_new_decision_at_once() -> 
         station.go("ada")
         station.start_orbit(OrbitPlan())
         assert station.flight.mode is Mode.ORBIT
+        await station.land("ada")  # latches the stop too: Go would fly nothing there
+        assert station.arbiter.stopped
+        with pytest.raises(CommandRejected, match="on the ground: take off, then start"):
+            station.start_orbit(OrbitPlan())
 
     asyncio.run(scenario())
 

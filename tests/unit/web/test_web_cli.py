@@ -42,7 +42,10 @@ def test_a_data_folder_that_cannot_be_one_is_refused_at_start_up(
         assert main(["serve", "--port", "0", "--data", str(data)]) == 2
         err = capsys.readouterr().err
         assert err.startswith(f"sketchpilot serve: --data {data}: cannot keep photos")
-        assert "Traceback" not in err
+        assert f"({a_file.resolve()} is a file)" in err and "Traceback" not in err
+    # A fleet's drone node keeps its own photos and logs: the same check.
+    assert main(["node", "--name", "drone1", "--data", str(a_file)]) == 2
+    assert "--data" in capsys.readouterr().err
 
 
 def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[str]) -> None:

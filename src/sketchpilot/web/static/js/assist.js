@@ -13,13 +13,14 @@ const PHASES = {
 };
 
 // The orbit's progress line, from the state message's orbit and collection fields;
-// stopped: the state's stop latch (the orbit waits for Go, nothing of it flies).
-export function orbitProgressText(orbit, collection, stopped = false) {
+// stopped: the state's stop latch (the orbit waits for Go, nothing of it flies), and
+// grounded: the drone is on the ground (after a landing the take-off resumes it).
+export function orbitProgressText(orbit, collection, stopped = false, grounded = false) {
   const parts = [];
   if (orbit) {
     let phase = PHASES[orbit.phase] ?? orbit.phase;
     if (stopped) {
-      phase = "Stopped: Go resumes the orbit";
+      phase = grounded ? "On the ground: Take off resumes the orbit" : "Stopped: Go resumes the orbit";
     } else if (orbit.phase === "searching" && orbit.search_left_s !== null) {
       phase += ` (${Math.ceil(orbit.search_left_s)} s left)`;
     }
@@ -109,7 +110,8 @@ export function wireAssist(link, notices) {
     // The last orbit's progress stays shown after it ends, with the coverage it reached.
     if (next.orbit) lastOrbit = next.orbit;
     const shown = next.orbit ?? lastOrbit;
-    const text = orbitProgressText(next.orbit, collection, next.stopped);
+    const airborne = ["taking_off", "flying", "hovering"].includes(next.drone_state);
+    const text = orbitProgressText(next.orbit, collection, next.stopped, !airborne);
     progress.hidden = text === "" && shown === null;
     turned.max = shown?.angle_deg ?? 360;
     turned.value = Math.min(shown?.turned_deg ?? 0, turned.max);

@@ -93,7 +93,7 @@ export class CameraView {
     this.track = overlay;
     this.trackAtMs = performance.now();
     this.draw();
-    // When no newer result comes (the target was released, the drone landed), the box
+    // When no newer result comes (the target was let go, the video stopped), the box
     // goes stale: draw again then, so that it does not stay on the video.
     clearTimeout(this.staleTimer);
     this.staleTimer = setTimeout(() => this.draw(), TRACK_STALE_MS + 20);

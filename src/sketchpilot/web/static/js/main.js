@@ -28,6 +28,7 @@ const link = new Connection({
   onStatus: (open) => {
     if (!open) {
       for (const pad of pads) pad.finish();
+      notices.showState([]); // the state's warnings are not known any more
       notices.show("error", "Connection to the server lost: reconnecting…", { key: "link" });
       checkToken();
     } else {
@@ -112,6 +113,8 @@ document.addEventListener("visibilitychange", () => {
 window.addEventListener("blur", () => { for (const pad of pads) pad.finish(); });
 
 const STROKE_ENDERS = new Set(["stop", "land", "emergency", "stroke_closed"]);
+// The events that say who pressed a safety button.
+const PRESSES = new Set(["stop", "land", "emergency"]);
 
 function handle(msg) {
   switch (msg.type) {
@@ -154,7 +157,12 @@ function handle(msg) {
       // A stop (from anyone) ends every held stroke for good, and so does the server
       // refusing a move (the dead man expired it): the finger must lift and start again.
       if (STROKE_ENDERS.has(msg.code)) for (const pad of pads) pad.finish();
-      notices.show(msg.level, msg.text, msg.code === "pilot_busy" ? { key: "busy" } : {});
+      // Who pressed what stays one message each ("Guest 1 pressed stop." and "Guest 2
+      // pressed stop." are two people); other texts with new numbers update theirs.
+      notices.show(msg.level, msg.text, {
+        ...(msg.code === "pilot_busy" ? { key: "busy" } : {}),
+        ...(PRESSES.has(msg.code) ? { key: msg.text } : {}),
+      });
       break;
     default:
       break;
