@@ -517,22 +517,30 @@ def test_a_state_warning_is_one_message_while_listed_and_gone_once_not(
             notices.show("info", "Orbit complete: 62 photos.");
             notices.showState(["Orbit complete: 62 photos.", "Stopped: press Go."]);
             seen.push(texts());
-            // Go pressed: the state no longer lists the stop; its message goes at once.
+            // Go pressed: the state no longer lists the stop; its message goes 1.5 s later
+            // (a warning listed on and off does not flicker).
+            notices.showState(["Orbit complete: 62 photos."]);
+            notices.showState(["Orbit complete: 62 photos.", "Stopped: press Go."]);
             notices.showState(["Orbit complete: 62 photos."]);
             seen.push(texts());
+            await new Promise((done) => setTimeout(done, 1700));
+            seen.push(texts());
             notices.showState([]);
+            await new Promise((done) => setTimeout(done, 1700));
             seen.push(texts());
             return seen;
         }"""
     )
     assert shown[0] == ["message warning|Searching (10 s left before manual flight)."]
     assert shown[2] == ["message warning|Searching (8 s left before manual flight)."]
-    assert sorted(shown[3]) == [
-        "message info|Orbit complete: 62 photos.",
-        "message warning|Stopped: press Go.",
+    # One message for the event's text, at the event's level; the search lingers a moment.
+    assert [m for m in shown[3] if "Orbit complete" in m] == [
+        "message info|Orbit complete: 62 photos."
     ]
-    assert shown[4] == ["message info|Orbit complete: 62 photos."]
-    assert shown[5] == []
+    assert "message warning|Stopped: press Go." in shown[3]
+    assert "message warning|Stopped: press Go." in shown[4]  # still there just after
+    assert shown[5] == ["message info|Orbit complete: 62 photos."]
+    assert shown[6] == []
     page.context.close()
 
 

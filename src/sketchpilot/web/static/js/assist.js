@@ -113,6 +113,7 @@ export function wireAssist(link, notices) {
     const airborne = ["taking_off", "flying", "hovering"].includes(next.drone_state);
     const text = orbitProgressText(next.orbit, collection, next.stopped, !airborne);
     progress.hidden = text === "" && shown === null;
+    turned.hidden = shown === null; // coverage alone, before any orbit: no empty bar
     turned.max = shown?.angle_deg ?? 360;
     turned.value = Math.min(shown?.turned_deg ?? 0, turned.max);
     progressText.textContent = text || (shown ? `${Math.round(shown.turned_deg)}° flown` : "");

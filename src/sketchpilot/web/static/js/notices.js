@@ -1,6 +1,8 @@
 // Error, warning and info messages shown to the user (never silence).
 
 const MAX_SHOWN = 4;
+// How long a state warning stays once the state no longer lists it.
+const STATE_LINGER_MS = 1500;
 
 // One message per kind of text: the same text with other numbers in it (a countdown, a
 // photo count) updates the message instead of adding another.
@@ -43,8 +45,10 @@ export class Notices {
     item.timer = ttlMs === null ? null : setTimeout(() => item.remove(), ttlMs);
   }
 
-  // The state's warnings: each stays while the state lists it and goes as soon as it
-  // does not (a message an event showed first keeps the event's level).
+  // The state's warnings: each stays while the state lists it and goes soon after it
+  // does not (STATE_LINGER_MS, so that a warning the state lists on and off, as the
+  // distance guard's, does not flicker); a message an event showed first keeps the
+  // event's level.
   showState(texts) {
     const keys = new Set();
     for (const text of texts) {
@@ -53,10 +57,8 @@ export class Notices {
       this.show("warning", text, { key, keepLevel: true, ttlMs: null });
     }
     for (const key of this.stateKeys) {
-      if (keys.has(key)) continue;
       const item = this.lastText.get(key);
-      if (item) item.remove();
-      this.lastText.delete(key);
+      if (!keys.has(key) && item) this.expire(item, STATE_LINGER_MS);
     }
     this.stateKeys = keys;
   }
