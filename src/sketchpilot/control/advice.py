@@ -89,6 +89,10 @@ class FlightNotices:
         """Show `text` among the warnings until `until_s` (the flight's clock)."""
         self._shown = (text, until_s)
 
+    def clear_shown(self) -> None:
+        """Stop showing the one-off text (if any)."""
+        self._shown = None
+
     def shown(self, now_s: float) -> str | None:
         """The one-off text shown now, if any."""
         if self._shown is None:

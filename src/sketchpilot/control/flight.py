@@ -184,7 +184,7 @@ class Flight:
         self._decision, self._decision_s = None, -math.inf
         self._holds.backing_off_since_s = None
         self._target_name = matching_object(frame, box_px)
-        self._modes.lost_since_s = None
+        self._modes.selected()
         if self._holds.stopped:
             # Stop wins: remember the target, track it for the overlay, fly on it at go.
             self._autopilot.stop_orbit()

@@ -87,6 +87,12 @@ class FlightModes:
             return True
         return False
 
+    def selected(self) -> None:
+        """A new target: no loss is pending, and a one-off text about the last one (it
+        was not found again, say) goes at once."""
+        self.lost_since_s = None
+        self._notices.clear_shown()
+
     def give_up(self, now_s: float) -> bool:
         """True (once) when LOST has lasted its timeout: the mode is then MANUAL and the
         users are told; the caller forgets the target."""

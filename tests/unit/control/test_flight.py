@@ -226,6 +226,9 @@ def test_a_hidden_target_is_lost_collection_pauses_and_it_falls_back_to_manual(
     assert collector.status().count == kept_before
     assert f.mode is Mode.MANUAL
     assert "back to manual" in " ".join(f.status().warnings)
+    start(f, camera)  # selected again: the old target's "not found" goes at once
+    assert f.mode is Mode.TRACKING
+    assert "back to manual" not in " ".join(f.status().warnings)
     f.stop_collection()
     lines = (tmp_path / "ball" / "samples.jsonl").read_text().splitlines()
     assert len(lines) == kept_before
