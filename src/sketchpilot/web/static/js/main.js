@@ -153,17 +153,17 @@ function handle(msg) {
     case "overlay":
       camera.setTrack(msg);
       break;
-    case "event":
+    case "event": {
       // A stop (from anyone) ends every held stroke for good, and so does the server
       // refusing a move (the dead man expired it): the finger must lift and start again.
       if (STROKE_ENDERS.has(msg.code)) for (const pad of pads) pad.finish();
       // Who pressed what stays one message each ("Guest 1 pressed stop." and "Guest 2
-      // pressed stop." are two people); other texts with new numbers update theirs.
-      notices.show(msg.level, msg.text, {
-        ...(msg.code === "pilot_busy" ? { key: "busy" } : {}),
-        ...(PRESSES.has(msg.code) ? { key: msg.text } : {}),
-      });
+      // pressed stop." are two people); other texts with new numbers update theirs (no
+      // key given: the text less its numbers).
+      const key = msg.code === "pilot_busy" ? "busy" : PRESSES.has(msg.code) ? msg.text : undefined;
+      notices.show(msg.level, msg.text, { key });
       break;
+    }
     default:
       break;
   }
