@@ -390,37 +390,38 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
             print(f"  {thr:9d}  " + "  ".join(shares))
 
 
-def timing_by_size(seed: int) -> None:
-    """The default tracker's update time on synthetic targets of several sizes.
+def timing_by_size(seed: int, kinds: tuple[str, ...] = ("default",)) -> None:
+    """Our trackers' update time on synthetic targets of several sizes, each alone.
 
     Wall-clock times include whatever else the machine runs; the thread's CPU time
     (`time.thread_time`) leaves out the time the process waited for a core, so on a
     loaded machine its percentiles are the nearer to what a quiet one would show.
     """
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    print(
-        "\ndefault tracker update time by box side (640x360, synthetic, 120 frames each; "
-        f"load average {load:.1f} on {os.cpu_count()} cores):"
-    )
-    for side in (8, 12, 16, 32, 64, 100, 150):
-        params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
-        scene = SyntheticScene(params, np.random.default_rng([seed, side]))
-        frames = [scene.frame(k) for k in range(scene.n_frames)]
-        tracker = make_tracker("default", np.random.default_rng(seed))
-        tracker.init(frames[0], scene.box(0))
-        wall, cpu = [], []
-        for image in frames[1:]:
-            t0, c0 = time.perf_counter(), time.thread_time()
-            tracker.update(image)
-            wall.append(time.perf_counter() - t0)
-            cpu.append(time.thread_time() - c0)
-        q = np.percentile(wall, [50, 99]) * 1e3
-        c = np.percentile(cpu, [50, 99]) * 1e3
+    for kind in kinds:
         print(
-            f"  {side:4d} px: wall median {q[0]:5.2f} ms  p99 {q[1]:6.2f} ms  max "
-            f"{max(wall) * 1e3:6.2f} ms   CPU median {c[0]:5.2f} ms  p99 {c[1]:5.2f} ms  "
-            f"max {max(cpu) * 1e3:5.2f} ms"
+            f"\n{kind} tracker update time by box side (640x360, synthetic, 120 frames "
+            f"each; load average {load:.1f} on {os.cpu_count()} cores):"
         )
+        for side in (8, 12, 16, 32, 64, 100, 150):
+            params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
+            scene = SyntheticScene(params, np.random.default_rng([seed, side]))
+            frames = [scene.frame(k) for k in range(scene.n_frames)]
+            tracker = make_tracker(kind, np.random.default_rng(seed))
+            tracker.init(frames[0], scene.box(0))
+            wall, cpu = [], []
+            for image in frames[1:]:
+                t0, c0 = time.perf_counter(), time.thread_time()
+                tracker.update(image)
+                wall.append(time.perf_counter() - t0)
+                cpu.append(time.thread_time() - c0)
+            q = np.percentile(wall, [50, 99]) * 1e3
+            c = np.percentile(cpu, [50, 99]) * 1e3
+            print(
+                f"  {side:4d} px: wall median {q[0]:5.2f} ms  p99 {q[1]:6.2f} ms  max "
+                f"{max(wall) * 1e3:6.2f} ms   CPU median {c[0]:5.2f} ms  p99 {c[1]:5.2f} ms  "
+                f"max {max(cpu) * 1e3:5.2f} ms"
+            )
 
 
 def size_class(box: BoxPx) -> str:
@@ -521,7 +522,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timing-only",
         action="store_true",
-        help="only the default tracker's update time by box side (wall clock and CPU)",
+        help="only our trackers' update time by box side (wall clock and CPU): default "
+        "and learned, or those of --trackers",
     )
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
@@ -535,8 +537,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown trackers {unknown}; choose from {', '.join(ALL_TRACKERS)}")
     # One thread for every OpenCV tracker (NanoTrack's network included), as ours use one.
     cv2.setNumThreads(1)
+    ours = tuple(n for n in ("default", "learned") if n in names)
     if args.timing_only:
-        timing_by_size(args.seed)
+        timing_by_size(args.seed, ours)
         return 0
     # NanoTrack logs a harmless warning on each start on this OpenCV build.
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
@@ -604,12 +607,12 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {name}: network asked on {asked[(group, name)]} of {frames} frames")
         report_classes(group, names, tallies)
     for group in groups:
-        for ours in ("default", "learned"):
-            report_goals(group, names, scores, timings, tallies, ours)
+        for kind in ("default", "learned"):
+            report_goals(group, names, scores, timings, tallies, kind)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)
-    if not args.no_synthetic and "default" in names:
-        timing_by_size(args.seed)
+    if not args.no_synthetic and ours:
+        timing_by_size(args.seed, ours)
     return 0
 
 

@@ -67,8 +67,9 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
             # anything starts and the first selection does not wait for the load.
             network()
         except Exception as exc:  # ONNX Runtime and OpenCV raise their own kinds
+            reason = " ".join(str(exc).split())  # OpenCV's run over several lines
             raise ValueError(
-                f"the learned tracker's network would not load ({exc}): reinstall "
+                f"the learned tracker's network would not load ({reason}): reinstall "
                 "sketchpilot, or use the default tracker"
             ) from None
         return LearnedTracker(LearnedParams(), rng)

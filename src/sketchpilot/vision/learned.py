@@ -35,7 +35,14 @@ bar's edge pass on three of ten for 60-80 frames; the colours, for 3 frames on o
 
 The filter and the look learn only where the network is sure, the filter agrees and
 the box looks like the target, and not while a jump is unvouched for, so they do not
-learn the background or a look-alike.
+learn the background or a look-alike. After a frame that was not ok, ok (and the
+filter's learning) waits for a clear PSR (`rejoin_psr`) or a few frames in a row that
+pass every check (`rejoin_frames`): a target sliding slowly behind a post leaves the
+network sure on the post's edge and the filter's PSR low but over `ok_psr` there, and a
+filter that learnt on those frames learnt the post.
+
+The network's search is 223 px (14 cells a side) where NanoTrack's is 255 (16), for a
+sixth less time a frame (the model files take any size, `sketchpilot.vision.siamese`).
 """
 
 from __future__ import annotations
@@ -66,12 +73,19 @@ from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 
 FloatArray = npt.NDArray[np.float32]
 
+# The network's search side, px (see LearnedParams.siamese).
+SEARCH_PX = 223
+
 
 @dataclass(frozen=True, slots=True)
 class LearnedParams:
     """The learned tracker's settings (see the module docstring).
 
-    siamese: the network's tracking settings.
+    siamese: the network's tracking settings; its search is 223 px (14 cells a side)
+        where NanoTrack's is 255 (16): a frame costs about a sixth less. Chosen on the
+        simulator and the synthetic scenes, not on the real video it is scored on: 207
+        px (13 cells) costs a third less but lost the ball so often on the simulator's
+        first flight past the vase that the orbit did not end in time.
     mosse: the checking filter's (the paper's learning rate, sigma and PSR window).
     window_cells: the checking filter's window, cells a side.
     padding: the window's side over the box's (geometric mean) side.
@@ -90,12 +104,18 @@ class LearnedParams:
         or the first, for frames after a jump to be ok.
     held_frames: the most frames in a row held (every check passed but the look's)
         before the target counts as lost (30: one to two seconds of video).
+    rejoin_psr: the filter's PSR the first ok frame after one that was not needs (and
+        until then the filter does not learn): a target sliding behind a post leaves
+        the filter's PSR low, and a filter that learnt there would learn the post.
+    rejoin_frames: or this many frames in a row that pass every check at ok_psr (a
+        filter that lost the target for a moment and sees it again, unlearnt, at a
+        PSR under rejoin_psr would otherwise never say ok again).
 
     Raises:
         ValueError: a value outside its range.
     """
 
-    siamese: SiameseParams = field(default_factory=SiameseParams)
+    siamese: SiameseParams = field(default_factory=lambda: SiameseParams(search_px=SEARCH_PX))
     mosse: MosseParams = field(default_factory=MosseParams)
     window_cells: int = 48
     padding: float = 2.0
@@ -109,17 +129,26 @@ class LearnedParams:
     jump_frames: int = 2
     vouch_similarity: float = 0.85
     held_frames: int = 30
+    rejoin_psr: float = 10.0
+    rejoin_frames: int = 5
 
     def __post_init__(self) -> None:
-        counts = (self.window_cells, self.look_bins, self.jump_frames, self.held_frames)
+        counts = (
+            self.window_cells,
+            self.look_bins,
+            self.jump_frames,
+            self.held_frames,
+            self.rejoin_frames,
+        )
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
             raise ValueError(
-                f"window_cells, look_bins, jump_frames and held_frames are counts, got {counts}"
+                "window_cells, look_bins, jump_frames, held_frames and rejoin_frames are "
+                f"counts, got {counts}"
             )
-        if self.jump_frames < 1 or self.held_frames < 0:
+        if self.jump_frames < 1 or self.held_frames < 0 or self.rejoin_frames < 1:
             raise ValueError(
-                f"jump_frames must be >= 1 and held_frames >= 0, got {self.jump_frames}, "
-                f"{self.held_frames}"
+                "jump_frames and rejoin_frames must be >= 1 and held_frames >= 0, got "
+                f"{self.jump_frames}, {self.rejoin_frames}, {self.held_frames}"
             )
         if self.window_cells < self.mosse.psr_exclude_px + 2 or not 2 <= self.look_bins <= 16:
             raise ValueError(
@@ -140,8 +169,10 @@ class LearnedParams:
         for name in ("ok_similarity", "vouch_similarity"):
             if not -1.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [-1, 1], got {getattr(self, name)}")
-        if not math.isfinite(self.ok_psr):
-            raise ValueError(f"ok_psr must be finite, got {self.ok_psr}")
+        if not (math.isfinite(self.ok_psr) and math.isfinite(self.rejoin_psr)):
+            raise ValueError(
+                f"ok_psr and rejoin_psr must be finite, got {self.ok_psr}, {self.rejoin_psr}"
+            )
 
 
 # The share of the box's side left out of the look at each side (its corners' background).
@@ -189,6 +220,8 @@ class LearnedTracker:
         self.asked = 0
         # How many frames in a row were held (not ok).
         self._held = 0
+        self._was_ok = True
+        self._steady = 0
 
     def _cell_px(self, box: BoxPx) -> float:
         # At least a pixel a cell: a window of a small target's few pixels blown up
@@ -243,6 +276,8 @@ class LearnedTracker:
         self._vouch = None
         self.asked = 0
         self._held = 0
+        self._was_ok = True
+        self._steady = 0
         return TrackResult(box, m.psr_threshold * 2, True, (box.cx, box.cy))
 
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
@@ -288,7 +323,12 @@ class LearnedTracker:
         checked = score >= p.sure_score and agree and self._vouch is None
         looks = similarity >= p.ok_similarity
         learn = checked and looks
-        ok = learn and confidence >= p.ok_psr
+        passes = learn and confidence >= p.ok_psr
+        self._steady = self._steady + 1 if passes and not self._was_ok else 0
+        rejoins = confidence >= p.rejoin_psr or self._steady >= p.rejoin_frames
+        ok = passes and (self._was_ok or rejoins)
+        learn = learn and (ok or self._was_ok)
+        self._was_ok = ok
         # Every check but the look's: the target is held (the flight follows it) but
         # not ok (no photo of it), as a ball turning its pattern away.
         held = checked and confidence >= p.ok_psr and not looks and self._held < p.held_frames

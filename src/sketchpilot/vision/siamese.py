@@ -38,13 +38,13 @@ from sketchpilot.geometry import BoxPx
 _MODEL_PACKAGE = "sketchpilot.vision.models"
 BACKBONE_FILE = "nanotrack_backbone_sim.onnx"
 HEAD_FILE = "nanotrack_head_sim.onnx"
+SEARCH_FILE = "nanotrack_search_sim.onnx"
 
 Floats = npt.NDArray[np.float64]
 
 TEMPLATE_PX = 127
 SEARCH_PX = 255
 STRIDE = 16
-CELLS = 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +58,11 @@ class SiameseParams:
     size_rate: how fast the box's size follows the find's (times the find's score).
     min_side_px: the smallest box side it keeps (or the first box's side, if smaller:
         a target selected smaller is not blown up to it).
+    search_px: the search region's side in network pixels (NanoTrack: 255, 16 cells;
+        each 16 px less is a cell less a side, and costs about an eighth less).
+
+    Raises:
+        ValueError: a search_px that is not 16 k - 1 px between 143 and 255.
     """
 
     context: float = 0.5
@@ -65,6 +70,14 @@ class SiameseParams:
     window_influence: float = 0.455
     size_rate: float = 0.37
     min_side_px: float = 10.0
+    search_px: int = SEARCH_PX
+
+    def __post_init__(self) -> None:
+        side = self.search_px
+        if isinstance(side, bool) or not isinstance(side, int) or side % STRIDE != STRIDE - 1:
+            raise ValueError(f"search_px must be 16 k - 1 px, got {side!r}")
+        if not TEMPLATE_PX < side <= SEARCH_PX:
+            raise ValueError(f"search_px must be in ({TEMPLATE_PX}, {SEARCH_PX}], got {side}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,18 +88,29 @@ class Detection:
     score: float
 
 
+def _shipped(name: str) -> Path:
+    path = Path(str(resources.files(_MODEL_PACKAGE) / name))
+    if not path.is_file():
+        raise FileNotFoundError(f"the NanoTrack model file {path} is missing; reinstall")
+    return path
+
+
 def model_paths() -> tuple[Path, Path]:
-    """The shipped NanoTrack v2 backbone and head files.
+    """The shipped NanoTrack v2 backbone and head files (as `cv2.TrackerNano` takes them).
 
     Raises:
         FileNotFoundError: the files are missing from the installed package.
     """
-    folder = resources.files(_MODEL_PACKAGE)
-    paths = (Path(str(folder / BACKBONE_FILE)), Path(str(folder / HEAD_FILE)))
-    for path in paths:
-        if not path.is_file():
-            raise FileNotFoundError(f"the NanoTrack model file {path} is missing; reinstall")
-    return paths
+    return _shipped(BACKBONE_FILE), _shipped(HEAD_FILE)
+
+
+def search_model_path() -> Path:
+    """The shipped file with backbone and head joined, which a search runs.
+
+    Raises:
+        FileNotFoundError: the file is missing from the installed package.
+    """
+    return _shipped(SEARCH_FILE)
 
 
 def runtime_available() -> bool:
@@ -99,23 +123,22 @@ def runtime_available() -> bool:
 
 
 class _Network:
-    """The two model files loaded once per process: one search at a time (a lock)."""
+    """The model files loaded once per process: the template through the backbone (one
+    at a time, a lock), each search through the joined file."""
 
     def __init__(self) -> None:
         import onnxruntime as ort
 
-        backbone, head = model_paths()
+        backbone, _ = model_paths()
         options = ort.SessionOptions()
         # One thread, as the rest of the tracker: the other core flies the drone.
         options.intra_op_num_threads = 1
         options.inter_op_num_threads = 1
         options.log_severity_level = 3
         cpu = ["CPUExecutionProvider"]
-        self._backbone = ort.InferenceSession(str(backbone), options, providers=cpu)
-        self._head = ort.InferenceSession(str(head), options, providers=cpu)
-        self._head_inputs = [i.name for i in self._head.get_inputs()]
-        # The backbone file fixes its input at the search's 255 px, which ONNX Runtime
-        # holds to; OpenCV's engine takes the template's 127 px through it (once per
+        self._search = ort.InferenceSession(str(search_model_path()), options, providers=cpu)
+        self._search_inputs = [i.name for i in self._search.get_inputs()]
+        # OpenCV's engine takes the template's 127 px through the backbone (once per
         # target, so its speed does not matter).
         self._template_net = cv2.dnn.readNetFromONNX(str(backbone))
         self._lock = threading.Lock()
@@ -129,10 +152,8 @@ class _Network:
     def search(
         self, template: npt.NDArray[np.float32], patch: npt.NDArray[np.float32]
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        features = self._backbone.run(None, {"input": patch})[0]
-        cls, loc = self._head.run(
-            None, {self._head_inputs[0]: template, self._head_inputs[1]: features}
-        )
+        patch_name, template_name = self._search_inputs
+        cls, loc = self._search.run(None, {patch_name: patch, template_name: template})
         return cls[0], loc[0]
 
 
@@ -181,8 +202,12 @@ def _patch(
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=fill,
     )
-    # (1, 3, out_px, out_px) float, as cv2.dnn.blobFromImage gives it, at a fraction of its cost.
-    return np.ascontiguousarray(patch.transpose(2, 0, 1)[None], dtype=np.float32)
+    # (1, 3, out_px, out_px) float, as cv2.dnn.blobFromImage gives it, at a fraction of
+    # its cost (a channel at a time: faster than numpy's transpose and cast together).
+    out = np.empty((1, 3, out_px, out_px), np.float32)
+    for index, channel in enumerate(cv2.split(patch)):
+        out[0, index] = channel
+    return out
 
 
 def _padded_side(w: Floats, h: Floats, context: float) -> Floats:
@@ -195,15 +220,22 @@ def _change(ratio: Floats) -> Floats:
     return np.maximum(ratio, 1.0 / ratio)
 
 
-# Where each of the 16 x 16 search cells lies, search pixels from the search's centre.
-_CELL_X, _CELL_Y = (
-    g.ravel()
-    for g in np.meshgrid(
-        (np.arange(CELLS) - CELLS // 2) * float(STRIDE),
-        (np.arange(CELLS) - CELLS // 2) * float(STRIDE),
-    )
-)
-_WINDOW = np.outer(np.hanning(CELLS), np.hanning(CELLS)).ravel()
+@cache
+def _cells(search_px: int) -> tuple[Floats, Floats, Floats]:
+    """Where each search cell looks, search pixels from the search's centre (x, y),
+    and the cosine window over the cells, for a search of `search_px` (cells raveled).
+    Cell k lies 16 k - (search_px + 1) / 2 px from the centre: NanoTrack's cells at
+    255 px, (k - 8) 16."""
+    cells = (search_px + 1) // STRIDE
+    offsets = np.arange(cells) * float(STRIDE) - (search_px + 1) / 2.0
+    grid_x, grid_y = np.meshgrid(offsets, offsets)
+    # NanoTrack's window over its 16 cells (np.hanning), as a function of the offset,
+    # so that a smaller search holds the target to the same motion in pixels.
+    full = (SEARCH_PX + 1) // STRIDE
+    at = (offsets + (SEARCH_PX + 1) / 2.0) / STRIDE
+    side = 0.5 - 0.5 * np.cos(2.0 * np.pi * at / (full - 1))
+    window = np.outer(side, side).ravel()
+    return grid_x.ravel(), grid_y.ravel(), window
 
 
 class SiameseTracker:
@@ -255,14 +287,16 @@ class SiameseTracker:
         frame_h, frame_w = image.shape[:2]
         side_z = float(_padded_side(np.array(self._w), np.array(self._h), p.context))
         scale = TEMPLATE_PX / side_z  # search pixels per frame pixel
-        patch = _patch(image, self._x, self._y, side_z * SEARCH_PX / TEMPLATE_PX, SEARCH_PX)
+        search_px = p.search_px
+        patch = _patch(image, self._x, self._y, side_z * search_px / TEMPLATE_PX, search_px)
         cls, loc = network().search(self._template, patch)
+        cell_x, cell_y, window = _cells(search_px)
         logits = cls.reshape(2, -1).astype(np.float64)
         score = 1.0 / (1.0 + np.exp(logits[0] - logits[1]))
         left, top, right, bottom = loc.reshape(4, -1).astype(np.float64)
         # Each cell's box, search pixels from the search's centre.
-        cx = _CELL_X + (right - left) / 2.0
-        cy = _CELL_Y + (bottom - top) / 2.0
+        cx = cell_x + (right - left) / 2.0
+        cy = cell_y + (bottom - top) / 2.0
         w = np.maximum(left + right, 1e-3)
         h = np.maximum(top + bottom, 1e-3)
         was_w, was_h = self._w * scale, self._h * scale
@@ -272,7 +306,7 @@ class SiameseTracker:
         )
         shape_change = _change((was_w / was_h) / (w / h))
         penalty = np.exp(-(shape_change * size_change - 1.0) * p.penalty_k)
-        ranked = penalty * score * (1.0 - p.window_influence) + _WINDOW * p.window_influence
+        ranked = penalty * score * (1.0 - p.window_influence) + window * p.window_influence
         best = int(np.argmax(ranked))
         rate = float(penalty[best] * score[best] * p.size_rate)
         new_w = self._w * (1.0 - rate) + float(w[best]) / scale * rate

@@ -24,6 +24,7 @@ def test_make_tracker_builds_each_kind_with_default_parameters() -> None:
     assert paper.params.learning_rate == 0.125
     learned = make_tracker("learned", np.random.default_rng(0))
     assert isinstance(learned, LearnedTracker) and learned.params == LearnedParams()
+    assert learned.params.siamese.search_px == 223
 
 
 def test_the_learned_tracker_asks_its_network_on_a_mid_size_target() -> None:

@@ -8,12 +8,14 @@ import numpy as np
 import pytest
 
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
+from sketchpilot.vision.siamese import SiameseParams
 from sketchpilot.vision.synthetic import (
     CrossingParams,
     CrossingScene,
     SyntheticParams,
     SyntheticScene,
 )
+from sketchpilot.vision.tracker import TrackResult
 
 # Every check off: ok whenever the network is sure.
 UNCHECKED = LearnedParams(
@@ -90,9 +92,11 @@ def test_after_a_jump_frames_are_ok_only_once_the_box_looks_like_the_target() ->
     # From the 20th frame on the picture is shifted by 1.5 box sides: the target
     # seems to jump (the network follows in two or three frames, its cosine window
     # holding it back, no step more than a side: the shipped settings measure a jump
-    # over three frames).
+    # over two frames). NanoTrack's own 255 px search, which reaches that far in a
+    # frame or two; the shipped 207 px one follows so far a jump over more frames,
+    # which the PSR's rejoin check holds back instead (below).
     shift = round(1.5 * scene.box(20).w)
-    shipped = LearnedParams()
+    shipped = LearnedParams(siamese=SiameseParams())
     for vouch, ok_after in ((shipped.vouch_similarity, True), (1.0, False)):
         tracker = _tracker(dataclasses.replace(shipped, vouch_similarity=vouch))
         tracker.init(frames[0], scene.box(0))
@@ -155,3 +159,39 @@ def test_frames_of_another_size_or_before_init_and_bad_settings_are_refused() ->
             LearnedParams(**bad)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="Generator"):
         LearnedTracker(LearnedParams(), None)  # type: ignore[arg-type]
+
+
+def _rejoins(results: list[TrackResult], params: LearnedParams) -> int:
+    """How often ok came back after a frame that was not; each must have had the
+    rejoin PSR, or rejoin_frames frames in a row at ok_psr (ending with it)."""
+    count = 0
+    for k in range(1, len(results)):
+        if results[k].ok and not results[k - 1].ok:
+            count += 1
+            steady = results[k + 1 - params.rejoin_frames : k + 1]
+            assert results[k].psr >= params.rejoin_psr or (
+                len(steady) == params.rejoin_frames and all(r.psr >= params.ok_psr for r in steady)
+            ), k
+    return count
+
+
+def test_after_a_frame_that_was_not_ok_ok_needs_the_rejoin_psr_or_steady_frames() -> None:
+    shipped = LearnedParams()
+    # A jump of 1.2 box sides: a frame or two not ok, then ok again.
+    params = SyntheticParams(
+        width_px=320, height_px=180, radius_px=16, scale_end=1.0, path_px=(20, 0), n_frames=40
+    )
+    scene = SyntheticScene(params, np.random.default_rng(2))
+    shift = round(1.2 * scene.box(20).w)
+    tracker = _tracker(shipped)
+    tracker.init(scene.frame(0), scene.box(0))
+    frames = [scene.frame(k) for k in range(1, 20)]
+    frames += [np.roll(scene.frame(k), shift, axis=1) for k in range(20, 40)]
+    results = [tracker.update(frame) for frame in frames]
+    assert _rejoins(results, shipped) >= 1 and results[-1].ok
+    # The crossing of seed 4: as the disc slides behind the bar the network, still
+    # sure, stays on the bar's edge, where the filter's PSR sits between ok_psr and
+    # rejoin_psr. Rejoining at ok_psr (and learning there) taught the filter the bar:
+    # ok on the bar for most of the pass.
+    assert _off_target_ok(shipped, 4)[0] <= 4
+    assert _off_target_ok(dataclasses.replace(shipped, rejoin_psr=shipped.ok_psr), 4)[0] > 30

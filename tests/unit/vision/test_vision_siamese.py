@@ -97,3 +97,48 @@ def test_a_target_selected_smaller_than_the_smallest_side_is_not_blown_up() -> N
     assert found.box_px.w <= first.w + 1 and found.box_px.h <= first.h + 1
     assert found.box_px.iou(scene.box(scene.n_frames - 1)) > 0.5
     assert np.array_equal(tracker.template_features, template)
+
+
+def test_the_joined_search_file_gives_what_backbone_and_head_give_at_any_search_size() -> None:
+    ort = pytest.importorskip("onnxruntime")
+    backbone, head = (
+        ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        for path in siamese.model_paths()
+    )
+    joined = ort.InferenceSession(
+        str(siamese.search_model_path()), providers=["CPUExecutionProvider"]
+    )
+    rng = np.random.default_rng(3)
+    template = rng.standard_normal((1, 48, 8, 8)).astype(np.float32)
+    for side, cells in ((255, 16), (223, 14), (207, 13), (143, 9)):
+        patch = rng.uniform(0, 255, (1, 3, side, side)).astype(np.float32)
+        features = backbone.run(None, {"input": patch})[0]
+        apart = head.run(None, {"input1": template, "input2": features})
+        together = joined.run(None, {"input": patch, "input1": template})
+        assert [o.shape for o in together] == [(1, 2, cells, cells), (1, 4, cells, cells)]
+        for a, b in zip(apart, together, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-4)
+
+
+@pytest.mark.parametrize("search_px", [255, 223, 207])
+def test_a_smaller_search_finds_a_moved_target_where_it_is(search_px: int) -> None:
+    # The cells' centres follow the search's size (an odd count of cells has none in
+    # the middle): a 56 px target that stays is found within 3 px, one moved by up to
+    # half its side within 6 px (the cosine window holds it back a little). Cells
+    # placed as if their count were even put it 6-12 px off at 207 px.
+    params = SyntheticParams(
+        width_px=320, height_px=180, radius_px=28, scale_end=1.0, path_px=(0, 0), n_frames=2
+    )
+    scene = SyntheticScene(params, np.random.default_rng(4))
+    first, box = scene.frame(0), scene.box(0)
+    for dx, dy in ((0, 0), (20, 0), (0, -20), (-24, 16)):
+        tracker = SiameseTracker(first, box, siamese.SiameseParams(search_px=search_px))
+        found = tracker.search(np.roll(first, (dy, dx), axis=(0, 1)))
+        error = max(abs(found.box_px.cx - box.cx - dx), abs(found.box_px.cy - box.cy - dy))
+        assert found.score > 0.9 and error < (3.0 if dx == dy == 0 else 6.0), (dx, dy, found)
+
+
+@pytest.mark.parametrize("search_px", [254, 256, 127, 271, 207.0, True])
+def test_a_search_size_the_network_cannot_take_is_refused(search_px: object) -> None:
+    with pytest.raises(ValueError, match="search_px"):
+        siamese.SiameseParams(search_px=search_px)  # type: ignore[arg-type]
