@@ -3,9 +3,12 @@
 NanoTrack v2 (a small Siamese tracker, ONNX, Apache-2.0, shipped in
 `sketchpilot/vision/models`) has two parts: a backbone that turns an image patch into
 features (a 127 px template of the target into 8 x 8 cells, a 255 px search region
-four times as wide into 16 x 16) and a head that compares the two and gives, for each
+about twice as wide into 16 x 16) and a head that compares the two and gives, for each
 of the 16 x 16 search cells, a score (target here or not) and the distances from the
-cell to the four sides of the target's box.
+cell to the four sides of the target's box. The shipped files are edited to take a
+search of any size (`search_px`, 16 px a cell: 223 px gives 14 x 14 cells), and hold
+backbone and head joined in a third file that each search runs in one call
+(scripts/nanotrack_any_size.py in sketchpilot's source; no weight changed).
 
 OpenCV's `cv2.TrackerNano` runs the same files, but through OpenCV's own network
 engine, about 1.8 times slower here for the search's backbone (bench/tracker.py); and
@@ -18,7 +21,8 @@ Between searches the tracker follows its own finds as NanoTrack does: the find's
 score, lowered where its size or shape changed much from the last (`penalty_k`), plus
 a cosine window that prefers the search's centre (`window_influence`), picks the
 cell, and the box's size moves towards the find's at a rate that grows with its score
-(`size_rate`). These are the published NanoTrack settings.
+(`size_rate`). These are the published NanoTrack settings; a smaller search keeps
+NanoTrack's window over the same pixels (its 16 cells' window, where the fewer cells lie).
 """
 
 from __future__ import annotations
