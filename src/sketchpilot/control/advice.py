@@ -24,7 +24,8 @@ MODE_TEXT = {
     Mode.MANUAL: "Manual flight.",
     Mode.TRACKING: "Tracking the target: yaw and altitude follow it.",
     Mode.ORBIT: "Orbit: framing the target, then circling it.",
-    Mode.LOST: "Target lost: hovering and searching for it.",
+    # (said on the ground too: the state's warning says whether it hovers)
+    Mode.LOST: "Target lost: searching for it.",
 }
 
 

@@ -3,7 +3,7 @@ ground as in the air."""
 
 from __future__ import annotations
 
-from sketchpilot.control.advice import flight_warnings
+from sketchpilot.control.advice import MODE_TEXT, flight_warnings
 from sketchpilot.control.holds import Holds
 from sketchpilot.control.modes import Mode
 
@@ -29,6 +29,8 @@ def test_a_target_lost_on_the_ground_is_not_said_to_be_hovered_over() -> None:
     assert "Collection paused while the target is lost." in ground
     orbit = warnings(Mode.LOST, grounded=False, search_left_s=7.4)
     assert orbit[0].startswith("Target lost during the orbit") and "(7 s left" in orbit[0]
+    # The mode change's own text is told on the ground as in the air.
+    assert MODE_TEXT[Mode.LOST].startswith("Target lost") and "hover" not in MODE_TEXT[Mode.LOST]
 
 
 def test_a_stop_on_the_ground_says_take_off_not_go() -> None:
