@@ -35,13 +35,23 @@ SEARCH = "nanotrack_search_sim.onnx"
 CELLS_SHAPE = "/corr_pw_reg/Constant_2_output_0"
 
 
-def free_backbone(model: onnx.ModelProto) -> None:
-    """Leave the input's and the output's height and width free."""
-    for value in (*model.graph.input, *model.graph.output):
+# The template's features both checks feed the head (any values do: the two ways must agree).
+TEMPLATE = np.random.default_rng(0).standard_normal((1, 48, 8, 8)).astype(np.float32)
+
+
+def _free_sides(graph: onnx.GraphProto, values: list[onnx.ValueInfoProto]) -> None:
+    """Leave these inputs' or outputs' height and width free (and drop the shapes the
+    file inferred inside, which followed the fixed ones)."""
+    for value in values:
         dims = value.type.tensor_type.shape.dim
         dims[2].dim_param = f"{value.name}_height"
         dims[3].dim_param = f"{value.name}_width"
-    del model.graph.value_info[:]
+    del graph.value_info[:]
+
+
+def free_backbone(model: onnx.ModelProto) -> None:
+    """Leave the input's and the output's height and width free."""
+    _free_sides(model.graph, [*model.graph.input, *model.graph.output])
 
 
 def free_head(model: onnx.ModelProto) -> None:
@@ -69,11 +79,7 @@ def free_head(model: onnx.ModelProto) -> None:
     ]
     for node in reversed(nodes):
         graph.node.insert(0, node)
-    for value in (*graph.input[1:], *graph.output):
-        dims = value.type.tensor_type.shape.dim
-        dims[2].dim_param = f"{value.name}_height"
-        dims[3].dim_param = f"{value.name}_width"
-    del graph.value_info[:]
+    _free_sides(graph, [*graph.input[1:], *graph.output])
 
 
 def joined(backbone: onnx.ModelProto, head: onnx.ModelProto) -> onnx.ModelProto:
@@ -99,18 +105,15 @@ def _outputs(backbone: Path, head: Path, patch: np.ndarray) -> list[np.ndarray]:
     cpu = ["CPUExecutionProvider"]
     b = ort.InferenceSession(str(backbone), providers=cpu)
     h = ort.InferenceSession(str(head), providers=cpu)
-    rng = np.random.default_rng(0)
-    template = rng.standard_normal((1, 48, 8, 8)).astype(np.float32)
     features = b.run(None, {"input": patch})[0]
     names = [i.name for i in h.get_inputs()]
-    return [features, *h.run(None, {names[0]: template, names[1]: features})]
+    return [features, *h.run(None, {names[0]: TEMPLATE, names[1]: features})]
 
 
 def _joined_outputs(search: Path, patch: np.ndarray) -> list[np.ndarray]:
     s = ort.InferenceSession(str(search), providers=["CPUExecutionProvider"])
-    template = np.random.default_rng(0).standard_normal((1, 48, 8, 8)).astype(np.float32)
     names = [i.name for i in s.get_inputs()]
-    return list(s.run(None, {names[0]: patch, names[1]: template}))
+    return list(s.run(None, {names[0]: patch, names[1]: TEMPLATE}))
 
 
 def main(argv: list[str] | None = None) -> int:
