@@ -322,12 +322,12 @@ class LearnedTracker:
         agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
         checked = score >= p.sure_score and agree and self._vouch is None
         looks = similarity >= p.ok_similarity
-        learn = checked and looks
-        passes = learn and confidence >= p.ok_psr
+        passes = checked and looks and confidence >= p.ok_psr
         self._steady = self._steady + 1 if passes and not self._was_ok else 0
         rejoins = confidence >= p.rejoin_psr or self._steady >= p.rejoin_frames
         ok = passes and (self._was_ok or rejoins)
-        learn = learn and (ok or self._was_ok)
+        # (after a frame that was not ok, only an ok one teaches: see rejoin_psr)
+        learn = checked and looks and (ok or self._was_ok)
         self._was_ok = ok
         # Every check but the look's: the target is held (the flight follows it) but
         # not ok (no photo of it), as a ball turning its pattern away.
