@@ -55,7 +55,7 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
-from sketchpilot.vision.scale import ScaleSearch, parabola_offset
+from sketchpilot.vision.scale import ScaleSearch, peak_cells
 from sketchpilot.vision.siamese import SiameseTracker
 from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 from sketchpilot.vision.views import Candidate, Views, unit
@@ -231,12 +231,7 @@ class DefaultTracker:
             likelihood = self._colour.likelihood(pixels)
             colour = self._colour.respond_to(likelihood)
             response = (1.0 - alpha) * response + alpha * colour
-        h, w = response.shape
-        iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
-        row, col = response[iy], response[:, ix]
-        ox = parabola_offset(float(row[ix - 1]), float(row[ix]), float(row[(ix + 1) % w]))
-        oy = parabola_offset(float(col[iy - 1]), float(col[iy]), float(col[(iy + 1) % h]))
-        sx, sy = int(ix) - w // 2 + ox, int(iy) - h // 2 + oy
+        sx, sy = peak_cells(response)
         px, py = cx + sx * k, cy + sy * k
         similarity = self._similarity(views, px, py)
         return Candidate(px, py, confidence, similarity, features, pixels, (sx, sy), likelihood)

@@ -67,7 +67,7 @@ from sketchpilot.vision.mosse import (
     random_affine,
     warp_about_centre,
 )
-from sketchpilot.vision.scale import parabola_offset
+from sketchpilot.vision.scale import peak_cells
 from sketchpilot.vision.siamese import SiameseParams, SiameseTracker
 from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 
@@ -179,16 +179,6 @@ class LearnedParams:
 _LOOK_MARGIN = 0.15
 
 
-def _peak_cells(response: FloatArray) -> tuple[float, float]:
-    """The response's peak, sub-cell, as (dx, dy) cells from the window's middle."""
-    h, w = response.shape
-    iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
-    row, col = response[iy], response[:, ix]
-    dx = int(ix) - w // 2 + parabola_offset(row[ix - 1], row[ix], row[(ix + 1) % w])
-    dy = int(iy) - h // 2 + parabola_offset(col[iy - 1], col[iy], col[(iy + 1) % h])
-    return float(dx), float(dy)
-
-
 class LearnedTracker:
     """NanoTrack v2 with a checking correlation filter (see the module docstring).
 
@@ -298,10 +288,11 @@ class LearnedTracker:
         found = self._net.search(bgr)
         box, score = found.box_px, found.score
         cell, raw = self._filter_window(pyramid, box)
-        features = preprocess(raw, self._window)[None]
-        response = self._filter.respond(features)
+        # (transformed once: the filter responds to it and may learn it)
+        spectrum = self._filter.spectrum(preprocess(raw, self._window)[None])
+        response = self._filter.respond_spectrum(spectrum)
         confidence = psr(response, p.mosse.psr_exclude_px)
-        shift = _peak_cells(response)
+        shift = peak_cells(response)
         peak = (box.cx + shift[0] * cell, box.cy + shift[1] * cell)
         side = math.sqrt(last.w * last.h)
         look = self._look_from(bgr, box)
@@ -335,7 +326,7 @@ class LearnedTracker:
         self._held = self._held + 1 if held else 0
         self._recent.append(box)
         if learn:
-            self._filter.update(features, p.mosse.learning_rate)
+            self._filter.update_spectrum(spectrum, p.mosse.learning_rate)
             mixed = self._look + p.look_rate * (look - self._look)
             self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
         return TrackResult(box, confidence, ok, peak, held)

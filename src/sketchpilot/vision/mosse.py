@@ -152,16 +152,12 @@ def psr(response: FloatArray, exclude_px: int = 11) -> float:
     h, w = response.shape
     iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
     half = exclude_px // 2
-    rows = np.arange(iy - half, iy + half + 1) % h
-    cols = np.arange(ix - half, ix + half + 1) % w
+    # (a window wider than the response covers each row or column once)
+    rows = np.arange(iy - half, iy + half + 1) % h if exclude_px < h else np.arange(h)
+    cols = np.arange(ix - half, ix + half + 1) % w if exclude_px < w else np.arange(w)
     # Sums over the whole response less those over the peak's window: the same
     # statistics as masking the window out, at a fraction of the cost.
     values = response.astype(np.float64, copy=False)
-    # A window wider than the response covers each row or column once.
-    if exclude_px >= h:
-        rows = np.arange(h)
-    if exclude_px >= w:
-        cols = np.arange(w)
     peak_window = values[np.ix_(rows, cols)]
     n = values.size - peak_window.size
     if n < 2:
@@ -236,7 +232,10 @@ class CorrelationFilter:
         self._A: ComplexArray | None = None
         self._B: FloatArray | None = None
 
-    def _spectrum(self, features: FloatArray) -> ComplexArray:
+    def spectrum(self, features: FloatArray) -> ComplexArray:
+        """A (C, h, w) window's 2-D DFT, for `respond_spectrum` and `update_spectrum`
+        (a window the filter responds to and learns is transformed once); ValueError
+        for a window of another shape."""
         if features.ndim != 3 or features.shape[1:] != self.shape:
             raise ValueError(
                 f"features must be (C, {self.shape[0]}, {self.shape[1]}), got {features.shape}"
@@ -268,7 +267,7 @@ class CorrelationFilter:
         A_sum: ComplexArray | None = None
         B_sum: FloatArray | None = None
         for features in training:
-            A, B = self._terms(self._spectrum(features))
+            A, B = self._terms(self.spectrum(features))
             A_sum = A if A_sum is None else A_sum + A
             B_sum = B if B_sum is None else B_sum + B
         self._A, self._B = A_sum, B_sum
@@ -283,17 +282,26 @@ class CorrelationFilter:
         teaches the filter the same as a new window centred on it (the correlation
         does not care where the pair sits) and saves cutting and transforming one.
         """
+        self.update_spectrum(self.spectrum(features), rate, shift_cells)
+
+    def update_spectrum(
+        self, F: ComplexArray, rate: float, shift_cells: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
+        """As `update`, from the window's `spectrum`."""
         if self._A is None or self._B is None:
             raise ValueError("fit the filter before updating it")
-        A, B = self._terms(self._spectrum(features), shift_cells)
+        A, B = self._terms(F, shift_cells)
         self._A = rate * A + (1.0 - rate) * self._A
         self._B = rate * B + (1.0 - rate) * self._B
 
     def respond(self, features: FloatArray) -> FloatArray:
         """The correlation output for one (C, h, w) window, (h, w) float32."""
+        return self.respond_spectrum(self.spectrum(features))
+
+    def respond_spectrum(self, F: ComplexArray) -> FloatArray:
+        """As `respond`, from the window's `spectrum`."""
         if self._A is None or self._B is None:
             raise ValueError("fit the filter before using it")
-        F = self._spectrum(features)
         if F.shape[0] != self._A.shape[0]:
             raise ValueError(
                 f"{F.shape[0]} feature channels for a {self._A.shape[0]}-channel filter"

@@ -72,7 +72,18 @@ def parabola_offset(left: float, centre: float, right: float) -> float:
     curvature = left - 2.0 * centre + right
     if curvature >= 0:
         return 0.0
-    return float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
+    return min(max(0.5 * (left - right) / curvature, -0.5), 0.5)
+
+
+def peak_cells(response: npt.NDArray[np.floating]) -> tuple[float, float]:
+    """A correlation response's peak, sub-cell (a parabola through it and each pair of
+    neighbours, wrapping round), as (dx, dy) cells from the response's middle."""
+    h, w = response.shape
+    iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
+    row, col = response[iy], response[:, ix]
+    ox = parabola_offset(float(row[ix - 1]), float(row[ix]), float(row[(ix + 1) % w]))
+    oy = parabola_offset(float(col[iy - 1]), float(col[iy]), float(col[(iy + 1) % h]))
+    return int(ix) - w // 2 + ox, int(iy) - h // 2 + oy
 
 
 class ScaleSearch:

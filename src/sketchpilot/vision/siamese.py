@@ -27,6 +27,7 @@ NanoTrack's window over the same pixels (its 16 cells' window, where the fewer c
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass
 from functools import cache
@@ -220,6 +221,12 @@ def _padded_side(w: Floats, h: Floats, context: float) -> Floats:
     return np.sqrt((w + pad) * (h + pad))
 
 
+def _padded_side_px(w: float, h: float, context: float) -> float:
+    """As `_padded_side`, for one box."""
+    pad = context * (w + h)
+    return math.sqrt((w + pad) * (h + pad))
+
+
 def _change(ratio: Floats) -> Floats:
     return np.maximum(ratio, 1.0 / ratio)
 
@@ -266,7 +273,7 @@ class SiameseTracker:
         self.seat(first_box)
         # The smallest sides kept, (w, h).
         self._floor = (min(self.params.min_side_px, self._w), min(self.params.min_side_px, self._h))
-        side = float(_padded_side(np.array(self._w), np.array(self._h), self.params.context))
+        side = _padded_side_px(self._w, self._h, self.params.context)
         patch = _patch(first_image, self._x, self._y, side, TEMPLATE_PX)
         self._template = net.template(patch)
 
@@ -289,7 +296,7 @@ class SiameseTracker:
         """Look for the target about the last seat (or the last find) and follow it."""
         p = self.params
         frame_h, frame_w = image.shape[:2]
-        side_z = float(_padded_side(np.array(self._w), np.array(self._h), p.context))
+        side_z = _padded_side_px(self._w, self._h, p.context)
         scale = TEMPLATE_PX / side_z  # search pixels per frame pixel
         search_px = p.search_px
         patch = _patch(image, self._x, self._y, side_z * search_px / TEMPLATE_PX, search_px)
@@ -305,8 +312,7 @@ class SiameseTracker:
         h = np.maximum(top + bottom, 1e-3)
         was_w, was_h = self._w * scale, self._h * scale
         size_change = _change(
-            _padded_side(w, h, p.context)
-            / _padded_side(np.array(was_w), np.array(was_h), p.context)
+            _padded_side(w, h, p.context) / _padded_side_px(was_w, was_h, p.context)
         )
         shape_change = _change((was_w / was_h) / (w / h))
         penalty = np.exp(-(shape_change * size_change - 1.0) * p.penalty_k)

@@ -129,6 +129,24 @@ def test_the_filter_response_moves_with_the_patch() -> None:
     assert np.unravel_index(int(np.argmax(response)), response.shape) == (34, 35)
 
 
+def test_a_window_transformed_once_responds_and_teaches_as_the_window_itself() -> None:
+    rng = np.random.default_rng(7)
+    window = hann_window(32, 32)
+    windows = [preprocess(textured_frame(rng, 32, 32)[:, :, 0], window)[None] for _ in range(3)]
+    by_window = CorrelationFilter(gaussian_peak(32, 32, 2.0), epsilon=1e-5)
+    by_spectrum = CorrelationFilter(gaussian_peak(32, 32, 2.0), epsilon=1e-5)
+    for f in (by_window, by_spectrum):
+        f.fit([windows[0]])
+    by_window.update(windows[1], 0.125, (1.5, -0.5))
+    by_spectrum.update_spectrum(by_spectrum.spectrum(windows[1]), 0.125, (1.5, -0.5))
+    spectrum = by_spectrum.spectrum(windows[2])
+    assert np.array_equal(by_window.respond(windows[2]), by_spectrum.respond_spectrum(spectrum))
+    # A learnt window moves the response (the update is not a no-op).
+    assert not np.allclose(by_window.respond(windows[2]), by_window.respond(windows[1]))
+    with pytest.raises(ValueError, match=r"\(C, 32, 32\)"):
+        by_spectrum.spectrum(np.zeros((1, 16, 16), np.float32))
+
+
 def test_filter_misuse_is_a_clear_error() -> None:
     f = CorrelationFilter(gaussian_peak(16, 16, 2.0), epsilon=1e-5)
     with pytest.raises(ValueError, match="fit"):

@@ -14,7 +14,7 @@ from sketchpilot.vision.colour import ColourModel, ColourParams
 from sketchpilot.vision.features import grey, grey_gradient, orientation_channels
 from sketchpilot.vision.image import FramePyramid, box_in_frame, to_bgr, to_grey
 from sketchpilot.vision.mosse import hann_window
-from sketchpilot.vision.scale import ScaleParams, ScaleSearch, parabola_offset
+from sketchpilot.vision.scale import ScaleParams, ScaleSearch, parabola_offset, peak_cells
 from sketchpilot.vision.score import IOU_THRESHOLDS, Score, pooled, score, success_auc
 
 
@@ -242,6 +242,18 @@ def test_parabola_offset_finds_the_vertex_and_stays_within_half_a_step() -> None
     assert parabola_offset(-1.5625, -0.0625, -0.5625) == pytest.approx(0.25)
     assert parabola_offset(1.0, 0.0, 1.0) == 0.0  # a minimum, not a peak
     assert parabola_offset(-5.0, 1.0, 1.5) == 0.5  # clipped to half a step
+
+
+def test_peak_cells_finds_a_sub_cell_peak_from_the_middle_and_wraps_round() -> None:
+    ys, xs = np.mgrid[0:16, 0:20]
+    # A peak 0.25 cells right of column 13 and on row 5: (3.25, -3) from (10, 8).
+    response = -((xs - 13.25) ** 2) - (ys - 5.0) ** 2
+    assert peak_cells(response) == pytest.approx((3.25, -3.0))
+    # A peak on the first column reads its left neighbour from the last (circularly).
+    edge = np.zeros((8, 8))
+    edge[4, 0], edge[4, 7], edge[4, 1] = 1.0, 0.5, 0.0
+    dx, dy = peak_cells(edge)
+    assert dy == 0.0 and -4.5 < dx < -4.0
 
 
 def test_success_auc_follows_otb_with_21_thresholds() -> None:
