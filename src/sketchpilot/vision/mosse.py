@@ -119,13 +119,14 @@ def preprocess(
     """
     if patch.shape != window.shape:
         raise ValueError(f"patch {patch.shape} and window {window.shape} differ in shape")
-    x = np.log1p(patch.astype(np.float32)) if log else patch.astype(np.float32)
-    x = x - x.mean()
+    # (in place on one float32 copy: each step rounds as it would on a new array)
+    x: FloatArray = np.log1p(patch, dtype=np.float32) if log else patch.astype(np.float32)
+    x -= x.mean()
     norm = float(np.sqrt(np.sum(x * x)))
     if norm > 0:
         x /= norm
-    out: FloatArray = (x * window).astype(np.float32)
-    return out
+    x *= window
+    return x
 
 
 def gaussian_peak(height: int, width: int, sigma_px: float) -> FloatArray:
@@ -150,7 +151,7 @@ def psr(response: FloatArray, exclude_px: int = 11) -> float:
     if response.ndim != 2:
         raise ValueError(f"the response must be 2-D, got shape {response.shape}")
     h, w = response.shape
-    iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
+    iy, ix = divmod(int(np.argmax(response)), w)
     half = exclude_px // 2
     # (a window wider than the response covers each row or column once)
     rows = np.arange(iy - half, iy + half + 1) % h if exclude_px < h else np.arange(h)
