@@ -3,7 +3,7 @@
 The whole stack runs as `sketchpilot serve` runs it, in real time: the simulator in its
 own process (paced, 640x360 at 30 fps), the web server on loopback with two "browsers"
 watching (each an MJPEG video stream and a WebSocket, clients in this process), the
-100 Hz control loop, and `Flight` tracking the ball with the default tracker while it
+100 Hz control loop, and `Flight` tracking the ball with the filter tracker while it
 collects a dataset at 1 image a second.
 
 Measured, for each phase of one run:
@@ -143,7 +143,7 @@ async def run(seconds: float, in_thread: bool) -> None:
         drone,  # type: ignore[arg-type]
         clock,
         StationParams(flight=FlightParams(track_in_thread=in_thread)),
-        tracker_factory=lambda: TimedTracker(make_tracker("default", rng), tracking_ms),
+        tracker_factory=lambda: TimedTracker(make_tracker("filter", rng), tracking_ms),
         collector=DatasetCollector(data_dir),
     )
     flight = core.flight

@@ -12,7 +12,7 @@ orbit's start, and its box is compared with the true one frame by frame:
 
 Circling a textured ball turns its texture in view, which a correlation filter follows,
 so its box slides off the ball's silhouette; this measures how soon (the paper's MOSSE
-within degrees; the default tracker, held on the ball's colour silhouette, not at all
+within degrees; the filter tracker, held on the ball's colour silhouette, not at all
 over a whole turn).
 
     python bench/orbit_tracking.py [--degrees D] [--speed DEG_S]
@@ -111,7 +111,8 @@ def main() -> None:
         f"{angles[-1]:.0f} degrees"
     )
     print(f"  {'tracker':<8} {'IoU at':<6}" + "".join(f"{a:>7}" for a in (30, 60, 90, 135, 180)))
-    for kind in TRACKER_KINDS:
+    # ("default" is the learned tracker under its other name)
+    for kind in (k for k in TRACKER_KINDS if k != "default"):
         evaluate(kind, frames, boxes, angles)
 
 

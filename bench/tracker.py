@@ -1,7 +1,7 @@
-"""Tracker benchmark: our paper MOSSE and default tracker against OpenCV's trackers.
+"""Tracker benchmark: our trackers (paper MOSSE, the filter, the learned default) against OpenCV's.
 
-Runs, in one process and on the same frames, `paper`, `default`, `default+nano` (the
-default with its learned re-detector on) and `learned` (NanoTrack v2 run by sketchpilot
+Runs, in one process and on the same frames, `paper`, `filter`, `filter+nano` (the
+filter with its learned re-detector on) and `learned` (NanoTrack v2 run by sketchpilot
 with a checking filter, `sketchpilot.vision.learned`) from sketchpilot, OpenCV's legacy
 MOSSE, KCF and CSRT, and NanoTrack v2 as OpenCV runs it (`cv2.TrackerNano` on the model
 files sketchpilot ships), every tracker on one thread, on:
@@ -18,15 +18,15 @@ It prints per sequence and frame-weighted per group: success AUC (21 IoU thresho
 precision at 20 px, fps of `update` alone and its p99 time, the share of frames
 reported lost, and `ok-off`: the frames reported ok with the box off the target (IoU
 under 0.3, or the target hidden) out of those reported ok; success AUC and fps by
-box-size class (longer side under 16 px, 16-48, over 48); the default and the learned
+box-size class (longer side under 16 px, 16-48, over 48); the filter and the learned
 tracker against the better of CSRT and NanoTrack (the goals: AUC ratio, fps ratio against
-CSRT, p99, no size class below CSRT); the default tracker's PSR on frames with IoU
+CSRT, p99, no size class below CSRT); the filter tracker's PSR on frames with IoU
 >= 0.5 against frames below; its update time by box size.
 OTB conventions: the first frame is not scored; a tracker that reports lost keeps its
 last box.
 
     python bench/tracker.py [--seq-root DIR ...] [--scale S] [--seed N] [--only NAME]
-                            [--trackers default,cv-csrt,nano]
+                            [--trackers learned,filter,cv-csrt,nano]
 """
 
 from __future__ import annotations
@@ -61,15 +61,15 @@ from sketchpilot.vision.tracker import Tracker
 Image = npt.NDArray[np.uint8]
 ALL_TRACKERS = (
     "paper",
-    "default",
-    "default+nano",
+    "filter",
+    "filter+nano",
     "learned",
     "cv-mosse",
     "cv-kcf",
     "cv-csrt",
     "nano",
 )
-# The goals compare the default tracker with the better of these two.
+# The goals compare our trackers with the better of these two.
 RIVALS = ("cv-csrt", "nano")
 SIZE_CLASSES = ("<16", "16-48", ">48")
 
@@ -117,7 +117,7 @@ class OpenCvTracker:
 
 
 class OurTracker:
-    """One of sketchpilot's trackers by name; "default+nano" is the default with its
+    """One of sketchpilot's trackers by name; "filter+nano" is the filter with its
     learned re-detector on (`DefaultParams.redetect`)."""
 
     def __init__(self, kind: str, seed: int) -> None:
@@ -126,7 +126,7 @@ class OurTracker:
 
     def _make(self) -> Tracker:
         rng = np.random.default_rng(self._seed)
-        if self._kind == "default+nano":
+        if self._kind == "filter+nano":
             return DefaultTracker(DefaultParams(redetect=True), rng)
         return make_tracker(self._kind, rng)
 
@@ -148,13 +148,13 @@ class OurTracker:
 def build_trackers(seed: int, names: list[str]) -> dict[str, OurTracker | OpenCvTracker]:
     makers: dict[str, Callable[[], OurTracker | OpenCvTracker]] = {
         "paper": lambda: OurTracker("paper", seed),
-        "default": lambda: OurTracker("default", seed),
-        "default+nano": lambda: OurTracker("default+nano", seed),
+        "filter": lambda: OurTracker("filter", seed),
+        "filter+nano": lambda: OurTracker("filter+nano", seed),
         "learned": lambda: OurTracker("learned", seed),
         "cv-mosse": lambda: OpenCvTracker(cv2.legacy.TrackerMOSSE_create),
         "cv-kcf": lambda: OpenCvTracker(cv2.TrackerKCF_create),
         "cv-csrt": lambda: OpenCvTracker(cv2.TrackerCSRT_create),
-        # NanoTrack v2 on the model files the default tracker ships for re-detection.
+        # NanoTrack v2 on the model files sketchpilot ships.
         "nano": lambda: OpenCvTracker(create_nano),
     }
     return {name: makers[name]() for name in names}
@@ -372,7 +372,7 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
     good = np.array([p for p, iou in pairs if iou >= 0.5 and math.isfinite(p)])
     bad = np.array([p for p, iou in pairs if 0 <= iou < 0.5 and math.isfinite(p)])
     hidden = np.array([p for p, iou in pairs if iou < 0 and math.isfinite(p)])
-    print(f"\nPSR of the default tracker, {label} frames (IoU against ground truth):")
+    print(f"\nPSR of the filter tracker, {label} frames (IoU against ground truth):")
     classes = (("IoU >= 0.5", good), ("IoU <  0.5", bad), ("hidden    ", hidden))
     for what, values in classes:
         if values.size == 0:
@@ -390,7 +390,7 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
             print(f"  {thr:9d}  " + "  ".join(shares))
 
 
-def timing_by_size(seed: int, kinds: tuple[str, ...] = ("default",)) -> None:
+def timing_by_size(seed: int, kinds: tuple[str, ...] = ("learned",)) -> None:
     """Our trackers' update time on synthetic targets of several sizes, each alone.
 
     Wall-clock times include whatever else the machine runs; the thread's CPU time
@@ -472,10 +472,10 @@ def report_goals(
     scores: dict[tuple[str, str], list[Score]],
     timings: dict[tuple[str, str], Timing],
     tallies: dict[tuple[str, str], Tally],
-    ours: str = "default",
+    ours: str = "learned",
 ) -> None:
-    """One of ours (the default tracker) against the better of CSRT and NanoTrack, as
-    the goals read."""
+    """One of ours (the learned default or the filter) against the better of CSRT and
+    NanoTrack, as the goals read."""
     rivals = [r for r in RIVALS if r in names]
     if ours not in names or not rivals:
         return
@@ -522,8 +522,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timing-only",
         action="store_true",
-        help="only our trackers' update time by box side (wall clock and CPU): default "
-        "and learned, or those of --trackers",
+        help="only our trackers' update time by box side (wall clock and CPU): learned "
+        "and filter, or those of --trackers",
     )
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
@@ -537,7 +537,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown trackers {unknown}; choose from {', '.join(ALL_TRACKERS)}")
     # One thread for every OpenCV tracker (NanoTrack's network included), as ours use one.
     cv2.setNumThreads(1)
-    ours = tuple(n for n in ("default", "learned") if n in names)
+    ours = tuple(n for n in ("learned", "filter") if n in names)
     if args.timing_only:
         timing_by_size(args.seed, ours)
         return 0
@@ -585,11 +585,11 @@ def main(argv: list[str] | None = None) -> int:
                     tallies.setdefault((group, name), Tally()).add(seq, run)
                     lost.setdefault((group, name), []).extend(run.ok)
                     asked[(group, name)] = asked.get((group, name), 0) + run.asked
-            if "default" in runs:
-                default = runs["default"]
+            if "filter" in runs:
+                filter_run = runs["filter"]
                 pairs = psr_pairs.setdefault(seq.group, [])
                 for box, truth, confidence in zip(
-                    default.boxes, seq.truth[1:], default.psr, strict=True
+                    filter_run.boxes, seq.truth[1:], filter_run.psr, strict=True
                 ):
                     # A frame without a box (the target hidden) counts as IoU -1.
                     pairs.append((confidence, -1.0 if truth is None else box.iou(truth)))
@@ -607,7 +607,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {name}: network asked on {asked[(group, name)]} of {frames} frames")
         report_classes(group, names, tallies)
     for group in groups:
-        for kind in ("default", "learned"):
+        for kind in ("learned", "filter"):
             report_goals(group, names, scores, timings, tallies, kind)
     for group, pairs in psr_pairs.items():
         psr_report(group, pairs)

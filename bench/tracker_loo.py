@@ -3,7 +3,7 @@
 For a small grid of settings (the ones that matter on drone video: the filter's cells
 per pixel of a small box, the aspect search, the PSR share under which nothing learns
 or with --learned the learned re-detector, the smallest window and the padding; with
---network the learned tracker's instead, `network_grid`), it runs the default tracker
+--network the learned tracker's instead, `network_grid`), it runs the filter tracker
 (or the learned one) on every real sequence, each at --scale (0.5: 1280x720 -> 640x360).
 Then, for each sequence in turn, it picks a setting on the *other* sequences (the
 cheapest whose frame-weighted success AUC there is within 0.005 of the best) and scores

@@ -105,7 +105,7 @@ class GroundTruthTracker:
 class SimFlight:
     """The stepped simulator with the whole control stack (see the module docstring).
 
-    Use it as an async context manager. tracker: "default" or "paper", or "truth" for
+    Use it as an async context manager. tracker: a `sketchpilot.vision.factory` kind, or "truth" for
     `GroundTruthTracker`. seed: the tracker's random numbers. data_dir: where
     collections go (None: no collector).
     """

@@ -64,7 +64,7 @@ _SETTLED_RAD = math.radians(5.0)
 ARRIVE_S = 4.0
 # How long before the newest tracked frame the search trusts where the target was, and
 # goes back to: a tracker holds on for up to a second after the target went behind
-# something before it says lost (the default tracker in the obstacle scene), and a drone
+# something before it says lost (the filter tracker in the obstacle scene), and a drone
 # circling at 8 deg/s coasts on a moment more; two seconds back, it saw the target for
 # sure, from 0.25 m back along a 0.9 m orbit.
 SEEN_BEFORE_LOSS_S = 2.0

@@ -44,7 +44,7 @@ class CollectorParams:
     10 from the tracker benchmark (`bench/tracker.py`): it keeps 95% of the default
     tracker's well-tracked frames (IoU >= 0.5) on real drone video and all of them on
     synthetic and simulator sequences. It does not reject a fully hidden target on its
-    own (those frames score PSR 7-17 with the default tracker; 15 would keep a quarter
+    own (those frames score PSR 7-17 with the filter tracker; 15 would keep a quarter
     of them but drop a fifth of the good real frames): the tracker's `ok` has to.
     min_inside_fraction: the least part of the target's box that must lie inside the
     image, in (0, 1]: a target half out of frame makes a poor sample.

@@ -1,4 +1,6 @@
-"""The default tracker: MOSSE with the improvements that measurement on drone video asks for.
+"""The filter tracker: MOSSE with the improvements that measurement on drone video asks for.
+
+`--tracker filter` (the default before the learned tracker, `sketchpilot.vision.learned`).
 
 Built on the paper's filter (`sketchpilot.vision.mosse`), it changes what decides
 accuracy on real drone video (measured with `bench/tracker.py`):

@@ -1,4 +1,4 @@
-"""The default tracker's settings (`DefaultParams`), the filter and aspect settings it
+"""The filter tracker's settings (`DefaultParams`), the filter and aspect settings it
 starts from (`DEFAULT_MOSSE`, `DEFAULT_ASPECT`), and where its search looks while lost
 (`ring_centres`)."""
 
@@ -30,7 +30,7 @@ DEFAULT_ASPECT = ScaleParams(
 
 @dataclass(frozen=True, slots=True)
 class DefaultParams:
-    """The default tracker's settings.
+    """The filter tracker's settings (`sketchpilot.vision.default`).
 
     mosse: the filter's own settings (`DEFAULT_MOSSE`: the paper's, but for the
         learning rate and the output's sigma).

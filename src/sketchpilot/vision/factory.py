@@ -11,15 +11,19 @@ from sketchpilot.vision.mosse import MosseParams, MosseTracker
 from sketchpilot.vision.siamese import model_paths, network, runtime_available
 from sketchpilot.vision.tracker import Tracker
 
-TRACKER_KINDS = ("default", "paper", "learned")
+TRACKER_KINDS = ("default", "learned", "filter", "paper")
+
+# The kinds that run the learned network (a few milliseconds a frame).
+NETWORK_KINDS = ("default", "learned")
 
 # The kinds, for --help texts.
 TRACKER_HELP = (
-    "default: the improved correlation filter. paper: MOSSE as published (Bolme et al. "
-    "2010). learned: a small learned network (NanoTrack v2, shipped with sketchpilot) "
-    "checked by a correlation filter; it holds people and vehicles in real drone video "
-    "far better and says ok almost only on the target, for about a third more CPU time "
-    "a frame than the default (2-4 ms)"
+    "default: the learned tracker. learned: a small learned network (NanoTrack v2, "
+    "shipped with sketchpilot) checked by a correlation filter, which holds people and "
+    "vehicles in real drone video and says ok almost only on the target (2-4 ms a frame). "
+    "filter: the improved correlation filter alone (the default before the learned "
+    "tracker; about a third less CPU time, far weaker on real video). paper: MOSSE as "
+    "published (Bolme et al. 2010)"
 )
 
 
@@ -27,7 +31,8 @@ def check_tracker(kind: str, option: str = "--tracker") -> None:
     """Refuse, before anything starts, a tracker that cannot run here.
 
     Raises:
-        UsageError: an unknown kind, or "learned" without ONNX Runtime or its model files.
+        UsageError: an unknown kind, or the learned tracker without ONNX Runtime or its
+            model files.
     """
     try:
         make_tracker(kind, np.random.default_rng(0))
@@ -38,25 +43,26 @@ def check_tracker(kind: str, option: str = "--tracker") -> None:
 def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
     """A new tracker with its default parameters.
 
-    kind: "default" (MOSSE with a padded window, scale estimation, a failure check and
-        re-acquisition), "paper" (MOSSE as Bolme et al. 2010 describe it) or "learned"
-        (NanoTrack v2 with a checking filter: `sketchpilot.vision.learned`).
+    kind: "default" or "learned" (NanoTrack v2 with a checking filter:
+        `sketchpilot.vision.learned`), "filter" (MOSSE with a padded window, scale
+        estimation, a failure check and re-acquisition: `sketchpilot.vision.default`)
+        or "paper" (MOSSE as Bolme et al. 2010 describe it).
     rng: the random numbers for the first filter's training warps.
 
     Raises:
-        ValueError: an unknown kind, rng is not a numpy Generator, or "learned" on an
-            installation without ONNX Runtime or whose model files are missing or
-            will not load.
+        ValueError: an unknown kind, rng is not a numpy Generator, or "default" or
+            "learned" on an installation without ONNX Runtime or whose model files
+            are missing or will not load.
     """
-    if kind == "default":
+    if kind == "filter":
         return DefaultTracker(DefaultParams(), rng)
     if kind == "paper":
         return MosseTracker(MosseParams(), rng)
-    if kind == "learned":
+    if kind in NETWORK_KINDS:
         if not runtime_available():
             raise ValueError(
                 "the learned tracker needs ONNX Runtime (the onnxruntime package), which "
-                "this installation lacks: reinstall sketchpilot, or use the default tracker"
+                "this installation lacks: reinstall sketchpilot, or use --tracker filter"
             )
         try:
             model_paths()
@@ -70,7 +76,7 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
             reason = " ".join(str(exc).split())  # OpenCV's run over several lines
             raise ValueError(
                 f"the learned tracker's network would not load ({reason}): reinstall "
-                "sketchpilot, or use the default tracker"
+                "sketchpilot, or use --tracker filter"
             ) from None
         return LearnedTracker(LearnedParams(), rng)
     raise ValueError(f"unknown tracker {kind!r}; choose one of {', '.join(TRACKER_KINDS)}")

@@ -17,7 +17,7 @@ and its peak-to-sidelobe ratio (PSR) is the confidence.
 
 `CorrelationFilter` holds that maths for windows of one or more feature channels (the
 channels share the denominator, as multi-channel correlation filters do);
-`MosseTracker` is the paper's tracker built on it, and the improved default tracker in
+`MosseTracker` is the paper's tracker built on it, and the improved filter tracker in
 `sketchpilot.vision.default` reuses the same pieces.
 """
 

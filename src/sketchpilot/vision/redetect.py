@@ -1,7 +1,7 @@
 """NanoTrack v2 as OpenCV runs it (`cv2.TrackerNano`) on the model files sketchpilot ships.
 
 The benchmark's rival, and a check by others of sketchpilot's own reading of the
-network (`sketchpilot.vision.siamese`, which the default tracker's re-detector and the
+network (`sketchpilot.vision.siamese`, which the filter tracker's re-detector and the
 learned tracker use).
 """
 

@@ -1,4 +1,4 @@
-"""What the default tracker reads a frame through (`Views`) and finds in it (`Candidate`)."""
+"""What the filter tracker reads a frame through (`Views`) and finds in it (`Candidate`)."""
 
 from __future__ import annotations
 

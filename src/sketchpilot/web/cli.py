@@ -27,7 +27,7 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker
+from sketchpilot.vision.factory import NETWORK_KINDS, TRACKER_HELP, TRACKER_KINDS, check_tracker
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.session import HubParams
@@ -316,7 +316,7 @@ async def serve(
     # The learned tracker's network takes several milliseconds a frame: off the event
     # loop, which also runs the 100 Hz control loop (never on simulated time, where a
     # frame must be tracked before time moves on).
-    in_thread = options.tracker == "learned" and not isinstance(clock, SimClock)
+    in_thread = options.tracker in NETWORK_KINDS and not isinstance(clock, SimClock)
     flight = FlightParams(track_in_thread=in_thread, autopilot=AutopilotParams(orbit=orbit))
     station = build_station(
         drone,

@@ -16,15 +16,18 @@ from sketchpilot.vision.synthetic import SyntheticParams, SyntheticScene
 
 
 def test_make_tracker_builds_each_kind_with_default_parameters() -> None:
-    assert TRACKER_KINDS == ("default", "paper", "learned")
-    default = make_tracker("default", np.random.default_rng(0))
-    assert isinstance(default, DefaultTracker) and not default.params.redetect
+    assert TRACKER_KINDS == ("default", "learned", "filter", "paper")
+    # The default is the learned tracker; the filter the default was before stays.
+    for kind in ("default", "learned"):
+        learned = make_tracker(kind, np.random.default_rng(0))
+        assert isinstance(learned, LearnedTracker) and learned.params == LearnedParams()
+        assert learned.params.siamese.search_px == 223
+    assert set(factory.NETWORK_KINDS) == {"default", "learned"}
+    filter_ = make_tracker("filter", np.random.default_rng(0))
+    assert isinstance(filter_, DefaultTracker) and not filter_.params.redetect
     paper = make_tracker("paper", np.random.default_rng(0))
     assert isinstance(paper, MosseTracker)
     assert paper.params.learning_rate == 0.125
-    learned = make_tracker("learned", np.random.default_rng(0))
-    assert isinstance(learned, LearnedTracker) and learned.params == LearnedParams()
-    assert learned.params.siamese.search_px == 223
 
 
 def test_the_learned_tracker_asks_its_network_on_a_mid_size_target() -> None:
@@ -44,8 +47,10 @@ def test_without_onnx_runtime_the_learned_tracker_is_refused_with_what_to_do(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.setattr(factory, "runtime_available", lambda: False)
-    with pytest.raises(ValueError, match=r"ONNX Runtime .* use the default tracker"):
-        make_tracker("learned", np.random.default_rng(0))
+    for kind in ("default", "learned"):
+        with pytest.raises(ValueError, match=r"ONNX Runtime .* use --tracker filter"):
+            make_tracker(kind, np.random.default_rng(0))
+    assert isinstance(make_tracker("filter", np.random.default_rng(0)), DefaultTracker)
 
 
 def test_make_tracker_rejects_an_unknown_kind_or_a_missing_generator() -> None:

@@ -55,7 +55,7 @@ def test_serve_help_names_the_options_users_need(capsys: pytest.CaptureFixture[s
     text = capsys.readouterr().out
     for option in ("--drone", "--host", "--port", "--token", "--speed-limit", "--data"):
         assert option in text
-    assert "--tracker {default,paper,learned}" in text
+    assert "--tracker {default,learned,filter,paper}" in text
 
 
 @pytest.mark.parametrize(
