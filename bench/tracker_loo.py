@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         "--network",
         action="store_true",
         help="the learned tracker (NanoTrack v2 with a checking filter) instead of the "
-        "default, varying what an ok frame needs",
+        "filter tracker, varying what an ok frame needs",
     )
     parser.add_argument(
         "--learned",

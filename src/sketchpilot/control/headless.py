@@ -39,7 +39,7 @@ from sketchpilot.log.live import FlightLogger
 from sketchpilot.sim.config import SimConfig
 from sketchpilot.sim.truth import GroundTruth, ObjectTruth
 from sketchpilot.sketch import Pad
-from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.factory import make_tracker, tracker_name
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 PILOT_ID = "script"
@@ -136,7 +136,7 @@ class SimFlight:
                 data_dir,
                 self.clock,
                 name="collect",
-                metadata={"drone": "sim", "tracker": tracker},
+                metadata={"drone": "sim", "tracker": tracker_name(tracker)},
             )
             bus.subscribe(self.flight_logger.on_event)
             collector = self.flight_logger.collector(collector_params)

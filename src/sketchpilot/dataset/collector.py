@@ -41,7 +41,7 @@ class CollectorParams:
 
     rate_hz: images kept per second, 0.2-10 (the paper collects at 1 fps, sec. 3).
     psr_threshold: the lowest tracker PSR whose frame is kept (with the tracker's `ok`).
-    10 from the tracker benchmark (`bench/tracker.py`): it keeps 95% of the default
+    10 from the tracker benchmark (`bench/tracker.py`): it keeps 95% of the filter
     tracker's well-tracked frames (IoU >= 0.5) on real drone video and all of them on
     synthetic and simulator sequences. It does not reject a fully hidden target on its
     own (those frames score PSR 7-17 with the filter tracker; 15 would keep a quarter

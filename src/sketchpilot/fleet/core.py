@@ -23,10 +23,11 @@ from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.clock import Clock
+from sketchpilot.clock import Clock, SimClock
 from sketchpilot.command import Command
 from sketchpilot.control.arbiter import PilotBusy
-from sketchpilot.control.station import build_station
+from sketchpilot.control.flight_params import FlightParams
+from sketchpilot.control.station import StationParams, build_station
 from sketchpilot.drone.api import Drone
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.events import EventBus
@@ -68,9 +69,14 @@ class LocalFlight:
         )
         bus = EventBus()
         bus.subscribe(self.logger.on_event)
+        # The default tracker runs a network (a few milliseconds a frame): off the event
+        # loop, which also runs the 100 Hz control loop, as `serve` does (never on
+        # simulated time, where a frame must be tracked before time moves on).
+        in_thread = not isinstance(clock, SimClock)
         self.station = build_station(
             self.raw_drone,
             clock,
+            StationParams(flight=FlightParams(track_in_thread=in_thread)),
             bus=bus,
             collector=self.logger.collector(),
             tracker_seed=tracker_seed,

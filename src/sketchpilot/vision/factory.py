@@ -20,11 +20,18 @@ NETWORK_KINDS = ("default", "learned")
 TRACKER_HELP = (
     "default: the learned tracker. learned: a small learned network (NanoTrack v2, "
     "shipped with sketchpilot) checked by a correlation filter, which holds people and "
-    "vehicles in real drone video and says ok almost only on the target (2-4 ms a frame). "
-    "filter: the improved correlation filter alone (the default before the learned "
-    "tracker; about a third less CPU time, far weaker on real video). paper: MOSSE as "
-    "published (Bolme et al. 2010)"
+    "vehicles in real drone video far better than the filter and says ok almost only on "
+    "the target (2-4 ms a frame). filter: the improved correlation filter alone (the "
+    "default before the learned tracker; about a quarter less CPU time). paper: MOSSE "
+    "as published (Bolme et al. 2010)"
 )
+
+
+def tracker_name(kind: str) -> str:
+    """The tracker a kind builds, by the name that stays ("default" is "learned"), as
+    flight logs record it: a log from before the learned default said "default" for
+    the filter."""
+    return "learned" if kind == "default" else kind
 
 
 def check_tracker(kind: str, option: str = "--tracker") -> None:

@@ -27,7 +27,13 @@ from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import NETWORK_KINDS, TRACKER_HELP, TRACKER_KINDS, check_tracker
+from sketchpilot.vision.factory import (
+    NETWORK_KINDS,
+    TRACKER_HELP,
+    TRACKER_KINDS,
+    check_tracker,
+    tracker_name,
+)
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.session import HubParams
@@ -307,7 +313,7 @@ async def serve(
     logger = flight_logger or FlightLogger(
         options.data_dir,
         clock,
-        metadata={"drone": type(drone).__name__, "tracker": options.tracker},
+        metadata={"drone": type(drone).__name__, "tracker": tracker_name(options.tracker)},
     )
     bus = EventBus()
     # The flight log hears everything first, then the pages hear the flight's notices.

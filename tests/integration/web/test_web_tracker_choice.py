@@ -1,5 +1,6 @@
-"""`serve --tracker learned`: a target drawn on the video is tracked by the learned
-tracker (NanoTrack v2 with a checking filter), and the flight log says which flew."""
+"""`serve` (its default tracker) and `serve --tracker learned`: a target drawn on the
+video is tracked by the learned tracker (NanoTrack v2 with a checking filter), and the
+flight log says which flew."""
 
 from __future__ import annotations
 
@@ -22,8 +23,9 @@ from sketchpilot.vision.learned import LearnedTracker
 from sketchpilot.vision.tracker import Tracker
 
 
+@pytest.mark.parametrize("kind", ["default", "learned"])
 def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: str
 ) -> None:
     built: list[Tracker] = []
 
@@ -37,7 +39,7 @@ def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
     async def scenario() -> tuple[list[dict[str, Any]], BoxPx, BoxPx]:
         clock = WallClock()
         sim = SimDrone(clock=clock, paced=True)
-        async with serve_page(DroneHandle(sim), clock, tmp_path, tracker="learned") as page:
+        async with serve_page(DroneHandle(sim), clock, tmp_path, tracker=kind) as page:
             await take_off(page.ws, sim)
             truth = sim.last_truth
             assert truth is not None
@@ -57,6 +59,7 @@ def test_serve_tracks_the_ball_with_the_learned_tracker_and_logs_it(
     assert all(t["ok"] for t in tracked[5:]), tracked
     assert box.iou(truth_box) > 0.5, (box, truth_box)
     logs = sorted((tmp_path / "logs").glob("*.mcap"))
+    # (the log names the tracker that flew, not the name it was asked for by)
     assert logs and read_flight_log(logs[-1]).metadata["tracker"] == "learned"
     # The selection's tracker was the learned one, and its network was asked.
     assert built and all(isinstance(t, LearnedTracker) for t in built)

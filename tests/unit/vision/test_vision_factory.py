@@ -23,6 +23,13 @@ def test_make_tracker_builds_each_kind_with_default_parameters() -> None:
         assert isinstance(learned, LearnedTracker) and learned.params == LearnedParams()
         assert learned.params.siamese.search_px == 223
     assert set(factory.NETWORK_KINDS) == {"default", "learned"}
+    # Flight logs name the tracker that flew, whatever it was asked for by.
+    assert [factory.tracker_name(k) for k in TRACKER_KINDS] == [
+        "learned",
+        "learned",
+        "filter",
+        "paper",
+    ]
     filter_ = make_tracker("filter", np.random.default_rng(0))
     assert isinstance(filter_, DefaultTracker) and not filter_.params.redetect
     paper = make_tracker("paper", np.random.default_rng(0))

@@ -41,7 +41,7 @@ def run_track(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int,
     return status, out.splitlines(), err
 
 
-@pytest.mark.parametrize("tracker", ["default", "paper"])
+@pytest.mark.parametrize("tracker", ["default", "filter", "paper"])
 def test_track_prints_one_json_line_per_frame_with_the_documented_fields(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], tracker: str
 ) -> None:
@@ -61,7 +61,7 @@ def test_track_prints_one_json_line_per_frame_with_the_documented_fields(
         assert isinstance(record["psr"], float)
         assert record["ms"] >= 0
     assert records[0]["box"] == pytest.approx(truth[0].as_list(), abs=0.01)
-    if tracker == "default":
+    if tracker in ("default", "filter"):
         for record, box in zip(records, truth, strict=True):
             assert record["ok"]
             assert BoxPx(*record["box"]).iou(box) > 0.6
