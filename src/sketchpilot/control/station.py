@@ -52,7 +52,7 @@ from sketchpilot.events import (
     UserAction,
 )
 from sketchpilot.geometry import BoxPx
-from sketchpilot.vision.factory import make_tracker
+from sketchpilot.vision.factory import NETWORK_KINDS, make_tracker
 from sketchpilot.vision.tracker import Tracker, TrackResult
 
 log = logging.getLogger(__name__)
@@ -328,6 +328,14 @@ class Station:
         if self.extras is None:
             raise CommandRejected(f"{what} is not available on this server (no tracking)")
         return self.extras
+
+
+def tracks_in_thread(tracker: str, clock: Clock) -> bool:
+    """Whether a station flying this tracker kind should track in a worker thread: the
+    learned tracker's network takes a few milliseconds a frame, off the event loop that
+    also runs the 100 Hz control loop; never on simulated time, where a frame must be
+    tracked before time moves on."""
+    return tracker in NETWORK_KINDS and not isinstance(clock, SimClock)
 
 
 def build_station(

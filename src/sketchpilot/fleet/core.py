@@ -23,11 +23,11 @@ from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
 
-from sketchpilot.clock import Clock, SimClock
+from sketchpilot.clock import Clock
 from sketchpilot.command import Command
 from sketchpilot.control.arbiter import PilotBusy
 from sketchpilot.control.flight_params import FlightParams
-from sketchpilot.control.station import StationParams, build_station
+from sketchpilot.control.station import StationParams, build_station, tracks_in_thread
 from sketchpilot.drone.api import Drone
 from sketchpilot.drone.factory import DroneHandle
 from sketchpilot.events import EventBus
@@ -69,10 +69,8 @@ class LocalFlight:
         )
         bus = EventBus()
         bus.subscribe(self.logger.on_event)
-        # The default tracker runs a network (a few milliseconds a frame): off the event
-        # loop, which also runs the 100 Hz control loop, as `serve` does (never on
-        # simulated time, where a frame must be tracked before time moves on).
-        in_thread = not isinstance(clock, SimClock)
+        # (the default tracker, threaded as `serve` threads it)
+        in_thread = tracks_in_thread("default", clock)
         self.station = build_station(
             self.raw_drone,
             clock,

@@ -13,9 +13,6 @@ from sketchpilot.vision.tracker import Tracker
 
 TRACKER_KINDS = ("default", "learned", "filter", "paper")
 
-# The kinds that run the learned network (a few milliseconds a frame).
-NETWORK_KINDS = ("default", "learned")
-
 # The kinds, for --help texts.
 TRACKER_HELP = (
     "default: the learned tracker. learned: a small learned network (NanoTrack v2, "
@@ -32,6 +29,10 @@ def tracker_name(kind: str) -> str:
     flight logs record it: a log from before the learned default said "default" for
     the filter."""
     return "learned" if kind == "default" else kind
+
+
+# The kinds that run the learned network (a few milliseconds a frame).
+NETWORK_KINDS = tuple(kind for kind in TRACKER_KINDS if tracker_name(kind) == "learned")
 
 
 def check_tracker(kind: str, option: str = "--tracker") -> None:
@@ -61,11 +62,12 @@ def make_tracker(kind: str, rng: np.random.Generator) -> Tracker:
             "learned" on an installation without ONNX Runtime or whose model files
             are missing or will not load.
     """
-    if kind == "filter":
+    name = tracker_name(kind)
+    if name == "filter":
         return DefaultTracker(DefaultParams(), rng)
-    if kind == "paper":
+    if name == "paper":
         return MosseTracker(MosseParams(), rng)
-    if kind in NETWORK_KINDS:
+    if name == "learned":
         if not runtime_available():
             raise ValueError(
                 "the learned tracker needs ONNX Runtime (the onnxruntime package), which "

@@ -17,23 +17,17 @@ from typing import Any, TextIO
 
 from aiohttp import web
 
-from sketchpilot.clock import Clock, SimClock, WallClock
+from sketchpilot.clock import Clock, WallClock
 from sketchpilot.control.autopilot import AutopilotParams
 from sketchpilot.control.flight_params import FlightParams
 from sketchpilot.control.orbit import OrbitParams
-from sketchpilot.control.station import StationParams, build_station
+from sketchpilot.control.station import StationParams, build_station, tracks_in_thread
 from sketchpilot.drone.factory import DroneHandle, add_drone_arguments, build_drone
 from sketchpilot.errors import SketchpilotError, UsageError
 from sketchpilot.events import EventBus
 from sketchpilot.log.live import FlightLogger
 from sketchpilot.sketch import check_speed_limit
-from sketchpilot.vision.factory import (
-    NETWORK_KINDS,
-    TRACKER_HELP,
-    TRACKER_KINDS,
-    check_tracker,
-    tracker_name,
-)
+from sketchpilot.vision.factory import TRACKER_HELP, TRACKER_KINDS, check_tracker, tracker_name
 from sketchpilot.web.app import compose
 from sketchpilot.web.auth import Auth, new_token
 from sketchpilot.web.session import HubParams
@@ -319,10 +313,7 @@ async def serve(
     # The flight log hears everything first, then the pages hear the flight's notices.
     bus.subscribe(logger.on_event)
     orbit = OrbitParams(max_radius_m=options.orbit_max_radius_m)
-    # The learned tracker's network takes several milliseconds a frame: off the event
-    # loop, which also runs the 100 Hz control loop (never on simulated time, where a
-    # frame must be tracked before time moves on).
-    in_thread = options.tracker in NETWORK_KINDS and not isinstance(clock, SimClock)
+    in_thread = tracks_in_thread(options.tracker, clock)
     flight = FlightParams(track_in_thread=in_thread, autopilot=AutopilotParams(orbit=orbit))
     station = build_station(
         drone,

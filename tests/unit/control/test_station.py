@@ -8,13 +8,13 @@ import asyncio
 import numpy as np
 import pytest
 
-from sketchpilot.clock import FakeClock
+from sketchpilot.clock import FakeClock, SimClock, WallClock
 from sketchpilot.command import Axis, Command, PartialCommand
 from sketchpilot.control.arbiter import Arbiter
 from sketchpilot.control.autopilot import OrbitPlan
 from sketchpilot.control.decision import decide
 from sketchpilot.control.modes import Mode
-from sketchpilot.control.station import Station, StationParams, build_station
+from sketchpilot.control.station import Station, StationParams, build_station, tracks_in_thread
 from sketchpilot.drone.api import DroneState, Frame
 from sketchpilot.errors import CommandRejected
 from sketchpilot.events import (
@@ -259,3 +259,11 @@ def test_a_failing_listener_never_stops_the_others_or_the_publisher() -> None:
     stop_hearing()
     bus.publish(event)
     assert len(heard_by_second) == 2
+
+
+def test_only_the_learned_tracker_on_real_time_tracks_in_a_thread() -> None:
+    wall, sim = WallClock(), SimClock()
+    assert tracks_in_thread("default", wall) and tracks_in_thread("learned", wall)
+    assert not tracks_in_thread("filter", wall) and not tracks_in_thread("paper", wall)
+    # On simulated time a frame is tracked before time moves on, whatever the tracker.
+    assert not tracks_in_thread("default", sim) and not tracks_in_thread("learned", sim)
