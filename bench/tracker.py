@@ -72,6 +72,8 @@ ALL_TRACKERS = (
 # The goals compare our trackers with the better of these two.
 RIVALS = ("cv-csrt", "nano")
 SIZE_CLASSES = ("<16", "16-48", ">48")
+# The box sides, px, that --timing-only times.
+TIMING_SIDES = (8, 12, 16, 32, 64, 100, 150)
 
 
 @dataclass
@@ -391,23 +393,25 @@ def psr_report(label: str, pairs: list[tuple[float, float]]) -> None:
 
 
 def timing_by_size(seed: int, kinds: tuple[str, ...] = ("learned",)) -> None:
-    """Our trackers' update time on synthetic targets of several sizes, each alone.
+    """The trackers' update time on synthetic targets of several sizes, each alone,
+    and, where CSRT is among them, each other's mean time against CSRT's by size.
 
     Wall-clock times include whatever else the machine runs; the thread's CPU time
     (`time.thread_time`) leaves out the time the process waited for a core, so on a
     loaded machine its percentiles are the nearer to what a quiet one would show.
     """
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    means: dict[tuple[str, int], float] = {}
     for kind in kinds:
         print(
-            f"\n{kind} tracker update time by box side (640x360, synthetic, 120 frames "
+            f"\n{kind} update time by box side (640x360, synthetic, 120 frames "
             f"each; load average {load:.1f} on {os.cpu_count()} cores):"
         )
-        for side in (8, 12, 16, 32, 64, 100, 150):
+        for side in TIMING_SIDES:
             params = SyntheticParams(radius_px=side / 2, scale_end=1.0, path_px=(120, 60))
             scene = SyntheticScene(params, np.random.default_rng([seed, side]))
             frames = [scene.frame(k) for k in range(scene.n_frames)]
-            tracker = make_tracker(kind, np.random.default_rng(seed))
+            tracker = build_trackers(seed, [kind])[kind]
             tracker.init(frames[0], scene.box(0))
             wall, cpu = [], []
             for image in frames[1:]:
@@ -415,6 +419,7 @@ def timing_by_size(seed: int, kinds: tuple[str, ...] = ("learned",)) -> None:
                 tracker.update(image)
                 wall.append(time.perf_counter() - t0)
                 cpu.append(time.thread_time() - c0)
+            means[kind, side] = float(np.mean(wall))
             q = np.percentile(wall, [50, 99]) * 1e3
             c = np.percentile(cpu, [50, 99]) * 1e3
             print(
@@ -422,6 +427,14 @@ def timing_by_size(seed: int, kinds: tuple[str, ...] = ("learned",)) -> None:
                 f"{max(wall) * 1e3:6.2f} ms   CPU median {c[0]:5.2f} ms  p99 {c[1]:5.2f} ms  "
                 f"max {max(cpu) * 1e3:5.2f} ms"
             )
+    if "cv-csrt" not in kinds:
+        return
+    print("\nmean update time by box side, CSRT's over each tracker's (10: ten times faster):")
+    for kind in (k for k in kinds if k != "cv-csrt"):
+        ratios = "  ".join(
+            f"{side} px x{means['cv-csrt', side] / means[kind, side]:5.1f}" for side in TIMING_SIDES
+        )
+        print(f"  {kind:12s} {ratios}")
 
 
 def size_class(box: BoxPx) -> str:
@@ -522,8 +535,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timing-only",
         action="store_true",
-        help="only our trackers' update time by box side (wall clock and CPU): learned "
-        "and filter, or those of --trackers",
+        help="only the update time by box side (wall clock and CPU) of learned and filter, "
+        "or of those of --trackers (with cv-csrt among them, each one's speed against CSRT's)",
     )
     args = parser.parse_args(argv)
     if not 0.05 <= args.scale <= 4.0:
@@ -539,7 +552,8 @@ def main(argv: list[str] | None = None) -> int:
     cv2.setNumThreads(1)
     ours = tuple(n for n in ("learned", "filter") if n in names)
     if args.timing_only:
-        timing_by_size(args.seed, ours)
+        timed = names if args.trackers != parser.get_default("trackers") else ["learned", "filter"]
+        timing_by_size(args.seed, tuple(timed))
         return 0
     # NanoTrack logs a harmless warning on each start on this OpenCV build.
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)

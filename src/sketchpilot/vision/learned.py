@@ -41,6 +41,14 @@ pass every check (`rejoin_frames`): a target sliding slowly behind a post leaves
 network sure on the post's edge and the filter's PSR low but over `ok_psr` there, and a
 filter that learnt on those frames learnt the post.
 
+Between the network's frames the filter coasts: after an ok frame at a clear PSR
+(`rejoin_psr`) it follows the target alone for up to `coast_frames` frames (a fifth of
+the network's cost each), ok while its PSR stays clear and the box keeps the target's
+look; where it does not, the network looks on that same frame. A coasted box keeps
+the offset the filter's peak had from the network's last find (a pattern sliding over a
+turning ball draws a filter along it) and its size goes on changing as it did; the
+filter and the look learn there as on a sure frame.
+
 The network's search is 223 px (14 cells a side) where NanoTrack's is 255 (16), for a
 sixth less time a frame (the model files take any size, `sketchpilot.vision.siamese`).
 """
@@ -58,6 +66,7 @@ import numpy.typing as npt
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.image import FramePyramid, box_in_frame, check_frame_size, to_bgr
 from sketchpilot.vision.mosse import (
+    ComplexArray,
     CorrelationFilter,
     MosseParams,
     gaussian_peak,
@@ -110,6 +119,10 @@ class LearnedParams:
     rejoin_frames: or this many frames in a row that pass every check at ok_psr (a
         filter that lost the target for a moment and sees it again, unlearnt, at a
         PSR under rejoin_psr would otherwise never say ok again).
+    coast_frames: the most frames in a row the filter follows the target alone, at
+        rejoin_psr (0: the network looks on every frame). 2 (the network on at least
+        one frame in three) was chosen on the synthetic crossings' seeds 1-30 and the
+        simulator's scenes: as accurate as 1 there, and fewer frames ok on the bar.
 
     Raises:
         ValueError: a value outside its range.
@@ -131,6 +144,7 @@ class LearnedParams:
     held_frames: int = 30
     rejoin_psr: float = 10.0
     rejoin_frames: int = 5
+    coast_frames: int = 2
 
     def __post_init__(self) -> None:
         counts = (
@@ -139,16 +153,17 @@ class LearnedParams:
             self.jump_frames,
             self.held_frames,
             self.rejoin_frames,
+            self.coast_frames,
         )
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
             raise ValueError(
-                "window_cells, look_bins, jump_frames, held_frames and rejoin_frames are "
-                f"counts, got {counts}"
+                "window_cells, look_bins, jump_frames, held_frames, rejoin_frames and "
+                f"coast_frames are counts, got {counts}"
             )
-        if self.jump_frames < 1 or self.held_frames < 0 or self.rejoin_frames < 1:
+        if self.jump_frames < 1 or self.rejoin_frames < 1 or min(counts[3], counts[5]) < 0:
             raise ValueError(
-                "jump_frames and rejoin_frames must be >= 1 and held_frames >= 0, got "
-                f"{self.jump_frames}, {self.rejoin_frames}, {self.held_frames}"
+                "jump_frames and rejoin_frames must be >= 1, held_frames and coast_frames "
+                f">= 0, got {self.jump_frames}, {self.rejoin_frames}, {counts[3]}, {counts[5]}"
             )
         if self.window_cells < self.mosse.psr_exclude_px + 2 or not 2 <= self.look_bins <= 16:
             raise ValueError(
@@ -212,6 +227,9 @@ class LearnedTracker:
         self._held = 0
         self._was_ok = True
         self._steady = 0
+        self._psr = 0.0
+        self._coasted = 0
+        self._bias = (0.0, 0.0)
 
     def _cell_px(self, box: BoxPx) -> float:
         # At least a pixel a cell: a window of a small target's few pixels blown up
@@ -268,6 +286,9 @@ class LearnedTracker:
         self._held = 0
         self._was_ok = True
         self._steady = 0
+        self._psr = 0.0
+        self._coasted = 0
+        self._bias = (0.0, 0.0)
         return TrackResult(box, m.psr_threshold * 2, True, (box.cx, box.cy))
 
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
@@ -283,6 +304,11 @@ class LearnedTracker:
         pyramid = FramePyramid(bgr)
         check_frame_size(pyramid, self._frame_shape)
         last = self._recent[-1]
+        if self._was_ok and self._psr >= p.rejoin_psr and self._coasted < p.coast_frames:
+            coasted = self._coast(pyramid, bgr, last)
+            if coasted is not None:
+                return coasted
+        self._coasted = 0
         self.asked += 1
         self._net.seat(last)
         found = self._net.search(bgr)
@@ -325,8 +351,48 @@ class LearnedTracker:
         held = checked and confidence >= p.ok_psr and not looks and self._held < p.held_frames
         self._held = self._held + 1 if held else 0
         self._recent.append(box)
+        self._psr = confidence
+        # (where the filter's peak lies from the network's find: see _coast)
+        self._bias = (shift[0] * cell, shift[1] * cell)
         if learn:
-            self._filter.update_spectrum(spectrum, p.mosse.learning_rate)
-            mixed = self._look + p.look_rate * (look - self._look)
-            self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
+            self._learn(spectrum, look, (0.0, 0.0))
         return TrackResult(box, confidence, ok, peak, held)
+
+    def _learn(self, spectrum: ComplexArray, look: FloatArray, shift: tuple[float, float]) -> None:
+        """The filter learns the window (the target `shift` cells from its middle), the
+        learnt look the box's colours."""
+        self._filter.update_spectrum(spectrum, self.params.mosse.learning_rate, shift)
+        mixed = self._look + self.params.look_rate * (look - self._look)
+        self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
+
+    def _coast(
+        self, pyramid: FramePyramid, bgr: npt.NDArray[np.uint8], last: BoxPx
+    ) -> TrackResult | None:
+        """The filter alone follows the target this frame (see `coast_frames`), or None
+        where it is not sure enough (the network then looks)."""
+        p = self.params
+        cell, raw = self._filter_window(pyramid, last)
+        spectrum = self._filter.spectrum(preprocess(raw, self._window)[None])
+        response = self._filter.respond_spectrum(spectrum)
+        confidence = psr(response, p.mosse.psr_exclude_px)
+        shift = peak_cells(response)
+        # The filter's peak lies where it lay from the network's find on the last frame
+        # the network was asked (a pattern sliding over a turning ball draws the filter
+        # along it); the size goes on changing as it did over the last frame.
+        bias_x, bias_y = self._bias
+        cx = last.cx + shift[0] * cell - bias_x
+        cy = last.cy + shift[1] * cell - bias_y
+        before = self._recent[-2] if len(self._recent) > 1 else last
+        w, h = last.w * last.w / before.w, last.h * last.h / before.h
+        box = BoxPx(cx - w / 2, cy - h / 2, w, h)
+        height, width = self._frame_shape
+        inside = box.x >= 0 and box.y >= 0 and box.x_max <= width and box.y_max <= height
+        look = self._look_from(bgr, box) if inside else self._look
+        if confidence < p.rejoin_psr or not inside or self._similarity(look) < p.ok_similarity:
+            return None
+        self._learn(spectrum, look, shift)
+        self._coasted += 1
+        self._recent.append(box)
+        self._psr = confidence
+        self._held = 0
+        return TrackResult(box, confidence, True, (box.cx, box.cy))

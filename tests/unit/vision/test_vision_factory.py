@@ -47,7 +47,8 @@ def test_the_learned_tracker_asks_its_network_on_a_mid_size_target() -> None:
     tracker.init(scene.frame(0), scene.box(0))
     results = [tracker.update(scene.frame(k)) for k in range(1, 12)]
     assert all(r.ok and r.box_px.iou(scene.box(k + 1)) > 0.5 for k, r in enumerate(results))
-    assert tracker.asked == 11
+    # (on one frame in three at least: the checking filter coasts between)
+    assert 11 / 3 <= tracker.asked <= 11
 
 
 def test_without_onnx_runtime_the_learned_tracker_is_refused_with_what_to_do(

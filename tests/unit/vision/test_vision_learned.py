@@ -47,7 +47,9 @@ def test_it_follows_a_target_that_moves_grows_and_turns_with_a_paper_scale_psr()
     assert sum(r.ok for r in results) >= 0.9 * len(results)
     # A PSR read as the paper's: well above its 7 when tracking.
     assert float(np.median([r.psr for r in results])) > 10
-    assert tracker.asked == len(results)
+    # The network is asked on one frame in three at least (the filter coasts between).
+    coast = tracker.params.coast_frames
+    assert len(results) / (coast + 1) <= tracker.asked < len(results)
 
 
 def _off_target_ok(params: LearnedParams, seed: int) -> tuple[int, int]:
@@ -152,6 +154,8 @@ def test_frames_of_another_size_or_before_init_and_bad_settings_are_refused() ->
         {"agree_share": -1.0},
         {"jump_share": 0.0},
         {"jump_frames": 0},
+        {"coast_frames": -1},
+        {"coast_frames": 1.0},
         {"ok_similarity": 2.0},
         {"ok_psr": float("nan")},
     ):
@@ -192,6 +196,9 @@ def test_after_a_frame_that_was_not_ok_ok_needs_the_rejoin_psr_or_steady_frames(
     # The crossing of seed 4: as the disc slides behind the bar the network, still
     # sure, stays on the bar's edge, where the filter's PSR sits between ok_psr and
     # rejoin_psr. Rejoining at ok_psr (and learning there) taught the filter the bar:
-    # ok on the bar for most of the pass.
+    # ok on the bar for most of the pass (measured without the filter's coasting, which
+    # also waits for rejoin_psr and changes what the filter learns when).
     assert _off_target_ok(shipped, 4)[0] <= 4
-    assert _off_target_ok(dataclasses.replace(shipped, rejoin_psr=shipped.ok_psr), 4)[0] > 30
+    alone = dataclasses.replace(shipped, coast_frames=0)
+    assert _off_target_ok(alone, 4)[0] <= 4
+    assert _off_target_ok(dataclasses.replace(alone, rejoin_psr=alone.ok_psr), 4)[0] > 30
