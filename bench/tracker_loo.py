@@ -16,14 +16,14 @@ CSRT. Every OpenCV tracker runs on one thread.
     python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
                                 [--learned | --network]
 
-With --network the box is the network's alone, so the grid (what an ok frame needs)
-changes `ok` only: it also picks, on the other sequences, the setting with the most
-frames ok on the target among those ok off it on at most 1 % of their ok frames, and
-prints the left-out counts.
+With --network the grid is what an ok frame needs and how many frames in a row the
+checking filter may coast (`network_grid`): it also picks, on the other sequences, the
+setting with the most frames ok on the target among those ok off it on at most 1 % of
+their ok frames, and prints the left-out counts.
 
 Without --seq-root it reads ../shared/data/uav123 and ../shared/data/uav-extra when they
 exist, and does nothing (exit 0) when none does. Slow: 10-30 s per setting on a loaded
-2-core machine (about a minute with --network), and about two minutes for CSRT; run it
+2-core machine (under a minute with --network), and about two minutes for CSRT; run it
 under `nice`.
 """
 
@@ -58,16 +58,24 @@ Settings = DefaultParams | LearnedParams
 
 
 def network_grid() -> dict[str, Settings]:
-    """The learned tracker's settings tried, 3 x 3, the shipped one first: the checking
-    filter's PSR and the look's similarity an ok frame needs. The box is the network's
-    alone, with NanoTrack's published settings, so they change only `ok` (and where the
-    checking filter learns): the pick is by `ok` (`pick_ok`), not by AUC."""
+    """The learned tracker's settings tried, cheapest first (see `pick`): the checking
+    filter's PSR and the look's similarity an ok frame needs, 3 x 3, the shipped one
+    first, at the shipped coasting; then the filter coasting one frame at most, and
+    never (the network on every frame), at the shipped ok settings. The box is the
+    network's, with NanoTrack's published settings, but on the frames the filter
+    coasts, which the look's similarity also decides: the AUC picks among them, and
+    the ok frames (`pick_ok`) among all."""
     out: dict[str, Settings] = {}
     base = LearnedParams()
     for psr in (base.ok_psr, 7.0, 9.0):
         for similarity in (base.ok_similarity, 0.7, 0.9):
             name = f"network ok: psr>={psr:.0f} similarity>={similarity:.1f}"
             out[name] = LearnedParams(ok_psr=psr, ok_similarity=similarity)
+    for coast in range(base.coast_frames - 1, -1, -1):
+        name = (
+            f"network ok: psr>={base.ok_psr:.0f} similarity>={base.ok_similarity:.1f} coast={coast}"
+        )
+        out[name] = LearnedParams(coast_frames=coast)
     return out
 
 

@@ -46,8 +46,8 @@ Between the network's frames the filter coasts: after an ok frame at a clear PSR
 the network's cost each), ok while its PSR stays clear and the box keeps the target's
 look; where it does not, the network looks on that same frame. A coasted box keeps
 the offset the filter's peak had from the network's last find (a pattern sliding over a
-turning ball draws a filter along it) and its size goes on changing as it did; the
-filter and the look learn there as on a sure frame.
+turning ball draws a filter along it) and its size goes on changing as it did. Nothing
+learns there: only the network's sure frames teach the filter and the look.
 
 The network's search is 223 px (14 cells a side) where NanoTrack's is 255 (16), for a
 sixth less time a frame (the model files take any size, `sketchpilot.vision.siamese`).
@@ -66,7 +66,6 @@ import numpy.typing as npt
 from sketchpilot.geometry import BoxPx
 from sketchpilot.vision.image import FramePyramid, box_in_frame, check_frame_size, to_bgr
 from sketchpilot.vision.mosse import (
-    ComplexArray,
     CorrelationFilter,
     MosseParams,
     gaussian_peak,
@@ -121,8 +120,12 @@ class LearnedParams:
         PSR under rejoin_psr would otherwise never say ok again).
     coast_frames: the most frames in a row the filter follows the target alone, at
         rejoin_psr (0: the network looks on every frame). 2 (the network on at least
-        one frame in three) was chosen on the synthetic crossings' seeds 1-30 and the
-        simulator's scenes: as accurate as 1 there, and fewer frames ok on the bar.
+        one frame in three), chosen on the simulator's first flight past the vase
+        (16 seeds: 14 over 90 % of the views, as with the network on every frame;
+        with 1, seed 0 lost the ball for good) and on cost; on the synthetic crossings
+        (seeds 1-30) 1 said ok on the bar less (76 frames against 132; 149 without).
+        A filter that learnt on its coasted frames lost the ball behind the vase more
+        (60 searches on 8 seeds against 50).
 
     Raises:
         ValueError: a value outside its range.
@@ -355,15 +358,10 @@ class LearnedTracker:
         # (where the filter's peak lies from the network's find: see _coast)
         self._bias = (shift[0] * cell, shift[1] * cell)
         if learn:
-            self._learn(spectrum, look, (0.0, 0.0))
+            self._filter.update_spectrum(spectrum, p.mosse.learning_rate)
+            mixed = self._look + p.look_rate * (look - self._look)
+            self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
         return TrackResult(box, confidence, ok, peak, held)
-
-    def _learn(self, spectrum: ComplexArray, look: FloatArray, shift: tuple[float, float]) -> None:
-        """The filter learns the window (the target `shift` cells from its middle), the
-        learnt look the box's colours."""
-        self._filter.update_spectrum(spectrum, self.params.mosse.learning_rate, shift)
-        mixed = self._look + self.params.look_rate * (look - self._look)
-        self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
 
     def _coast(
         self, pyramid: FramePyramid, bgr: npt.NDArray[np.uint8], last: BoxPx
@@ -390,7 +388,6 @@ class LearnedTracker:
         look = self._look_from(bgr, box) if inside else self._look
         if confidence < p.rejoin_psr or not inside or self._similarity(look) < p.ok_similarity:
             return None
-        self._learn(spectrum, look, shift)
         self._coasted += 1
         self._recent.append(box)
         self._psr = confidence
