@@ -18,8 +18,9 @@ TRACKER_HELP = (
     "default: the learned tracker. learned: a small learned network (NanoTrack v2, "
     "shipped with sketchpilot) checked by a correlation filter, which holds people and "
     "vehicles in real drone video far better than the filter and says ok almost only on "
-    "the target (2-4 ms a frame). filter: the improved correlation filter alone (the "
-    "default before the learned tracker; about a quarter less CPU time). paper: MOSSE "
+    "the target (the network on one frame in three at least, the filter alone between: "
+    "0.2-3 ms a frame). filter: the improved correlation filter alone (the default "
+    "before the learned tracker; about the same CPU time). paper: MOSSE "
     "as published (Bolme et al. 2010)"
 )
 
