@@ -163,10 +163,15 @@ class LearnedParams:
                 "window_cells, look_bins, jump_frames, held_frames, rejoin_frames and "
                 f"coast_frames are counts, got {counts}"
             )
-        if self.jump_frames < 1 or self.rejoin_frames < 1 or min(counts[3], counts[5]) < 0:
+        if (
+            self.jump_frames < 1
+            or self.rejoin_frames < 1
+            or min(self.held_frames, self.coast_frames) < 0
+        ):
             raise ValueError(
                 "jump_frames and rejoin_frames must be >= 1, held_frames and coast_frames "
-                f">= 0, got {self.jump_frames}, {self.rejoin_frames}, {counts[3]}, {counts[5]}"
+                f">= 0, got {self.jump_frames}, {self.rejoin_frames}, {self.held_frames}, "
+                f"{self.coast_frames}"
             )
         if self.window_cells < self.mosse.psr_exclude_px + 2 or not 2 <= self.look_bins <= 16:
             raise ValueError(
@@ -370,23 +375,21 @@ class LearnedTracker:
         where it is not sure enough (the network then looks)."""
         p = self.params
         cell, raw = self._filter_window(pyramid, last)
-        spectrum = self._filter.spectrum(preprocess(raw, self._window)[None])
-        response = self._filter.respond_spectrum(spectrum)
+        response = self._filter.respond(preprocess(raw, self._window)[None])
         confidence = psr(response, p.mosse.psr_exclude_px)
+        if confidence < p.rejoin_psr:
+            return None
         shift = peak_cells(response)
         # The filter's peak lies where it lay from the network's find on the last frame
         # the network was asked (a pattern sliding over a turning ball draws the filter
         # along it); the size goes on changing as it did over the last frame.
         bias_x, bias_y = self._bias
-        cx = last.cx + shift[0] * cell - bias_x
-        cy = last.cy + shift[1] * cell - bias_y
         before = self._recent[-2] if len(self._recent) > 1 else last
-        w, h = last.w * last.w / before.w, last.h * last.h / before.h
-        box = BoxPx(cx - w / 2, cy - h / 2, w, h)
+        cx, cy = last.cx + shift[0] * cell - bias_x, last.cy + shift[1] * cell - bias_y
+        box = BoxPx.from_center(cx, cy, last.w * last.w / before.w, last.h * last.h / before.h)
         height, width = self._frame_shape
-        inside = box.x >= 0 and box.y >= 0 and box.x_max <= width and box.y_max <= height
-        look = self._look_from(bgr, box) if inside else self._look
-        if confidence < p.rejoin_psr or not inside or self._similarity(look) < p.ok_similarity:
+        inside = box.inside(width, height)
+        if not inside or self._similarity(self._look_from(bgr, box)) < p.ok_similarity:
             return None
         self._coasted += 1
         self._recent.append(box)

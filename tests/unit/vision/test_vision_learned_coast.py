@@ -35,7 +35,7 @@ def test_between_the_network_s_frames_the_filter_coasts_on_the_target() -> None:
     # A target that moves, grows fast and turns: the filter alone follows it on up to
     # coast_frames frames in a row, its box about as near the target as the network's
     # (the size goes on growing as it did; kept as it was, the coasted boxes' IoU
-    # falls from 0.86 to 0.81).
+    # falls from 0.86 to 0.82).
     params = SyntheticParams(
         width_px=320,
         height_px=180,
@@ -86,10 +86,9 @@ def test_coasting_round_the_simulator_s_ball_does_not_slide_with_its_pattern() -
     # Circling the ball (facing it, with a yaw wobble so that it moves in the image),
     # its pattern slides across it as the view turns, and a correlation filter follows
     # the pattern: its peak lies a few pixels from the network's find. Coasting from
-    # where the filter's peak lay from the network's find on its last frame (and
-    # teaching the filter the target there) keeps the coasted boxes about where the
-    # network's are across the image (about 2 px to the side of them; from the filter's
-    # peak alone, 7 px).
+    # where the filter's peak lay from the network's find on its last frame keeps the
+    # coasted boxes about where the network's are across the image (about 2 px to the
+    # side of them; from the filter's peak alone, 7 px).
     world = SimWorld(SimConfig())
     try:
         bx, by, bz = world.truth(0).object("ball").position_m
