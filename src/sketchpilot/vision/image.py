@@ -8,6 +8,8 @@ and (H, W, 4) BGRA frames (the alpha channel is ignored). Anything else is a
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import numpy.typing as npt
@@ -86,12 +88,18 @@ class FramePyramid:
     A tracker builds one per frame and cuts every window of that frame from it, so
     the halvings are computed at most once per frame. Grey windows of a BGR frame are
     converted window by window, which costs less than converting the whole frame.
+
+    local: a tracker that cuts only a window or two a frame (`window` and `window_u8`)
+    has just the pixels under each window halved, the same pixels as the whole
+    frame's halvings (halving a whole 640x360 BGR frame costs about 0.4 ms, more than
+    the rest of such a tracker's own work on a frame); `sample` halves whole frames.
     """
 
-    __slots__ = ("_levels",)
+    __slots__ = ("_levels", "_local")
 
-    def __init__(self, grey: npt.NDArray[np.uint8]) -> None:
+    def __init__(self, grey: npt.NDArray[np.uint8], local: bool = False) -> None:
         self._levels: list[npt.NDArray[np.uint8]] = [grey]
+        self._local = local
 
     @property
     def width_px(self) -> int:
@@ -112,15 +120,40 @@ class FramePyramid:
             self._levels.append(np.asarray(half, np.uint8))
         return self._levels[index]
 
-    def _level_for(self, px_per_cell: float) -> tuple[npt.NDArray[np.uint8], float]:
+    def _index_for(self, px_per_cell: float) -> tuple[int, tuple[int, int]]:
+        """The level to sample at px_per_cell, and that level's (height, width)."""
         # Bilinear sampling aliases when shrinking by more than 2, so sample from a
         # halved frame until it no longer is.
         index = 0
-        level_scale = 1.0
-        while px_per_cell / level_scale > 2.0 and min(self._level(index).shape[:2]) >= 8:
+        h, w = self._levels[0].shape[:2]
+        while px_per_cell / 2.0**index > 2.0 and min(h, w) >= 8:
             index += 1
-            level_scale *= 2.0
-        return self._level(index), level_scale
+            h, w = h // 2, w // 2
+        return index, (h, w)
+
+    def _level_for(self, px_per_cell: float) -> tuple[npt.NDArray[np.uint8], float]:
+        index, _ = self._index_for(px_per_cell)
+        return self._level(index), 2.0**index
+
+    def _part_of_level(
+        self, index: int, shape: tuple[int, int], x0: float, y0: float, x1: float, y1: float
+    ) -> tuple[npt.NDArray[np.uint8], int, int]:
+        """The part of level `index` (of `shape`) that sampling within [x0, x1] x
+        [y0, y1] of it reads, and where that part starts (x, y), halved from the frame's
+        pixels under it alone (see `local`)."""
+        h, w = shape
+        # (bilinear reads a pixel either side; one more for OpenCV's fixed point)
+        left = min(max(math.floor(x0) - 2, 0), w - 1)
+        top = min(max(math.floor(y0) - 2, 0), h - 1)
+        right = max(min(math.floor(x1) + 3, w), left + 1)
+        bottom = max(min(math.floor(y1) + 3, h), top + 1)
+        n = 2**index
+        part = self._levels[0][top * n : bottom * n, left * n : right * n]
+        for _ in range(index):
+            half_w, half_h = part.shape[1] // 2, part.shape[0] // 2
+            half = cv2.resize(part, (half_w, half_h), interpolation=cv2.INTER_AREA)
+            part = np.asarray(half, np.uint8)
+        return part, left, top
 
     def sample(
         self,
@@ -163,11 +196,18 @@ class FramePyramid:
         Beyond the frame's edge the edge pixels repeat, so a window may be larger than
         the frame or hang over its border.
         """
-        src, level_scale = self._level_for(px_per_cell)
+        index, shape = self._index_for(px_per_cell)
+        level_scale = 2.0**index
         k = px_per_cell / level_scale
         # Continuous coordinates halve with each level; OpenCV centres pixel i on i.
         x0 = cx / level_scale - 0.5 - k * (out_w // 2)
         y0 = cy / level_scale - 0.5 - k * (out_h // 2)
+        if self._local and index > 0:
+            x1, y1 = x0 + k * (out_w - 1), y0 + k * (out_h - 1)
+            src, left, top = self._part_of_level(index, shape, x0, y0, x1, y1)
+            x0, y0 = x0 - left, y0 - top
+        else:
+            src = self._level(index)
         matrix = np.array([[k, 0.0, x0], [0.0, k, y0]], dtype=np.float64)
         window = cv2.warpAffine(
             src,

@@ -274,7 +274,7 @@ class LearnedTracker:
             CommandRejected: the box is not inside the frame.
         """
         bgr = to_bgr(image)
-        pyramid = FramePyramid(bgr)
+        pyramid = FramePyramid(bgr, local=True)
         box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
         m = self.params.mosse
         _, raw = self._filter_window(pyramid, box)
@@ -309,7 +309,7 @@ class LearnedTracker:
             raise ValueError("call init(frame, box) before update(frame)")
         p = self.params
         bgr = to_bgr(image)
-        pyramid = FramePyramid(bgr)
+        pyramid = FramePyramid(bgr, local=True)
         check_frame_size(pyramid, self._frame_shape)
         last = self._recent[-1]
         if self._was_ok and self._psr >= p.rejoin_psr and self._coasted < p.coast_frames:

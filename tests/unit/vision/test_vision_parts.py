@@ -54,6 +54,27 @@ def test_a_window_over_the_edge_repeats_the_edge_pixels() -> None:
     assert np.all(window[:, :3] == 0.0)
 
 
+def test_a_local_pyramid_cuts_the_same_windows_without_halving_the_whole_frame() -> None:
+    # Odd and even frame sides, windows inside, over the edge and wholly outside, at
+    # the frame's resolution and one to three halvings down.
+    rng = np.random.default_rng(7)
+    shrunk = 0
+    for _ in range(300):
+        height, width = (int(n) for n in rng.integers(12, 300, 2))
+        shape = (height, width, 3) if rng.random() < 0.5 else (height, width)
+        pixels = rng.integers(0, 256, shape, dtype=np.uint8)
+        cx, cy = rng.uniform(-60, width + 60), rng.uniform(-60, height + 60)
+        out_w, out_h = (int(n) for n in rng.integers(3, 64, 2))
+        cell = float(rng.choice([rng.uniform(0.5, 2.0), rng.uniform(2.0, 12.0)]))
+        local = FramePyramid(pixels, local=True)
+        window = local.window_u8(cx, cy, out_w, out_h, cell)
+        assert np.array_equal(window, FramePyramid(pixels).window_u8(cx, cy, out_w, out_h, cell))
+        # (no level of the whole frame was made: only the pixels under the window)
+        assert len(local._levels) == 1
+        shrunk += cell > 2.0 and min(height, width) >= 8
+    assert shrunk > 100
+
+
 def test_grid_sampling_of_a_bgr_frame_gives_grey_values() -> None:
     bgr = np.dstack([ramp(50, 100)] * 3)
     frame = FramePyramid(bgr)
