@@ -49,6 +49,10 @@ the offset the filter's peak had from the network's last find (a pattern sliding
 turning ball draws a filter along it) and its size goes on changing as it did. Nothing
 learns there: only the network's sure frames teach the filter and the look.
 
+A small target's window is mostly background (at least a pixel a cell); where the
+target stands out in one of the frame's channels more than in grey, the filter looks at
+that channel (`sketchpilot.vision.contrast`).
+
 The network's search is 223 px (14 cells a side) where NanoTrack's is 255 (16), for a
 sixth less time a frame (the model files take any size, `sketchpilot.vision.siamese`).
 """
@@ -57,17 +61,17 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
 from sketchpilot.geometry import BoxPx
+from sketchpilot.vision.contrast import standout_channel
 from sketchpilot.vision.image import FramePyramid, box_in_frame, check_frame_size, to_bgr
+from sketchpilot.vision.learned_params import SEARCH_PX, LearnedParams
 from sketchpilot.vision.mosse import (
     CorrelationFilter,
-    MosseParams,
     gaussian_peak,
     hann_window,
     preprocess,
@@ -76,127 +80,12 @@ from sketchpilot.vision.mosse import (
     warp_about_centre,
 )
 from sketchpilot.vision.scale import peak_cells
-from sketchpilot.vision.siamese import SiameseParams, SiameseTracker
+from sketchpilot.vision.siamese import SiameseTracker
 from sketchpilot.vision.tracker import TrackResult, check_tracker_args
 
+__all__ = ["SEARCH_PX", "LearnedParams", "LearnedTracker"]
+
 FloatArray = npt.NDArray[np.float32]
-
-# The network's search side, px (see LearnedParams.siamese).
-SEARCH_PX = 223
-
-
-@dataclass(frozen=True, slots=True)
-class LearnedParams:
-    """The learned tracker's settings (see the module docstring).
-
-    siamese: the network's tracking settings; its search is 223 px (14 cells a side)
-        where NanoTrack's is 255 (16): a frame costs about a sixth less. Chosen on the
-        simulator and the synthetic scenes, not on the real video it is scored on: 207
-        px (13 cells) costs a third less but lost the ball so often on the simulator's
-        first flight past the vase that the orbit did not end in time.
-    mosse: the checking filter's (the paper's learning rate, sigma and PSR window).
-    window_cells: the checking filter's window, cells a side.
-    padding: the window's side over the box's (geometric mean) side.
-    look_bins: the look's levels per colour channel (a histogram of look_bins**3 bins).
-    look_rate: how fast the learnt look follows a sure frame's.
-    sure_score: the network's score (0-1) at which it is sure.
-    agree_share: how far (box sides) the filter's peak may lie from the network's find
-        for the two to agree.
-    ok_psr: the filter's PSR an ok frame needs (the paper: about 7 when lost).
-    ok_similarity: the look's Bhattacharyya coefficient with the first or learnt look
-        an ok frame needs.
-    jump_share: a find farther than this (box sides) from the box `jump_frames`
-        frames before is a jump.
-    jump_frames: the frames over which a jump is measured.
-    vouch_similarity: what the look must reach again, with the look before the jump
-        or the first, for frames after a jump to be ok.
-    held_frames: the most frames in a row held (every check passed but the look's)
-        before the target counts as lost (30: one to two seconds of video).
-    rejoin_psr: the filter's PSR the first ok frame after one that was not needs (and
-        until then the filter does not learn): a target sliding behind a post leaves
-        the filter's PSR low, and a filter that learnt there would learn the post.
-    rejoin_frames: or this many frames in a row that pass every check at ok_psr (a
-        filter that lost the target for a moment and sees it again, unlearnt, at a
-        PSR under rejoin_psr would otherwise never say ok again).
-    coast_frames: the most frames in a row the filter follows the target alone, at
-        rejoin_psr (0: the network looks on every frame). 2 (the network on at least
-        one frame in three), chosen on the simulator's first flight past the vase
-        (16 seeds: 14 over 90 % of the views, as with the network on every frame;
-        with 1, seed 0 lost the ball for good) and on cost; on the synthetic crossings
-        (seeds 1-30) 1 said ok on the bar less (76 frames against 132; 149 without).
-        A filter that learnt on its coasted frames lost the ball behind the vase more
-        (60 searches on 8 seeds against 50).
-
-    Raises:
-        ValueError: a value outside its range.
-    """
-
-    siamese: SiameseParams = field(default_factory=lambda: SiameseParams(search_px=SEARCH_PX))
-    mosse: MosseParams = field(default_factory=MosseParams)
-    window_cells: int = 48
-    padding: float = 2.0
-    look_bins: int = 4
-    look_rate: float = 0.05
-    sure_score: float = 0.9
-    agree_share: float = 0.25
-    ok_psr: float = 5.0
-    ok_similarity: float = 0.8
-    jump_share: float = 1.0
-    jump_frames: int = 2
-    vouch_similarity: float = 0.85
-    held_frames: int = 30
-    rejoin_psr: float = 10.0
-    rejoin_frames: int = 5
-    coast_frames: int = 2
-
-    def __post_init__(self) -> None:
-        counts = (
-            self.window_cells,
-            self.look_bins,
-            self.jump_frames,
-            self.held_frames,
-            self.rejoin_frames,
-            self.coast_frames,
-        )
-        if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
-            raise ValueError(
-                "window_cells, look_bins, jump_frames, held_frames, rejoin_frames and "
-                f"coast_frames are counts, got {counts}"
-            )
-        if (
-            self.jump_frames < 1
-            or self.rejoin_frames < 1
-            or min(self.held_frames, self.coast_frames) < 0
-        ):
-            raise ValueError(
-                "jump_frames and rejoin_frames must be >= 1, held_frames and coast_frames "
-                f">= 0, got {self.jump_frames}, {self.rejoin_frames}, {self.held_frames}, "
-                f"{self.coast_frames}"
-            )
-        if self.window_cells < self.mosse.psr_exclude_px + 2 or not 2 <= self.look_bins <= 16:
-            raise ValueError(
-                "window_cells must leave a sidelobe and look_bins be in [2, 16], "
-                f"got {self.window_cells}, {self.look_bins}"
-            )
-        if not 1.0 <= self.padding <= 8.0:
-            raise ValueError(f"padding must be in [1, 8], got {self.padding}")
-        if not 0.0 < self.look_rate <= 1.0:
-            raise ValueError(f"look_rate must be in (0, 1], got {self.look_rate}")
-        if not 0.0 <= self.sure_score <= 1.0:
-            raise ValueError(f"sure_score must be in [0, 1], got {self.sure_score}")
-        if not (self.agree_share >= 0 and self.jump_share > 0):
-            raise ValueError(
-                "agree_share must be >= 0 and jump_share > 0, "
-                f"got {self.agree_share}, {self.jump_share}"
-            )
-        for name in ("ok_similarity", "vouch_similarity"):
-            if not -1.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [-1, 1], got {getattr(self, name)}")
-        if not (math.isfinite(self.ok_psr) and math.isfinite(self.rejoin_psr)):
-            raise ValueError(
-                f"ok_psr and rejoin_psr must be finite, got {self.ok_psr}, {self.rejoin_psr}"
-            )
-
 
 # The share of the box's side left out of the look at each side (its corners' background).
 _LOOK_MARGIN = 0.15
@@ -238,6 +127,8 @@ class LearnedTracker:
         self._psr = 0.0
         self._coasted = 0
         self._bias = (0.0, 0.0)
+        # The colour channel the filter sees a small target in (None: grey).
+        self._channel: int | None = None
 
     def _cell_px(self, box: BoxPx) -> float:
         # At least a pixel a cell: a window of a small target's few pixels blown up
@@ -248,7 +139,10 @@ class LearnedTracker:
         """The checking filter's grey window about the box: (frame pixels a cell, window)."""
         n = self.params.window_cells
         cell = self._cell_px(box)
-        return cell, pyramid.window(box.cx, box.cy, n, n, cell)
+        if self._channel is None:
+            return cell, pyramid.window(box.cx, box.cy, n, n, cell)
+        colour = pyramid.window_u8(box.cx, box.cy, n, n, cell)
+        return cell, colour[:, :, self._channel].astype(np.float32)
 
     def _look_from(self, image: npt.NDArray[np.uint8], box: BoxPx) -> FloatArray:
         """The box's colours (see the module docstring): the middle of the box, where
@@ -277,6 +171,10 @@ class LearnedTracker:
         pyramid = FramePyramid(bgr, local=True)
         box = box_in_frame(box_px, pyramid.width_px, pyramid.height_px)
         m = self.params.mosse
+        # At the cell floor the window holds more background than `padding` says: a
+        # target that stands out in one channel more than in grey is seen in it.
+        floor = self.params.padding * math.sqrt(box.w * box.h) < self.params.window_cells
+        self._channel = standout_channel(bgr, box) if floor else None
         _, raw = self._filter_window(pyramid, box)
         training = []
         for _ in range(m.n_init_warps):
