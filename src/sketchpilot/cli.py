@@ -79,6 +79,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _stop_like_ctrl_c(signum: int, frame: object) -> None:
-    # Raised inside the event loop, this unwinds asyncio.run, which cancels every task
-    # and lets their cleanup run, as it does for Ctrl-C.
-    raise KeyboardInterrupt
+    # As Ctrl-C: inside asyncio.run, its own SIGINT handler cancels the main task at its
+    # next await, and every task's cleanup runs. A KeyboardInterrupt raised here instead
+    # lands wherever the main thread is, perhaps inside the event loop's own code or a
+    # task's cleanup (a serve stopped so at times took more than 30 s to exit); it stays
+    # only where SIGINT would do nothing (ignored, as by a shell that started sketchpilot
+    # in the background, or not Python's own handler).
+    if signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.SIG_DFL, None):
+        raise KeyboardInterrupt
+    signal.raise_signal(signal.SIGINT)

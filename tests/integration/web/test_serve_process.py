@@ -14,7 +14,13 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
-def test_sigterm_stops_serve_cleanly_releasing_the_simulator(tmp_path: Path) -> None:
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# (SIGINT ignored: as a shell that starts sketchpilot in the background leaves it)
+@pytest.mark.parametrize("sigint", ["default", "ignored"])
+def test_sigterm_stops_serve_cleanly_releasing_the_simulator(tmp_path: Path, sigint: str) -> None:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "sketchpilot", "serve", "--port", "0", "--token", "t0ken-for-tests"],
@@ -23,6 +29,7 @@ def test_sigterm_stops_serve_cleanly_releasing_the_simulator(tmp_path: Path) -> 
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_ignore_sigint if sigint == "ignored" else None,
     )
     try:
         assert proc.stdout is not None
