@@ -91,8 +91,9 @@ class FramePyramid:
 
     local: a tracker that cuts only a window or two a frame (`window` and `window_u8`)
     has just the pixels under each window halved, the same pixels as the whole
-    frame's halvings (halving a whole 640x360 BGR frame costs about 0.4 ms, more than
-    the rest of such a tracker's own work on a frame); `sample` halves whole frames.
+    frame's halvings (halving a whole 640x360 BGR frame costs about 0.07 ms, 0.16 ms
+    at 1280x720: a tenth of the learned tracker's mean update on a box over 48 px,
+    where its window needs a halving); `sample` halves whole frames.
     """
 
     __slots__ = ("_levels", "_local")
