@@ -83,8 +83,8 @@ def _stop_like_ctrl_c(signum: int, frame: object) -> None:
     # next await, and every task's cleanup runs. A KeyboardInterrupt raised here instead
     # lands wherever the main thread is, perhaps inside the event loop's own code or a
     # task's cleanup (a serve stopped so at times took more than 30 s to exit); it stays
-    # only where SIGINT would do nothing (ignored, as by a shell that started sketchpilot
-    # in the background, or not Python's own handler).
+    # only where SIGINT has no Python handler (ignored, as by a shell that started
+    # sketchpilot in the background, or the system's default).
     if signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.SIG_DFL, None):
         raise KeyboardInterrupt
     signal.raise_signal(signal.SIGINT)

@@ -143,11 +143,12 @@ class FramePyramid:
         [y0, y1] of it reads, and where that part starts (x, y), halved from the frame's
         pixels under it alone (see `local`)."""
         h, w = shape
-        # (bilinear reads a pixel either side; one more for OpenCV's fixed point)
-        left = min(max(math.floor(x0) - 2, 0), w - 1)
-        top = min(max(math.floor(y0) - 2, 0), h - 1)
-        right = max(min(math.floor(x1) + 3, w), left + 1)
-        bottom = max(min(math.floor(y1) + 3, h), top + 1)
+        # (bilinear reads a pixel either side; one more for OpenCV's fixed point; at
+        # least two a side, as OpenCV samples a part one pixel wide a little otherwise)
+        left = min(max(math.floor(x0) - 2, 0), w - 2)
+        top = min(max(math.floor(y0) - 2, 0), h - 2)
+        right = max(min(math.floor(x1) + 3, w), left + 2)
+        bottom = max(min(math.floor(y1) + 3, h), top + 2)
         n = 2**index
         part = self._levels[0][top * n : bottom * n, left * n : right * n]
         for _ in range(index):

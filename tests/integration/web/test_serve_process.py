@@ -48,6 +48,8 @@ def test_sigterm_stops_serve_cleanly_releasing_the_simulator(tmp_path: Path, sig
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode is not None
+    # Stopped as Ctrl-C stops it: asyncio cancels the serve, which lands and returns 0;
+    # where SIGINT is ignored, the KeyboardInterrupt's 130.
+    assert proc.returncode == (0 if sigint == "default" else 130), proc.returncode
     assert "Traceback" not in stderr, stderr
     assert "leaked" not in stderr, stderr

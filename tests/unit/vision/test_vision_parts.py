@@ -73,6 +73,11 @@ def test_a_local_pyramid_cuts_the_same_windows_without_halving_the_whole_frame()
         assert len(local._levels) == 1
         shrunk += cell > 2.0 and min(height, width) >= 8
     assert shrunk > 100
+    # A window wholly past an edge reads the edge's pixels alone.
+    pixels = np.random.default_rng(0).integers(0, 256, (100, 120), dtype=np.uint8)
+    for cy, cell in ((38.81, 10.605), (3.91, 2.995), (39.56, 3.581)):
+        local = FramePyramid(pixels, local=True).window_u8(400.0, cy, 48, 48, cell)
+        assert np.array_equal(local, FramePyramid(pixels).window_u8(400.0, cy, 48, 48, cell))
 
 
 def test_grid_sampling_of_a_bgr_frame_gives_grey_values() -> None:
