@@ -130,13 +130,18 @@ class LearnedTracker:
         # The colour channel the filter sees a small target in (None: grey).
         self._channel: int | None = None
 
+    def _padded_cell_px(self, box: BoxPx) -> float:
+        """Frame pixels a cell for a window `padding` times the box's side."""
+        return self.params.padding * math.sqrt(box.w * box.h) / self.params.window_cells
+
     def _cell_px(self, box: BoxPx) -> float:
         # At least a pixel a cell: a window of a small target's few pixels blown up
         # gives a smooth response whose peak means little.
-        return max(1.0, self.params.padding * math.sqrt(box.w * box.h) / self.params.window_cells)
+        return max(1.0, self._padded_cell_px(box))
 
     def _filter_window(self, pyramid: FramePyramid, box: BoxPx) -> tuple[float, FloatArray]:
-        """The checking filter's grey window about the box: (frame pixels a cell, window)."""
+        """The checking filter's window about the box, in grey or in the channel the
+        target stands out in (`_channel`): (frame pixels a cell, window)."""
         n = self.params.window_cells
         cell = self._cell_px(box)
         if self._channel is None:
@@ -173,7 +178,7 @@ class LearnedTracker:
         m = self.params.mosse
         # At the cell floor the window holds more background than `padding` says: a
         # target that stands out in one channel more than in grey is seen in it.
-        floor = self.params.padding * math.sqrt(box.w * box.h) < self.params.window_cells
+        floor = self._padded_cell_px(box) < 1.0
         self._channel = standout_channel(bgr, box) if floor else None
         _, raw = self._filter_window(pyramid, box)
         training = []
