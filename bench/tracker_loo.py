@@ -16,8 +16,9 @@ CSRT. Every OpenCV tracker runs on one thread.
     python bench/tracker_loo.py [--seq-root DIR ...] [--scale S] [--only NAME]
                                 [--learned | --network]
 
-With --network the grid is what an ok frame needs and how many frames in a row the
-checking filter may coast (`network_grid`): it also picks, on the other sequences, the
+With --network the grid is what an ok frame needs, how many frames in a row the
+checking filter may coast and whether it learns while the target fades
+(`network_grid`): it also picks, on the other sequences, the
 setting with the most frames ok on the target among those ok off it on at most 1 % of
 their ok frames, and prints the left-out counts.
 
@@ -61,10 +62,11 @@ def network_grid() -> dict[str, Settings]:
     """The learned tracker's settings tried, cheapest first (see `pick`): the checking
     filter's PSR and the look's similarity an ok frame needs, 3 x 3, the shipped one
     first, at the shipped coasting; then the filter coasting one frame at most, and
-    never (the network on every frame), at the shipped ok settings. The box is the
-    network's, with NanoTrack's published settings, but on the frames the filter
-    coasts, which the look's similarity also decides: the AUC picks among them, and
-    the ok frames (`pick_ok`) among all."""
+    never (the network on every frame), at the shipped ok settings; then the filter
+    learning while the target fades (`fade_share` 0). The box is the network's, with
+    NanoTrack's published settings, but on the frames the filter coasts, which the
+    look's similarity also decides: the AUC picks among them, and the ok frames
+    (`pick_ok`) among all."""
     out: dict[str, Settings] = {}
     base = LearnedParams()
     for psr in (base.ok_psr, 7.0, 9.0):
@@ -76,6 +78,8 @@ def network_grid() -> dict[str, Settings]:
             f"network ok: psr>={base.ok_psr:.0f} similarity>={base.ok_similarity:.1f} coast={coast}"
         )
         out[name] = LearnedParams(coast_frames=coast)
+    name = f"network ok: psr>={base.ok_psr:.0f} similarity>={base.ok_similarity:.1f} fade off"
+    out[name] = LearnedParams(fade_share=0.0)
     return out
 
 

@@ -35,11 +35,13 @@ bar's edge pass on three of ten for 60-80 frames; the colours, for 3 frames on o
 
 The filter and the look learn only where the network is sure, the filter agrees and
 the box looks like the target, and not while a jump is unvouched for, so they do not
-learn the background or a look-alike. After a frame that was not ok, ok (and the
-filter's learning) waits for a clear PSR (`rejoin_psr`) or a few frames in a row that
-pass every check (`rejoin_frames`): a target sliding slowly behind a post leaves the
-network sure on the post's edge and the filter's PSR low but over `ok_psr` there, and a
-filter that learnt on those frames learnt the post.
+learn the background or a look-alike; nor while the target fades behind something
+(`fade_share`: the PSR falls, the box shrinks to the part still seen and holds more of
+what hides it), so that they do not learn the post. After a frame that was not ok, ok
+(and the filter's learning) waits for a clear PSR (`rejoin_psr`) or a few frames in a
+row that pass every check (`rejoin_frames`): a target sliding slowly behind a post
+leaves the network sure on the post's edge and the filter's PSR low but over `ok_psr`
+there, and a filter that learnt on those frames learnt the post.
 
 Between the network's frames the filter coasts: after an ok frame at a clear PSR
 (`rejoin_psr`) it follows the target alone for up to `coast_frames` frames (a fifth of
@@ -127,6 +129,9 @@ class LearnedTracker:
         self._psr = 0.0
         self._coasted = 0
         self._bias = (0.0, 0.0)
+        # The PSR and the box's area on the last fade_frames frames the network was
+        # asked about (see fade_share).
+        self._seen: deque[tuple[float, float]] = deque(maxlen=params.fade_frames)
         # The colour channel the filter sees a small target in (None: grey).
         self._channel: int | None = None
 
@@ -200,6 +205,7 @@ class LearnedTracker:
         self._psr = 0.0
         self._coasted = 0
         self._bias = (0.0, 0.0)
+        self._seen.clear()
         return TrackResult(box, m.psr_threshold * 2, True, (box.cx, box.cy))
 
     def update(self, image: npt.NDArray[np.uint8]) -> TrackResult:
@@ -254,8 +260,10 @@ class LearnedTracker:
         self._steady = self._steady + 1 if passes and not self._was_ok else 0
         rejoins = confidence >= p.rejoin_psr or self._steady >= p.rejoin_frames
         ok = passes and (self._was_ok or rejoins)
-        # (after a frame that was not ok, only an ok one teaches: see rejoin_psr)
-        learn = checked and looks and (ok or self._was_ok)
+        # (after a frame that was not ok, only an ok one teaches: see rejoin_psr; nor
+        # does a target fading from the filter behind something: see fade_share)
+        fading = self._fading(confidence, box, similarity)
+        learn = checked and looks and (ok or self._was_ok) and not fading
         self._was_ok = ok
         # Every check but the look's: the target is held (the flight follows it) but
         # not ok (no photo of it), as a ball turning its pattern away.
@@ -270,6 +278,20 @@ class LearnedTracker:
             mixed = self._look + p.look_rate * (look - self._look)
             self._look = np.asarray(mixed / max(float(np.linalg.norm(mixed)), 1e-12), np.float32)
         return TrackResult(box, confidence, ok, peak, held)
+
+    def _fading(self, confidence: float, box: BoxPx, similarity: float) -> bool:
+        """Whether the target fades from the filter on this network frame (see
+        fade_share): its PSR under fade_share of the best of the last fade_frames (this
+        frame counts), the box under fade_area of its area then, and its look under
+        fade_similarity."""
+        p = self.params
+        self._seen.append((confidence, box.w * box.h))
+        best_psr, best_area = max(self._seen, key=lambda seen: seen[0])
+        return (
+            confidence < p.fade_share * best_psr
+            and box.w * box.h < p.fade_area * best_area
+            and similarity < p.fade_similarity
+        )
 
     def _coast(
         self, pyramid: FramePyramid, bgr: npt.NDArray[np.uint8], last: BoxPx

@@ -53,6 +53,20 @@ class LearnedParams:
         (seeds 1-30) 1 said ok on the bar less (76 frames against 132; 149 without).
         A filter that learnt on its coasted frames lost the ball behind the vase more
         (60 searches on 8 seeds against 50).
+    fade_share, fade_area, fade_similarity, fade_frames: a network frame whose PSR is
+        under fade_share of the best of the last fade_frames frames the network was
+        asked about, while the box is under fade_area of its area on that frame and
+        looks less like the target than fade_similarity (as ok_similarity), teaches
+        neither the filter nor the look (fade_share 0: every frame may). A target
+        sliding behind a post fades from the filter as its visible part, and the
+        network's box, shrink and the box holds more of the post; a filter that learnt
+        those frames learnt the post, and said ok on it once the target was gone. A
+        target that turns and recedes keeps its colours. Chosen on the synthetic
+        crossings (`CrossingScene`: a 24 px disc behind a 50 px bar, seeds 1-30, and a
+        50 px disc behind a 70 px post, seeds 0-30; share 0.4-0.6 by area 0.75-0.85,
+        then similarity 0.9, 0.95 or none): ok frames off the target 132 -> 4 and
+        252 -> 91, as many on it. Without the look's part a disc that turns as it recedes lost
+        its ok for good on one seed of five (the filter, untaught, fell behind it).
 
     Raises:
         ValueError: a value outside its range.
@@ -75,6 +89,10 @@ class LearnedParams:
     rejoin_psr: float = 10.0
     rejoin_frames: int = 5
     coast_frames: int = 2
+    fade_share: float = 0.5
+    fade_area: float = 0.75
+    fade_similarity: float = 0.95
+    fade_frames: int = 30
 
     def __post_init__(self) -> None:
         counts = (
@@ -84,11 +102,12 @@ class LearnedParams:
             self.held_frames,
             self.rejoin_frames,
             self.coast_frames,
+            self.fade_frames,
         )
         if not all(isinstance(n, int) and not isinstance(n, bool) for n in counts):
             raise ValueError(
-                "window_cells, look_bins, jump_frames, held_frames, rejoin_frames and "
-                f"coast_frames are counts, got {counts}"
+                "window_cells, look_bins, jump_frames, held_frames, rejoin_frames, "
+                f"coast_frames and fade_frames are counts, got {counts}"
             )
         if (
             self.jump_frames < 1
@@ -107,6 +126,13 @@ class LearnedParams:
             )
         if not 1.0 <= self.padding <= 8.0:
             raise ValueError(f"padding must be in [1, 8], got {self.padding}")
+        if not (self.fade_frames >= 1 and 0.0 <= self.fade_share <= 1.0):
+            raise ValueError(
+                "fade_frames must be >= 1 and fade_share in [0, 1], "
+                f"got {self.fade_frames}, {self.fade_share}"
+            )
+        if not 0.0 < self.fade_area <= 1.0:
+            raise ValueError(f"fade_area must be in (0, 1], got {self.fade_area}")
         if not 0.0 < self.look_rate <= 1.0:
             raise ValueError(f"look_rate must be in (0, 1], got {self.look_rate}")
         if not 0.0 <= self.sure_score <= 1.0:
@@ -116,7 +142,7 @@ class LearnedParams:
                 "agree_share must be >= 0 and jump_share > 0, "
                 f"got {self.agree_share}, {self.jump_share}"
             )
-        for name in ("ok_similarity", "vouch_similarity"):
+        for name in ("ok_similarity", "vouch_similarity", "fade_similarity"):
             if not -1.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [-1, 1], got {getattr(self, name)}")
         if not (math.isfinite(self.ok_psr) and math.isfinite(self.rejoin_psr)):
