@@ -50,7 +50,8 @@ class LearnedParams:
         one frame in three), chosen on the simulator's first flight past the vase
         (16 seeds: 14 over 90 % of the views, as with the network on every frame;
         with 1, seed 0 lost the ball for good) and on cost; on the synthetic crossings
-        (seeds 1-30) 1 said ok on the bar less (76 frames against 132; 149 without).
+        (seeds 1-30) 1 said ok on the bar less (76 frames against 132; 149 without;
+        before the fade check below).
         A filter that learnt on its coasted frames lost the ball behind the vase more
         (60 searches on 8 seeds against 50).
     fade_share, fade_area, fade_similarity, fade_frames: a network frame whose PSR is
