@@ -62,11 +62,11 @@ def network_grid() -> dict[str, Settings]:
     """The learned tracker's settings tried, cheapest first (see `pick`): the checking
     filter's PSR and the look's similarity an ok frame needs, 3 x 3, the shipped one
     first, at the shipped coasting; then the filter coasting one frame at most, and
-    never (the network on every frame), at the shipped ok settings; then the filter
-    learning while the target fades (`fade_share` 0). The box is the network's, with
-    NanoTrack's published settings, but on the frames the filter coasts, which the
-    look's similarity also decides: the AUC picks among them, and the ok frames
-    (`pick_ok`) among all."""
+    never (the network on every frame), at the shipped ok settings; last the fade
+    check off (`fade_share` 0: the same cost, so a tie goes to the shipped one). The
+    box is the network's, with NanoTrack's published settings, but on the frames the
+    filter coasts, which the look's similarity also decides: the AUC picks among them,
+    and the ok frames (`pick_ok`) among all."""
     out: dict[str, Settings] = {}
     base = LearnedParams()
     for psr in (base.ok_psr, 7.0, 9.0):

@@ -3,9 +3,9 @@
 On real drone video a learned Siamese tracker holds targets that turn, change shape or
 walk past look-alikes, where a correlation filter drifts (bench/tracker.py). Here
 NanoTrack v2 (`sketchpilot.vision.siamese`, the network run through ONNX Runtime)
-finds the target on every frame; beside it a paper-style MOSSE filter on a grey window
-about the box (`window_cells` a side, whatever the box's size) gives what the network
-does not:
+finds the target (on every frame but those the filter coasts, below); beside it a
+paper-style MOSSE filter on a grey window about the box (`window_cells` a side,
+whatever the box's size) gives what the network does not:
 
 - the confidence the rest of sketchpilot reads, a PSR on the paper's scale;
 - an honest `ok`. The network's score alone stays high on a patch of background or a
@@ -36,8 +36,9 @@ bar's edge pass on three of ten for 60-80 frames; the colours, for 3 frames on o
 The filter and the look learn only where the network is sure, the filter agrees and
 the box looks like the target, and not while a jump is unvouched for, so they do not
 learn the background or a look-alike; nor while the target fades behind something
-(`fade_share`: the PSR falls, the box shrinks to the part still seen and holds more of
-what hides it), so that they do not learn the post. After a frame that was not ok, ok
+(`fade_share`: the PSR falls, the box shrinks to the part still seen and its colours
+drift from the target's), so that they do not learn what hides it (a target that turns
+as it recedes keeps its colours and goes on teaching). After a frame that was not ok, ok
 (and the filter's learning) waits for a clear PSR (`rejoin_psr`) or a few frames in a
 row that pass every check (`rejoin_frames`): a target sliding slowly behind a post
 leaves the network sure on the post's edge and the filter's PSR low but over `ok_psr`
@@ -251,8 +252,8 @@ class LearnedTracker:
             self._vouch = None
         # The network is sure, the filter's peak agrees, the box still looks like the
         # target and no jump waits to be vouched for: the filter and the look learn it
-        # here (a look that learnt whatever the box held would follow a target going
-        # behind a post onto the post).
+        # here, unless the target fades (below) (a look that learnt whatever the box
+        # held would follow a target going behind a post onto the post).
         agree = math.hypot(shift[0], shift[1]) * cell <= p.agree_share * side
         checked = score >= p.sure_score and agree and self._vouch is None
         looks = similarity >= p.ok_similarity
@@ -280,10 +281,10 @@ class LearnedTracker:
         return TrackResult(box, confidence, ok, peak, held)
 
     def _fading(self, confidence: float, box: BoxPx, similarity: float) -> bool:
-        """Whether the target fades from the filter on this network frame (see
-        fade_share): its PSR under fade_share of the best of the last fade_frames (this
-        frame counts), the box under fade_area of its area then, and its look under
-        fade_similarity."""
+        """Record this network frame's PSR and box area, then say whether the target
+        fades from the filter on it (see fade_share): its PSR under fade_share of the
+        best of the last fade_frames (this one counts), the box under fade_area of its
+        area then, and the look's similarity under fade_similarity."""
         p = self.params
         self._seen.append((confidence, box.w * box.h))
         best_psr, best_area = max(self._seen, key=lambda seen: seen[0])

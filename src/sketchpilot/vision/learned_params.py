@@ -57,16 +57,17 @@ class LearnedParams:
     fade_share, fade_area, fade_similarity, fade_frames: a network frame whose PSR is
         under fade_share of the best of the last fade_frames frames the network was
         asked about, while the box is under fade_area of its area on that frame and
-        looks less like the target than fade_similarity (as ok_similarity), teaches
-        neither the filter nor the look (fade_share 0: every frame may). A target
+        the look's similarity (as for ok_similarity) is under fade_similarity, teaches
+        neither the filter nor the look (fade_share 0 turns the check off). A target
         sliding behind a post fades from the filter as its visible part, and the
         network's box, shrink and the box holds more of the post; a filter that learnt
         those frames learnt the post, and said ok on it once the target was gone. A
-        target that turns and recedes keeps its colours. Chosen on the synthetic
-        crossings (`CrossingScene`: a 24 px disc behind a 50 px bar, seeds 1-30, and a
-        50 px disc behind a 70 px post, seeds 0-30; share 0.4-0.6 by area 0.75-0.85,
-        then similarity 0.9, 0.95 or none): ok frames off the target 132 -> 4 and
-        252 -> 91, as many on it. Without the look's part a disc that turns as it recedes lost
+        target that turns as it recedes keeps its colours and goes on teaching.
+        Chosen on the synthetic crossings (`CrossingScene`: a 24 px disc behind a 50 px
+        bar, seeds 1-30, and a 50 px disc behind a 70 px post, seeds 0-30; share
+        0.4-0.6 by area 0.75-0.85, then similarity 0.9, 0.95 or 1, all but off): ok
+        frames off the target 132 -> 4 and 252 -> 91, 1-2.5 % fewer on it. (0.75 is
+        the lowest area tried.) With similarity 1 a disc that turns as it recedes lost
         its ok for good on one seed of five (the filter, untaught, fell behind it).
 
     Raises:

@@ -56,15 +56,17 @@ def test_a_target_sliding_behind_a_post_does_not_teach_the_filter_the_post(
     learning = [_ok_frames(NO_FADE, scene) for scene in scenes]
     assert sum(off for off, _ in fading) <= 10, fading
     assert sum(off for off, _ in learning) >= 80, learning
-    # The frames before the disc goes behind the post stay ok.
-    assert all(on >= 40 for _, on in fading), fading
+    # The frames on the disc stay ok, nearly all of those said ok without the check.
+    for (_, on), (_, on_learning) in zip(fading, learning, strict=True):
+        assert on >= 0.8 * on_learning and on >= 40, (fading, learning)
 
 
 def test_a_target_that_recedes_and_turns_keeps_teaching_the_filter() -> None:
     # Its box shrinks to a third of its area and its picture turns, so its PSR falls
     # as well; but it keeps its colours, so every frame may teach and ok holds. Were
-    # the look left out of the check, the filter would stop learning the turning disc
-    # and fall behind it for good (on this seed: ok on 50 of 89 frames).
+    # the look left out of the check (fade_similarity 1: all but off), the filter would
+    # stop learning the turning disc and fall behind it for good (on this seed: ok on
+    # 50 of 89 frames).
     params = SyntheticParams(
         width_px=320,
         height_px=180,
@@ -94,11 +96,23 @@ def test_a_target_that_recedes_and_turns_keeps_teaching_the_filter() -> None:
         {"fade_share": float("nan")},
         {"fade_area": 0.0},
         {"fade_area": 1.2},
+        {"fade_area": float("nan")},
         {"fade_similarity": 1.5},
+        {"fade_similarity": float("nan")},
         {"fade_frames": 0},
         {"fade_frames": 2.5},
+        {"fade_frames": True},
     ],
 )
 def test_fade_settings_out_of_range_are_refused(bad: dict[str, float]) -> None:
     with pytest.raises(ValueError, match="fade"):
         LearnedParams(**bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "edge",
+    [{"fade_share": 0.0}, {"fade_share": 1.0}, {"fade_area": 1.0}, {"fade_similarity": -1.0}],
+)
+def test_fade_settings_at_their_edges_are_taken(edge: dict[str, float]) -> None:
+    params = LearnedParams(**edge)  # type: ignore[arg-type]
+    assert all(getattr(params, name) == value for name, value in edge.items())
