@@ -21,11 +21,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from sketchpilot.vision.learned import LearnedParams, LearnedTracker
 from sketchpilot.vision.synthetic import CrossingParams, CrossingScene
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tracker import OFF_TARGET_IOU
+from tracker_loo import OkCount
 
 SCENES = {
     "bar": CrossingParams(speed_px_per_frame=1.0, n_frames=160),
@@ -36,32 +41,23 @@ SCENES = {
         speed_px_per_frame=1.0, n_frames=120, radius_px=4, start_x_px=90, bar_width_px=40
     ),
 }
-# IoU of an ok frame on the disc, and under which it is off it.
-ON_IOU, OFF_IOU = 0.5, 0.3
+# IoU of an ok frame on the disc (off it: under OFF_TARGET_IOU, as bench/tracker.py).
+ON_IOU = 0.5
 
 
-@dataclasses.dataclass
-class Count:
-    ok: int = 0
-    on: int = 0
-    off: int = 0
-    off_seeds: list[str] = dataclasses.field(default_factory=list)
-
-
-def run(params: LearnedParams, crossing: CrossingParams, seed: int) -> tuple[int, int, int]:
-    """(ok, on, off) frames of one crossing."""
+def run(params: LearnedParams, crossing: CrossingParams, seed: int) -> OkCount:
+    """The ok frames of one crossing: on the disc, off it, in all."""
     scene = CrossingScene(crossing, np.random.default_rng(seed))
     tracker = LearnedTracker(params, np.random.default_rng(0))
     tracker.init(scene.frame(0), scene.box(0))
-    ok = on = off = 0
+    count = OkCount()
     for k in range(1, scene.n_frames):
         result = tracker.update(scene.frame(k))
         if result.ok:
             iou = result.box_px.iou(scene.box(k))
-            ok += 1
-            on += iou >= ON_IOU
-            off += scene.visible_share(k) == 0 or iou < OFF_IOU
-    return ok, on, off
+            off = scene.visible_share(k) == 0 or iou < OFF_TARGET_IOU
+            count = count + OkCount(int(iou >= ON_IOU), int(off), 1)
+    return count
 
 
 def seed_range(text: str) -> list[int]:
@@ -118,16 +114,16 @@ def main(argv: list[str] | None = None) -> int:
     for scene in scenes:
         print(f"\n{scene}:")
         for label, params in settings.items():
-            count = Count()
+            count, off_seeds = OkCount(), []
             for seed in seeds:
-                ok, on, off = run(params, SCENES[scene], seed)
-                count.ok, count.on, count.off = count.ok + ok, count.on + on, count.off + off
-                if off:
-                    count.off_seeds.append(f"{seed}:{off}")
+                one = run(params, SCENES[scene], seed)
+                count = count + one
+                if one.off:
+                    off_seeds.append(f"{seed}:{one.off}")
             share = count.off / max(count.ok, 1)
             print(
                 f"  {label:<22} ok {count.ok:5d}  on the disc {count.on:5d}  off it {count.off:4d}"
-                f" ({share:5.1%})  seeds off: {' '.join(count.off_seeds) or 'none'}"
+                f" ({share:5.1%})  seeds off: {' '.join(off_seeds) or 'none'}"
             )
     return 0
 
